@@ -1,0 +1,58 @@
+"""`dvi inspect FILE`: schema, datasets, attributes and provenance of any dvi artifact."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import typer
+from rich.table import Table
+
+from dvi.commands._common import console, stage
+from dvi.data.artifact import PROVENANCE_ATTRS
+from dvi.data.schema import artifact_summary
+
+
+def _short(value, width: int = 90) -> str:
+    if isinstance(value, np.ndarray):
+        text = np.array2string(value, precision=4, threshold=12, separator=", ")
+    elif isinstance(value, bytes):
+        text = value.decode(errors="replace")
+    else:
+        text = str(value)
+    text = " ".join(text.split())
+    return text if len(text) <= width else text[: width - 1] + "…"
+
+
+@stage
+def main(
+    file: Path = typer.Argument(..., help="Any dvi HDF5 artifact."),
+    max_datasets: int = typer.Option(40, "--max-datasets", help="Datasets listed at most (the rest are counted)."),
+) -> None:
+    """Print an artifact's schema, datasets (shape, dtype), attributes and provenance."""
+    info = artifact_summary(file)
+    console.print(f"[bold]{file}[/bold]  schema [cyan]{info['schema']}[/cyan]")
+    prov = Table(title="provenance", show_header=False)
+    for key in PROVENANCE_ATTRS[1:]:
+        value = info["attrs"].get(key, "")
+        if key == "inputs":
+            records = json.loads(value or "{}")
+            value = "; ".join(f"{k}: {r['path']} ({r['sha256'][:12]})" for k, r in records.items()) or "none"
+        prov.add_row(key, _short(value, 120))
+    console.print(prov)
+    attrs = Table(title="attributes")
+    attrs.add_column("name")
+    attrs.add_column("value")
+    for key, value in info["attrs"].items():
+        if key not in PROVENANCE_ATTRS:
+            attrs.add_row(key, _short(value))
+    console.print(attrs)
+    ds = Table(title=f"datasets ({len(info['datasets'])})")
+    for col in ("name", "shape", "dtype"):
+        ds.add_column(col)
+    for name, shape, dtype in info["datasets"][:max_datasets]:
+        ds.add_row(name, str(shape), dtype)
+    if len(info["datasets"]) > max_datasets:
+        ds.add_row(f"… {len(info['datasets']) - max_datasets} more", "", "")
+    console.print(ds)

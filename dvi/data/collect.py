@@ -1,0 +1,170 @@
+"""`dvi collect`: the paper's 18-column samples from PyBullet.
+
+Each sample is a configuration drawn uniformly inside the datasheet limits (less a
+margin) and free of self-collision, its catch point and hand quaternion, a point
+obstacle, and a flag from an exact mesh check: 1.0 when the arm comes within
+`obstacle_radius` of the point. Half the points are aimed inside the arm's sphere
+model and half anywhere in the workspace box, and each is redrawn (up to
+`max_tries` times) until its exact label matches the label it was aimed at, which
+keeps the colliding fraction near one half.
+
+Work is split into fixed chunks, each seeded from (seed, chunk index), so the
+output is the same whatever the number of workers.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import multiprocessing
+import numpy as np
+
+from dvi.data.schema import Samples
+from dvi.errors import InputError
+from dvi.world.kinematics import catch_point, hand_quaternion
+from dvi.world.limits import SAMPLING_MARGIN, sample_uniform
+from dvi.world.panda import SELF_COLLISION_PAIRS, PandaWorld
+from dvi.world.spheres import panda_spheres
+
+#: Axis-aligned box (m) from which "free" obstacle points are drawn: the arm's reach and more.
+WORKSPACE_LO = np.array([-1.0, -1.0, -0.2])
+WORKSPACE_HI = np.array([1.0, 1.0, 1.4])
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    samples: int
+    seed: int = 0
+    workers: int = 0  # 0 = every core
+    obstacle_radius: float = 0.05  # m
+    margin: float = SAMPLING_MARGIN  # rad kept from each joint limit
+    chunk: int = 2000  # samples per independently seeded chunk
+    max_tries: int = 8  # redraws of an obstacle point to match its aimed label
+
+    def __post_init__(self) -> None:
+        if self.samples <= 0:
+            raise InputError(f"--samples must be a positive whole number, got {self.samples}")
+        if not self.obstacle_radius > 0:
+            raise InputError(f"--obstacle-radius must be > 0 m, got {self.obstacle_radius}")
+        if self.workers < 0:
+            raise InputError(f"--workers must be >= 0 (0 = all cores), got {self.workers}")
+
+
+_WORLD: PandaWorld | None = None
+
+
+def _world() -> PandaWorld:
+    global _WORLD
+    if _WORLD is None:
+        _WORLD = PandaWorld()
+    return _WORLD
+
+
+@functools.cache
+def _sphere_pair_index() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Sphere index pairs (a, b) for every self-collision link pair, grouped by link pair, and group starts."""
+    model = panda_spheres()
+    sa, sb, starts = [], [], []
+    for a, b in SELF_COLLISION_PAIRS:
+        ia, ib = np.flatnonzero(model.link == a), np.flatnonzero(model.link == b)
+        starts.append(len(sa))
+        for x in ia:
+            for y in ib:
+                sa.append(x)
+                sb.append(y)
+    return np.array(sa), np.array(sb), np.array(starts)
+
+
+def _self_pairs_to_check(q: np.ndarray) -> list[list[tuple[int, int]]]:
+    """Per configuration, the self-collision pairs whose bounding spheres overlap (the rest are free)."""
+    model = panda_spheres()
+    sa, sb, starts = _sphere_pair_index()
+    c = model.world_centres(q)  # (N, S, 3)
+    gap = np.linalg.norm(c[:, sa] - c[:, sb], axis=-1) - model.radius[sa] - model.radius[sb]
+    near = np.minimum.reduceat(gap, starts, axis=1) < 0  # (N, pairs)
+    return [[SELF_COLLISION_PAIRS[k] for k in np.flatnonzero(row)] for row in near]
+
+
+def free_configurations(rng: np.random.Generator, n: int, margin: float = SAMPLING_MARGIN) -> np.ndarray:
+    """(n, 7) rad: uniform configurations inside the limits with no self-collision."""
+    world = _world()
+    kept: list[np.ndarray] = []
+    while len(kept) < n:
+        batch = sample_uniform(rng, max(16, int((n - len(kept)) * 1.25)), margin)
+        for q, pairs in zip(batch, _self_pairs_to_check(batch)):
+            world.set_q(q)
+            if not world.self_collision_pairs(pairs):
+                kept.append(q)
+    return np.asarray(kept[:n])
+
+
+def collect_chunk(seed: int, index: int, n: int, config: CollectConfig) -> np.ndarray:
+    """(n, 18) float64 samples of chunk `index`, seeded from (seed, index)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
+    world = _world()
+    model = panda_spheres()
+    q = free_configurations(rng, n, config.margin)
+    ee = catch_point(q)
+    quat = hand_quaternion(q)
+    centres = model.world_centres(q)  # (n, S, 3)
+    r = config.obstacle_radius
+    aim = rng.random(n) < 0.5  # True: aim the point at the arm
+    obstacle = np.empty((n, 3))
+    flag = np.empty(n)
+    for i in range(n):
+        world.set_q(q[i])
+        for _ in range(config.max_tries):
+            if aim[i]:
+                s = rng.integers(len(model.radius))
+                d = rng.normal(size=3)
+                d *= model.radius[s] * rng.random() ** (1 / 3) / np.linalg.norm(d)
+                p = centres[i, s] + d
+            else:
+                p = WORKSPACE_LO + (WORKSPACE_HI - WORKSPACE_LO) * rng.random(3)
+            hit = world.sphere_collides(p, r)
+            if hit == aim[i]:
+                break
+        obstacle[i], flag[i] = p, float(hit)
+    return np.hstack([q, ee, quat, obstacle, flag[:, None]])
+
+
+def _chunks(config: CollectConfig) -> list[tuple[int, int]]:
+    sizes = []
+    left = config.samples
+    while left > 0:
+        sizes.append(min(config.chunk, left))
+        left -= sizes[-1]
+    return list(enumerate(sizes))
+
+
+def collect(config: CollectConfig, progress: Callable[[int], None] | None = None) -> Samples:
+    """Draw `config.samples` samples; `progress(k)` is called as each k samples are done."""
+    chunks = _chunks(config)
+    workers = config.workers or os.cpu_count() or 1
+    results: dict[int, np.ndarray] = {}
+    if workers == 1 or len(chunks) == 1:
+        for index, n in chunks:
+            results[index] = collect_chunk(config.seed, index, n, config)
+            if progress:
+                progress(n)
+    else:
+        ctx = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=ctx) as pool:
+            futures = {pool.submit(collect_chunk, config.seed, i, n, config): (i, n) for i, n in chunks}
+            try:
+                from concurrent.futures import as_completed
+
+                for fut in as_completed(futures):
+                    i, n = futures[fut]
+                    results[i] = fut.result()
+                    if progress:
+                        progress(n)
+            except BaseException:
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+    data = np.vstack([results[i] for i, _ in chunks]).astype(np.float32)
+    return Samples(data, config.obstacle_radius, config.seed)

@@ -1,0 +1,443 @@
+"""Every HDF5 layout dvi reads or writes, in one place.
+
+`SCHEMAS` names each schema's required root attributes and datasets; `validate`
+checks an open file against it. Typed readers and writers for the contract formats
+of `DESIGN.md` (samples, embedding, scenarios, plan, tracks, evaluation) live here
+too, so a layout is written down exactly once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from dvi.data.artifact import open_h5, put, write_h5
+from dvi.errors import ArtifactError
+
+
+@dataclass(frozen=True)
+class Schema:
+    """Required root attributes and datasets (paths from the root) of one artifact kind."""
+
+    name: str
+    attrs: tuple[str, ...] = ()
+    datasets: tuple[str, ...] = ()
+    description: str = ""
+
+
+SAMPLE_COLUMNS = (
+    "q1", "q2", "q3", "q4", "q5", "q6", "q7",
+    "ee_x", "ee_y", "ee_z",
+    "ee_qx", "ee_qy", "ee_qz", "ee_qw",
+    "obs_x", "obs_y", "obs_z",
+    "collision",
+)  # fmt: skip
+Q_COLS = slice(0, 7)
+EE_COLS = slice(7, 10)
+QUAT_COLS = slice(10, 14)
+OBS_COLS = slice(14, 17)
+FLAG_COL = 17
+
+SAMPLES = "dvi.samples/1"
+MODEL = "dvi.model/1"
+EMBEDDING = "dvi.embedding/1"
+GRAPH = "dvi.graph/1"
+SCENARIOS = "dvi.scenarios/1"
+TRACKS = "dvi.tracks/1"
+PLAN = "dvi.plan/1"
+EVALUATION = "dvi.evaluation/1"
+
+SCENARIO_ATTRS = (
+    "gravity", "ball_radius", "ball_drag", "catch_radius", "camera_pose", "camera_intrinsics",
+    "camera_resolution", "camera_rate", "camera_latency", "pixel_noise", "depth_noise",
+)  # fmt: skip
+SCENARIO_DATASETS = (
+    "kind", "start_q", "target", "ball_p0", "ball_v0", "obstacle_p0", "obstacle_v", "obstacle_radius",
+    "time_limit", "seed",
+)  # fmt: skip
+
+SCHEMAS: dict[str, Schema] = {
+    s.name: s
+    for s in (
+        Schema(SAMPLES, ("columns", "obstacle_radius", "seed"), ("samples",), "18-D PyBullet samples"),
+        Schema(MODEL, ("model_config",), ("weights",), "D-VAE / VAE weights and config"),
+        Schema(EMBEDDING, ("latent_dim",), ("z", "collision"), "latent codes of every sample"),
+        Schema(GRAPH, (), ("indptr", "indices", "weights"), "latent graph (CSR) + node data"),
+        Schema(SCENARIOS, SCENARIO_ATTRS, SCENARIO_DATASETS, "benchmark tasks"),
+        Schema(TRACKS, ("lookahead",), ("estimators",), "ball estimates per estimator"),
+        Schema(PLAN, ("success", "plan_ms"), (), "planned joint-space paths"),
+        Schema(EVALUATION, ("scenarios", "scenarios_sha256"), ("methods",), "closed-loop episodes"),
+    )
+}
+
+
+def validate(f: h5py.File, schema: str, where: str = "") -> None:
+    """Raise `ArtifactError` naming the first required attribute or dataset `f` lacks."""
+    spec = SCHEMAS.get(schema)
+    where = where or f.filename
+    if spec is None:
+        raise ArtifactError(f"{where}: unknown schema {schema!r}; known: {', '.join(sorted(SCHEMAS))}")
+    for a in spec.attrs:
+        if a not in f.attrs:
+            raise ArtifactError(f"{where} ({schema}) lacks the attribute {a!r}")
+    for d in spec.datasets:
+        if d not in f:
+            raise ArtifactError(f"{where} ({schema}) lacks the dataset {d!r}")
+
+
+# --------------------------------------------------------------------------- samples
+
+
+@dataclass(frozen=True)
+class Samples:
+    """`data` (N, 18) float32 in `SAMPLE_COLUMNS` order; the obstacle radius (m) used for the flag."""
+
+    data: np.ndarray
+    obstacle_radius: float
+    seed: int
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.data[:, Q_COLS]
+
+    @property
+    def ee(self) -> np.ndarray:
+        return self.data[:, EE_COLS]
+
+    @property
+    def quat(self) -> np.ndarray:
+        return self.data[:, QUAT_COLS]
+
+    @property
+    def obstacle(self) -> np.ndarray:
+        return self.data[:, OBS_COLS]
+
+    @property
+    def collision(self) -> np.ndarray:
+        return self.data[:, FLAG_COL]
+
+
+def write_samples(path, samples: Samples, config: Any = None, inputs=None, force: bool = False) -> None:
+    data = np.asarray(samples.data, dtype=np.float32)
+    if data.ndim != 2 or data.shape[1] != len(SAMPLE_COLUMNS):
+        raise ArtifactError(f"samples must be (N, {len(SAMPLE_COLUMNS)}), got {data.shape}")
+    with write_h5(path, SAMPLES, config, inputs, force) as f:
+        put(f, "samples", data, compress=True)
+        f.attrs["columns"] = np.array(SAMPLE_COLUMNS, dtype=h5py.string_dtype())
+        f.attrs["obstacle_radius"] = float(samples.obstacle_radius)
+        f.attrs["seed"] = int(samples.seed)
+
+
+def read_samples(path) -> Samples:
+    with open_h5(path, SAMPLES) as f:
+        data = f["samples"][()]
+        if data.ndim != 2 or data.shape[1] != len(SAMPLE_COLUMNS):
+            raise ArtifactError(f"{path}: dataset 'samples' is {data.shape}, expected (N, {len(SAMPLE_COLUMNS)})")
+        return Samples(data, float(f.attrs["obstacle_radius"]), int(f.attrs["seed"]))
+
+
+# --------------------------------------------------------------------------- scenarios
+
+
+@dataclass(frozen=True)
+class Scenarios:
+    """Benchmark tasks (`dvi.scenarios/1`): S tasks, M obstacle slots; units as in DESIGN.md."""
+
+    kind: np.ndarray  # (S,) int8: 0 static, 1 flying
+    start_q: np.ndarray  # (S, 7) rad
+    target: np.ndarray  # (S, 3) m, NaN for flying
+    ball_p0: np.ndarray  # (S, 3) m, NaN for static
+    ball_v0: np.ndarray  # (S, 3) m/s, NaN for static
+    obstacle_p0: np.ndarray  # (S, M, 3) m
+    obstacle_v: np.ndarray  # (S, M, 3) m/s
+    obstacle_radius: np.ndarray  # (S, M) m, NaN = empty slot
+    time_limit: np.ndarray  # (S,) s
+    seed: np.ndarray  # (S,) int64
+    gravity: float = 9.81
+    ball_radius: float = 0.033
+    ball_drag: float = 0.02
+    catch_radius: float = 0.05
+    camera_pose: np.ndarray = field(default_factory=lambda: np.eye(4))
+    camera_intrinsics: np.ndarray = field(default_factory=lambda: np.array([615.0, 615.0, 320.0, 240.0]))
+    camera_resolution: np.ndarray = field(default_factory=lambda: np.array([640, 480]))
+    camera_rate: float = 60.0
+    camera_latency: float = 0.02
+    pixel_noise: float = 1.0
+    depth_noise: np.ndarray = field(default_factory=lambda: np.array([0.001, 0.0025]))
+
+    def __len__(self) -> int:
+        return len(self.kind)
+
+    def obstacles_at(self, i: int, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Task i's occupied obstacle slots at time t (s): centres (M', 3) m, radii (M',), velocities (M', 3)."""
+        used = ~np.isnan(self.obstacle_radius[i])
+        p0, v = self.obstacle_p0[i][used], self.obstacle_v[i][used]
+        return p0 + t * v, self.obstacle_radius[i][used], v
+
+
+_DATASET_FIELDS = SCENARIO_DATASETS
+_ATTR_FIELDS = SCENARIO_ATTRS
+
+
+def write_scenarios(path, sc: Scenarios, config: Any = None, inputs=None, force: bool = False) -> None:
+    with write_h5(path, SCENARIOS, config, inputs, force) as f:
+        for name in _DATASET_FIELDS:
+            put(f, name, getattr(sc, name))
+        for name in _ATTR_FIELDS:
+            f.attrs[name] = getattr(sc, name)
+
+
+def read_scenarios(path) -> Scenarios:
+    with open_h5(path, SCENARIOS) as f:
+        kw = {name: f[name][()] for name in _DATASET_FIELDS}
+        for name in _ATTR_FIELDS:
+            value = f.attrs[name]
+            kw[name] = float(value) if np.ndim(value) == 0 else np.asarray(value)
+    sc = Scenarios(**kw)
+    s = len(sc.kind)
+    for name in _DATASET_FIELDS:
+        if len(getattr(sc, name)) != s:
+            raise ArtifactError(f"{path}: dataset {name!r} has {len(getattr(sc, name))} rows, expected {s}")
+    return sc
+
+
+# --------------------------------------------------------------------------- embedding
+
+
+@dataclass(frozen=True)
+class Embedding:
+    """Latent means `z` (N, D), per-dimension log-variance `z_logvar` (N, D) or None, flags (N,)."""
+
+    z: np.ndarray
+    collision: np.ndarray
+    z_logvar: np.ndarray | None = None
+    model: str = ""
+    samples: str = ""
+    quality: Mapping[str, float] = field(default_factory=dict)
+
+    @property
+    def latent_dim(self) -> int:
+        return int(self.z.shape[1])
+
+
+def write_embedding(path, emb: Embedding, config: Any = None, inputs=None, force: bool = False) -> None:
+    with write_h5(path, EMBEDDING, config, inputs, force) as f:
+        put(f, "z", np.asarray(emb.z, dtype=np.float32))
+        put(f, "collision", np.asarray(emb.collision, dtype=np.float32))
+        if emb.z_logvar is not None:
+            put(f, "z_logvar", np.asarray(emb.z_logvar, dtype=np.float32))
+        f.attrs["latent_dim"] = emb.latent_dim
+        f.attrs["model"] = str(emb.model)
+        f.attrs["samples"] = str(emb.samples)
+        for k, v in emb.quality.items():
+            f.attrs[f"quality_{k}"] = float(v)
+
+
+def read_embedding(path) -> Embedding:
+    with open_h5(path, EMBEDDING) as f:
+        quality = {k[len("quality_"):]: float(v) for k, v in f.attrs.items() if k.startswith("quality_")}
+        return Embedding(
+            z=f["z"][()],
+            collision=f["collision"][()],
+            z_logvar=f["z_logvar"][()] if "z_logvar" in f else None,
+            model=str(f.attrs.get("model", "")),
+            samples=str(f.attrs.get("samples", "")),
+            quality=quality,
+        )
+
+
+# --------------------------------------------------------------------------- plans
+
+
+@dataclass(frozen=True)
+class PlanRecord:
+    """One planned path: waypoints `q` (K, 7) rad joined by straight segments, times `t` (K,) s."""
+
+    q: np.ndarray
+    t: np.ndarray
+    success: bool
+    plan_ms: float
+
+
+def write_plan(path, plan: PlanRecord, config: Any = None, inputs=None, force: bool = False) -> None:
+    with write_h5(path, PLAN, config, inputs, force) as f:
+        put(f, "q", np.asarray(plan.q, dtype=float).reshape(-1, 7))
+        put(f, "t", np.asarray(plan.t, dtype=float).reshape(-1))
+        f.attrs["success"] = bool(plan.success)
+        f.attrs["plan_ms"] = float(plan.plan_ms)
+
+
+def write_plan_batch(
+    path, plans: Mapping[int, PlanRecord], n_tasks: int, config: Any = None, inputs=None, force: bool = False
+) -> None:
+    success = np.zeros(n_tasks, dtype=bool)
+    plan_ms = np.full(n_tasks, np.nan)
+    for i, p in plans.items():
+        success[i], plan_ms[i] = p.success, p.plan_ms
+    with write_h5(path, PLAN, config, inputs, force) as f:
+        put(f, "success", success)
+        put(f, "plan_ms", plan_ms)
+        f.attrs["success"] = bool(success[list(plans)].all()) if plans else False
+        f.attrs["plan_ms"] = float(np.nansum(plan_ms))
+        for i, p in plans.items():
+            g = f.create_group(f"plans/{i}")
+            put(g, "q", np.asarray(p.q, dtype=float).reshape(-1, 7))
+            put(g, "t", np.asarray(p.t, dtype=float).reshape(-1))
+
+
+def read_plan(path) -> PlanRecord | dict[int, PlanRecord]:
+    """A single-query plan, or {task index: plan} for a batch file."""
+    with open_h5(path, PLAN) as f:
+        if "plans" not in f:
+            return PlanRecord(f["q"][()], f["t"][()], bool(f.attrs["success"]), float(f.attrs["plan_ms"]))
+        success, plan_ms = f["success"][()], f["plan_ms"][()]
+        return {
+            int(i): PlanRecord(g["q"][()], g["t"][()], bool(success[int(i)]), float(plan_ms[int(i)]))
+            for i, g in f["plans"].items()
+        }
+
+
+# --------------------------------------------------------------------------- tracks
+
+
+@dataclass(frozen=True)
+class Track:
+    """One estimator on one flying task: frame times `t` (F,) s, `p_est` (F, 3) m, `p_pred` (F, H, 3) m."""
+
+    t: np.ndarray
+    p_est: np.ndarray
+    p_pred: np.ndarray
+
+
+def write_tracks(
+    path, lookahead: np.ndarray, tracks: Mapping[str, Mapping[int, Track]], config: Any = None, inputs=None,
+    force: bool = False, extra_attrs: Mapping[str, Any] | None = None,
+) -> None:
+    with write_h5(path, TRACKS, config, inputs, force) as f:
+        f.attrs["lookahead"] = np.asarray(lookahead, dtype=float)
+        for k, v in (extra_attrs or {}).items():
+            f.attrs[k] = v
+        root = f.create_group("estimators")
+        for name, per_task in tracks.items():
+            g = root.create_group(name)
+            for i, tr in per_task.items():
+                gi = g.create_group(str(i))
+                put(gi, "t", np.asarray(tr.t, dtype=float))
+                put(gi, "p_est", np.asarray(tr.p_est, dtype=float).reshape(-1, 3))
+                put(gi, "p_pred", np.asarray(tr.p_pred, dtype=float).reshape(len(tr.t), len(lookahead), 3))
+
+
+def read_tracks(path) -> tuple[np.ndarray, dict[str, dict[int, Track]]]:
+    with open_h5(path, TRACKS) as f:
+        lookahead = np.asarray(f.attrs["lookahead"], dtype=float)
+        out = {
+            name: {int(i): Track(gi["t"][()], gi["p_est"][()], gi["p_pred"][()]) for i, gi in g.items()}
+            for name, g in f["estimators"].items()
+        }
+    return lookahead, out
+
+
+# --------------------------------------------------------------------------- evaluation
+
+
+@dataclass
+class MethodResult:
+    """One method's closed-loop results over S tasks (layout of `/methods/<name>`)."""
+
+    success: np.ndarray  # (S,) bool
+    collided: np.ndarray  # (S,) bool
+    catch_time: np.ndarray  # (S,) s, NaN if never
+    min_clearance: np.ndarray  # (S,) m
+    replans: np.ndarray  # (S,) int
+    plan_ms: np.ndarray  # (R,) ms
+    plan_episode: np.ndarray  # (R,) int
+    episodes: dict[int, tuple[np.ndarray, np.ndarray]]  # i -> (t (T,), q (T, 7))
+    attrs: dict[str, Any] = field(default_factory=dict)
+    extra: dict[str, np.ndarray] = field(default_factory=dict)  # more per-task arrays, e.g. failure reasons
+
+
+_METHOD_ARRAYS = ("success", "collided", "catch_time", "min_clearance", "replans", "plan_ms", "plan_episode")
+
+
+def write_evaluation(
+    path, scenarios_path, methods: Mapping[str, MethodResult], config: Any = None, inputs=None, force: bool = False
+) -> None:
+    from dvi.data.artifact import sha256_file
+
+    with write_h5(path, EVALUATION, config, inputs, force) as f:
+        f.attrs["scenarios"] = str(scenarios_path)
+        f.attrs["scenarios_sha256"] = sha256_file(scenarios_path)
+        root = f.create_group("methods")
+        for name, r in methods.items():
+            g = root.create_group(name)
+            for key, value in r.attrs.items():
+                g.attrs[key] = value
+            put(g, "success", np.asarray(r.success, dtype=bool))
+            put(g, "collided", np.asarray(r.collided, dtype=bool))
+            put(g, "catch_time", np.asarray(r.catch_time, dtype=float))
+            put(g, "min_clearance", np.asarray(r.min_clearance, dtype=float))
+            put(g, "replans", np.asarray(r.replans, dtype=np.int64))
+            put(g, "plan_ms", np.asarray(r.plan_ms, dtype=float))
+            put(g, "plan_episode", np.asarray(r.plan_episode, dtype=np.int64))
+            for key, value in r.extra.items():
+                arr = np.asarray(value)
+                put(g, key, arr.astype(h5py.string_dtype()) if arr.dtype.kind in "UO" else arr)
+            eps = g.create_group("episodes")
+            for i, (t, q) in r.episodes.items():
+                e = eps.create_group(str(int(i)))
+                put(e, "t", np.asarray(t, dtype=float))
+                put(e, "q", np.asarray(q, dtype=float).reshape(-1, 7))
+
+
+def read_evaluation(path, with_episodes: bool = True) -> tuple[dict[str, Any], dict[str, MethodResult]]:
+    """(root attrs, {method: results}) of a `dvi.evaluation/1` file."""
+    with open_h5(path, EVALUATION, check_stale=False) as f:
+        attrs = dict(f.attrs)
+        out = {}
+        for name, g in f["methods"].items():
+            arrays = {k: g[k][()] for k in _METHOD_ARRAYS}
+            extra = {
+                k: (g[k].asstr()[()] if g[k].dtype.kind == "O" else g[k][()])
+                for k in g
+                if k not in _METHOD_ARRAYS and k != "episodes"
+            }
+            episodes = (
+                {int(i): (e["t"][()], e["q"][()]) for i, e in g["episodes"].items()} if with_episodes else {}
+            )
+            out[name] = MethodResult(**arrays, episodes=episodes, attrs=dict(g.attrs), extra=extra)
+    return attrs, out
+
+
+def dataclass_from_dict(cls, data: Mapping[str, Any]):
+    """Build dataclass `cls` from the keys of `data` it knows (for configs stored as JSON)."""
+    names = {f.name for f in fields(cls)}
+    return cls(**{k: v for k, v in data.items() if k in names})
+
+
+def artifact_summary(path: str | Path) -> dict[str, Any]:
+    """Schema, root attributes and every dataset (shape, dtype) of any dvi artifact, for `dvi inspect`."""
+    path = Path(path)
+    if not path.is_file():
+        raise ArtifactError(f"{path}: no such file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError:
+        raise ArtifactError(f"{path} is not an HDF5 file") from None
+    with f:
+        schema = f.attrs.get("schema")
+        if schema is None:
+            raise ArtifactError(f"{path} is not a dvi artifact (no 'schema' attribute)")
+        attrs = {k: f.attrs[k] for k in f.attrs}
+        datasets: list[tuple[str, tuple, str]] = []
+
+        def visit(name, obj):
+            if isinstance(obj, h5py.Dataset):
+                datasets.append((name, obj.shape, str(obj.dtype)))
+
+        f.visititems(visit)
+    return {"schema": str(schema), "attrs": attrs, "datasets": datasets}

@@ -1,0 +1,93 @@
+"""The Panda in its own pybullet DIRECT client: exact mesh distances and self-collision.
+
+Each `PandaWorld` owns one client, so several can live in one process or one per
+worker process. Distances are pybullet's GJK/EPA on the URDF's collision hulls.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pybullet
+import pybullet_data
+from pybullet_utils.bullet_client import BulletClient
+
+from dvi.world.limits import FINGER_OPENING
+from dvi.world.meshes import COLLISION_LINKS
+
+ARM_JOINTS = list(range(7))
+FINGER_JOINTS = [9, 10]
+PROBE_RADIUS = 1e-4  # m; the probe sphere that stands for a point obstacle
+
+def _chain_distance(a: int, b: int) -> int:
+    """Joints between links a and b along the chain (both fingers hang off the hand)."""
+    order = {-1: 0, 0: 1, 1: 2, 2: 3, 3: 4, 4: 5, 5: 6, 6: 7, 8: 8, 9: 9, 10: 9}
+    return abs(order[a] - order[b])
+
+
+#: Non-adjacent link pairs checked for self-collision. Adjacent links touch at every
+#: configuration (measured: 1000/1000 random ones), so they are left out; the two
+#: fingers are held open and never meet.
+SELF_COLLISION_PAIRS = tuple(
+    (a, b) for a, b in itertools.combinations(COLLISION_LINKS, 2) if _chain_distance(a, b) >= 2
+)
+
+
+class PandaWorld:
+    """A fixed-base Panda at the origin in a private pybullet DIRECT client."""
+
+    def __init__(self) -> None:
+        self.client = BulletClient(connection_mode=pybullet.DIRECT)
+        self.client.setAdditionalSearchPath(pybullet_data.getDataPath())
+        self.robot = self.client.loadURDF("franka_panda/panda.urdf", useFixedBase=True)
+        shape = self.client.createCollisionShape(pybullet.GEOM_SPHERE, radius=PROBE_RADIUS)
+        self.probe = self.client.createMultiBody(baseMass=0, baseCollisionShapeIndex=shape)
+        self._spheres: dict[float, int] = {}
+        self.set_q(np.zeros(7))
+
+    def close(self) -> None:
+        try:
+            self.client.disconnect()
+        except pybullet.error:
+            pass
+
+    def set_q(self, q: np.ndarray) -> None:
+        """Place the arm at q (7,) rad, fingers open."""
+        values = [[float(x)] for x in q] + [[FINGER_OPENING], [FINGER_OPENING]]
+        self.client.resetJointStatesMultiDof(self.robot, ARM_JOINTS + FINGER_JOINTS, values)
+
+    def link_pose(self, link: int) -> tuple[np.ndarray, np.ndarray]:
+        """World position (3,) m and quaternion (4,) xyzw of link `link`'s frame."""
+        state = self.client.getLinkState(self.robot, link, computeForwardKinematics=True)
+        return np.array(state[4]), np.array(state[5])
+
+    def point_distance(self, point: np.ndarray, max_distance: float = 10.0) -> float:
+        """Signed distance (m) from the arm's meshes to a point; inf beyond `max_distance`."""
+        self.client.resetBasePositionAndOrientation(self.probe, [float(x) for x in point], [0, 0, 0, 1])
+        contacts = self.client.getClosestPoints(self.robot, self.probe, max_distance + PROBE_RADIUS)
+        if not contacts:
+            return float("inf")
+        return min(c[8] for c in contacts) + PROBE_RADIUS
+
+    def sphere_distance(self, centre: np.ndarray, radius: float, max_distance: float = 10.0) -> float:
+        """Signed distance (m) from the arm's meshes to a sphere (negative = penetration)."""
+        return self.point_distance(centre, max_distance + radius) - radius
+
+    def sphere_collides(self, centre: np.ndarray, radius: float) -> bool:
+        """True when the arm's meshes come within `radius` of `centre` (mesh check, exact)."""
+        return self.point_distance(centre, radius) < radius
+
+    def self_collides(self, margin: float = 0.0) -> bool:
+        """True when any non-adjacent pair of links is closer than `margin` (m)."""
+        for a, b in SELF_COLLISION_PAIRS:
+            if self.client.getClosestPoints(self.robot, self.robot, margin, linkIndexA=a, linkIndexB=b):
+                return True
+        return False
+
+    def self_collision_pairs(self, pairs, margin: float = 0.0) -> bool:
+        """Like `self_collides`, over the given (a, b) link pairs only."""
+        for a, b in pairs:
+            if self.client.getClosestPoints(self.robot, self.robot, margin, linkIndexA=int(a), linkIndexB=int(b)):
+                return True
+        return False
