@@ -14,7 +14,6 @@ output is the same whatever the number of workers.
 
 from __future__ import annotations
 
-import functools
 import os
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -27,7 +26,8 @@ from dvi.data.schema import Samples
 from dvi.errors import InputError
 from dvi.world.kinematics import catch_point, hand_quaternion
 from dvi.world.limits import SAMPLING_MARGIN, sample_uniform
-from dvi.world.panda import SELF_COLLISION_PAIRS, PandaWorld
+from dvi.world.checker import self_collision_candidates
+from dvi.world.panda import PandaWorld
 from dvi.world.spheres import panda_spheres
 
 #: Axis-aligned box (m) from which "free" obstacle points are drawn: the arm's reach and more.
@@ -64,38 +64,13 @@ def _world() -> PandaWorld:
     return _WORLD
 
 
-@functools.cache
-def _sphere_pair_index() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Sphere index pairs (a, b) for every self-collision link pair, grouped by link pair, and group starts."""
-    model = panda_spheres()
-    sa, sb, starts = [], [], []
-    for a, b in SELF_COLLISION_PAIRS:
-        ia, ib = np.flatnonzero(model.link == a), np.flatnonzero(model.link == b)
-        starts.append(len(sa))
-        for x in ia:
-            for y in ib:
-                sa.append(x)
-                sb.append(y)
-    return np.array(sa), np.array(sb), np.array(starts)
-
-
-def _self_pairs_to_check(q: np.ndarray) -> list[list[tuple[int, int]]]:
-    """Per configuration, the self-collision pairs whose bounding spheres overlap (the rest are free)."""
-    model = panda_spheres()
-    sa, sb, starts = _sphere_pair_index()
-    c = model.world_centres(q)  # (N, S, 3)
-    gap = np.linalg.norm(c[:, sa] - c[:, sb], axis=-1) - model.radius[sa] - model.radius[sb]
-    near = np.minimum.reduceat(gap, starts, axis=1) < 0  # (N, pairs)
-    return [[SELF_COLLISION_PAIRS[k] for k in np.flatnonzero(row)] for row in near]
-
-
 def free_configurations(rng: np.random.Generator, n: int, margin: float = SAMPLING_MARGIN) -> np.ndarray:
     """(n, 7) rad: uniform configurations inside the limits with no self-collision."""
     world = _world()
     kept: list[np.ndarray] = []
     while len(kept) < n:
         batch = sample_uniform(rng, max(16, int((n - len(kept)) * 1.25)), margin)
-        for q, pairs in zip(batch, _self_pairs_to_check(batch)):
+        for q, pairs in zip(batch, self_collision_candidates(batch)):
             world.set_q(q)
             if not world.self_collision_pairs(pairs):
                 kept.append(q)

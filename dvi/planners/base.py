@@ -1,0 +1,77 @@
+"""The one shape every planner has: options dataclass + `plan(q_start, goal, obstacles) -> PlanResult`.
+
+`evaluate` and the control loop loop over planners without special cases, so a new
+planner only has to implement `Planner` (see docs/design.md, "to add a planner").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Obstacles:
+    """Sphere obstacles as the planner sees them now: centres (M, 3) m, radii (M,) m, velocities (M, 3) m/s."""
+
+    centres: np.ndarray
+    radii: np.ndarray
+    velocities: np.ndarray | None = None
+
+    @staticmethod
+    def none() -> "Obstacles":
+        return Obstacles(np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)))
+
+    def __len__(self) -> int:
+        return len(self.radii)
+
+    def at(self, dt: float) -> "Obstacles":
+        """The obstacles moved on for dt seconds at their constant velocities."""
+        if self.velocities is None or dt == 0:
+            return self
+        return Obstacles(self.centres + dt * self.velocities, self.radii, self.velocities)
+
+
+@dataclass(frozen=True)
+class Goal:
+    """Where the catch point must go: `point` (3,) m, reached within `tolerance` m.
+
+    `q` (7,) rad optionally names a goal configuration (then `point` is its catch point).
+    """
+
+    point: np.ndarray
+    tolerance: float = 0.01
+    q: np.ndarray | None = None
+
+
+@dataclass
+class PlanResult:
+    """A planned path: waypoints `q` (K, 7) rad joined by straight joint-space segments, times `t` (K,) s
+    from the start of execution (time-parameterised within the datasheet speed and acceleration limits).
+
+    `plan_ms` is real wall time of the whole call; `timings` splits it (ms) by phase;
+    `expansions` counts search expansions (nodes popped / planner iterations).
+    """
+
+    success: bool
+    q: np.ndarray
+    t: np.ndarray
+    plan_ms: float
+    expansions: int = 0
+    reason: str = ""
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @staticmethod
+    def failure(q_start: np.ndarray, plan_ms: float, reason: str, **kw) -> "PlanResult":
+        q = np.asarray(q_start, dtype=float).reshape(1, 7)
+        return PlanResult(False, q, np.zeros(1), plan_ms, reason=reason, **kw)
+
+
+class Planner(Protocol):
+    """Plans a collision-free joint-space path that brings the catch point to `goal`."""
+
+    name: str
+
+    def plan(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles) -> PlanResult: ...
