@@ -89,8 +89,12 @@ def check_writable(path: str | Path, force: bool) -> Path:
         parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot create folder {parent}: {exc.strerror}") from None
-    if not os.access(parent, os.W_OK):
-        raise InputError(f"cannot write to {parent}: permission denied")
+    probe = parent / f".{path.name}.probe-{os.getpid()}"
+    try:
+        probe.touch()
+        probe.unlink()
+    except OSError as exc:
+        raise InputError(f"cannot write to {parent}: {exc.strerror or exc}") from None
     return path
 
 
@@ -128,7 +132,11 @@ def write_h5(
         p = Path(p)
         records[name] = {"path": str(p), "sha256": sha256_file(p)}
     with atomic_path(path, force) as tmp:
-        with h5py.File(tmp, "w") as f:
+        try:
+            handle = h5py.File(tmp, "w")
+        except OSError as exc:
+            raise InputError(f"cannot write {path}: {exc}") from None
+        with handle as f:
             f.attrs["schema"] = schema
             f.attrs["dvi_version"] = __version__
             f.attrs["git_commit"] = git_commit()

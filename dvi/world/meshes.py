@@ -11,7 +11,10 @@ import functools
 from pathlib import Path
 
 import numpy as np
-import pybullet_data
+from dvi.world._quiet import quiet_stdout
+
+with quiet_stdout():
+    import pybullet_data
 from scipy.spatial import ConvexHull
 
 MESH_DIR = Path(pybullet_data.getDataPath()) / "franka_panda" / "meshes" / "collision"

@@ -9,9 +9,13 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-import pybullet
-import pybullet_data
-from pybullet_utils.bullet_client import BulletClient
+
+from dvi.world._quiet import quiet_stdout
+
+with quiet_stdout():
+    import pybullet
+    import pybullet_data
+    from pybullet_utils.bullet_client import BulletClient
 
 from dvi.world.limits import FINGER_OPENING
 from dvi.world.meshes import COLLISION_LINKS
@@ -38,7 +42,8 @@ class PandaWorld:
     """A fixed-base Panda at the origin in a private pybullet DIRECT client."""
 
     def __init__(self) -> None:
-        self.client = BulletClient(connection_mode=pybullet.DIRECT)
+        with quiet_stdout():
+            self.client = BulletClient(connection_mode=pybullet.DIRECT)
         self.client.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.robot = self.client.loadURDF("franka_panda/panda.urdf", useFixedBase=True)
         shape = self.client.createCollisionShape(pybullet.GEOM_SPHERE, radius=PROBE_RADIUS)

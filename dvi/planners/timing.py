@@ -1,0 +1,119 @@
+"""Time-parameterisation of joint-space paths within the datasheet speed and acceleration limits.
+
+A path (K, 7) of waypoints joined by straight joint-space segments becomes a densely
+sampled trajectory that starts and ends at rest. Each segment is run rest-to-rest with a
+synchronised trapezoidal profile in its path parameter s in [0, 1]: every joint moves on
+the straight line q0 + s (q1 - q0), so the trajectory never leaves the segments the
+planner validated, and the limiting joint sets the segment's duration (time-optimal for a
+straight line that must stop at its ends).
+
+Samples are exact positions of the profile at times no more than `dt` apart (corners are
+sampled exactly), so finite differences of the result never exceed the limits: a divided
+difference is a weighted average of the true derivative.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dvi.world.limits import A_MAX, V_MAX
+
+#: Fraction of the limits used, so rounding never pushes a finite difference over them.
+SAFETY = 0.999
+
+
+def _dedupe(path: np.ndarray, eps: float = 1e-9) -> np.ndarray:
+    """Drop consecutive waypoints that coincide (zero-length segments)."""
+    keep = np.ones(len(path), dtype=bool)
+    keep[1:] = np.abs(np.diff(path, axis=0)).max(axis=1) > eps
+    return path[keep]
+
+
+def segment_profiles(
+    path: np.ndarray, v_max: np.ndarray = V_MAX, a_max: np.ndarray = A_MAX
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per segment of a (K, 7) path: peak path speed vs (1/s), path acceleration as (1/s^2), duration (s).
+
+    Path speed/acceleration are in units of the segment's parameter s in [0, 1].
+    """
+    d = np.abs(np.diff(path, axis=0))  # (K-1, 7) rad
+    with np.errstate(divide="ignore"):
+        vs = np.min(np.where(d > 0, SAFETY * v_max / d, np.inf), axis=1)
+        acc = np.min(np.where(d > 0, SAFETY * a_max / d, np.inf), axis=1)
+    tri = np.sqrt(acc) < vs  # peak speed of a triangle profile sqrt(acc) (reached at s = 1/2) is below vs
+    vs = np.where(tri, np.sqrt(acc), vs)
+    duration = np.where(tri, 2.0 / np.sqrt(acc), 1.0 / vs + vs / acc)
+    return vs, acc, duration
+
+
+def _s_of_t(tau: np.ndarray, vs: np.ndarray, acc: np.ndarray, duration: np.ndarray) -> np.ndarray:
+    """Trapezoid position s(tau) in [0, 1] for per-sample profile parameters."""
+    ta = vs / acc  # acceleration phase length
+    s_acc = 0.5 * acc * tau**2
+    s_cruise = 0.5 * vs * ta + vs * (tau - ta)
+    rem = np.maximum(duration - tau, 0.0)
+    s_dec = 1.0 - 0.5 * acc * rem**2
+    s = np.where(tau < ta, s_acc, np.where(tau <= duration - ta, s_cruise, s_dec))
+    return np.clip(s, 0.0, 1.0)
+
+
+def time_parameterize(
+    path: np.ndarray,
+    v_max: np.ndarray = V_MAX,
+    a_max: np.ndarray = A_MAX,
+    dt: float = 0.01,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(K, 7) rad waypoints -> dense trajectory q (T, 7) rad and times t (T,) s from 0.
+
+    Samples are at most `dt` s apart, every waypoint is a sample (the arm stops there),
+    the first and last samples are at rest, and no joint exceeds `v_max` (rad/s) or
+    `a_max` (rad/s^2). A single waypoint gives q (1, 7), t = [0].
+    """
+    path = np.atleast_2d(np.asarray(path, dtype=float))
+    if path.ndim != 2 or path.shape[1] != 7 or len(path) == 0:
+        raise ValueError(f"path must be (K, 7) with K >= 1, got {path.shape}")
+    if dt <= 0:
+        raise ValueError(f"dt must be > 0 s, got {dt}")
+    v_max = np.broadcast_to(np.asarray(v_max, dtype=float), (7,))
+    a_max = np.broadcast_to(np.asarray(a_max, dtype=float), (7,))
+    path = _dedupe(path)
+    if len(path) == 1:
+        return path.copy(), np.zeros(1)
+    vs, acc, duration = segment_profiles(path, v_max, a_max)
+    steps = np.maximum(1, np.ceil(duration / dt - 1e-9).astype(int))  # samples per segment, end excluded
+    seg = np.repeat(np.arange(len(duration)), steps)
+    first = np.concatenate([[0], np.cumsum(steps)[:-1]])
+    k = np.arange(len(seg)) - first[seg]
+    tau = k * (duration / steps)[seg]  # local time, uniform grid in each segment
+    s = _s_of_t(tau, vs[seg], acc[seg], duration[seg])
+    q = path[seg] + s[:, None] * (path[seg + 1] - path[seg])
+    start = np.concatenate([[0.0], np.cumsum(duration)[:-1]])
+    t = start[seg] + tau
+    q = np.vstack([q, path[-1]])
+    t = np.append(t, duration.sum())
+    return q, t
+
+
+def trajectory_duration(path: np.ndarray, v_max: np.ndarray = V_MAX, a_max: np.ndarray = A_MAX) -> float:
+    """Total time (s) `time_parameterize` takes for a (K, 7) path, without sampling it."""
+    path = _dedupe(np.atleast_2d(np.asarray(path, dtype=float)))
+    if len(path) < 2:
+        return 0.0
+    return float(segment_profiles(path, v_max, a_max)[2].sum())
+
+
+def finite_difference_limits(q: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Largest |velocity| (7,) rad/s and |acceleration| (7,) rad/s^2 of a sampled trajectory by divided differences.
+
+    The acceleration includes the rest conditions at both ends (v = 0 before the first and after the last sample).
+    """
+    q, t = np.asarray(q, float), np.asarray(t, float)
+    if len(q) < 2:
+        return np.zeros(7), np.zeros(7)
+    h = np.diff(t)
+    v = np.diff(q, axis=0) / h[:, None]
+    mid = 0.5 * (t[1:] + t[:-1])
+    a = np.diff(v, axis=0) / np.diff(mid)[:, None] if len(v) > 1 else np.zeros((0, 7))
+    # Start and end at rest: the first/last averaged velocity must be reachable from 0 within a_max.
+    a_ends = np.vstack([v[0] / (h[0] / 2), v[-1] / (h[-1] / 2)])
+    return np.abs(v).max(axis=0), np.abs(np.vstack([a, a_ends])).max(axis=0)

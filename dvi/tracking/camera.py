@@ -1,0 +1,188 @@
+"""A fixed RGB-D camera: pinhole (u, v, Z) features of the ball, with noise, rate and latency.
+
+Camera axes are OpenCV's (x right, y down, z forward); `pose` = world_T_camera (4x4).
+A feature is the ball centre's pixel (u, v) and the depth Z (m) of the centre along the
+optical axis (a detector reports the surface depth; adding the known ball radius along
+the ray gives the centre's depth, so the model works with the centre throughout).
+Noise: u and v get N(0, pixel_noise^2) px, Z gets N(0, (a + b Z^2)^2) m.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dvi.errors import InputError
+from dvi.tracking.flight import flight_of
+
+#: Depths (m) the camera measures: nearer or farther is a missing frame.
+MIN_DEPTH = 0.1
+MAX_DEPTH = 10.0
+
+#: Default pose: 3.2 m to the robot's right, looking across the throwing lane at (1.8, 0, 0.8).
+DEFAULT_EYE = (1.8, -3.2, 1.1)
+DEFAULT_LOOK_AT = (1.8, 0.0, 0.8)
+DEFAULT_INTRINSICS = (615.0, 615.0, 320.0, 240.0)  # fx, fy, cx, cy (px): a RealSense D435 colour stream
+DEFAULT_RESOLUTION = (640, 480)
+
+
+def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """world_T_camera (4, 4) of a camera at `eye` (m) whose optical axis points at `target` (m)."""
+    eye, target, up = (np.asarray(a, dtype=float) for a in (eye, target, up))
+    z = target - eye
+    if np.linalg.norm(z) < 1e-9:
+        raise InputError("camera eye and look-at point must differ")
+    z /= np.linalg.norm(z)
+    x = np.cross(z, up)
+    if np.linalg.norm(x) < 1e-9:
+        raise InputError("camera must not look straight up or down (its 'up' is the world z axis)")
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    pose = np.eye(4)
+    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = x, y, z, eye
+    return pose
+
+
+def default_camera_pose() -> np.ndarray:
+    return look_at(DEFAULT_EYE, DEFAULT_LOOK_AT)
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One camera frame: capture time and availability time (s), ball pixel (px) and depth (m).
+
+    `valid` is False when the ball was out of the image or depth range; u, v, depth are NaN then.
+    """
+
+    t_capture: float
+    t_available: float
+    u: float
+    v: float
+    depth: float
+    valid: bool
+
+    @property
+    def z(self) -> np.ndarray:
+        """The measurement vector (u, v, Z), (3,)."""
+        return np.array([self.u, self.v, self.depth])
+
+
+class Camera:
+    """Pinhole model of a scenarios file's camera."""
+
+    def __init__(self, pose, intrinsics, resolution, rate: float, latency: float, pixel_noise: float, depth_noise):
+        self.pose = np.asarray(pose, dtype=float).reshape(4, 4)
+        self.fx, self.fy, self.cx, self.cy = (float(a) for a in np.asarray(intrinsics, dtype=float).reshape(4))
+        self.width, self.height = (int(a) for a in np.asarray(resolution).reshape(2))
+        self.rate, self.latency = float(rate), float(latency)
+        self.pixel_noise = float(pixel_noise)
+        self.depth_a, self.depth_b = (float(a) for a in np.asarray(depth_noise, dtype=float).reshape(2))
+        values = [*self.pose.ravel(), self.fx, self.fy, self.cx, self.cy, self.rate, self.latency,
+                  self.pixel_noise, self.depth_a, self.depth_b]  # fmt: skip
+        if not np.all(np.isfinite(values)):
+            raise InputError("camera attributes must be finite")
+        if self.rate <= 0 or self.latency < 0 or self.pixel_noise < 0 or min(self.depth_a, self.depth_b) < 0:
+            raise InputError("camera_rate must be > 0 Hz; latency, pixel_noise and depth_noise must be >= 0")
+        if self.fx <= 0 or self.fy <= 0 or self.width <= 0 or self.height <= 0:
+            raise InputError("camera focal lengths and resolution must be > 0")
+        self.rot = self.pose[:3, :3]  # world_R_camera
+        self.origin = self.pose[:3, 3]
+        if not np.allclose(self.rot.T @ self.rot, np.eye(3), atol=1e-6):
+            raise InputError("camera_pose's rotation is not orthonormal")
+
+    @classmethod
+    def of(cls, scenarios) -> Camera:
+        s = scenarios
+        return cls(s.camera_pose, s.camera_intrinsics, s.camera_resolution, s.camera_rate, s.camera_latency,
+                   s.pixel_noise, s.depth_noise)  # fmt: skip
+
+    def to_camera(self, p: np.ndarray) -> np.ndarray:
+        """World points (..., 3) -> camera-frame points (..., 3), m."""
+        return (np.asarray(p, dtype=float) - self.origin) @ self.rot
+
+    def project(self, p: np.ndarray) -> np.ndarray:
+        """World points (..., 3) m -> features (..., 3): u, v (px), Z (m)."""
+        c = self.to_camera(p)
+        z = c[..., 2]
+        return np.stack([self.fx * c[..., 0] / z + self.cx, self.fy * c[..., 1] / z + self.cy, z], axis=-1)
+
+    def jacobian(self, p: np.ndarray) -> np.ndarray:
+        """d(u, v, Z)/d(world position) at one point (3,) -> (3, 3)."""
+        x, y, z = self.to_camera(p)
+        d = np.array([[self.fx / z, 0.0, -self.fx * x / z**2], [0.0, self.fy / z, -self.fy * y / z**2], [0, 0, 1.0]])
+        return d @ self.rot.T
+
+    def back_project(self, features: np.ndarray) -> np.ndarray:
+        """Features (..., 3) (u px, v px, Z m) -> world points (..., 3) m."""
+        f = np.asarray(features, dtype=float)
+        z = f[..., 2]
+        c = np.stack([(f[..., 0] - self.cx) * z / self.fx, (f[..., 1] - self.cy) * z / self.fy, z], axis=-1)
+        return c @ self.rot.T + self.origin
+
+    def depth_std(self, z) -> np.ndarray:
+        return self.depth_a + self.depth_b * np.asarray(z, dtype=float) ** 2
+
+    def noise_cov(self, z: float) -> np.ndarray:
+        """Measurement covariance R (3, 3) at depth z (m)."""
+        return np.diag([self.pixel_noise**2, self.pixel_noise**2, float(self.depth_std(z)) ** 2])
+
+    def visible(self, p: np.ndarray) -> np.ndarray:
+        """World points (..., 3) -> (...) bool: inside the image and the depth range."""
+        f = self.project(p)
+        return (
+            (f[..., 2] > MIN_DEPTH) & (f[..., 2] <= MAX_DEPTH)
+            & (f[..., 0] >= 0) & (f[..., 0] < self.width) & (f[..., 1] >= 0) & (f[..., 1] < self.height)
+        )  # fmt: skip
+
+
+def frame_times(scenarios, task: int) -> np.ndarray:
+    """Capture times (F,) s of task `task`: k / camera_rate for every k with t <= time_limit."""
+    limit = float(scenarios.time_limit[task])
+    rate = float(scenarios.camera_rate)
+    if not (np.isfinite(limit) and limit > 0):
+        raise InputError(f"task {task}: time_limit must be finite and > 0 s, got {limit}")
+    if not (np.isfinite(rate) and rate > 0):
+        raise InputError(f"camera_rate must be finite and > 0 Hz, got {rate}")
+    return np.arange(int(np.floor(limit * rate + 1e-9)) + 1) / rate
+
+
+def camera_frames(scenarios, task: int, outlier_rate: float = 0.0) -> list[Frame]:
+    """Every camera frame of flying task `task` from t = 0 to its time limit.
+
+    Noise is seeded by `scenarios.seed[task]` alone. With `outlier_rate` > 0 that fraction of the
+    valid frames is corrupted (depth from the background, or the detector locking onto
+    something 20-60 px away), drawn from a separate stream so the ordinary noise is unchanged.
+    """
+    if not 0.0 <= outlier_rate < 1.0:
+        raise InputError(f"outlier rate must be in [0, 1), got {outlier_rate}")
+    cam = Camera.of(scenarios)
+    times = frame_times(scenarios, task)
+    p, _ = flight_of(scenarios, task).state(times)
+    true = cam.project(p)
+    ok = cam.visible(p)
+    seed = int(scenarios.seed[task])
+    rng = np.random.default_rng(seed)
+    noise = rng.normal(size=(len(times), 3))
+    meas = true.copy()
+    meas[:, :2] += cam.pixel_noise * noise[:, :2]
+    meas[:, 2] += cam.depth_std(true[:, 2]) * noise[:, 2]
+    if outlier_rate > 0:
+        orng = np.random.default_rng(np.random.SeedSequence([seed, 1]))
+        bad = orng.random(len(times)) < outlier_rate
+        depth_bad = orng.random(len(times)) < 0.5
+        scale = orng.uniform(1.3, 2.0, len(times))
+        angle = orng.uniform(0, 2 * np.pi, len(times))
+        jump = orng.uniform(20, 60, len(times))
+        for j in np.flatnonzero(bad):
+            if depth_bad[j]:
+                meas[j, 2] = true[j, 2] * scale[j]
+            else:
+                meas[j, :2] += jump[j] * np.array([np.cos(angle[j]), np.sin(angle[j])])
+    frames = []
+    for j, t in enumerate(times):
+        if ok[j]:
+            frames.append(Frame(float(t), float(t + cam.latency), *map(float, meas[j]), True))
+        else:
+            frames.append(Frame(float(t), float(t + cam.latency), np.nan, np.nan, np.nan, False))
+    return frames

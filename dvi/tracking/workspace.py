@@ -1,0 +1,38 @@
+"""The region where the Panda can catch: a shell around the shoulder, above the floor.
+
+The catch point reaches ~0.855 m from the shoulder (joint 2, at z = 0.333 m); we keep 5 cm
+back from that edge, 0.25 m clear of the base column's axis, and above z = 0.05 m.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+SHOULDER = np.array([0.0, 0.0, 0.333])
+REACH = 0.80  # m from the shoulder
+COLUMN = 0.25  # m from the z axis the catch point keeps
+FLOOR = 0.05  # m, lowest ball centre that counts
+
+
+def in_reach(p: np.ndarray) -> np.ndarray:
+    """(..., 3) m -> (...) bool: inside the catch region."""
+    p = np.asarray(p, dtype=float)
+    return (
+        (np.linalg.norm(p - SHOULDER, axis=-1) <= REACH)
+        & (np.linalg.norm(p[..., :2], axis=-1) >= COLUMN)
+        & (p[..., 2] >= FLOOR)
+    )
+
+
+def crossing(times: np.ndarray, points: np.ndarray) -> tuple[float, float] | None:
+    """First entry and the following exit time (s) of a sampled path (T,), (T, 3) in the region.
+
+    None when the path never enters; the exit is the last sample inside the first stay.
+    """
+    inside = in_reach(points)
+    if not inside.any():
+        return None
+    j = int(np.argmax(inside))
+    out = np.flatnonzero(~inside[j:])
+    last = j + (int(out[0]) - 1 if out.size else len(inside) - 1 - j)
+    return float(times[j]), float(times[last])

@@ -1,0 +1,63 @@
+"""Time-parameterisation: limits by finite differences, rest at both ends, waypoints kept, dense sampling."""
+
+import numpy as np
+import pytest
+
+from dvi.planners.timing import finite_difference_limits, time_parameterize, trajectory_duration
+from dvi.world.limits import A_MAX, Q_READY, V_MAX
+
+
+def _random_path(seed: int, k: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    steps = rng.normal(scale=0.4, size=(k - 1, 7))
+    return Q_READY + np.vstack([np.zeros(7), np.cumsum(steps, axis=0)])
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_limits_hold_by_finite_differences(seed):
+    path = _random_path(seed, 6)
+    q, t = time_parameterize(path)
+    v, a = finite_difference_limits(q, t)
+    assert np.all(v <= V_MAX + 1e-9)
+    assert np.all(a <= A_MAX + 1e-6)
+    # Time-optimal per segment: the limiting joint actually gets close to a limit.
+    assert np.max(a / A_MAX) > 0.9
+
+
+def test_dense_sampling_rest_and_waypoints():
+    path = _random_path(7, 4)
+    q, t = time_parameterize(path, dt=0.01)
+    assert t[0] == 0.0 and np.all(np.diff(t) > 0) and np.all(np.diff(t) <= 0.01 + 1e-12)
+    np.testing.assert_allclose(q[0], path[0])
+    np.testing.assert_allclose(q[-1], path[-1])
+    for w in path:  # the arm stops exactly at every corner
+        assert np.min(np.abs(q - w).max(axis=1)) < 1e-12
+    assert t[-1] == pytest.approx(trajectory_duration(path))
+    # Samples stay on the straight segments: each lies on the segment between two waypoints.
+    for qi in q[::7]:
+        ok = False
+        for a, b in zip(path[:-1], path[1:]):
+            d = b - a
+            s = np.clip(np.dot(qi - a, d) / np.dot(d, d), 0, 1)
+            ok |= np.linalg.norm(a + s * d - qi) < 1e-9
+        assert ok
+
+
+def test_short_and_long_segment_durations():
+    # A long move on joint 1 is speed-limited (trapezoid): duration = L/v + v/a.
+    path = np.vstack([Q_READY, Q_READY + np.array([2.0, 0, 0, 0, 0, 0, 0])])
+    v, a = 2.175 * 0.999, 15.0 * 0.999
+    assert trajectory_duration(path) == pytest.approx(2.0 / v + v / a)
+    # A short one never reaches top speed (triangle): duration = 2 sqrt(L/a).
+    path = np.vstack([Q_READY, Q_READY + np.array([0, 0.1, 0, 0, 0, 0, 0])])
+    assert trajectory_duration(path) == pytest.approx(2 * np.sqrt(0.1 / (7.5 * 0.999)))
+
+
+def test_single_waypoint_and_duplicates():
+    q, t = time_parameterize(Q_READY[None])
+    assert q.shape == (1, 7) and t.tolist() == [0.0]
+    q, t = time_parameterize(np.vstack([Q_READY, Q_READY, Q_READY + 0.1, Q_READY + 0.1]))
+    v, a = finite_difference_limits(q, t)
+    assert np.all(v <= V_MAX) and np.all(a <= A_MAX + 1e-6)
+    with pytest.raises(ValueError, match="path must be"):
+        time_parameterize(np.zeros((3, 6)))

@@ -1,0 +1,46 @@
+import numpy as np
+
+from dvi.world.checker import CollisionChecker, interpolate
+from dvi.world.kinematics import catch_point
+from dvi.world.limits import Q_READY, sample_uniform
+
+
+def test_configs_free_matches_exact_checks(world, rng):
+    centres = np.array([[0.4, 0.0, 0.5], [0.0, 0.4, 0.6]])
+    radii = np.array([0.1, 0.08])
+    checker = CollisionChecker(centres, radii, self_collision=False, world=world)
+    qs = sample_uniform(rng, 300)
+    free = checker.configs_free(qs)
+    for q, f in zip(qs, free):
+        world.set_q(q)
+        exact = all(world.sphere_distance(c, r) >= 0 for c, r in zip(centres, radii))
+        assert f == exact
+    assert 0 < free.sum() < len(qs)
+
+
+def test_obstacle_on_catch_point_blocks_ready_pose(world):
+    p = catch_point(Q_READY[None])[0]
+    assert not CollisionChecker(p[None], np.array([0.05]), world=world).config_free(Q_READY)
+    assert CollisionChecker(np.array([[2.0, 2.0, 2.0]]), np.array([0.05]), world=world).config_free(Q_READY)
+
+
+def test_limits_are_enforced(world):
+    q = Q_READY.copy()
+    q[3] = 0.0
+    assert not CollisionChecker(np.zeros((0, 3)), np.zeros(0), world=world).config_free(q)
+
+
+def test_interpolate_steps_are_small():
+    path = interpolate(np.zeros(7), np.full(7, 0.5), 0.01)
+    assert np.abs(np.diff(path, axis=0)).max() <= 0.01 + 1e-12
+    assert np.allclose(path[0], 0) and np.allclose(path[-1], 0.5)
+
+
+def test_segment_through_obstacle_is_blocked(world):
+    a, b = Q_READY.copy(), Q_READY.copy()
+    a[0], b[0] = -1.0, 1.0
+    mid = catch_point(Q_READY[None])[0]
+    checker = CollisionChecker(mid[None], np.array([0.05]), world=world)
+    assert checker.config_free(a) and checker.config_free(b)
+    assert not checker.segment_free(a, b)
+    assert checker.first_blocked_segment(np.stack([a, a, b])) == 1
