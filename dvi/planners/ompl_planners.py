@@ -31,7 +31,7 @@ import numpy as np
 
 from dvi.errors import InputError
 from dvi.planners.base import Goal, Obstacles, PlanResult
-from dvi.world.checker import CollisionChecker
+from dvi.world.checker import CollisionChecker, interpolate
 from dvi.world.kinematics import catch_point, solve_ik
 from dvi.world.limits import Q_MAX, Q_MIN, sample_uniform
 from dvi.world.panda import PandaWorld
@@ -99,6 +99,33 @@ class OmplOptions:
             raise InputError(f"ik_seeds and max_goals must be >= 1, got {self.ik_seeds}, {self.max_goals}")
 
 
+def _bisection_order(n: int) -> np.ndarray:
+    """Indices 0..n-1 coarse to fine (midpoint first, then quarter points, ...), so a blocked motion is found early."""
+    order, seen, step = [], np.zeros(n, dtype=bool), 1
+    while len(order) < n:
+        step *= 2
+        for k in range(1, step, 2):
+            i = min(n - 1, (k * n) // step)
+            if not seen[i]:
+                seen[i] = True
+                order.append(i)
+        if step > 2 * n:
+            order.extend(np.flatnonzero(~seen).tolist())
+            break
+    return np.array(order, dtype=int)
+
+
+def motion_free(checker: CollisionChecker, q0: np.ndarray, q1: np.ndarray, resolution: float, chunk: int = 16) -> bool:
+    """Same answer as checker.segment_free(q0, q1, resolution), but checked coarse to fine in chunks, stopping
+    at the first blocked configuration (exact mesh checks cost ~0.3 ms each, so early exit pays)."""
+    q = interpolate(q0, q1, resolution)[1:]  # q0 is a tree vertex, already valid
+    q = q[_bisection_order(len(q))]
+    for k in range(0, len(q), chunk):
+        if not checker.configs_free(q[k : k + chunk]).all():
+            return False
+    return True
+
+
 def _set(state, q: np.ndarray):
     for i in range(7):
         state[i] = float(q[i])
@@ -115,7 +142,8 @@ class OmplPlanner:
     def __init__(self, options: OmplOptions = OmplOptions(), world: PandaWorld | None = None) -> None:
         self.options = options
         self.name = options.algorithm
-        self._world = world  # one pybullet client reused by every call's checker
+        # One pybullet client reused by every call's checker, made here so plan_ms excludes loading meshes.
+        self._world = world or PandaWorld()
         _seed_ompl_once(options.seed)
 
     def goal_configurations(
@@ -179,8 +207,6 @@ class OmplPlanner:
         def fail(reason: str, expansions: int = 0) -> PlanResult:
             return PlanResult.failure(q_start, ms(), reason, expansions=expansions, timings=timings)
 
-        if self._world is None:
-            self._world = PandaWorld()
         checker = CollisionChecker(obstacles.centres, obstacles.radii, margin=o.margin, world=self._world)
         if not checker.config_free(q_start):
             return fail("start configuration is not collision-free")
@@ -206,9 +232,9 @@ class OmplPlanner:
         resolution = o.resolution
 
         class SegmentValidator(ob.MotionValidator):
-            # One vectorised segment check instead of OMPL's per-state Python callbacks.
+            # Vectorised chunks instead of OMPL's one Python callback per state.
             def checkMotion(self, a, b) -> bool:
-                return bool(checker.segment_free(_get(a), _get(b), resolution))
+                return motion_free(checker, _get(a), _get(b), resolution)
 
         validator = SegmentValidator(si)
         si.setMotionValidator(validator)
@@ -247,7 +273,13 @@ class OmplPlanner:
         mark = ms()
         remaining = min(o.simplify_max_s, o.time_budget_s - (time.perf_counter() - t0))
         if o.simplify and remaining > 0 and len(raw) > 2:
-            og.PathSimplifier(si, goal_states).simplify(path, remaining)
+            # Vertex reduction only: OMPL's full simplify() adds B-spline vertices, and every waypoint is a
+            # stop for the rest-to-rest time-parameterisation, so more vertices mean a slower trajectory.
+            simplifier = og.PathSimplifier(si, goal_states)
+            deadline = time.perf_counter() + remaining
+            while time.perf_counter() < deadline and path.getStateCount() > 2:
+                if not simplifier.reduceVertices(path, 0, 0, 0.33):
+                    break
             waypoints = np.array([_get(s) for s in path.getStates()])
         timings["simplify"] = ms() - mark
 

@@ -1,0 +1,90 @@
+# dvi: the whole study as a DAG. Every target is named after the file it makes, so an
+# edit re-runs only what depends on it. `make all` = quick preset (2-core laptop,
+# <= 15 min); `make paper` = the paper's scale (200k samples, every method).
+
+PYTHON ?= python3
+VENV   := .venv
+DVI    := $(VENV)/bin/dvi
+PY     := $(VENV)/bin/python
+export DVI_NO_PROGRESS ?= 0
+
+# ---- quick preset (override on the command line, e.g. make all SAMPLES=50000)
+SAMPLES  ?= 20000
+EPOCHS   ?= 30
+TASKS    ?= 40
+METHODS  ?= dvae,vae,ambient,rrtconnect,rrt
+WORKERS  ?= 2
+SEED     ?= 11
+EVAL_SEED ?= 2026
+
+D := data
+A := artifacts
+
+.PHONY: all paper test bench clean distclean venv
+
+all: $(A)/report/report.md $(A)/tracks.h5 $(A)/plan.h5
+
+venv: $(VENV)/.ready
+$(VENV)/.ready: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install -q --upgrade pip
+	$(VENV)/bin/pip install -q torch==2.13.0
+	$(VENV)/bin/pip install -q -e '.[test]'
+	touch $@
+
+$(D)/samples.h5: $(VENV)/.ready
+	$(DVI) collect --samples $(SAMPLES) --seed $(SEED) --out $@ --force
+
+$(A)/dvae.h5: $(D)/samples.h5
+	$(DVI) train --samples $< --out $@ --model dvae --latent-dim 2 --epochs $(EPOCHS) --seed $(SEED) --force
+
+$(A)/vae.h5: $(D)/samples.h5
+	$(DVI) train --samples $< --out $@ --model vae --latent-dim 2 --epochs $(EPOCHS) --seed $(SEED) --force
+
+$(A)/embedding.h5: $(A)/dvae.h5 $(D)/samples.h5
+	$(DVI) embed --model $< --samples $(D)/samples.h5 --out $@ --force
+
+$(A)/embedding-vae.h5: $(A)/vae.h5 $(D)/samples.h5
+	$(DVI) embed --model $< --samples $(D)/samples.h5 --out $@ --force
+
+$(A)/graph.h5: $(A)/embedding.h5
+	$(DVI) build-graph --embedding $< --out $@ --force
+
+$(A)/graph-vae.h5: $(A)/embedding-vae.h5
+	$(DVI) build-graph --embedding $< --out $@ --force
+
+$(A)/graph-ambient.h5: $(A)/embedding.h5
+	$(DVI) build-graph --embedding $< --space ambient --out $@ --force
+
+$(D)/scenarios-eval.h5: $(VENV)/.ready
+	$(DVI) scenarios --kind mixed --count $(TASKS) --seed $(EVAL_SEED) --out $@ --force
+
+$(A)/tracks.h5: $(D)/scenarios-eval.h5
+	$(DVI) track --scenarios $< --out $@ --force
+
+$(A)/plan.h5: $(A)/graph.h5 $(D)/scenarios-eval.h5
+	$(DVI) plan --graph $< --scenarios $(D)/scenarios-eval.h5 --out $@ --force
+
+$(A)/evaluation.h5: $(A)/graph.h5 $(A)/graph-vae.h5 $(A)/graph-ambient.h5 $(D)/scenarios-eval.h5
+	$(DVI) evaluate --graph $< --graphs $(A) --scenarios $(D)/scenarios-eval.h5 --methods $(METHODS) \
+		--workers $(WORKERS) --out $@ --force
+
+$(A)/report/report.md: $(A)/evaluation.h5
+	$(DVI) evaluate --report-only $< --report $(A)/report
+
+# ---- the paper's scale: 200k samples, every method and ablation, >= 200 tasks of each kind
+paper:
+	$(MAKE) all SAMPLES=200000 EPOCHS=60 TASKS=400 D=data/paper A=artifacts/paper \
+		METHODS=dvae,vae,ambient,dvae-1,dvae-3,dvae-4,rrt,rrtstar,rrtconnect,bitstar,dvae+ols,dvae+poly,dvae+bspline,dvae+oracle
+
+test: $(VENV)/.ready
+	$(PY) -m pytest
+
+bench: $(VENV)/.ready
+	$(PY) benchmarks/collect.py
+
+clean:
+	rm -rf $(D) $(A)
+
+distclean: clean
+	rm -rf $(VENV)
