@@ -1,11 +1,12 @@
 """A conservative sphere model of the Panda, for fast vectorised distance bounds.
 
-Each link's convex hull lies inside a cylinder around its principal axis (radius
-rho = the largest distance of a hull vertex from the axis, spanning the vertices'
-axial extent). Spheres of radius sqrt(rho^2 + (h/2)^2) + margin placed every h
-along that axis cover the whole cylinder, so the union of spheres contains the hull:
-a sphere-model distance is a lower bound of the mesh distance, and "free" by spheres
-means free by meshes.
+Each link's convex hull is cut into slabs of width h across its principal axis. The
+part of a convex hull inside a slab is a convex polytope whose vertices are hull
+vertices inside the slab or crossings of hull edges with the slab's two planes; the
+sphere centred on the axis in the middle of the slab, with radius the largest
+distance to those points (+ a margin), contains that polytope. So the union of the
+spheres contains the hull: a sphere-model distance is a lower bound of the mesh
+distance, and "free" by spheres means free by meshes.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 from dvi.world.kinematics import link_frames
 from dvi.world.meshes import COLLISION_LINKS, link_hull
 
-SPACING = 0.05  # m between sphere centres along a link's axis
+SPACING = 0.04  # m, slab width along a link's axis (one sphere a slab)
 MARGIN = 0.002  # m added to every radius, above pybullet's hull margin
 
 
@@ -49,21 +50,28 @@ class SphereModel:
         return (d - self.radius[None, :, None]).min(axis=1) - np.asarray(radii)[None, :]
 
 
-def _link_spheres(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _link_spheres(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     mean = vertices.mean(axis=0)
     _, _, vt = np.linalg.svd(vertices - mean, full_matrices=False)
     axis = vt[0]
     s = (vertices - mean) @ axis
-    rho = np.linalg.norm((vertices - mean) - s[:, None] * axis, axis=1).max()
-    count = max(1, int(np.ceil((s.max() - s.min()) / SPACING)) + 1)
-    if count == 1:
-        ts = np.array([(s.max() + s.min()) / 2])
-        half = (s.max() - s.min()) / 2
-    else:
-        ts = np.linspace(s.min(), s.max(), count)
-        half = (ts[1] - ts[0]) / 2
-    radius = np.sqrt(rho**2 + half**2) + MARGIN
-    return mean + ts[:, None] * axis, np.full(count, radius)
+    count = max(1, int(np.ceil((s.max() - s.min()) / SPACING)))
+    bounds = np.linspace(s.min(), s.max(), count + 1)
+    edges = np.unique(np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]), axis=1), axis=0)
+    ea, eb = vertices[edges[:, 0]], vertices[edges[:, 1]]
+    sa, sb = s[edges[:, 0]], s[edges[:, 1]]
+    centres, radii = [], []
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        pts = [vertices[(s >= lo) & (s <= hi)]]
+        for plane in (lo, hi):  # crossings of hull edges with the slab's planes
+            cross = (np.minimum(sa, sb) <= plane) & (np.maximum(sa, sb) >= plane) & (sa != sb)
+            w = (plane - sa[cross]) / (sb[cross] - sa[cross])
+            pts.append(ea[cross] + w[:, None] * (eb[cross] - ea[cross]))
+        pts = np.concatenate(pts)
+        centre = mean + (lo + hi) / 2 * axis
+        centres.append(centre)
+        radii.append(np.linalg.norm(pts - centre, axis=1).max() + MARGIN)
+    return np.array(centres), np.array(radii)
 
 
 @functools.cache
@@ -71,7 +79,7 @@ def panda_spheres() -> SphereModel:
     """The sphere model of every collision link of the Panda (fingers open)."""
     links, centres, radii = [], [], []
     for link in COLLISION_LINKS:
-        c, r = _link_spheres(link_hull(link)[0])
+        c, r = _link_spheres(*link_hull(link))
         links.append(np.full(len(r), link))
         centres.append(c)
         radii.append(r)

@@ -16,6 +16,7 @@ def test_ready_pose_is_free_and_folded_pose_is_not(world):
 
 def test_self_collision_pairs_skip_adjacent_links():
     assert (0, 1) not in SELF_COLLISION_PAIRS and (8, 9) not in SELF_COLLISION_PAIRS
+    assert (2, 4) not in SELF_COLLISION_PAIRS  # never in collision (measured)
     assert (-1, 8) in SELF_COLLISION_PAIRS and (4, 6) in SELF_COLLISION_PAIRS
 
 
@@ -40,3 +41,14 @@ def test_fcl_gjk_agrees_with_pybullet(world, rng):
 
 def test_fcl_without_obstacles_is_infinite():
     assert FclRobot().distance(Q_READY, np.zeros((0, 3)), np.zeros(0)) == float("inf")
+
+
+def test_pairs_left_out_never_collide(world):
+    """Re-measure the 'never in collision' rule on configurations it was not derived from."""
+    from dvi.world.panda import NEVER_COLLIDING_PAIRS
+
+    assert len(SELF_COLLISION_PAIRS) == 22
+    rng = np.random.default_rng(99)
+    for q in sample_uniform(rng, 1500, margin=0.0):
+        world.set_q(q)
+        assert not world.self_collision_pairs(NEVER_COLLIDING_PAIRS)
