@@ -441,3 +441,82 @@ def artifact_summary(path: str | Path) -> dict[str, Any]:
 
         f.visititems(visit)
     return {"schema": str(schema), "attrs": attrs, "datasets": datasets}
+
+
+# --------------------------------------------------------------------------- graph (dvi.graph/1)
+
+
+@dataclass(frozen=True)
+class Graph:
+    """Latent graph over N samples, CSR with E directed edges (both directions of each neighbour pair).
+
+    `indptr` (N+1,) int64, `indices` (E,) int32, `weights` (E,) float32 distance in the graph's space,
+    `joint_length` (E,) float32 joint-space length (rad, L2); node data: `x` (N, D) coordinates in the
+    graph's space, `q` (N, 7) rad, `ee` (N, 3) m catch point, `collision` (N,) training flag.
+    `space` is "latent" or "ambient"; paths name the embedding, samples and model it was built from.
+    """
+
+    indptr: np.ndarray
+    indices: np.ndarray
+    weights: np.ndarray
+    joint_length: np.ndarray
+    x: np.ndarray
+    q: np.ndarray
+    ee: np.ndarray
+    collision: np.ndarray
+    space: str = "latent"
+    k: int = 12
+    embedding: str = ""
+    samples: str = ""
+    model: str = ""
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.indptr) - 1
+
+    @property
+    def n_edges(self) -> int:
+        return len(self.indices)
+
+
+_GRAPH_NODE_DATA = ("x", "q", "ee", "collision")
+
+
+def write_graph(path, graph: Graph, config: Any = None, inputs=None, force: bool = False) -> None:
+    with write_h5(path, GRAPH, config, inputs, force) as f:
+        put(f, "indptr", np.asarray(graph.indptr, dtype=np.int64))
+        put(f, "indices", np.asarray(graph.indices, dtype=np.int32))
+        put(f, "weights", np.asarray(graph.weights, dtype=np.float32))
+        put(f, "joint_length", np.asarray(graph.joint_length, dtype=np.float32))
+        nodes = f.create_group("nodes")
+        for name in _GRAPH_NODE_DATA:
+            put(nodes, name, np.asarray(getattr(graph, name), dtype=np.float32))
+        for name in ("space", "embedding", "samples", "model"):
+            f.attrs[name] = str(getattr(graph, name))
+        f.attrs["k"] = int(graph.k)
+        f.attrs["n_nodes"] = graph.n_nodes
+        f.attrs["n_edges"] = graph.n_edges
+        f.attrs["latent_dim"] = int(np.asarray(graph.x).shape[1])
+
+
+def read_graph(path, check_stale: bool = True) -> Graph:
+    with open_h5(path, GRAPH, check_stale=check_stale) as f:
+        for name in ("joint_length", *(f"nodes/{n}" for n in _GRAPH_NODE_DATA)):
+            if name not in f:
+                raise ArtifactError(f"{path} ({GRAPH}) lacks the dataset {name!r}")
+        g = Graph(
+            indptr=f["indptr"][()].astype(np.int64),
+            indices=f["indices"][()].astype(np.int32),
+            weights=f["weights"][()],
+            joint_length=f["joint_length"][()],
+            **{name: f[f"nodes/{name}"][()] for name in _GRAPH_NODE_DATA},
+            space=str(f.attrs.get("space", "latent")),
+            k=int(f.attrs.get("k", 0)),
+            embedding=str(f.attrs.get("embedding", "")),
+            samples=str(f.attrs.get("samples", "")),
+            model=str(f.attrs.get("model", "")),
+        )
+    n = g.n_nodes
+    if g.indptr[-1] != g.n_edges or len(g.weights) != g.n_edges or any(len(getattr(g, a)) != n for a in _GRAPH_NODE_DATA):
+        raise ArtifactError(f"{path}: inconsistent graph layout ({n} nodes, {g.n_edges} edges)")
+    return g

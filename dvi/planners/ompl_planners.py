@@ -4,9 +4,12 @@ The baselines search the 7-D joint space (datasheet limits Q_MIN..Q_MAX) with th
 mesh `CollisionChecker` of the obstacles as they are at the call, inflated by `margin`.
 The 3-D catch-point goal becomes a set of goal configurations by batched IK (several seeds,
 kept when within `Goal.tolerance` and collision-free), handed to OMPL as one `GoalStates`.
-Motions are validated by a custom `MotionValidator` that runs `CollisionChecker.segment_free`
-(vectorised, no joint moves more than `resolution` rad a step). Only exact solutions count;
+Motions are validated by a custom `MotionValidator` (`motion_free`): the same configurations as
+`CollisionChecker.segment_free` (no joint moves more than `resolution` rad a step), checked
+vectorised in chunks, coarse to fine, stopping at the first blocked one. Only exact solutions count;
 the final path is re-validated and time-parameterised by `dvi.planners.timing`.
+`PlanResult.timings` (ms): ik (checker setup + goal IK), solve (OMPL setup + search),
+simplify, validate, timing. `expansions`: tree vertices (RRT family) or iterations (BIT*).
 
 Determinism: OMPL has one process-wide seed, settable only before its first RNG exists
 (every planner and sampler draws its own seed from it when built). The first `OmplPlanner`
@@ -19,7 +22,8 @@ generator seeded by `options.seed` anew every call, so the goal set depends only
 nanobind "leaked instances" warnings at exit: the binding does not expose
 `nanobind::set_leak_warnings`, so they cannot be switched off; they appear only when OMPL
 objects outlive the interpreter. Every OMPL object here is local to one `plan()` call and
-freed before it returns, so this module leaves none behind.
+freed before it returns, so this module leaves none behind (BIT*'s PlannerData would keep its
+SpaceInformation alive, so BIT* reports `numIterations()` instead).
 """
 
 from __future__ import annotations
@@ -60,9 +64,13 @@ def _seed_ompl_once(seed: int) -> None:
 class OmplOptions:
     """Options of an OMPL baseline.
 
-    algorithm: one of ALGORITHMS. time_budget_s: wall-clock cap (s) of the whole call, IK and
-    simplification included; 0.5 s suits replanning (RRT* and BIT* are anytime planners and use
-    all of it unless `stop_at_first`). range: extension step (rad, L2 in joint space), 0 = OMPL's
+    algorithm: one of ALGORITHMS. time_budget_s: wall-clock budget (s) of IK + search +
+    simplification: the search gets what IK left, simplification what the search left (at most
+    simplify_max_s); the final re-validation and time-parameterisation come on top (typically
+    30-100 ms). 0.5 s suits replanning. RRT* and BIT* are anytime planners and use all of it
+    (BIT* stops early once its path is provably optimal) unless `stop_at_first`, which sets an
+    infinite cost threshold so they return their first exact solution.
+    range: extension step (rad, L2 in joint space), 0 = OMPL's
     default (0.2 x space extent); rrt/rrtstar/rrtconnect only. goal_bias: probability of sampling
     the goal (rrt/rrtstar). margin: clearance (m) kept from every obstacle. resolution: largest
     joint step (rad) when checking a motion. simplify: shortcut the path with OMPL's
@@ -189,6 +197,31 @@ class OmplPlanner:
             pl.setRange(o.range)
         return pl
 
+    @staticmethod
+    def _simplify(simplifier, path, budget_s: float) -> np.ndarray:
+        """Shortcut `path` in place for up to budget_s s; return the snapshot with the shortest trajectory.
+
+        Vertex reduction only (then subdivide and reduce again, pulling corners in): OMPL's full
+        simplify() adds B-spline vertices, and every waypoint is a stop for the rest-to-rest
+        time-parameterisation, so extra vertices slow the trajectory down.
+        """
+        from dvi.planners.timing import segment_profiles
+
+        deadline = time.perf_counter() + budget_s
+        best = np.array([_get(s) for s in path.getStates()])
+        best_s = segment_profiles(best)[2].sum()
+        for _ in range(4):
+            while time.perf_counter() < deadline and path.getStateCount() > 2:
+                if not simplifier.reduceVertices(path, 0, 0, 1.0):
+                    break
+            snap = np.array([_get(s) for s in path.getStates()])
+            if (dur := segment_profiles(snap)[2].sum()) < best_s:
+                best, best_s = snap, dur
+            if time.perf_counter() >= deadline or path.getStateCount() <= 2:
+                break
+            path.subdivide()
+        return best
+
     def plan(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles) -> PlanResult:
         """Plan from q_start (7,) rad to a configuration whose catch point is within goal.tolerance of goal.point."""
         from ompl import base as ob
@@ -213,8 +246,9 @@ class OmplPlanner:
 
         # Goal configurations; the start itself when it already reaches the goal.
         if np.linalg.norm(catch_point(q_start[None])[0] - goal.point) <= goal.tolerance:
+            mark = ms()
             q_dense, t_dense = time_parameterize(q_start[None])
-            timings["timing"] = ms()
+            timings["timing"] = ms() - mark
             return PlanResult(True, q_dense, t_dense, ms(), 0, "", timings)
         goals = self.goal_configurations(q_start, goal, checker)
         timings["ik"] = ms()
@@ -261,9 +295,13 @@ class OmplPlanner:
             return fail("time budget spent on IK")
         status = planner.solve(remaining)
         timings["solve"] = ms() - timings["ik"]
-        data = ob.PlannerData(si)
-        planner.getPlannerData(data)
-        expansions = int(data.numVertices())
+        if o.algorithm == "bitstar":
+            # BIT*'s PlannerData keeps its SpaceInformation alive past the call (a nanobind leak at exit).
+            expansions = int(planner.numIterations())
+        else:
+            data = ob.PlannerData(si)
+            planner.getPlannerData(data)
+            expansions = int(data.numVertices())  # tree vertices
         if status.getStatus() != ob.PlannerStatus.PlannerStatusType.EXACT_SOLUTION or not pdef.hasExactSolution():
             return fail(f"no exact solution within {o.time_budget_s:g} s ({status.asString()})", expansions)
 
@@ -273,14 +311,7 @@ class OmplPlanner:
         mark = ms()
         remaining = min(o.simplify_max_s, o.time_budget_s - (time.perf_counter() - t0))
         if o.simplify and remaining > 0 and len(raw) > 2:
-            # Vertex reduction only: OMPL's full simplify() adds B-spline vertices, and every waypoint is a
-            # stop for the rest-to-rest time-parameterisation, so more vertices mean a slower trajectory.
-            simplifier = og.PathSimplifier(si, goal_states)
-            deadline = time.perf_counter() + remaining
-            while time.perf_counter() < deadline and path.getStateCount() > 2:
-                if not simplifier.reduceVertices(path, 0, 0, 0.33):
-                    break
-            waypoints = np.array([_get(s) for s in path.getStates()])
+            waypoints = self._simplify(og.PathSimplifier(si, goal_states), path, remaining)
         timings["simplify"] = ms() - mark
 
         # Never return a colliding path, and the end must reach the goal.

@@ -19,11 +19,16 @@ from dvi.tracking.flight import flight_of
 #: Depths (m) the camera measures: nearer or farther is a missing frame.
 MIN_DEPTH = 0.1
 MAX_DEPTH = 10.0
+#: Smallest noise (px, m) the filters assume, so a noise-free camera still gives an invertible R.
+PIXEL_FLOOR = 1e-3
+DEPTH_FLOOR = 1e-5
 
-#: Default pose: 3.2 m to the robot's right, looking across the throwing lane at (1.8, 0, 0.8).
-DEFAULT_EYE = (1.8, -3.2, 1.1)
-DEFAULT_LOOK_AT = (1.8, 0.0, 0.8)
-DEFAULT_INTRINSICS = (615.0, 615.0, 320.0, 240.0)  # fx, fy, cx, cy (px): a RealSense D435 colour stream
+#: Default pose: 2.6 m to the robot's right (2.9 m from the workspace centre), looking across
+#: the throwing lane at (1.6, 0, 0.8): it sees the catch region and ~93% of the default throws' frames.
+DEFAULT_EYE = (1.6, -2.6, 1.2)
+DEFAULT_LOOK_AT = (1.6, 0.0, 0.8)
+#: fx, fy, cx, cy (px): a RealSense D435 depth stream at 640x480 (~80 x 64 degree field of view).
+DEFAULT_INTRINSICS = (385.0, 385.0, 320.0, 240.0)
 DEFAULT_RESOLUTION = (640, 480)
 
 
@@ -124,8 +129,9 @@ class Camera:
         return self.depth_a + self.depth_b * np.asarray(z, dtype=float) ** 2
 
     def noise_cov(self, z: float) -> np.ndarray:
-        """Measurement covariance R (3, 3) at depth z (m)."""
-        return np.diag([self.pixel_noise**2, self.pixel_noise**2, float(self.depth_std(z)) ** 2])
+        """Measurement covariance R (3, 3) at depth z (m); floored (1e-3 px, 1e-5 m) so it stays invertible."""
+        px = max(self.pixel_noise, PIXEL_FLOOR) ** 2
+        return np.diag([px, px, max(float(self.depth_std(z)), DEPTH_FLOOR) ** 2])
 
     def visible(self, p: np.ndarray) -> np.ndarray:
         """World points (..., 3) -> (...) bool: inside the image and the depth range."""

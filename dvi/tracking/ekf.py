@@ -6,8 +6,8 @@ follow `filterpy.kalman.ExtendedKalmanFilter` (x, P, F, H, Q, R, y, S, K; `predi
 written out for 6-D so that predict + update stays well under 50 us, and `predict(dt)`
 propagates the drag-ballistic model itself (filterpy's `predict()` only applies F).
 
-Process model: one RK4 step of a = (0, 0, -g) - k |v| v over dt; F is the exact Jacobian
-of that step (chain rule through the four stages). Process noise: white acceleration of
+Process model: one explicit-midpoint step of a = (0, 0, -g) - k |v| v over dt (exact for
+gravity; F is its exact Jacobian); long predictions use the RK4 flight of `flight.py`. Process noise: white acceleration of
 spectral density `q` ((m/s^2)^2 s), for unmodelled spin, wind and drag error.
 Measurement model: h(x) = (fx X/Z + cx, fy Y/Z + cy, Z) with (X, Y, Z) the centre in the
 camera frame; H = dh/dx. R = diag(px^2, px^2, (a + b Z^2)^2).
@@ -22,56 +22,52 @@ import math
 
 import numpy as np
 
-from dvi.tracking.camera import Camera
+from dvi.tracking.camera import DEPTH_FLOOR, PIXEL_FLOOR, Camera
 
 #: chi-square(3) quantile 0.9995: an honest frame is rejected once in 2000.
 GATE = 17.73
 
 
-def process_jacobian_blocks(v: np.ndarray, dt: float, g: float, k: float):
-    """One RK4 step's velocity update and its Jacobians, for the velocity-only ODE v' = a(v).
+def _drag_jac(a: float, b: float, c: float, k: float):
+    """The 6 distinct entries of d a / d v = -k (|v| I + v v^T / |v|) (symmetric), as floats."""
+    s = math.sqrt(a * a + b * b + c * c)
+    if s == 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    m = -k / s
+    return s, m * (s * s + a * a), m * (s * s + b * b), m * (s * s + c * c), m * a * b, m * a * c, m * b * c
 
-    Returns (dp, v_new, Jp, Jv): p_new = p + dp, with d p_new / d v = Jp and d v_new / d v = Jv (3, 3).
+
+def process_step(v: np.ndarray, dt: float, g: float, k: float):
+    """One explicit-midpoint step of v' = a(v), p' = v, and its exact Jacobians, in plain floats.
+
+    Returns (dp, v_new, Jp, Jv) with p_new = p + dp, d p_new / d v = Jp, d v_new / d v = Jv (3x3
+    nested lists). The midpoint rule is exact for the gravity part; its drag error is ~1e-6 m
+    per 1/60 s step at throw speeds (tests measure it), far below the camera noise.
     """
-    eye = np.eye(3)
-
-    def acc_and_jac(u):
-        s = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
-        a = -k * s * u
-        a[2] -= g
-        jac = -k * (s * eye + np.outer(u, u) / s) if s > 0 else np.zeros((3, 3))
-        return a, jac
-
+    a, b, c = float(v[0]), float(v[1]), float(v[2])
     h2 = 0.5 * dt
-    a1, d1 = acc_and_jac(v)
-    v2 = v + h2 * a1
-    a2, d2 = acc_and_jac(v2)
-    j2 = eye + h2 * d1  # d v2 / d v
-    da2 = d2 @ j2
-    v3 = v + h2 * a2
-    a3, d3 = acc_and_jac(v3)
-    j3 = eye + h2 * da2
-    da3 = d3 @ j3
-    v4 = v + dt * a3
-    a4, d4 = acc_and_jac(v4)
-    j4 = eye + dt * da3
-    da4 = d4 @ j4
-    dp = dt / 6.0 * (v + 2 * v2 + 2 * v3 + v4)
-    v_new = v + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
-    jp = dt / 6.0 * (eye + 2 * j2 + 2 * j3 + j4)
-    jv = eye + dt / 6.0 * (d1 + 2 * da2 + 2 * da3 + da4)
-    return dp, v_new, jp, jv
+    s, xx, yy, zz, xy, xz, yz = _drag_jac(a, b, c, k)
+    # midpoint velocity and its Jacobian J1 = I + dt/2 D(v) (symmetric)
+    am, bm, cm = a - h2 * k * s * a, b - h2 * k * s * b, c - h2 * (k * s * c + g)
+    j = ((1 + h2 * xx, h2 * xy, h2 * xz), (h2 * xy, 1 + h2 * yy, h2 * yz), (h2 * xz, h2 * yz, 1 + h2 * zz))
+    sm, mxx, myy, mzz, mxy, mxz, myz = _drag_jac(am, bm, cm, k)
+    d = ((mxx, mxy, mxz), (mxy, myy, myz), (mxz, myz, mzz))
+    dv = (a + dt * (-k * sm * am) - a, b + dt * (-k * sm * bm) - b, c + dt * (-k * sm * cm - g) - c)
+    jv = [[(1.0 if r == col else 0.0) + dt * (d[r][0] * j[0][col] + d[r][1] * j[1][col] + d[r][2] * j[2][col])
+           for col in range(3)] for r in range(3)]  # fmt: skip
+    jp = [[dt * j[r][col] for col in range(3)] for r in range(3)]
+    return (dt * am, dt * bm, dt * cm), (a + dv[0], b + dv[1], c + dv[2]), jp, jv
 
 
 def process_model(x: np.ndarray, dt: float, g: float, k: float) -> np.ndarray:
-    """f(x, dt): the state (6,) after one RK4 step of dt s."""
-    dp, v_new, _, _ = process_jacobian_blocks(np.asarray(x[3:], dtype=float), dt, g, k)
-    return np.concatenate([x[:3] + dp, v_new])
+    """f(x, dt): the state (6,) after one step of dt s."""
+    dp, v_new, _, _ = process_step(x[3:], dt, g, k)
+    return np.array([x[0] + dp[0], x[1] + dp[1], x[2] + dp[2], *v_new])
 
 
 def process_jacobian(x: np.ndarray, dt: float, g: float, k: float) -> np.ndarray:
     """F = df/dx (6, 6) of `process_model`."""
-    _, _, jp, jv = process_jacobian_blocks(np.asarray(x[3:], dtype=float), dt, g, k)
+    _, _, jp, jv = process_step(x[3:], dt, g, k)
     f = np.eye(6)
     f[:3, 3:] = jp
     f[3:, 3:] = jv
@@ -80,8 +76,12 @@ def process_jacobian(x: np.ndarray, dt: float, g: float, k: float) -> np.ndarray
 
 def process_noise(dt: float, q: float) -> np.ndarray:
     """Q (6, 6) of white acceleration with spectral density q over dt."""
-    eye = np.eye(3)
-    return q * np.block([[dt**3 / 3 * eye, dt**2 / 2 * eye], [dt**2 / 2 * eye, dt * eye]])
+    out = np.zeros((6, 6))
+    i = np.arange(3)
+    out[i, i] = q * dt**3 / 3
+    out[i, i + 3] = out[i + 3, i] = q * dt**2 / 2
+    out[i + 3, i + 3] = q * dt
+    return out
 
 
 def measurement_model(x: np.ndarray, camera: Camera) -> np.ndarray:
@@ -102,7 +102,7 @@ class BallEKF:
     dim_x = 6
     dim_z = 3
 
-    def __init__(self, camera: Camera, g: float, k: float, q: float = 0.5, gate: float = GATE) -> None:
+    def __init__(self, camera: Camera, g: float, k: float, q: float = 0.1, gate: float = GATE) -> None:
         self.camera, self.g, self.k, self.q, self.gate = camera, float(g), float(k), float(q), float(gate)
         self.x = np.zeros(6)
         self.P = np.eye(6)
@@ -116,39 +116,59 @@ class BallEKF:
         self.mahalanobis = 0.0
         self._rot_t = camera.rot.T.copy()
         self._eye6 = np.eye(6)
+        self._q_dt, self._q_cache = None, self.Q
 
     def predict(self, dt: float) -> None:
         """Propagate x by the drag-ballistic model over dt (s) and P by F, Q."""
-        v = self.x[3:]
-        dp, v_new, jp, jv = process_jacobian_blocks(v, dt, self.g, self.k)
-        self.x = np.concatenate([self.x[:3] + dp, v_new])
+        x = self.x
+        dp, v_new, jp, jv = process_step(x[3:], dt, self.g, self.k)
+        self.x = np.array([x[0] + dp[0], x[1] + dp[1], x[2] + dp[2], v_new[0], v_new[1], v_new[2]])
         f = self.F
         f[:3, 3:] = jp
         f[3:, 3:] = jv
-        self.Q = process_noise(dt, self.q)
+        if self._q_dt is None or abs(dt - self._q_dt) > 1e-9:  # Q depends on dt only: frames come at one rate
+            self._q_cache, self._q_dt = process_noise(dt, self.q), dt
+        self.Q = self._q_cache
         self.P = f @ self.P @ f.T + self.Q
 
     def update(self, z: np.ndarray, R: np.ndarray | None = None) -> bool:
-        """Fuse one measurement z = (u, v, Z); False (and no change) when the gate rejects it."""
+        """Fuse one measurement z = (u, v, Z); False (and x, P unchanged) when the gate rejects it."""
         cam = self.camera
-        c = (self.x[:3] - cam.origin) @ cam.rot
-        X, Y, Z = c
+        X, Y, Z = ((self.x[:3] - cam.origin) @ cam.rot).tolist()
         iz = 1.0 / Z
-        hx = np.array([cam.fx * X * iz + cam.cx, cam.fy * Y * iz + cam.cy, Z])
-        dc = np.array([[cam.fx * iz, 0.0, -cam.fx * X * iz * iz], [0.0, cam.fy * iz, -cam.fy * Y * iz * iz],
-                       [0.0, 0.0, 1.0]])  # fmt: skip
-        self.H[:, :3] = dc @ self._rot_t
-        self.R = cam.noise_cov(z[2]) if R is None else R
-        self.y = np.asarray(z, dtype=float) - hx
-        H, P = self.H, self.P
-        pht = P[:, :3] @ H[:, :3].T  # H has zeros in its velocity columns
-        self.S = H[:, :3] @ pht[:3] + self.R
-        s_inv = np.linalg.inv(self.S)
-        self.mahalanobis = float(self.y @ s_inv @ self.y)
+        fx, fy = cam.fx, cam.fy
+        dc = np.array([[fx * iz, 0.0, -fx * X * iz * iz], [0.0, fy * iz, -fy * Y * iz * iz], [0.0, 0.0, 1.0]])
+        h3 = dc @ self._rot_t  # H's velocity columns are zero
+        self.H[:, :3] = h3
+        if R is None:
+            sd = max(cam.depth_a + cam.depth_b * float(z[2]) ** 2, DEPTH_FLOOR)
+            px = max(cam.pixel_noise, PIXEL_FLOOR) ** 2
+            R = np.array([[px, 0.0, 0.0], [0.0, px, 0.0], [0.0, 0.0, sd * sd]])
+        self.R = R
+        self.y = y = np.array([z[0] - (fx * X * iz + cam.cx), z[1] - (fy * Y * iz + cam.cy), z[2] - Z])
+        P = self.P
+        pht = P[:, :3] @ h3.T
+        self.S = S = h3 @ pht[:3] + R
+        s_inv = _inv3(S)
+        self.mahalanobis = float(y @ s_inv @ y)
         if self.mahalanobis > self.gate:
             return False
-        self.K = pht @ s_inv
-        self.x = self.x + self.K @ self.y
-        i_kh = self._eye6 - self.K @ H
-        self.P = i_kh @ P @ i_kh.T + self.K @ self.R @ self.K.T  # Joseph form, as filterpy
+        self.K = K = pht @ s_inv
+        self.x = self.x + K @ y
+        # P - K S K^T (= filterpy's Joseph form for this optimal K, at a third of the cost), kept symmetric
+        p_new = P - K @ pht.T
+        self.P = 0.5 * (p_new + p_new.T)
         return True
+
+
+def _inv3(m: np.ndarray) -> np.ndarray:
+    """Inverse of a 3x3 matrix by its adjugate (np.linalg.inv costs ~5 us of overhead here)."""
+    (a, b, c), (d, e, f), (g, h, i) = m.tolist()
+    co0, co1, co2 = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * co0 + b * co1 + c * co2
+    r = 1.0 / det
+    return np.array([
+        [co0 * r, (c * h - b * i) * r, (b * f - c * e) * r],
+        [co1 * r, (a * i - c * g) * r, (c * d - a * f) * r],
+        [co2 * r, (b * g - a * h) * r, (a * e - b * d) * r],
+    ])

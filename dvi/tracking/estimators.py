@@ -27,6 +27,7 @@ from dvi.tracking.flight import Flight, flight_of, propagate
 from dvi.tracking.workspace import in_reach
 
 ESTIMATORS = ("ekf", "ols", "poly", "bspline", "oracle")
+INIT_FLOOR = 1e-4  # m, std floor of a back-projected point in the EKF's initial fit
 BASELINE_WINDOW = 20  # frames (1/3 s at 60 Hz) the regression baselines fit by default
 
 
@@ -60,7 +61,7 @@ class EkfEstimator:
 
     name = "ekf"
 
-    def __init__(self, camera: Camera, g: float, k: float, q: float = 0.5, n_init: int = 3,
+    def __init__(self, camera: Camera, g: float, k: float, q: float = 0.1, n_init: int = 4,
                  gate: float = GATE, max_rejects: int = 5, max_step: float = 0.02) -> None:  # fmt: skip
         self.camera, self.g, self.k = camera, float(g), float(k)
         self.q, self.n_init, self.gate, self.max_rejects, self.max_step = q, n_init, gate, max_rejects, max_step
@@ -74,24 +75,44 @@ class EkfEstimator:
         self.initialised = False
         self.rejections = 0
 
-    def _initialise(self, frames: list[Frame]) -> None:
-        """Weighted least squares of p(t) = p0 + v0 tau + g tau^2 / 2 (tau from the last frame); P from it."""
+    def _fit(self, frames: list[Frame]):
+        """Weighted least squares of p(t) = p0 + v0 tau + a tau^2 / 2 (tau from the last frame).
+
+        a is gravity plus the drag at the fitted velocity (two passes), held constant over the
+        few frames; a 0.1 mm floor on each point's std covers what that leaves out.
+        Returns (x (6,), covariance (6, 6), chi-square of each frame's residual (n,)).
+        """
         t_ref = frames[-1].t_capture
-        n_mat = np.zeros((6, 6))
-        rhs = np.zeros(6)
-        gvec = np.array([0.0, 0.0, -self.g])
+        pts, weights, taus = [], [], []
         for f in frames:
-            z = f.z
-            p = self.camera.back_project(z)
-            w = np.linalg.inv(back_projection_cov(self.camera, p, f.depth))
-            tau = f.t_capture - t_ref
-            a = np.hstack([np.eye(3), tau * np.eye(3)])
-            n_mat += a.T @ w @ a
-            rhs += a.T @ w @ (p - 0.5 * gvec * tau**2)
-        cov = np.linalg.inv(n_mat)
-        self.ekf.x = cov @ rhs
+            p = self.camera.back_project(f.z)
+            pts.append(p)
+            weights.append(np.linalg.inv(back_projection_cov(self.camera, p, f.depth) + INIT_FLOOR**2 * np.eye(3)))
+            taus.append(f.t_capture - t_ref)
+        acc = np.array([0.0, 0.0, -self.g])
+        for _ in range(2):
+            n_mat, rhs, rows = np.zeros((6, 6)), np.zeros(6), []
+            for p, w, tau in zip(pts, weights, taus):
+                a = np.hstack([np.eye(3), tau * np.eye(3)])
+                y = p - 0.5 * acc * tau**2
+                n_mat += a.T @ w @ a
+                rhs += a.T @ w @ y
+                rows.append((a, w, y))
+            cov = np.linalg.inv(n_mat)
+            x = cov @ rhs
+            acc = np.array([0.0, 0.0, -self.g]) - self.k * np.linalg.norm(x[3:]) * x[3:]
+        chi2 = np.array([(y - a @ x) @ w @ (y - a @ x) for a, w, y in rows])
+        return x, cov, chi2
+
+    def _initialise(self, frames: list[Frame]) -> None:
+        """Start from the fit of `frames` if it is consistent; else drop the worst frame and wait for more."""
+        x, cov, chi2 = self._fit(frames)
+        if chi2.max() > self.gate:  # an outlier among the first frames: do not start from it
+            del frames[int(np.argmax(chi2))]
+            return
+        self.ekf.x = x
         self.ekf.P = 4.0 * cov + np.diag([0, 0, 0, 0.1, 0.1, 0.1])  # inflated: drag ignored, few frames
-        self.t = t_ref
+        self.t = frames[-1].t_capture
         self.initialised = True
         self._pending, self._rejected = [], []
 
@@ -100,6 +121,7 @@ class EkfEstimator:
             return
         if not self.initialised:
             self._pending.append(frame)
+            self._pending = self._pending[-2 * self.n_init:]  # only recent frames describe the ball now
             if len(self._pending) >= self.n_init:
                 self._initialise(self._pending)
             return
@@ -148,7 +170,7 @@ def _predict_flight(p: np.ndarray, v: np.ndarray, t0: float, t, g: float, k: flo
     out = np.empty((len(t), 3))
     ahead = dt >= 0
     if ahead.any():
-        flight = Flight(p, v, g, k, horizon=float(dt[ahead].max()), step=0.005)
+        flight = Flight(p, v, g, k, horizon=float(dt[ahead].max()), step=0.01)
         out[ahead] = flight.state(dt[ahead])[0]
     for j in np.flatnonzero(~ahead):
         out[j] = propagate(p, v, float(dt[j]), g, k, step=0.005)[0]
@@ -220,12 +242,16 @@ class BsplineEstimator(RegressionEstimator):
         super().update(frame)
 
     def _fit(self) -> None:
+        import warnings
+
         from scipy.interpolate import make_splrep
 
         t = np.asarray(self._t)
         p = np.asarray(self._p)
         sd = np.asarray(self._sd)
-        self._splines = [make_splrep(t, p[:, a], w=1.0 / sd[:, a], k=3, s=float(len(t))) for a in range(3)]
+        with warnings.catch_warnings():  # FITPACK warns when s is not met exactly; the approximation is kept
+            warnings.simplefilter("ignore", RuntimeWarning)
+            self._splines = [make_splrep(t, p[:, a], w=1.0 / sd[:, a], k=3, s=float(len(t))) for a in range(3)]
 
     def predict(self, t: np.ndarray) -> np.ndarray:
         if not self.ready():
@@ -263,7 +289,7 @@ class OracleEstimator:
         return self.flight.state(np.maximum(t, 0.0))[0]
 
 
-def make_estimator(name: str, scenarios, task: int, window: int = BASELINE_WINDOW, q: float = 0.5) -> Estimator:
+def make_estimator(name: str, scenarios, task: int, window: int = BASELINE_WINDOW, q: float = 0.1) -> Estimator:
     """A fresh estimator `name` (one of `ESTIMATORS`) for flying task `task` of `scenarios`.
 
     `window` (frames, 0 = all) applies to the regression baselines, `q` ((m/s^2)^2 s) to the EKF.

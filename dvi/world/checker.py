@@ -1,8 +1,9 @@
 """Collision checking of configurations, segments and paths against sphere obstacles.
 
-The sphere model gives a vectorised lower bound on every robot-obstacle distance;
-only configurations it cannot clear go to pybullet's exact mesh check. Self-collision
-is checked the same way on the non-adjacent link pairs. Results are exact on the
+The sphere model gives a compiled lower bound on every robot-obstacle distance; only
+configurations it cannot clear go to pybullet's exact mesh check. Self-collision is
+checked the same way on the link pairs that can collide (the wrist pairs through the
+certified table of `dvi.world.wrist`). Results are exact on the
 meshes (up to the discretisation `resolution` of segments).
 """
 
@@ -12,35 +13,48 @@ import functools
 
 import numpy as np
 
+from dvi.world.fast import obstacle_bound, pair_overlap, sphere_world
 from dvi.world.limits import within_limits
 from dvi.world.panda import SELF_COLLISION_PAIRS, PandaWorld
 from dvi.world.spheres import panda_spheres
+from dvi.world.wrist import WRIST_BASE, WRIST_LINKS, wrist_clear
+
+
+_WRIST_PAIRS = tuple((WRIST_BASE, link) for link in WRIST_LINKS)
+_OTHER_PAIRS = tuple(p for p in SELF_COLLISION_PAIRS if p not in _WRIST_PAIRS)
 
 
 @functools.cache
-def _sphere_pair_index() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Sphere index pairs (a, b) of every self-collision link pair, grouped by link pair, and group starts."""
+def _sphere_pairs() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Sphere index pairs (sa, sb) of the non-wrist self-collision link pairs, with each pair's [start, end)."""
     model = panda_spheres()
-    sa, sb, starts = [], [], []
-    for a, b in SELF_COLLISION_PAIRS:
+    sa, sb, starts, ends = [], [], [], []
+    for a, b in _OTHER_PAIRS:
         ia, ib = np.flatnonzero(model.link == a), np.flatnonzero(model.link == b)
         starts.append(len(sa))
         sa.extend(np.repeat(ia, len(ib)))
         sb.extend(np.tile(ib, len(ia)))
-    return np.array(sa), np.array(sb), np.array(starts)
+        ends.append(len(sa))
+    return tuple(np.array(x, dtype=np.int64) for x in (sa, sb, starts, ends))
 
 
-def self_collision_candidates(q: np.ndarray, centres: np.ndarray | None = None) -> list[list[tuple[int, int]]]:
-    """Per configuration of q (N, 7), the self-collision link pairs whose bounding spheres overlap.
+def self_collision_candidates(q: np.ndarray, world: np.ndarray | None = None) -> list[list[tuple[int, int]]]:
+    """Per configuration of q (N, 7), the self-collision link pairs that need the exact check.
 
-    Pairs not listed are certainly apart; listed ones need the exact check.
+    The wrist pairs are cleared by the certified table of `dvi.world.wrist`, the others
+    by the sphere model; pairs not listed are certainly apart. `world` may pass the
+    sphere centres (N, S, 3) if already computed.
     """
+    q = np.atleast_2d(np.asarray(q, dtype=float))
     model = panda_spheres()
-    sa, sb, starts = _sphere_pair_index()
-    c = model.world_centres(q) if centres is None else centres
-    gap = np.linalg.norm(c[:, sa] - c[:, sb], axis=-1) - model.radius[sa] - model.radius[sb]
-    near = np.minimum.reduceat(gap, starts, axis=1) < 0
-    return [[SELF_COLLISION_PAIRS[k] for k in np.flatnonzero(row)] for row in near]
+    world = sphere_world(q) if world is None else world
+    near = pair_overlap(world, model.radius, *_sphere_pairs())
+    wrist_unsure = ~wrist_clear(q)
+    out = []
+    for row, unsure in zip(near, wrist_unsure):
+        pairs = [_OTHER_PAIRS[k] for k in np.flatnonzero(row)]
+        out.append(pairs + list(_WRIST_PAIRS) if unsure else pairs)
+    return out
 
 
 def interpolate(q0: np.ndarray, q1: np.ndarray, resolution: float) -> np.ndarray:
@@ -79,14 +93,12 @@ class CollisionChecker:
         """(N, 7) rad -> (N,) bool: inside the datasheet limits, clear of every obstacle (and of itself)."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
         free = within_limits(q)
-        centres = self.model.world_centres(q)
+        world = sphere_world(q)
         if len(self.radii):
-            d = np.linalg.norm(centres[:, :, None, :] - self.centres[None, None], axis=-1)
-            bound = (d - self.model.radius[None, :, None]).min(axis=1) - self.radii[None, :]  # (N, M)
-            unsure = bound < 0
+            unsure = obstacle_bound(world, self.model.radius, self.centres, self.radii) < 0  # (N, M)
         else:
             unsure = np.zeros((len(q), 0), dtype=bool)
-        pairs = self_collision_candidates(q, centres) if self.self_collision else [[] for _ in q]
+        pairs = self_collision_candidates(q, world) if self.self_collision else [[] for _ in q]
         for i in range(len(q)):
             if not free[i] or (not unsure[i].any() and not pairs[i]):
                 continue

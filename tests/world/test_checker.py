@@ -44,3 +44,35 @@ def test_segment_through_obstacle_is_blocked(world):
     assert checker.config_free(a) and checker.config_free(b)
     assert not checker.segment_free(a, b)
     assert checker.first_blocked_segment(np.stack([a, a, b])) == 1
+
+
+def test_wrist_table_clears_only_free_wrists(world, rng):
+    from dvi.world.limits import Q_MAX, Q_MIN
+    from dvi.world.wrist import WRIST_BASE, WRIST_LINKS, wrist_clear
+
+    qs = sample_uniform(rng, 1500, margin=0.0)
+    qs[:500, 5] = rng.uniform(Q_MIN[5], Q_MIN[5] + 0.4, 500)  # crowd the folded-wrist corner
+    qs[500:1000, 5] = rng.uniform(Q_MAX[5] - 0.4, Q_MAX[5], 500)
+    clear = wrist_clear(qs)
+    assert 0.2 < clear.mean() < 1.0
+    for q in qs[clear]:
+        world.set_q(q)
+        assert not world.self_collision_pairs([(WRIST_BASE, link) for link in WRIST_LINKS])
+
+
+def test_compiled_spheres_match_numpy(rng):
+    from dvi.world.fast import sphere_world
+    from dvi.world.spheres import panda_spheres
+
+    qs = sample_uniform(rng, 50)
+    assert np.abs(sphere_world(qs) - panda_spheres().world_centres(qs)).max() < 1e-12
+
+
+def test_self_collision_verdicts_match_exact(world, rng):
+    checker = CollisionChecker(np.zeros((0, 3)), np.zeros(0), world=world)
+    qs = sample_uniform(rng, 600, margin=0.0)
+    free = checker.configs_free(qs)
+    for q, f in zip(qs, free):
+        world.set_q(q)
+        assert f == (not world.self_collides())
+    assert 0 < free.sum() < len(qs)

@@ -1,0 +1,319 @@
+"""The paper's planner: shortest paths over the latent graph, re-checked against today's obstacles.
+
+One query (`LatentGraphPlanner.plan`):
+
+1. *mask* -- today's obstacles (spheres, optionally swept over `sweep_s` s along their
+   velocity) inflated by `margin`; goal nodes = nodes whose catch point lies within
+   `goal_radius` of the target (widened up to `goal_radius_max`); start edges = the
+   `start_k` nearest nodes in joint space. Nodes are masked lazily: the compiled A*
+   runs the sphere model on a node when it pops it (`dvi.graph.kernels`).
+2. *search* -- multi-source multi-goal A* over the graph's weights (latent distance;
+   heuristic = latent distance to the nearest goal node, admissible).
+3. *edges* -- lazy edge checks: the path's segments are checked exactly (meshes, 0.01
+   rad); a blocked edge is removed and the search repeated, up to `max_rounds`. If the
+   search runs dry, nodes the sphere model could not clear get exact checks once
+   (*exact*) and the search goes on.
+4. *goal* -- damped least-squares IK from the goal node to the target point, checked.
+5. *shortcut* -- done with the lazy edge checks (3): from each kept waypoint the
+   farthest free straight jump is taken, so skipped edges are never checked.
+6. *validate* -- the final waypoints are re-checked against the meshes at `resolution`.
+7. *timing* -- `dvi.planners.timing.time_parameterize`: rest-to-rest straight segments
+   within V_MAX and A_MAX, sampled every `dt` s; the dense samples lie on the validated
+   segments.
+
+A colliding path is never returned as a success: any failure gives
+`PlanResult.failure` with the reason.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from dvi.data.schema import Graph, read_graph
+from dvi.errors import InputError
+from dvi.graph import kernels as K
+from dvi.planners.base import Goal, Obstacles, PlanResult
+from dvi.planners.timing import time_parameterize
+from dvi.world.checker import CollisionChecker
+from dvi.world.kinematics import catch_point, solve_ik
+from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, V_MAX
+from dvi.world.panda import PandaWorld
+
+EDGE_COSTS = ("graph", "joint")
+
+
+@dataclass(frozen=True)
+class LatentGraphOptions:
+    """Options of `LatentGraphPlanner` (lengths m, angles rad, times s).
+
+    goal_radius / goal_radius_max: catch-point distance of goal nodes to the target, widened
+    (doubling) until `min_goal_nodes` are found; start_k: joint-space neighbours tried as start
+    edges; margin: clearance demanded from every obstacle; sweep_s: mask each obstacle's swept
+    volume over this horizon (0 = as it is now); max_rounds: search rounds (lazy edge checks);
+    edge_cost: "graph" (distance in the graph's space, the paper) or "joint" (joint-space length);
+    shortcut_checks: segment checks spent on shortcutting; resolution: segment check step;
+    dt: sample step of the returned trajectory; validate: re-check the final path.
+    """
+
+    goal_radius: float = 0.05
+    goal_radius_max: float = 0.15
+    min_goal_nodes: int = 4
+    start_k: int = 8
+    margin: float = 0.01
+    sweep_s: float = 0.0
+    max_rounds: int = 40
+    max_expansions: int = 10_000_000
+    edge_cost: str = "graph"
+    shortcut_checks: int = 24
+    resolution: float = 0.01
+    ik_iterations: int = 100
+    dt: float = 0.01
+    validate: bool = True
+    exact_fallback: bool = True
+
+    def __post_init__(self) -> None:
+        if self.edge_cost not in EDGE_COSTS:
+            raise InputError(f"edge_cost must be one of {', '.join(EDGE_COSTS)}, got {self.edge_cost!r}")
+        for name in ("goal_radius", "goal_radius_max", "resolution", "dt"):
+            if not getattr(self, name) > 0:
+                raise InputError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.margin < 0 or self.sweep_s < 0:
+            raise InputError("margin and sweep_s must be >= 0")
+        if self.start_k < 1 or self.max_rounds < 1:
+            raise InputError("start_k and max_rounds must be >= 1")
+
+
+def _ms(t0: float) -> float:
+    return (time.perf_counter() - t0) * 1e3
+
+
+class LatentGraphPlanner:
+    """Shortest paths over a `dvi.graph/1` graph, masked against the obstacles of each query."""
+
+    name = "latent-graph"
+
+    def __init__(
+        self, graph: Graph, options: LatentGraphOptions = LatentGraphOptions(), world: PandaWorld | None = None,
+        name: str = "latent-graph",
+    ):
+        self.name = name
+        self.graph = graph
+        self.options = options
+        n = graph.n_nodes
+        self.indptr = np.ascontiguousarray(graph.indptr, dtype=np.int64)
+        self.indices = np.ascontiguousarray(graph.indices, dtype=np.int64)
+        self.q = np.ascontiguousarray(graph.q, dtype=np.float64)
+        self.ee = np.asarray(graph.ee, dtype=np.float64)
+        joint = np.asarray(graph.joint_length, dtype=np.float64)
+        if options.edge_cost == "joint":
+            self.weights = np.ascontiguousarray(joint)
+            self.x = self.q
+            self.scale = 1.0  # cost units per rad of joint travel
+        else:
+            self.weights = np.ascontiguousarray(graph.weights, dtype=np.float64)
+            self.x = np.ascontiguousarray(graph.x, dtype=np.float64)
+            self.scale = float(np.median(self.weights) / max(np.median(joint), 1e-9)) if len(joint) else 1.0
+        rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(self.indptr))
+        key = rows * n + self.indices
+        order = np.argsort(key, kind="stable")
+        rev_key = self.indices * n + rows
+        pos = np.searchsorted(key[order], rev_key)
+        pos = np.minimum(pos, len(key) - 1) if len(key) else pos
+        found = key[order][pos] == rev_key if len(key) else np.zeros(0, bool)
+        self.reverse = np.where(found, order[pos], -1)  # index of the edge v -> u, -1 if absent
+        self.q_tree = cKDTree(self.q)
+        self.ee_tree = cKDTree(self.ee)
+        self.tables = K.robot_tables()
+        self.world = world or PandaWorld()
+
+    @classmethod
+    def from_file(cls, graph_path, options: LatentGraphOptions = LatentGraphOptions(), world=None, name="latent-graph"):
+        """The planner over a `dvi.graph/1` file (an `ArtifactError` for a wrong or stale file)."""
+        return cls(read_graph(graph_path), options, world, name)
+
+    # ------------------------------------------------------------------ helpers
+
+    def checker(self, obstacles: Obstacles) -> CollisionChecker:
+        """Exact checker for this query: the obstacles now, plus samples of their sweep if `sweep_s` > 0."""
+        c, r = np.asarray(obstacles.centres, float).reshape(-1, 3), np.asarray(obstacles.radii, float).reshape(-1)
+        v = obstacles.velocities
+        if self.options.sweep_s > 0 and v is not None and len(r):
+            v = np.asarray(v, float).reshape(-1, 3)
+            travel = np.linalg.norm(v, axis=1).max() * self.options.sweep_s
+            steps = int(min(20, np.ceil(travel / max(0.5 * r.min(), 1e-3))))
+            ts = np.linspace(0.0, self.options.sweep_s, steps + 1)
+            c = (c[None] + ts[:, None, None] * v[None]).reshape(-1, 3)
+            r = np.tile(r, len(ts))
+        return CollisionChecker(c, r, margin=self.options.margin, world=self.world)
+
+    def goal_nodes(self, point: np.ndarray) -> tuple[np.ndarray, float]:
+        """Indices of nodes whose catch point is near `point` (3,) m, and the radius used (m)."""
+        o = self.options
+        radius = o.goal_radius
+        while True:
+            idx = np.asarray(self.ee_tree.query_ball_point(point, radius), dtype=np.int64)
+            if len(idx) >= o.min_goal_nodes or radius >= o.goal_radius_max:
+                return np.sort(idx), radius
+            radius = min(2 * radius, o.goal_radius_max)
+
+    def node_states(self, obstacles: Obstacles) -> np.ndarray:
+        """(N,) states of every node against `obstacles` (full, vectorised mask; for tests and benchmarks)."""
+        a, b, r = K.capsules(obstacles.centres, obstacles.radii, obstacles.velocities, self.options.sweep_s,
+                             self.options.margin)
+        return K.states_of(self.q, a, b, r)
+
+    def _search(self, state, edge_blocked, sources, source_cost, is_goal, goal_cost, goal_x, caps):
+        p, kind, origins, s_link, s_centre, s_radius = self.tables
+        return K.astar(
+            self.indptr, self.indices, self.weights, self.x, self.q, state, edge_blocked, sources, source_cost,
+            is_goal, goal_cost, goal_x, caps[0], caps[1], caps[2], p, kind, origins, s_link, s_centre, s_radius,
+            Q_MIN, Q_MAX, self.options.max_expansions,
+        )
+
+    def _edge_index(self, u: int, v: int) -> int:
+        lo, hi = self.indptr[u], self.indptr[u + 1]
+        k = lo + np.searchsorted(self.indices[lo:hi], v)
+        return int(k) if k < hi and self.indices[k] == v else -1
+
+    # ------------------------------------------------------------------ the query
+
+    def plan(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles) -> PlanResult:
+        t_all = time.perf_counter()
+        o = self.options
+        timings = {k: 0.0 for k in ("mask", "search", "edges", "exact", "goal", "validate", "timing")}
+        q_start = np.asarray(q_start, dtype=float).reshape(-1)
+        point = np.asarray(goal.point, dtype=float).reshape(-1)
+        if q_start.shape != (7,) or point.shape != (3,) or not (np.all(np.isfinite(q_start)) and np.all(np.isfinite(point))):
+            raise InputError(f"q_start must be 7 finite angles and the goal 3 finite coordinates, got {q_start.shape}, {point.shape}")
+
+        def fail(reason: str, expansions: int = 0) -> PlanResult:
+            return PlanResult.failure(q_start, _ms(t_all), reason, expansions=expansions, timings=timings)
+
+        t0 = time.perf_counter()
+        checker = self.checker(obstacles)
+        if not checker.config_free(q_start):
+            timings["mask"] = _ms(t0)
+            return fail("the start configuration is outside the joint limits or in collision")
+        tol = float(goal.tolerance)
+        if np.linalg.norm(catch_point(q_start[None])[0] - point) <= tol:
+            timings["mask"] = _ms(t0)
+            return PlanResult(True, q_start[None].copy(), np.zeros(1), _ms(t_all), 0, "already at the goal", timings)
+        caps = K.capsules(obstacles.centres, obstacles.radii, obstacles.velocities, o.sweep_s, o.margin)
+        goals, radius = self.goal_nodes(point)
+        if not len(goals):
+            timings["mask"] = _ms(t0)
+            return fail(f"target out of reach: no graph node's catch point lies within {o.goal_radius_max} m of it")
+        n = self.graph.n_nodes
+        is_goal = np.zeros(n, dtype=np.bool_)
+        is_goal[goals] = True
+        goal_cost = np.zeros(n)
+        goal_x = np.ascontiguousarray(self.x[goals])
+        k = min(o.start_k, n)
+        d, nn = self.q_tree.query(q_start, k)
+        sources = np.atleast_1d(nn).astype(np.int64)
+        source_cost = np.atleast_1d(d) * self.scale
+        state = np.zeros(n, dtype=np.int8)
+        edge_blocked = np.zeros(len(self.indices), dtype=np.bool_)
+        edge_free = set()
+        start_free: dict[int, bool] = {}
+        timings["mask"] = _ms(t0)
+
+        expansions, exact_done, path = 0, False, None
+        known: dict[tuple, bool] = {}  # checked pieces: ("s", node), ("e", edge), ("g", node) -> free
+        for _ in range(o.max_rounds):
+            t0 = time.perf_counter()
+            nodes, exp = self._search(state, edge_blocked, sources, source_cost, is_goal, goal_cost, goal_x, caps)
+            timings["search"] += _ms(t0)
+            expansions += int(exp)
+            if not len(nodes):
+                if o.exact_fallback and not exact_done:
+                    # Nodes the spheres could not clear: settle them on the meshes, then search again.
+                    t0 = time.perf_counter()
+                    exact_done = True
+                    unsure = np.flatnonzero(state == K.UNSURE)
+                    free = checker.configs_free(self.q[unsure]) if len(unsure) else np.zeros(0, bool)
+                    state[unsure] = np.where(free, K.FREE, K.BLOCKED)
+                    timings["exact"] += _ms(t0)
+                    if free.any():
+                        continue
+                return fail("no collision-free path in the graph reaches the target", expansions)
+            g = int(nodes[-1])
+            t0 = time.perf_counter()
+            if ("g", g) not in known:
+                q_ik, err = solve_ik(self.q[g][None], point[None], iterations=o.ik_iterations, tolerance=min(1e-4, tol / 10))
+                known[("ik", g)] = q_ik[0]
+                known[("g", g)] = bool(err[0] <= 0.5 * tol)
+            timings["goal"] += _ms(t0)
+            if not known[("g", g)]:
+                is_goal[g] = False
+                if not is_goal.any():
+                    return fail("no goal node's IK refinement reaches the target", expansions)
+                continue
+            # The pieces of this route: start edge, graph edges, goal refinement.
+            route = np.vstack([q_start, self.q[nodes], known[("ik", g)]])
+            pieces = [("s", int(nodes[0]))]
+            pieces += [("e", self._edge_index(int(u), int(v))) for u, v in zip(nodes[:-1], nodes[1:])]
+            pieces.append(("g", g, "seg"))
+            t0 = time.perf_counter()
+            kept, blocked = self._check_route(route, pieces, known, checker)
+            timings["edges"] += _ms(t0)
+            if blocked is None:
+                path = route[kept]
+                break
+            kind = blocked[0]
+            if kind == "s":
+                source_cost[sources == blocked[1]] = np.inf
+            elif kind == "e":
+                edge_blocked[blocked[1]] = True
+                if self.reverse[blocked[1]] >= 0:
+                    edge_blocked[self.reverse[blocked[1]]] = True
+            else:
+                is_goal[blocked[1]] = False
+                if not is_goal.any():
+                    return fail("no goal node's IK refinement reaches the target free of obstacles", expansions)
+        if path is None:
+            return fail(f"no collision-free path after {o.max_rounds} search rounds", expansions)
+
+        if o.validate:
+            t0 = time.perf_counter()
+            free = checker.path_free(path, o.resolution)
+            timings["validate"] = _ms(t0)
+            if not free:  # cannot happen when every segment above was checked; never return a colliding path
+                return fail("the final path failed validation", expansions)
+        t0 = time.perf_counter()
+        q, t = time_parameterize(path, V_MAX, A_MAX, o.dt)
+        timings["timing"] = _ms(t0)
+        return PlanResult(True, q, t, _ms(t_all), expansions, "", timings)
+
+    def _check_route(self, route: np.ndarray, pieces: list, known: dict, checker: CollisionChecker):
+        """Lazy check of a route (K, 7) with greedy shortcutting.
+
+        From each kept waypoint i, jump to the farthest waypoint a free straight segment reaches
+        (halving the jump, `shortcut_checks` tries in all); a jump that passes needs none of the
+        pieces it skips checked. When no jump passes, piece i (route[i] -> route[i+1]) is checked
+        (cached in `known`). Returns (kept waypoint indices, None) or (indices so far, blocked piece).
+        """
+        res = self.options.resolution
+        budget = self.options.shortcut_checks
+        kept, i, last = [0], 0, len(route) - 1
+        while i < last:
+            j, cand = i + 1, last
+            while cand > i + 1 and budget > 0:
+                budget -= 1
+                if checker.segment_free(route[i], route[cand], res):
+                    j = cand
+                    break
+                cand = i + (cand - i) // 2
+            if j == i + 1:
+                key = pieces[i]
+                if key not in known:
+                    known[key] = checker.segment_free(route[i], route[i + 1], res)
+                if not known[key]:
+                    return kept, key
+            kept.append(j)
+            i = j
+        return kept, None

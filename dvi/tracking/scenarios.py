@@ -1,0 +1,544 @@
+"""Benchmark tasks (`dvi.scenarios/1`): static targets and thrown balls among sphere obstacles.
+
+Every task comes with a *witness*: a joint-space motion that solves it (piecewise straight
+segments, each timed by a synchronised trapezoid at the datasheet speed and acceleration
+limits), checked against the task before the task is kept, so no task is impossible by
+construction.
+
+- Static task: a reachable target; the witness is a collision-free IK solution reached from
+  `start_q` well inside `static_time_limit`.
+- Flying task: a hand-like throw (release 2-4 m away at hand height, 3-6 m/s) aimed through a
+  point of the catch region (`workspace.in_reach`) reached `flight_time` after release. The
+  time limit is when the ball leaves the catch region. The witness waits `reaction_time` (the
+  camera must see the ball first), then moves to an IK solution of a point of the ball path
+  and arrives before the ball does.
+- Obstacles: 1-3 spheres placed near the straight line from the start catch point to the
+  target / catch point (where they get in the way), some moving at constant velocity; each is
+  kept only if, at every sampled instant of the task, it stays clear of the start pose (while
+  the robot waits), the goal pose, the ball's whole path, and the witness motion.
+
+Robot-obstacle checks keep a `clearance` margin, by the conservative sphere model where it
+suffices and by pybullet's exact mesh distance where it does not; `check_witness(...,
+exact=True)` re-checks a witness with meshes every 5 ms, for the tests.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dvi.data.schema import Scenarios
+from dvi.errors import InputError
+from dvi.tracking.camera import DEFAULT_EYE, DEFAULT_INTRINSICS, DEFAULT_LOOK_AT, DEFAULT_RESOLUTION, look_at
+from dvi.tracking.flight import Flight, shoot
+from dvi.tracking.workspace import crossing, in_reach
+from dvi.world.kinematics import catch_point, solve_ik
+from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, Q_READY, V_MAX, within_limits
+from dvi.world.spheres import panda_spheres
+
+KINDS = ("static", "flying", "mixed")
+#: Box (m) from which catch points and static targets are drawn (then kept if `in_reach`).
+TARGET_LO = np.array([0.30, -0.45, 0.25])
+TARGET_HI = np.array([0.75, 0.45, 0.95])
+CHECK_DT = 0.01  # s between the instants at which a witness is checked
+FLIGHT_HORIZON = 2.5  # s of flight simulated to find the catch window
+
+
+def _pair(value, what: str, lo: float = 0.0, strict: bool = False) -> tuple[float, float]:
+    a, b = (float(x) for x in value)
+    if not (np.isfinite(a) and np.isfinite(b)) or a > b or a < lo or (strict and a <= lo):
+        raise InputError(f"{what} must be a range 'min,max' with {lo} {'<' if strict else '<='} min <= max, "
+                         f"got {a},{b}")  # fmt: skip
+    return a, b
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """Everything `generate` needs; units: m, s, m/s, rad, degrees where named `_deg`."""
+
+    kind: str = "mixed"
+    count: int = 100
+    seed: int = 0
+    obstacles: tuple[int, int] = (1, 3)  # obstacle count range per task
+    moving_fraction: float = 0.5  # chance that an obstacle moves
+    obstacle_speed: tuple[float, float] = (0.05, 0.3)  # m/s
+    obstacle_radius: tuple[float, float] = (0.04, 0.10)  # m
+    obstacle_offset: float = 0.15  # m, largest distance of an obstacle from the direct line
+    ball_speed: tuple[float, float] = (3.0, 6.0)  # m/s at release
+    throw_distance: tuple[float, float] = (2.0, 4.0)  # m, horizontal, release point to robot base
+    throw_azimuth_deg: float = 25.0  # release within +-this angle of the +x axis (seen from the base)
+    release_height: tuple[float, float] = (1.0, 1.8)  # m
+    flight_time: tuple[float, float] = (0.6, 1.0)  # s from release to the aimed catch point
+    reaction_time: float = 0.15  # s the witness waits before it moves (camera must see the ball)
+    static_time_limit: float = 5.0  # s
+    start_noise: float = 0.1  # rad, std of start_q about Q_READY
+    clearance: float = 0.02  # m kept between robot spheres / ball and obstacles
+    catch_radius: float = 0.05  # m
+    ball_radius: float = 0.033  # m
+    ball_drag: float = 0.02  # 1/m
+    gravity: float = 9.81  # m/s^2
+    camera_eye: tuple[float, float, float] = DEFAULT_EYE  # m
+    camera_look_at: tuple[float, float, float] = DEFAULT_LOOK_AT  # m
+    camera_intrinsics: tuple[float, float, float, float] = DEFAULT_INTRINSICS  # px
+    camera_resolution: tuple[int, int] = DEFAULT_RESOLUTION  # px
+    camera_rate: float = 60.0  # Hz
+    camera_latency: float = 0.02  # s
+    pixel_noise: float = 1.0  # px std
+    depth_noise: tuple[float, float] = (0.001, 0.0025)  # depth std = a + b Z^2 (m, 1/m)
+    max_tries: int = 200  # attempts per task before giving up
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise InputError(f"unknown scenario kind {self.kind!r}; valid: {', '.join(KINDS)}")
+        if self.count <= 0:
+            raise InputError(f"--count must be a positive whole number, got {self.count}")
+        lo, hi = (int(x) for x in self.obstacles)
+        if not 0 <= lo <= hi <= 8:
+            raise InputError(f"obstacle count range must satisfy 0 <= min <= max <= 8, got {lo},{hi}")
+        if not 0.0 <= self.moving_fraction <= 1.0:
+            raise InputError(f"--moving-fraction must be in [0, 1], got {self.moving_fraction}")
+        _pair(self.obstacle_speed, "--obstacle-speed (m/s)")
+        _pair(self.obstacle_radius, "--obstacle-radius (m)", strict=True)
+        _pair(self.ball_speed, "--ball-speed (m/s)", strict=True)
+        _pair(self.throw_distance, "--throw-distance (m)", lo=1.0)
+        _pair(self.release_height, "--release-height (m)", strict=True)
+        _pair(self.flight_time, "--flight-time (s)", strict=True)
+        scalars = {
+            "--throw-azimuth (deg)": (self.throw_azimuth_deg, 0.0, 90.0),
+            "--reaction-time (s)": (self.reaction_time, 0.0, 1.0),
+            "--static-time-limit (s)": (self.static_time_limit, 0.5, 60.0),
+            "--start-noise (rad)": (self.start_noise, 0.0, 0.5),
+            "--clearance (m)": (self.clearance, 0.0, 0.2),
+            "--catch-radius (m)": (self.catch_radius, 1e-3, 0.5),
+            "--camera-rate (Hz)": (self.camera_rate, 1.0, 1000.0),
+            "--camera-latency (s)": (self.camera_latency, 0.0, 1.0),
+            "--pixel-noise (px)": (self.pixel_noise, 0.0, 50.0),
+            "--obstacle-offset (m)": (self.obstacle_offset, 0.0, 1.0),
+        }
+        for name, (value, lo_, hi_) in scalars.items():
+            if not (np.isfinite(value) and lo_ <= value <= hi_):
+                raise InputError(f"{name} must be in [{lo_}, {hi_}], got {value}")
+        if self.max_tries <= 0:
+            raise InputError(f"max_tries must be > 0, got {self.max_tries}")
+        values = [*self.camera_eye, *self.camera_look_at, *self.camera_intrinsics, *self.depth_noise]
+        if not np.all(np.isfinite(values)) or min(self.depth_noise) < 0:
+            raise InputError("camera position, look-at point, intrinsics and depth noise must be finite (noise >= 0)")
+        look_at(self.camera_eye, self.camera_look_at)  # raises on a degenerate pose
+
+
+# --------------------------------------------------------------------------- timing of joint-space moves
+
+
+def move_time(q_a: np.ndarray, q_b: np.ndarray) -> float:
+    """Shortest time (s) of a straight joint-space move q_a -> q_b, rest to rest, under V_MAX and A_MAX.
+
+    All joints follow one trapezoidal profile s(t) in [0, 1], scaled so the most limited
+    joint meets its limit.
+    """
+    d = np.abs(np.asarray(q_b, float) - np.asarray(q_a, float))
+    if not d.any():
+        return 0.0
+    with np.errstate(divide="ignore"):
+        vs = float(np.min(np.where(d > 0, V_MAX / d, np.inf)))
+        acc = float(np.min(np.where(d > 0, A_MAX / d, np.inf)))
+    if vs * vs / acc < 1.0:  # reaches cruise speed
+        return 1.0 / vs + vs / acc
+    return 2.0 * np.sqrt(1.0 / acc)
+
+
+def _profile(tau: np.ndarray, q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
+    """Positions (T, 7) of the timed straight move at times tau (T,) since its start (clipped to [0, T])."""
+    d = np.abs(q_b - q_a)
+    total = move_time(q_a, q_b)
+    if total == 0.0:
+        return np.broadcast_to(q_a, (len(tau), 7)).copy()
+    vs = float(np.min(np.where(d > 0, V_MAX / np.maximum(d, 1e-300), np.inf)))
+    acc = float(np.min(np.where(d > 0, A_MAX / np.maximum(d, 1e-300), np.inf)))
+    t = np.clip(tau, 0.0, total)
+    if vs * vs / acc < 1.0:
+        ta = vs / acc
+        s = np.where(
+            t < ta, 0.5 * acc * t**2,
+            np.where(t < total - ta, 0.5 * acc * ta**2 + vs * (t - ta), 1.0 - 0.5 * acc * (total - t) ** 2),
+        )  # fmt: skip
+    else:
+        half = total / 2
+        s = np.where(t < half, 0.5 * acc * t**2, 1.0 - 0.5 * acc * (total - t) ** 2)
+    return q_a + np.clip(s, 0.0, 1.0)[:, None] * (q_b - q_a)
+
+
+@dataclass(frozen=True)
+class Witness:
+    """A motion that solves a task: rest at `q[j]` from `t[j]`, then move straight to `q[j+1]`.
+
+    `t` (K,) are departure times; each move takes `move_time`; after the last waypoint the arm
+    stays. `t_catch` (s) is when the catch point meets the ball / target.
+    """
+
+    q: np.ndarray  # (K, 7) rad
+    t: np.ndarray  # (K,) s
+    t_catch: float
+
+    def arrival(self) -> float:
+        t = self.t[0]
+        for j in range(1, len(self.q)):
+            t = max(t, self.t[j - 1]) + move_time(self.q[j - 1], self.q[j])
+        return float(t)
+
+    def at(self, times: np.ndarray) -> np.ndarray:
+        """Joint positions (T, 7) at absolute times (T,) s."""
+        times = np.asarray(times, dtype=float)
+        out = np.broadcast_to(self.q[0], (len(times), 7)).copy()
+        start = self.t[0]
+        for j in range(1, len(self.q)):
+            start = max(start, self.t[j - 1])
+            dur = move_time(self.q[j - 1], self.q[j])
+            sel = times >= start
+            out[sel] = _profile(times[sel] - start, self.q[j - 1], self.q[j])
+            start += dur
+        return out
+
+
+# --------------------------------------------------------------------------- checks
+
+
+@functools.cache
+def _world():
+    from dvi.world.panda import PandaWorld
+
+    return PandaWorld()
+
+
+def _self_free(qs: np.ndarray) -> bool:
+    world = _world()
+    for q in np.atleast_2d(qs):
+        world.set_q(q)
+        if world.self_collides():
+            return False
+    return True
+
+
+def _dense(qs: np.ndarray, step: float = 0.05) -> np.ndarray:
+    """Configurations along a sampled path at most `step` rad apart (for self-collision checks)."""
+    out = [qs[0]]
+    for a, b in zip(qs[:-1], qs[1:]):
+        n = int(np.ceil(np.abs(b - a).max() / step))
+        for s in np.linspace(0, 1, n + 1)[1:]:
+            out.append(a + s * (b - a))
+    return np.asarray(out)
+
+
+def obstacle_clearance(q: np.ndarray, times: np.ndarray, p0: np.ndarray, v: np.ndarray, r: np.ndarray,
+                       sphere_centres: np.ndarray | None = None) -> np.ndarray:
+    """Sphere-model lower bound of the robot-obstacle distance (T,) m: robot at q (T, 7) at times (T,).
+
+    `sphere_centres` (T, S, 3), the model's world centres at q, may be passed to save recomputing them.
+    """
+    if len(r) == 0:
+        return np.full(len(times), np.inf)
+    model = panda_spheres()
+    world = model.world_centres(q) if sphere_centres is None else sphere_centres  # (T, S, 3)
+    centres = p0[None] + times[:, None, None] * v[None]  # (T, M, 3)
+    d = np.linalg.norm(world[:, :, None, :] - centres[:, None, :, :], axis=-1)  # (T, S, M)
+    return (d - model.radius[None, :, None] - r[None, None, :]).min(axis=(1, 2))
+
+
+def robot_clearance(q: np.ndarray, times: np.ndarray, p0: np.ndarray, v: np.ndarray, r: np.ndarray,
+                    need: float, sphere_centres: np.ndarray | None = None) -> float:
+    """Smallest robot-obstacle distance (m) over times (T,) with the robot at q (T, 7), as far as `need`.
+
+    The sphere-model bound settles every instant where it is >= need; the others get pybullet's
+    exact mesh distance (so the answer is exact wherever it is below `need`).
+    """
+    if len(r) == 0:
+        return np.inf
+    bound = obstacle_clearance(q, times, p0, v, r, sphere_centres)
+    worst = float(bound.min())
+    if worst >= need:
+        return worst
+    world = _world()
+    worst = np.inf
+    for j in np.flatnonzero(bound < need):
+        world.set_q(q[j])
+        for m in range(len(r)):
+            d = world.sphere_distance(p0[m] + times[j] * v[m], float(r[m]), max_distance=need + 0.01)
+            worst = min(worst, d)
+            if worst < need:
+                return worst
+    return min(worst, float(bound[bound >= need].min()) if (bound >= need).any() else np.inf)
+
+
+def check_witness(sc: Scenarios, i: int, w: Witness, exact: bool = False, clearance: float = 0.0) -> list[str]:
+    """Problems (empty = none) of witness `w` for task i, checked at `CHECK_DT` (exact: 5 ms, pybullet meshes).
+
+    Checks: joint limits, joint speeds (finite differences), arrival and catch within the time
+    limit, the catch point within half the catch radius of the ball / target at t_catch,
+    no self-collision, and no obstacle contact (sphere model >= clearance, or exact mesh
+    distance > 0) at every sampled instant from 0 to the time limit.
+    """
+    problems = []
+    limit = float(sc.time_limit[i])
+    dt = 0.005 if exact else CHECK_DT
+    times = np.arange(0.0, limit + 1e-9, dt)
+    q = w.at(times)
+    if not within_limits(w.q).all():
+        problems.append("a waypoint is outside the joint limits")
+    speed = np.abs(np.diff(q, axis=0)) / dt
+    if (speed > V_MAX * (1 + 1e-6)).any():
+        problems.append(f"joint speed {speed.max():.3f} rad/s exceeds the limit")
+    if not w.arrival() <= w.t_catch + 1e-9 or not w.t_catch <= limit + 1e-9:
+        problems.append(f"arrives at {w.arrival():.3f} s, catch at {w.t_catch:.3f} s, limit {limit:.3f} s")
+    q_catch = w.at(np.array([w.t_catch]))
+    if int(sc.kind[i]) == 1:
+        goal = Flight(sc.ball_p0[i], sc.ball_v0[i], sc.gravity, sc.ball_drag, horizon=limit + 0.1).state(
+            np.array([w.t_catch]))[0][0]  # fmt: skip
+    else:
+        goal = sc.target[i]
+    miss = float(np.linalg.norm(catch_point(q_catch)[0] - goal))
+    if miss > 0.5 * float(sc.catch_radius):
+        problems.append(f"catch point misses the goal by {miss * 1000:.1f} mm")
+    if not _self_free(_dense(w.at(np.append(times[::10], times[-1])))):
+        problems.append("the motion self-collides")
+    used = ~np.isnan(sc.obstacle_radius[i])
+    p0, v, r = sc.obstacle_p0[i][used], sc.obstacle_v[i][used], sc.obstacle_radius[i][used]
+    if len(r):
+        if exact:
+            world = _world()
+            worst = np.inf
+            for tk, qk in zip(times, q):
+                world.set_q(qk)
+                for m in range(len(r)):
+                    worst = min(worst, world.sphere_distance(p0[m] + tk * v[m], float(r[m]), max_distance=0.05))
+            if worst <= 0:
+                problems.append(f"the robot touches an obstacle (mesh distance {worst * 1000:.1f} mm)")
+        else:
+            worst = robot_clearance(q, times, p0, v, r, clearance)
+            if worst < clearance:
+                problems.append(f"robot-obstacle clearance {worst * 1000:.1f} mm < {clearance * 1000:.0f} mm")
+    return problems
+
+
+# --------------------------------------------------------------------------- generation
+
+
+def _ik(rng: np.random.Generator, start_q: np.ndarray, points: np.ndarray, extra_seeds: int = 2):
+    """IK solutions of every point from several seeds: (q (P*S, 7), point index (P*S,)) with error < 1 mm."""
+    seeds = [start_q, Q_READY]
+    for _ in range(extra_seeds):
+        seeds.append(np.clip(Q_READY + rng.normal(0, 0.4, 7), Q_MIN + 0.05, Q_MAX - 0.05))
+    seeds = np.asarray(seeds)
+    q0 = np.repeat(seeds[None], len(points), axis=0)  # (P, S, 7)
+    az = np.arctan2(points[:, 1], points[:, 0])
+    q0[:, 2:, 0] = az[:, None]  # random seeds face the point
+    q0 = q0.reshape(-1, 7)
+    idx = np.repeat(np.arange(len(points)), len(seeds))
+    q, err = solve_ik(q0, points[idx], iterations=60)
+    ok = (err < 1e-3) & within_limits(q)
+    return q[ok], idx[ok]
+
+
+def _place_obstacle(rng, cfg: ScenarioConfig, a: np.ndarray, b: np.ndarray, t_mid: float):
+    """One obstacle near the segment a -> b: (p0 (3,), v (3,), r)."""
+    r = rng.uniform(*cfg.obstacle_radius)
+    s = rng.uniform(0.2, 0.8)
+    d = b - a
+    n = rng.normal(size=3)
+    n -= n @ d / max(d @ d, 1e-12) * d
+    n /= max(np.linalg.norm(n), 1e-12)
+    place = a + s * d + n * rng.uniform(0.0, cfg.obstacle_offset)
+    v = np.zeros(3)
+    if rng.random() < cfg.moving_fraction:
+        u = rng.normal(size=3)
+        v = u / np.linalg.norm(u) * rng.uniform(*cfg.obstacle_speed)
+    return place - t_mid * v, v, r  # it passes `place` at t_mid
+
+
+@dataclass
+class _Task:
+    kind: int
+    start_q: np.ndarray
+    target: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    ball_p0: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    ball_v0: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    obstacles: list = field(default_factory=list)  # (p0, v, r)
+    time_limit: float = np.nan
+    witness: Witness | None = None
+
+
+def _start_q(rng, cfg: ScenarioConfig) -> np.ndarray:
+    for _ in range(100):
+        q = np.clip(Q_READY + rng.normal(0, cfg.start_noise, 7), Q_MIN + 0.05, Q_MAX - 0.05)
+        if _self_free(q):
+            return q
+    return Q_READY.copy()
+
+
+def _sample_point(rng) -> np.ndarray:
+    while True:
+        p = TARGET_LO + (TARGET_HI - TARGET_LO) * rng.random(3)
+        if in_reach(p):
+            return p
+
+
+def _throw(rng, cfg: ScenarioConfig):
+    """(p0, v0, flight times (T,), path (T, 3), t_in, t_out) of a throw through the catch region."""
+    for _ in range(100):
+        aim = _sample_point(rng)
+        t_hit = rng.uniform(*cfg.flight_time)
+        dist = rng.uniform(*cfg.throw_distance)
+        az = np.radians(rng.uniform(-cfg.throw_azimuth_deg, cfg.throw_azimuth_deg))
+        p0 = np.array([dist * np.cos(az), dist * np.sin(az), rng.uniform(*cfg.release_height)])
+        v0 = shoot(p0, aim, t_hit, cfg.gravity, cfg.ball_drag)
+        speed = np.linalg.norm(v0)
+        if not cfg.ball_speed[0] <= speed <= cfg.ball_speed[1]:
+            continue
+        flight = Flight(p0, v0, cfg.gravity, cfg.ball_drag, horizon=FLIGHT_HORIZON)
+        times = np.arange(0.0, FLIGHT_HORIZON, CHECK_DT)
+        path = flight.state(times)[0]
+        window = crossing(times, path)
+        if window is None or window[1] - window[0] < 0.05:
+            continue
+        return p0, v0, times, path, window[0], window[1]
+    return None
+
+
+def _witness_candidates(rng, cfg, task: _Task, points: np.ndarray, catch_times: np.ndarray, depart: float):
+    """Witnesses (sorted, best first) straight from start_q to IK solutions of points reached by catch_times."""
+    q, idx = _ik(rng, task.start_q, points)
+    out = []
+    for qi, j in zip(q, idx):
+        arrive = depart + move_time(task.start_q, qi)
+        slack = catch_times[j] - arrive
+        if slack >= 0:
+            out.append((slack, qi, j))
+    out.sort(key=lambda c: -c[0])
+    return [(Witness(np.stack([task.start_q, task.start_q, qi]), np.array([0.0, depart, depart]),
+                     float(catch_times[j])), qi) for _, qi, j in out]  # fmt: skip
+
+
+def _obstacle_clear_of_goal(cfg, task: _Task, p0, v, r, times, ball_path) -> bool:
+    """An obstacle stays above z = 0.05 m and clear of the ball's whole path / the static target."""
+    centres = p0[None] + times[:, None] * v[None]  # (T, 3)
+    if (centres[:, 2] < 0.05).any():
+        return False
+    if ball_path is not None:  # clear of every point of the path, at every instant
+        d = np.linalg.norm(centres[::5, None, :] - ball_path[None], axis=-1)
+        return bool(d.min() >= cfg.ball_radius + r + cfg.clearance)
+    return bool(np.linalg.norm(centres - task.target, axis=1).min() >= r + cfg.catch_radius + cfg.clearance)
+
+
+class _Motion:
+    """A witness sampled at the check instants, with its sphere centres, for fast obstacle tests."""
+
+    def __init__(self, w: Witness, times: np.ndarray) -> None:
+        self.witness, self.times = w, times
+        self.q = w.at(times)
+        self.centres = panda_spheres().world_centres(self.q)
+
+    def clear(self, p0, v, r, need: float) -> bool:
+        """The obstacle keeps `need` m from the motion (which ends at, and holds, the goal pose) throughout."""
+        return bool(robot_clearance(self.q, self.times, p0[None], v[None], np.array([r]), need, self.centres) >= need)
+
+
+def _generate_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
+    n_obs = int(rng.integers(cfg.obstacles[0], cfg.obstacles[1] + 1))
+    for _ in range(cfg.max_tries):
+        task = _Task(kind=kind, start_q=_start_q(rng, cfg))
+        ball_path = None
+        if kind == 1:
+            throw = _throw(rng, cfg)
+            if throw is None:
+                continue
+            task.ball_p0, task.ball_v0, ftimes, path, t_in, t_out = throw
+            task.time_limit = t_out
+            sel = (ftimes >= t_in) & (ftimes <= t_out) & (ftimes >= cfg.reaction_time)
+            sel &= (np.arange(len(ftimes)) % 2 == 0) | (ftimes == t_out)  # every 20 ms
+            cands = _witness_candidates(rng, cfg, task, path[sel], ftimes[sel], cfg.reaction_time)
+            ball_path = path[ftimes <= t_out]
+        else:
+            task.target = _sample_point(rng)
+            task.time_limit = cfg.static_time_limit
+            cands = _witness_candidates(rng, cfg, task, task.target[None], np.array([cfg.static_time_limit]), 0.0)
+            # a static catch happens on arrival
+            cands = [(Witness(w.q, w.t, w.arrival()), qi) for w, qi in cands]
+        times = np.arange(0.0, task.time_limit + 1e-9, CHECK_DT)
+        active = [_Motion(w, times) for w, _ in cands[:12] if _self_free(_dense(w.q[1:]))][:6]
+        if not active:
+            continue
+        a = catch_point(task.start_q[None])[0]
+        for _ in range(25 * max(n_obs, 1)):
+            if len(task.obstacles) >= n_obs:
+                break
+            w0 = active[0].witness
+            b = catch_point(w0.q[-1][None])[0]
+            p0, v, r = _place_obstacle(rng, cfg, a, b, 0.5 * (w0.t[-1] + w0.arrival()))
+            if not _obstacle_clear_of_goal(cfg, task, p0, v, r, times, ball_path):
+                continue
+            keep = [m for m in active if m.clear(p0, v, r, cfg.clearance)]
+            if keep:  # some witness still solves the task with this obstacle too
+                active = keep
+                task.obstacles.append((p0, v, r))
+        if len(task.obstacles) < n_obs:
+            continue
+        task.witness = active[0].witness
+        return task
+    raise InputError(
+        f"could not generate a solvable {'flying' if kind else 'static'} task in {cfg.max_tries} tries; "
+        "loosen the difficulty options (fewer obstacles, wider flight time or ball speed range)"
+    )
+
+
+def _scenarios(cfg: ScenarioConfig, tasks: list[_Task], seeds: np.ndarray) -> Scenarios:
+    s, m = len(tasks), max(1, cfg.obstacles[1])
+    obs_p0, obs_v = np.zeros((s, m, 3)), np.zeros((s, m, 3))
+    obs_r = np.full((s, m), np.nan)
+    for i, t in enumerate(tasks):
+        for j, (p0, v, r) in enumerate(t.obstacles):
+            obs_p0[i, j], obs_v[i, j], obs_r[i, j] = p0, v, r
+    return Scenarios(
+        kind=np.array([t.kind for t in tasks], dtype=np.int8),
+        start_q=np.array([t.start_q for t in tasks]),
+        target=np.array([t.target for t in tasks]),
+        ball_p0=np.array([t.ball_p0 for t in tasks]),
+        ball_v0=np.array([t.ball_v0 for t in tasks]),
+        obstacle_p0=obs_p0, obstacle_v=obs_v, obstacle_radius=obs_r,
+        time_limit=np.array([t.time_limit for t in tasks]),
+        seed=seeds,
+        gravity=float(cfg.gravity), ball_radius=float(cfg.ball_radius), ball_drag=float(cfg.ball_drag),
+        catch_radius=float(cfg.catch_radius),
+        camera_pose=look_at(cfg.camera_eye, cfg.camera_look_at),
+        camera_intrinsics=np.asarray(cfg.camera_intrinsics, dtype=float),
+        camera_resolution=np.asarray(cfg.camera_resolution, dtype=np.int64),
+        camera_rate=float(cfg.camera_rate), camera_latency=float(cfg.camera_latency),
+        pixel_noise=float(cfg.pixel_noise), depth_noise=np.asarray(cfg.depth_noise, dtype=float),
+    )  # fmt: skip
+
+
+def generate_with_witnesses(cfg: ScenarioConfig, progress=None) -> tuple[Scenarios, list[Witness]]:
+    """The tasks of `cfg` and one checked witness motion per task. Task i is seeded by (seed, i)."""
+    root = np.random.default_rng(np.random.SeedSequence([cfg.seed, 0]))
+    if cfg.kind == "mixed":
+        kinds = root.permutation(np.array([0] * (cfg.count // 2) + [1] * (cfg.count - cfg.count // 2)))
+    else:
+        kinds = np.full(cfg.count, 1 if cfg.kind == "flying" else 0)
+    tasks, seeds = [], np.empty(cfg.count, dtype=np.int64)
+    for i in range(cfg.count):
+        ss = np.random.SeedSequence([cfg.seed, 1, i])
+        seeds[i] = int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+        tasks.append(_generate_task(np.random.default_rng(ss), cfg, int(kinds[i])))
+        if progress:
+            progress(1)
+    sc = _scenarios(cfg, tasks, seeds)
+    witnesses = [t.witness for t in tasks]
+    for i, w in enumerate(witnesses):  # the final check, on the file's own numbers
+        problems = check_witness(sc, i, w, clearance=cfg.clearance * 0.5)
+        if problems:
+            raise AssertionError(f"task {i}: generated witness fails its check: {'; '.join(problems)}")
+    return sc, witnesses
+
+
+def generate(cfg: ScenarioConfig, progress=None) -> Scenarios:
+    """`cfg.count` tasks, each solvable by a checked witness motion (see the module docstring)."""
+    return generate_with_witnesses(cfg, progress)[0]

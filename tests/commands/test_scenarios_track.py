@@ -1,0 +1,133 @@
+"""`dvi scenarios` and `dvi track` end to end, through the CLI."""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from dvi.cli import app
+from dvi.data.schema import read_scenarios, read_tracks, write_scenarios
+from dvi.tracking.camera import look_at
+from dvi.tracking.scenarios import ScenarioConfig, generate
+
+runner = CliRunner()
+
+
+def _run(*args):
+    return runner.invoke(app, [str(a) for a in args], env={"DVI_NO_PROGRESS": "1", "COLUMNS": "200"})
+
+
+@pytest.fixture(scope="module")
+def scenario_file(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sc") / "scenarios.h5"
+    r = _run("scenarios", "--kind", "mixed", "--count", 4, "--seed", 8, "--out", out)
+    assert r.exit_code == 0, r.output
+    assert "wrote" in r.output and "2 static, 2 flying" in r.output
+    return out
+
+
+def test_scenario_file_round_trip(scenario_file, tmp_path):
+    sc = read_scenarios(scenario_file)
+    again = generate(ScenarioConfig(kind="mixed", count=4, seed=8))
+    for name in ("kind", "start_q", "target", "ball_p0", "ball_v0", "obstacle_p0", "obstacle_v", "obstacle_radius",
+                 "time_limit", "seed", "camera_pose", "camera_intrinsics", "camera_resolution", "depth_noise"):  # fmt: skip
+        np.testing.assert_array_equal(getattr(sc, name), getattr(again, name), err_msg=name)
+    for name in ("gravity", "ball_radius", "ball_drag", "catch_radius", "camera_rate", "camera_latency", "pixel_noise"):
+        assert getattr(sc, name) == getattr(again, name)
+    copy = tmp_path / "copy.h5"
+    write_scenarios(copy, sc)
+    back = read_scenarios(copy)
+    np.testing.assert_array_equal(back.obstacle_p0, sc.obstacle_p0)
+    with h5py.File(scenario_file) as f:
+        assert f.attrs["schema"] == "dvi.scenarios/1"
+        assert f["kind"].dtype == np.int8 and f["seed"].dtype == np.int64
+
+
+def test_track_writes_tracks_and_the_figure(scenario_file, tmp_path):
+    out = tmp_path / "artifacts" / "tracks.h5"
+    r = _run("track", "--scenarios", scenario_file, "--out", out)
+    assert r.exit_code == 0, r.output
+    for name in ("ekf", "ols", "poly", "bspline"):
+        assert name in r.output
+    assert (tmp_path / "artifacts" / "figures" / "tracking.png").stat().st_size > 10_000
+    lookahead, tracks = read_tracks(out)
+    np.testing.assert_array_equal(lookahead, [0.1, 0.2, 0.3, 0.5])
+    flying = np.flatnonzero(read_scenarios(scenario_file).kind == 1).tolist()
+    assert sorted(tracks) == ["bspline", "ekf", "ols", "poly"]
+    for per in tracks.values():
+        assert sorted(per) == flying
+        tr = per[flying[0]]
+        assert tr.p_pred.shape == (len(tr.t), 4, 3)
+
+
+def test_one_estimator_only(scenario_file, tmp_path):
+    out = tmp_path / "t.h5"
+    r = _run("track", "--scenarios", scenario_file, "--out", out, "--estimator", "ekf")
+    assert r.exit_code == 0, r.output
+    assert sorted(read_tracks(out)[1]) == ["ekf"]
+
+
+def _error_line(result) -> str:
+    lines = [ln for ln in result.output.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1, result.output
+    return lines[0]
+
+
+def test_a_file_of_another_schema_is_refused(tmp_path):
+    other = tmp_path / "samples.h5"
+    with h5py.File(other, "w") as f:
+        f.attrs["schema"] = "dvi.samples/1"
+    out = tmp_path / "tracks.h5"
+    r = _run("track", "--scenarios", other, "--out", out)
+    assert r.exit_code == 2
+    assert "has schema 'dvi.samples/1'; expected dvi.scenarios/1" in _error_line(r)
+    assert not out.exists() and not (tmp_path / "figures").exists()
+
+
+def test_a_ball_behind_the_camera_is_refused(scenario_file, tmp_path):
+    from dataclasses import replace
+
+    sc = read_scenarios(scenario_file)
+    bad = tmp_path / "behind.h5"
+    write_scenarios(bad, replace(sc, camera_pose=look_at((1.6, -2.6, 1.2), (1.6, -6.0, 1.2))))
+    out = tmp_path / "tracks.h5"
+    r = _run("track", "--scenarios", bad, "--out", out)
+    assert r.exit_code == 2
+    assert "the ball is behind the camera for its whole flight; nothing to track" in _error_line(r)
+    assert not out.exists()
+
+
+def test_non_finite_values_are_refused(scenario_file, tmp_path):
+    from dataclasses import replace
+
+    sc = read_scenarios(scenario_file)
+    p0 = sc.ball_p0.copy()
+    i = int(np.flatnonzero(sc.kind == 1)[0])
+    p0[i, 2] = np.nan
+    bad = tmp_path / "nan.h5"
+    write_scenarios(bad, replace(sc, ball_p0=p0))
+    out = tmp_path / "tracks.h5"
+    r = _run("track", "--scenarios", bad, "--out", out)
+    assert r.exit_code == 2
+    assert f"task {i}: a flying task needs a finite ball_p0 and ball_v0" in _error_line(r)
+    assert not out.exists()
+
+
+def test_bad_options_are_refused(scenario_file, tmp_path):
+    out = tmp_path / "x.h5"
+    r = _run("track", "--scenarios", scenario_file, "--out", out, "--estimator", "lstm")
+    assert r.exit_code == 2 and "unknown estimator 'lstm'" in _error_line(r)
+    r = _run("scenarios", "--count", 2, "--kind", "juggle", "--out", out)
+    assert r.exit_code == 2 and "unknown scenario kind 'juggle'; valid: static, flying, mixed" in _error_line(r)
+    r = _run("scenarios", "--count", 2, "--ball-speed", "fast", "--out", out)
+    assert r.exit_code == 2 and "--ball-speed must be 2 comma-separated numbers" in _error_line(r)
+    assert not out.exists()
+
+
+def test_help_states_units():
+    r = _run("scenarios", "--help")
+    assert r.exit_code == 0
+    for unit in ("m/s", "Hz", "degrees", "px"):
+        assert unit in r.output
