@@ -1,12 +1,89 @@
-"""`dvi evaluate`: not built yet."""
+"""`dvi evaluate`: closed-loop episodes of every method on every task (dvi.evaluation/1), and the report."""
 
 from __future__ import annotations
 
-from dvi.commands._common import stage
-from dvi.errors import NotBuiltError
+from pathlib import Path
+
+import typer
+
+from dvi.commands._common import console, progress_bar, stage
 
 
 @stage
-def main() -> None:
-    """Not built yet."""
-    raise NotBuiltError("dvi evaluate is not built yet")
+def main(
+    scenarios: Path = typer.Option(..., "--scenarios", "-s", help="Input dvi.scenarios/1 file (the tasks)."),
+    methods: str = typer.Option(
+        "dvae", "--methods", "-m",
+        help="Comma-separated methods: dvae, vae, ambient, dvae-<D>, rrt, rrtstar, rrtconnect, bitstar, direct; "
+        "each optionally +ekf|+ols|+poly|+bspline|+oracle (estimator, default +ekf).",
+    ),  # fmt: skip
+    graph: Path = typer.Option(None, "--graph", "-g", help="The D-VAE graph (dvi.graph/1) for method 'dvae'."),
+    graphs: Path = typer.Option(
+        None, "--graphs", help="Folder with graph-vae.h5, graph-ambient.h5, graph-dvae-<D>.h5 for the other graph methods."
+    ),
+    extra_graph: list[str] = typer.Option(
+        [], "--extra-graph", help="NAME=PATH graph for a graph method (vae, ambient, dvae-3, ...); repeatable."
+    ),
+    out: Path = typer.Option(Path("artifacts/evaluation.h5"), "--out", "-o", help="Output dvi.evaluation/1 file."),
+    workers: int = typer.Option(1, "--workers", "-w", help="Episode worker processes (>= 1; they share the cores)."),
+    tasks: int = typer.Option(0, "--tasks", help="Evaluate only the first N tasks (0 = all)."),
+    ompl_budget: float = typer.Option(0.5, "--ompl-budget", help="Wall-clock budget per OMPL planning call, s."),
+    lambda_obs: float = typer.Option(0.05, "--lambda-obs", help="GJK robot-obstacle distance that triggers a replan, m."),
+    lambda_obj: float = typer.Option(0.03, "--lambda-obj", help="Interception-point move that triggers a replan, m."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the stochastic planners (OMPL)."),
+    report: Path = typer.Option(None, "--report", help="Also build the report (report.md + figures) in this folder."),
+    no_gif: bool = typer.Option(False, "--no-gif", help="Skip the animated GIF of the report (it takes ~2 s)."),
+    force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
+) -> None:
+    """Run the unified control loop (Algorithm 1) in closed-loop simulation for every method on every task; each success is re-checked from the stored t, q and the scenario alone."""
+    from dvi.control.loop import ControlOptions
+    from dvi.data.artifact import check_writable
+    from dvi.data.schema import read_scenarios, write_evaluation
+    from dvi.errors import InputError
+    from dvi.evaluation.run import EvaluateConfig, evaluate, prepare, summary_rows
+
+    pairs = []
+    for item in extra_graph:
+        key, sep, path = item.partition("=")
+        if not sep or not key.strip() or not path.strip():
+            raise InputError(f"--extra-graph must be NAME=PATH, got {item!r}")
+        pairs.append((key.strip().lower(), path.strip()))
+    if not (lambda_obs >= 0 and lambda_obj > 0):
+        raise InputError("--lambda-obs must be >= 0 m and --lambda-obj > 0 m")
+    config = EvaluateConfig(
+        scenarios=scenarios, methods=tuple(m.strip() for m in methods.split(",") if m.strip()), graph=graph,
+        graphs_dir=graphs, extra_graphs=tuple(pairs), workers=workers, tasks=tasks, ompl_budget_s=ompl_budget,
+        seed=seed, control=ControlOptions(lambda_obs=lambda_obs, lambda_obj=lambda_obj),
+    )  # fmt: skip
+    sc = read_scenarios(scenarios)  # refuses another schema before anything runs
+    _, graph_paths = prepare(config)  # refuses unknown methods, missing graphs or models
+    check_writable(out, force)
+    n = len(sc) if tasks == 0 else min(tasks, len(sc))
+    with progress_bar() as bar:
+        ids = {}
+
+        def progress(name: str, done: int) -> None:
+            if name not in ids:
+                ids[name] = bar.add_task(name, total=n, info="")
+            bar.update(ids[name], completed=done)
+
+        results = evaluate(config, progress)
+    inputs = {"scenarios": scenarios, **{f"graph_{k}": p for k, p in graph_paths.items()}}
+    write_evaluation(out, scenarios, results, config=config, inputs=inputs, force=force)
+
+    from rich.table import Table
+
+    table = Table(title=f"{out}: {n} tasks")
+    for col in ("method", "static", "flying", "plan ms p50", "p95", "calls/ep", "re-check"):
+        table.add_column(col, justify="right" if col != "method" else "left")
+    for row in summary_rows(results, sc.kind):
+        fmt = lambda v, k: "-" if row[f"{k}_n"] == 0 else f"{v:.1%} of {row[f'{k}_n']}"  # noqa: E731
+        table.add_row(row["method"], fmt(row["static_success"], "static"), fmt(row["flying_success"], "flying"),
+                      f"{row['plan_ms_median']:.2f}", f"{row['plan_ms_p95']:.2f}", f"{row['replans_mean']:.1f}",
+                      f"{row['recheck_agree']}/{row['judged_successes']}")  # fmt: skip
+    console.print(table)
+    if report is not None:
+        from dvi.evaluation.report import build_report
+
+        path = build_report(out, report, gif=not no_gif)
+        console.print(f"wrote {path}")

@@ -1,0 +1,456 @@
+"""The unified control loop (the paper's Algorithm 1) in closed-loop kinematic simulation.
+
+One episode = one task of a scenarios file, simulated at a fixed step `dt` (1/240 s):
+
+- **Sensing.** Camera frames reach the estimator only once `t >= frame.t_available`; the
+  controller never sees the true ball. Obstacles are seen as they are now, with their velocity.
+- **Goal.** Static task: the target. Flying task: an interception point on the predicted
+  flight, the earliest one on a 20 ms grid that is inside the catch region and that the arm
+  can reach in time (`select_interception`): a cheap screen (batched IK + the rest-to-rest
+  straight-line time, a lower bound of any plan's duration) discards hopeless candidates, then
+  the planner's own duration decides (`now + latency + duration + margin <= ball time`).
+- **Replanning** (Algorithm 1's UPDATE branch) when
+  the GJK robot-obstacle distance (python-fcl) falls below `lambda_obs`, when the ball's
+  predicted position at the chosen interception time moves more than `lambda_obj`, when the
+  rest of the current path is blocked by the obstacles extrapolated to the time the arm gets
+  there, when the interception time passes without a catch, or when the current plan is late.
+  Otherwise the arm follows its path (EXECUTE).
+- **Real planning time.** Every `plan()` call is timed with `time.perf_counter`. The arm
+  keeps moving on the OLD motion while a plan is computed: the new plan starts from the state
+  the old reference reaches after the expected latency L (a running estimate, 1.3 x the worst
+  of the last five calls), and the simulation advances max(L, wall time) on the old motion
+  before it switches; the arm then blends onto the new path (`Motion.follow`). A path found
+  blocked close ahead is not followed into the obstacle: the arm brakes and plans from its
+  stopping point instead.
+- **Limits.** The arm (`dvi.control.motion.Arm`) never exceeds the datasheet position, speed
+  or acceleration limits, whatever it is told.
+
+The episode ends at the catch (judged on the truth, as the simulator sees it) or at the task's
+time limit. `dvi.control.truth.judge` then applies the success rule to the recorded (t, q).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dvi.control.motion import DT, Arm, Motion, SampledPath
+from dvi.planners.base import Goal, Obstacles, PlanResult
+from dvi.world.kinematics import catch_point, solve_ik
+from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, V_MAX
+
+
+@dataclass(frozen=True)
+class ControlOptions:
+    """Thresholds and rates of the control loop (units: m, s, rad).
+
+    lambda_obs: GJK distance below which the loop replans. lambda_obj: move of the estimated
+    interception point that triggers a replan, raised to lambda_obj_rate x (time to the
+    interception) while the ball is far off: an early estimate jumps by centimetres every frame
+    and chasing each jump only makes the arm restart its path; the arm needs the precision at the end. obstacle_cooldown_s: least time between two
+    replans triggered by lambda_obs (a new plan near an obstacle is still near it). block_check_every:
+    steps between checks of the rest of the path; block_resolution: joint step (rad) of that
+    check; block_horizon_s: how far ahead obstacles are extrapolated at their velocity;
+    brake_horizon_s: a blockage closer than latency + this makes the arm brake first.
+    candidate_step_s: grid of interception times; arrival_margin_s: the arm must be there this
+    long before the ball; preferred_slack_s: the earliest candidate with this much spare time is
+    preferred (room for the corrections to come), else the earliest in time at all; lower_bound_factor: slack on the straight-line time screen.
+    goal_tolerance: Goal.tolerance given to the planner; ik_tolerance: IK error (m) a candidate
+    may have. plan_margin: added to every obstacle radius the planner sees; sweep_s: each
+    obstacle's motion over the next sweep_s s is added as extra spheres every sweep_step m.
+    latency_init_s / latency_max_s: first and largest expected planning latency. attempts:
+    plan calls per interception decision; retry_s: wait before trying again after a failure.
+    """
+
+    dt: float = DT
+    lambda_obs: float = 0.05
+    lambda_obj: float = 0.03
+    lambda_obj_rate: float = 0.15
+    preferred_slack_s: float = 0.2
+    obstacle_cooldown_s: float = 0.15
+    block_check_every: int = 4
+    block_resolution: float = 0.05
+    block_horizon_s: float = 0.6
+    brake_horizon_s: float = 0.15
+    candidate_step_s: float = 0.02
+    arrival_margin_s: float = 0.04
+    lower_bound_factor: float = 1.1
+    goal_tolerance: float = 0.01
+    ik_tolerance: float = 0.005
+    plan_margin: float = 0.02
+    sweep_s: float = 0.25
+    sweep_step: float = 0.04
+    latency_init_s: float = 0.02
+    latency_max_s: float = 1.0
+    attempts: int = 3
+    retry_s: float = 0.1
+
+
+@dataclass
+class PlanCall:
+    """One planning call of an episode."""
+
+    t: float  # simulated time of the call, s
+    wall_ms: float  # real wall time of plan(), ms
+    reason: str
+    success: bool
+    goal: np.ndarray  # (3,) m
+    arrival: float  # s, when the new path ends (NaN if it failed)
+
+
+@dataclass
+class Episode:
+    """What one episode executed: t (T,) s, q (T, 7) rad at every step, and its planning calls."""
+
+    t: np.ndarray
+    q: np.ndarray
+    calls: list[PlanCall] = field(default_factory=list)
+    caught: bool = False
+    blends: int = 0
+    clipped_steps: int = 0
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def plan_ms(self) -> np.ndarray:
+        return np.array([c.wall_ms for c in self.calls], dtype=float)
+
+
+@functools.cache
+def _world_tools():
+    """One pybullet world and one fcl robot per process, reused by every episode."""
+    from dvi.world.collision import FclRobot
+    from dvi.world.panda import PandaWorld
+    from dvi.world.spheres import panda_spheres
+
+    return PandaWorld(), FclRobot(), panda_spheres()
+
+
+def rest_to_rest_time(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+    """Shortest time (s) of a straight joint-space move from rest to rest, q0 (7,) to each of q1 (N, 7)."""
+    d = np.abs(np.atleast_2d(q1) - np.asarray(q0)[None])
+    tri = d < V_MAX**2 / A_MAX
+    per_joint = np.where(tri, 2.0 * np.sqrt(d / A_MAX), d / V_MAX + V_MAX / A_MAX)
+    return per_joint.max(axis=1)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    time: float  # s, when the ball is predicted there
+    point: np.ndarray  # (3,) m
+    q: np.ndarray | None  # (7,) IK solution from the arm's state, None if IK missed
+    lower_bound: float  # s, straight-line rest-to-rest time
+
+
+def interception_candidates(estimator, t_from: float, t_limit: float, q_from: np.ndarray,
+                            options: ControlOptions) -> list[Candidate]:  # fmt: skip
+    """Predicted ball positions inside the catch region at grid times in [t_from, t_limit), with IK."""
+    from dvi.tracking.workspace import in_reach
+
+    step = options.candidate_step_s
+    taus = np.arange(math.ceil(t_from / step) * step, t_limit - 1e-9, step)
+    if not len(taus):
+        return []
+    points = np.asarray(estimator.predict(taus), dtype=float).reshape(-1, 3)
+    ok = in_reach(points) & np.all(np.isfinite(points), axis=1)
+    if not ok.any():
+        return []
+    idx = np.flatnonzero(ok)
+    q_ik, err = solve_ik(np.repeat(q_from[None], len(idx), axis=0), points[idx], iterations=40)
+    lb = rest_to_rest_time(q_from, q_ik)
+    return [
+        Candidate(float(taus[j]), points[j], q_ik[n] if err[n] <= options.ik_tolerance else None, float(lb[n]))
+        for n, j in enumerate(idx)
+    ]
+
+
+def choose_candidate(cands: list[Candidate], t_ready: float, options: ControlOptions,
+                     duration: float | None = None) -> Candidate | None:  # fmt: skip
+    """The earliest candidate the arm can reach: from t_ready, in the straight-line lower bound (x factor)
+    or, when `duration` (s) of an actual plan is known, in that time; None if there are none.
+    When none is in time, the one with the least lateness."""
+    good = [c for c in cands if c.q is not None]
+    if not good:
+        return None
+    need = [(duration if duration is not None else c.lower_bound * options.lower_bound_factor) for c in good]
+    slack = [c.time - (t_ready + n + options.arrival_margin_s) for c, n in zip(good, need)]
+    for want in (options.preferred_slack_s, 0.0):
+        for c, s in zip(good, slack):
+            if s >= want:
+                return c
+    return good[int(np.argmax(slack))]
+
+
+class Controller:
+    """Runs one episode of the unified control loop; see the module docstring."""
+
+    def __init__(self, scenarios, task: int, planner, estimator=None, frames=None,
+                 options: ControlOptions = ControlOptions(),
+                 clock: Callable[[], float] = time.perf_counter) -> None:  # fmt: skip
+        from dvi.control.truth import target_positions
+
+        self.s, self.i, self.planner, self.est, self.o, self.clock = scenarios, task, planner, estimator, options, clock
+        self.flying = int(scenarios.kind[task]) == 1
+        if self.flying and estimator is None:
+            raise ValueError("a flying task needs an estimator")
+        self.frames = sorted(frames or [], key=lambda f: f.t_available)
+        self.dt = options.dt
+        self.t_limit = float(scenarios.time_limit[task])
+        self.n_max = int(math.floor(self.t_limit / self.dt + 1e-9))
+        self.times = np.arange(self.n_max + 1) * self.dt
+        # The simulator's truth, used only to end the episode at the catch.
+        self._truth = target_positions(scenarios, task, self.times)
+        self._catch_radius = float(scenarios.catch_radius)
+        used = ~np.isnan(scenarios.obstacle_radius[task])
+        self.obs_p0 = np.asarray(scenarios.obstacle_p0[task][used], float).reshape(-1, 3)
+        self.obs_v = np.asarray(scenarios.obstacle_v[task][used], float).reshape(-1, 3)
+        self.obs_r = np.asarray(scenarios.obstacle_radius[task][used], float).reshape(-1)
+        self.world, self.fcl, self.spheres = _world_tools()
+
+        q0 = np.asarray(scenarios.start_q[task], float)
+        self.arm = Arm(q0, self.dt)
+        self.motion = Motion(q0)
+        self.k = 0
+        self.Q = [q0.copy()]
+        self.caught = False
+        self.fi = 0
+        self.new_frame = False
+        self.walls: list[float] = []
+        self.ep = Episode(np.zeros(0), np.zeros((0, 7)))
+        # Goal state
+        self.goal: Goal | None = None
+        self.goal_time = math.inf
+        self.arrival = math.inf
+        self.last_attempt = -math.inf
+        self.last_obstacle_replan = -math.inf
+        self.have_plan = False
+        self.candidates: list[Candidate] = []
+        if self.est is not None:
+            self.est.reset()
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def t(self) -> float:
+        return self.k * self.dt
+
+    def obstacles_now(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        return self.obs_p0 + t * self.obs_v, self.obs_r
+
+    def latency(self) -> float:
+        if not self.walls:
+            return max(self.o.latency_init_s, self.dt)
+        return float(min(self.o.latency_max_s, max(self.dt, 1.3 * max(self.walls[-5:]))))
+
+    def _feed(self) -> None:
+        t = self.t + 1e-12
+        while self.fi < len(self.frames) and self.frames[self.fi].t_available <= t:
+            if self.est is not None:
+                self.est.update(self.frames[self.fi])
+            self.fi += 1
+            self.new_frame = True
+
+    def advance(self, n: int) -> None:
+        """Simulate n steps on the current motion (sensing goes on); stops at the catch or the time limit."""
+        for _ in range(n):
+            if self.caught or self.k >= self.n_max:
+                return
+            q = self.arm.step(self.motion.reference((self.k + 1) * self.dt))
+            self.k += 1
+            self.Q.append(q.copy())
+            if np.linalg.norm(catch_point(q[None])[0] - self._truth[self.k]) <= self._catch_radius:
+                self.caught = True
+            self._feed()
+
+    def planner_obstacles(self, t_start: float, q_start: np.ndarray) -> Obstacles:
+        """The obstacles as the planner sees them: at t_start (constant velocity), inflated, swept ahead;
+        inflation and sweep spheres that would swallow the start configuration are trimmed."""
+        o = self.o
+        c0, r0 = self.obstacles_now(t_start)
+        if not len(r0):
+            return Obstacles.none()
+        centres, radii, vels = [], [], []
+        self.world.set_q(q_start)
+        for m in range(len(r0)):
+            speed = float(np.linalg.norm(self.obs_v[m]))
+            n = 1 + (int(math.ceil(speed * o.sweep_s / o.sweep_step)) if o.sweep_s > 0 else 0)
+            for j, s in enumerate(np.linspace(0.0, o.sweep_s, n) if n > 1 else [0.0]):
+                c = c0[m] + s * self.obs_v[m]
+                d = self.world.point_distance(c, max_distance=r0[m] + o.plan_margin + 0.01)
+                r = min(r0[m] + o.plan_margin, d - 0.005)
+                if r < r0[m]:
+                    if j > 0:
+                        continue  # a future position that reaches the start: leave it out
+                    r = r0[m]  # the start is (nearly) touching now; the planner must say so
+                centres.append(c)
+                radii.append(r)
+                vels.append(self.obs_v[m])
+        return Obstacles(np.array(centres), np.array(radii), np.array(vels))
+
+    def path_blocked(self) -> float | None:
+        """Time (s) of the first configuration on the rest of the path that hits an obstacle extrapolated to
+        when the arm gets there (capped at block_horizon_s ahead); None when clear."""
+        path = self.motion.path
+        if path is None or not len(self.obs_r) or path.end <= self.t:
+            return None
+        ts, qs = path.remaining(self.t, self.o.block_resolution)
+        ahead = np.minimum(ts - self.t, self.o.block_horizon_s)
+        c0, r = self.obstacles_now(self.t)
+        centres = c0[None] + ahead[:, None, None] * self.obs_v[None]  # (N, M, 3)
+        sph = self.spheres.world_centres(qs)
+        gap = np.linalg.norm(sph[:, :, None, :] - centres[:, None], axis=-1) - self.spheres.radius[None, :, None]
+        unsure = gap.min(axis=1) - r[None] < 0  # (N, M)
+        for n in np.flatnonzero(unsure.any(axis=1)):
+            self.world.set_q(qs[n])
+            for m in np.flatnonzero(unsure[n]):
+                if self.world.sphere_collides(centres[n, m], r[m]):
+                    return float(ts[n])
+        return None
+
+    # ------------------------------------------------------------------ planning
+    def plan_once(self, goal: Goal, reason: str, blocked_at: float | None = None) -> PlanResult | None:
+        """One timed plan() call; the arm moves on meanwhile; switches to the new path if it succeeded."""
+        t_call = self.t
+        latency = self.latency()
+        if blocked_at is not None and blocked_at <= t_call + latency + self.o.brake_horizon_s:
+            q_start = self.motion.brake(self.arm, t_call)
+            t_start = max(t_call, self.motion.end)
+        else:
+            t_start = t_call + latency
+            q_start = np.clip(self.motion.reference(t_start), Q_MIN, Q_MAX)
+        obstacles = self.planner_obstacles(t_start, q_start)
+        w0 = self.clock()
+        result = self.planner.plan(q_start, goal, obstacles)
+        wall = max(0.0, self.clock() - w0)
+        self.walls.append(wall)
+        self.last_attempt = t_call
+        self.advance(int(math.ceil(max(wall, t_start - t_call) / self.dt - 1e-9)))
+        ok = bool(result.success) and len(result.q) > 0
+        arrival = math.nan
+        if ok and not (self.caught or self.k >= self.n_max):
+            q, t = np.asarray(result.q, float).reshape(-1, 7), np.asarray(result.t, float).reshape(-1)
+            keep = np.concatenate([[True], np.diff(t) > 1e-9])  # tolerate repeated time stamps
+            path = SampledPath(q[keep], t[keep], t_start)
+            self.motion.follow(path, self.arm, self.t)
+            arrival = path.end
+            self.have_plan = True
+        elif ok:
+            arrival = t_start + float(result.t[-1])
+        self.ep.calls.append(PlanCall(t_call, wall * 1e3, reason, ok, np.asarray(goal.point, float), arrival))
+        return result if ok else None
+
+    def plan_interception(self, reason: str, blocked_at: float | None = None) -> None:
+        """Choose an interception point and plan to it, trying later points when the plan is too slow."""
+        o = self.o
+        t_ready = self.t + self.latency()
+        q_from = self.motion.reference(t_ready)
+        self.candidates = interception_candidates(self.est, t_ready, self.t_limit, q_from, o)
+        cand = choose_candidate(self.candidates, t_ready, o)
+        if cand is None:
+            self.last_attempt = self.t
+            return
+        tried = set()
+        for _ in range(o.attempts):
+            tried.add(cand.time)
+            goal = Goal(cand.point, o.goal_tolerance, cand.q)
+            result = self.plan_once(goal, reason, blocked_at)
+            blocked_at = None
+            if self.caught or self.k >= self.n_max:
+                return
+            if result is not None:
+                self.goal, self.goal_time = goal, cand.time
+                self.arrival = self.ep.calls[-1].arrival
+                if self.arrival + o.arrival_margin_s <= cand.time:
+                    return
+                # Too slow: the earliest later point the same plan duration would reach.
+                duration = float(result.t[-1])
+                nxt = choose_candidate([c for c in self.candidates if c.time not in tried],
+                                       self.t + self.latency(), o, duration)  # fmt: skip
+            else:
+                nxt = choose_candidate([c for c in self.candidates if c.time not in tried and c.time > cand.time],
+                                       self.t + self.latency(), o)  # fmt: skip
+            if nxt is None or nxt.time in tried:
+                return
+            cand = nxt
+            reason = "later interception"
+
+    def replan(self, reason: str, blocked_at: float | None = None) -> None:
+        if self.flying and (self.goal is None or reason != "obstacle near"):
+            self.plan_interception(reason, blocked_at)
+        elif self.goal is not None:
+            result = self.plan_once(self.goal, reason, blocked_at)
+            if result is not None and self.flying:
+                self.arrival = self.ep.calls[-1].arrival
+
+    # ------------------------------------------------------------------ loop
+    def decide(self) -> tuple[str, float | None] | None:
+        """Algorithm 1's test: the reason to replan now (and where the path is blocked), or None to EXECUTE."""
+        o, t = self.o, self.t
+        if self.flying:
+            if not self.est.ready():
+                return None
+            if self.goal is None:
+                return ("first estimate", None) if t - self.last_attempt >= o.retry_s else None
+            if self.new_frame:
+                p = np.asarray(self.est.predict(np.array([self.goal_time])), float).reshape(3)
+                threshold = max(o.lambda_obj, o.lambda_obj_rate * (self.goal_time - t))
+                if np.linalg.norm(p - self.goal.point) > threshold:
+                    return "target moved", None
+            if t > self.goal_time + 2 * o.candidate_step_s and t - self.last_attempt >= o.retry_s:
+                return "interception missed", None
+            if self.arrival + o.arrival_margin_s > self.goal_time and t - self.last_attempt >= o.retry_s:
+                return "plan late", None
+        elif not self.have_plan:
+            return ("start", None) if t - self.last_attempt >= o.retry_s else None
+        if self.motion.path is None and self.goal is not None and self.have_plan and t - self.last_attempt >= o.retry_s:
+            return "resume after stop", None  # braked for a blocked path and the replan failed
+        if len(self.obs_r):
+            centres, radii = self.obstacles_now(t)
+            if t - self.last_obstacle_replan >= o.obstacle_cooldown_s:
+                d_obs = self.fcl.distance(self.arm.q, centres, radii)
+                if d_obs < o.lambda_obs:
+                    self.last_obstacle_replan = t
+                    return "obstacle near", None
+            if self.k % o.block_check_every == 0:
+                blocked = self.path_blocked()
+                if blocked is not None and t - self.last_attempt >= min(o.retry_s, 0.05):
+                    return "path blocked", blocked
+        return None
+
+    def run(self) -> Episode:
+        o = self.o
+        if not self.flying:
+            self.goal = Goal(np.asarray(self.s.target[self.i], float), o.goal_tolerance)
+            q_ik, err = solve_ik(self.arm.q[None], self.goal.point[None], iterations=60)
+            if err[0] <= o.ik_tolerance:
+                self.goal = Goal(self.goal.point, o.goal_tolerance, q_ik[0])
+        self._feed()
+        if np.linalg.norm(catch_point(self.arm.q[None])[0] - self._truth[0]) <= self._catch_radius:
+            self.caught = True
+        while not self.caught and self.k < self.n_max:
+            why = self.decide()
+            self.new_frame = False
+            if why is None:
+                self.advance(1)
+            else:
+                k0 = self.k
+                self.replan(*why)
+                if self.k == k0:
+                    self.advance(1)  # a decision always costs at least one step of simulated time
+        self.ep.t = np.arange(len(self.Q)) * self.dt
+        self.ep.q = np.array(self.Q)
+        self.ep.caught = self.caught
+        self.ep.blends = self.motion.blend_count
+        self.ep.clipped_steps = self.arm.clipped_steps
+        return self.ep
+
+
+def run_episode(scenarios, task: int, planner, estimator=None, frames=None,
+                options: ControlOptions = ControlOptions(),
+                clock: Callable[[], float] = time.perf_counter) -> Episode:  # fmt: skip
+    """Simulate task `task` under the unified control loop with `planner` (and, for a flying task,
+    `estimator` fed with `frames`); returns the executed t, q at every step and the planning calls."""
+    return Controller(scenarios, task, planner, estimator, frames, options, clock).run()

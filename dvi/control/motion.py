@@ -1,0 +1,326 @@
+"""The simulated arm: a kinematic Panda stepped at a fixed rate that never breaks the datasheet limits.
+
+Discrete model (step `dt`, 1/240 s by default): the arm's state is its position q_k and the
+velocity v_{k-1} of the step just taken; a step picks v_k and sets q_{k+1} = q_k + v_k dt.
+So the recorded positions' finite differences ARE the executed velocities (v_k) and
+accelerations ((v_k - v_{k-1}) / dt), and `Arm.step` bounds exactly those: |v_k| <= V_MAX,
+|v_k - v_{k-1}| <= A_MAX dt, and a braking bound keeps q inside [Q_MIN, Q_MAX].
+
+What the arm is told to follow is a `Motion`: an optional jerk-limited blend (one ruckig
+trajectory, computed once when a new plan arrives while the arm is moving) followed by the
+planned trajectory (`SampledPath`), or a hold. The arm tracks the reference position one step
+ahead (deadbeat), filtered by the limits; on a feasible reference this is exact up to the
+small acceleration spikes of linearly interpolated 100 Hz plan samples (sub-milliradian).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dvi.world.limits import A_MAX, J_MAX, Q_MAX, Q_MIN, V_MAX
+
+DT = 1.0 / 240.0
+#: Fraction of the datasheet limits the arm uses, so rounding never shows as a violation.
+LIMIT_SAFETY = 0.9995
+#: Join times (s after the switch) always tried for a blend onto a new path.
+BLEND_HORIZONS = (0.03, 0.06, 0.1, 0.15, 0.2, 0.3)
+#: Extra join points spread along the new path's first segment.
+JOIN_CANDIDATES = 8
+
+
+def node_velocities(q: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Velocities (T, 7) at the samples of a trajectory made of straight joint-space segments.
+
+    Inside a segment: the slope at the middle node of the parabola through three neighbouring
+    samples (exact for constant acceleration, which a trapezoid profile has almost everywhere).
+    At a corner (the direction changes) and at both ends the arm is at rest: zero.
+    """
+    n = len(q)
+    v = np.zeros_like(q)
+    if n < 3:
+        return v
+    h0, h1 = np.diff(t)[:-1, None], np.diff(t)[1:, None]
+    d0, d1 = q[1:-1] - q[:-2], q[2:] - q[1:-1]
+    central = (h0**2 * d1 + h1**2 * d0) / (h0 * h1 * (h0 + h1))
+    n0, n1 = np.linalg.norm(d0, axis=1), np.linalg.norm(d1, axis=1)
+    cos = np.einsum("ij,ij->i", d0, d1) / np.maximum(n0 * n1, 1e-300)
+    straight = (cos > 1.0 - 1e-9) & (n0 > 1e-12) & (n1 > 1e-12)
+    v[1:-1] = np.where(straight[:, None], central, 0.0)
+    return v
+
+
+class SampledPath:
+    """A planned trajectory q (T, 7) at times t (T,) s, placed at absolute time `t0`; holds both ends.
+
+    Read between samples by cubic Hermite interpolation with `node_velocities`, which is exact
+    on constant-acceleration stretches: linear interpolation of 100 Hz samples would ask the
+    240 Hz arm for 2.4x the planned acceleration at every sample and make it lag.
+    """
+
+    def __init__(self, q: np.ndarray, t: np.ndarray, t0: float) -> None:
+        self.q = np.atleast_2d(np.asarray(q, dtype=float))
+        self.t = np.asarray(t, dtype=float).reshape(-1) + float(t0)
+        if len(self.q) != len(self.t) or self.q.shape[1] != 7:
+            raise ValueError(f"path q {self.q.shape} and t {self.t.shape} do not match")
+        if len(self.t) > 1 and not np.all(np.diff(self.t) > 0):
+            raise ValueError("path times must increase strictly")
+        self.t0 = float(self.t[0])
+        self.v = node_velocities(self.q, self.t)
+
+    @property
+    def end(self) -> float:
+        return float(self.t[-1])
+
+    @property
+    def final(self) -> np.ndarray:
+        return self.q[-1]
+
+    def shift(self, dt: float) -> None:
+        """Run the whole path `dt` s later."""
+        self.t = self.t + dt
+        self.t0 += dt
+
+    def _locate(self, t: float) -> tuple[int, float]:
+        if t <= self.t[0] or len(self.t) == 1:
+            return 0, 0.0
+        if t >= self.t[-1]:
+            return len(self.t) - 2, 1.0
+        j = int(np.searchsorted(self.t, t, side="right")) - 1
+        return j, (t - self.t[j]) / (self.t[j + 1] - self.t[j])
+
+    def at(self, t: float) -> np.ndarray:
+        """Position (7,) rad at absolute time t."""
+        if len(self.t) == 1:
+            return self.q[0]
+        j, s = self._locate(t)
+        h = self.t[j + 1] - self.t[j]
+        s2, s3 = s * s, s * s * s
+        return ((2 * s3 - 3 * s2 + 1) * self.q[j] + (s3 - 2 * s2 + s) * h * self.v[j]
+                + (3 * s2 - 2 * s3) * self.q[j + 1] + (s3 - s2) * h * self.v[j + 1])  # fmt: skip
+
+    def velocity(self, t: float) -> np.ndarray:
+        """Velocity (7,) rad/s at absolute time t (zero outside the path)."""
+        if len(self.t) == 1 or t < self.t[0] or t >= self.t[-1]:
+            return np.zeros(7)
+        j, s = self._locate(t)
+        h = self.t[j + 1] - self.t[j]
+        s2 = s * s
+        return ((6 * s2 - 6 * s) * (self.q[j] - self.q[j + 1]) / h + (3 * s2 - 4 * s + 1) * self.v[j]
+                + (3 * s2 - 2 * s) * self.v[j + 1])  # fmt: skip
+
+    def first_stop_after(self, t: float) -> float:
+        """Time (s) of the first sample after t where the path is at rest (a corner or its end)."""
+        rest = np.flatnonzero((np.abs(self.v).max(axis=1) == 0.0) & (self.t > t))
+        return float(self.t[rest[0]]) if rest.size else self.end
+
+    def remaining(self, t: float, resolution: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+        """The path from t on, resampled so no joint moves more than `resolution` rad between samples:
+        times (N,) s, configurations (N, 7)."""
+        keep = self.t > t
+        ts = np.concatenate([[t], self.t[keep]])
+        qs = np.vstack([self.at(t)[None], self.q[keep]])
+        if len(ts) == 1:
+            return ts, qs
+        steps = np.maximum(1, np.ceil(np.abs(np.diff(qs, axis=0)).max(axis=1) / resolution).astype(int))
+        out_t, out_q = [ts[:1]], [qs[:1]]
+        for k, n in enumerate(steps):
+            s = (np.arange(1, n + 1) / n)[:, None]
+            out_q.append(qs[k] + s * (qs[k + 1] - qs[k]))
+            out_t.append(ts[k] + s[:, 0] * (ts[k + 1] - ts[k]))
+        return np.concatenate(out_t), np.vstack(out_q)
+
+
+class Blend:
+    """A ruckig trajectory from absolute time t0 for `duration` s."""
+
+    def __init__(self, trajectory, t0: float) -> None:
+        self.trajectory = trajectory
+        self.t0 = float(t0)
+        self.duration = float(trajectory.duration)
+
+    @property
+    def end(self) -> float:
+        return self.t0 + self.duration
+
+    def at(self, t: float) -> np.ndarray:
+        p, _, _ = self.trajectory.at_time(min(max(t - self.t0, 0.0), self.duration))
+        return np.asarray(p)
+
+    def final(self) -> np.ndarray:
+        return self.at(self.end)
+
+
+class _Ruckig:
+    """One reusable ruckig instance (7 DoF) with the arm's limits."""
+
+    def __init__(self) -> None:
+        from ruckig import InputParameter, Ruckig
+
+        self.otg = Ruckig(7)
+        self.inp = InputParameter(7)
+        self.inp.max_velocity = (V_MAX * LIMIT_SAFETY).tolist()
+        self.inp.max_acceleration = (A_MAX * LIMIT_SAFETY).tolist()
+        self.inp.max_jerk = J_MAX.tolist()
+
+    def _current(self, q, v, a) -> None:
+        self.inp.current_position = np.asarray(q, float).tolist()
+        self.inp.current_velocity = np.clip(v, -V_MAX * 0.998, V_MAX * 0.998).tolist()
+        self.inp.current_acceleration = np.clip(a, -A_MAX * 0.998, A_MAX * 0.998).tolist()
+
+    def to_state(self, q, v, a, target_q, target_v, minimum_duration: float | None):
+        """Trajectory (or None when ruckig refuses) from (q, v, a) to (target_q, target_v, 0)."""
+        from ruckig import ControlInterface, RuckigError, Trajectory
+
+        self._current(q, v, a)
+        self.inp.control_interface = ControlInterface.Position
+        self.inp.target_position = np.asarray(target_q, float).tolist()
+        self.inp.target_velocity = np.clip(target_v, -V_MAX * 0.99, V_MAX * 0.99).tolist()
+        self.inp.target_acceleration = [0.0] * 7
+        self.inp.minimum_duration = minimum_duration
+        traj = Trajectory(7)
+        try:
+            self.otg.calculate(self.inp, traj)
+        except RuckigError:
+            return None
+        return traj
+
+    def stop(self, q, v, a):
+        """Time-optimal jerk-limited stop from (q, v, a) (velocity interface): trajectory or None."""
+        from ruckig import ControlInterface, RuckigError, Trajectory
+
+        self._current(q, v, a)
+        self.inp.control_interface = ControlInterface.Velocity
+        self.inp.target_velocity = [0.0] * 7
+        self.inp.target_acceleration = [0.0] * 7
+        self.inp.minimum_duration = None
+        traj = Trajectory(7)
+        try:
+            self.otg.calculate(self.inp, traj)
+        except RuckigError:
+            return None
+        finally:
+            self.inp.control_interface = ControlInterface.Position
+        return traj
+
+
+class Arm:
+    """Kinematic Panda: position `q` (7,), last step velocity `v` (7,), last step acceleration `a` (7,)."""
+
+    def __init__(self, q0: np.ndarray, dt: float = DT) -> None:
+        self.q = np.array(q0, dtype=float).reshape(7)
+        self.v = np.zeros(7)
+        self.a = np.zeros(7)
+        self.dt = float(dt)
+        self._v_max = V_MAX * LIMIT_SAFETY
+        self._dv = A_MAX * LIMIT_SAFETY * self.dt
+        self._a_brake = A_MAX * LIMIT_SAFETY
+        self.clipped_steps = 0  # steps where the filter changed the command (for diagnostics)
+
+    def step(self, q_des: np.ndarray) -> np.ndarray:
+        """Move one step towards q_des (7,) within every limit; returns the new q."""
+        dt = self.dt
+        v_des = (np.asarray(q_des, dtype=float) - self.q) / dt
+        lo = np.maximum(self.v - self._dv, -self._v_max)
+        hi = np.minimum(self.v + self._dv, self._v_max)
+        # Braking bound: at v the arm still stops inside the limits (v dt + v^2 / (2 a) <= room).
+        a = self._a_brake
+        room_hi = np.maximum(Q_MAX - self.q, 0.0)
+        room_lo = np.maximum(self.q - Q_MIN, 0.0)
+        v_up = a * (-dt + np.sqrt(dt * dt + 2.0 * room_hi / a))
+        v_dn = a * (-dt + np.sqrt(dt * dt + 2.0 * room_lo / a))
+        hi = np.maximum(np.minimum(hi, v_up), lo)  # never ask for more deceleration than exists
+        lo = np.minimum(np.maximum(lo, -v_dn), hi)
+        v = np.clip(v_des, lo, hi)
+        if np.any(np.abs(v - v_des) > 1e-9):
+            self.clipped_steps += 1
+        self.a = (v - self.v) / dt
+        self.v = v
+        self.q = self.q + v * dt
+        return self.q
+
+
+class Motion:
+    """What the arm follows: an optional blend, then a planned path; or a hold at one configuration."""
+
+    def __init__(self, q_hold: np.ndarray) -> None:
+        self.path: SampledPath | None = None
+        self.blend: Blend | None = None
+        self.hold = np.array(q_hold, dtype=float).reshape(7)
+        self._ruckig = _Ruckig()
+        self.blend_count = 0
+
+    def reference(self, t: float) -> np.ndarray:
+        """Reference position (7,) at absolute time t."""
+        if self.blend is not None and t < self.blend.end:
+            return self.blend.at(t)
+        if self.path is not None:
+            return self.path.at(t)
+        if self.blend is not None:
+            return self.blend.final()
+        return self.hold
+
+    def reference_velocity(self, t: float, h: float = 1e-3) -> np.ndarray:
+        return (self.reference(t + h) - self.reference(t)) / h
+
+    @property
+    def end(self) -> float:
+        """Time (s) after which the reference stands still."""
+        ends = [b.end for b in (self.blend,) if b is not None] + ([self.path.end] if self.path is not None else [])
+        return max(ends) if ends else -math.inf
+
+    def final(self) -> np.ndarray:
+        """Where the reference comes to rest."""
+        if self.path is not None:
+            return self.path.final
+        if self.blend is not None:
+            return self.blend.final()
+        return self.hold
+
+    def follow(self, path: SampledPath, arm: Arm, t: float) -> None:
+        """Switch to `path` at time t, blending from the arm's state when it is not already on it."""
+        self.path = path
+        self.blend = None
+        at_rest = np.abs(arm.v).max() < 1e-9 and np.abs(arm.a).max() < 1e-9
+        if at_rest and t <= path.t0 + 1e-9 and np.abs(path.at(path.t0) - arm.q).max() < 1e-6:
+            return  # starts here from rest: the plan itself is feasible
+        if np.abs(path.at(t) - arm.q).max() < 1e-4 and np.abs(path.velocity(t) - arm.v).max() < 1e-3:
+            return  # already on it
+        # Join the new path where it is quickest to: ruckig, time-optimal from the arm's state, to a
+        # sample of the path's first straight segment (a validated line; the blend cuts no corner of
+        # the path), and the path is re-timed to continue from there. Joining at a later point than
+        # t keeps the arm's momentum instead of restarting the path from rest.
+        first_end = path.first_stop_after(t)
+        joins = np.unique(np.concatenate([
+            t + np.array(BLEND_HORIZONS),
+            np.linspace(t + BLEND_HORIZONS[0], first_end, JOIN_CANDIDATES),
+        ]))  # fmt: skip
+        joins = joins[joins <= max(first_end, t + BLEND_HORIZONS[0]) + 1e-9]
+        best, best_shift = None, math.inf
+        for tau in joins:
+            traj = self._ruckig.to_state(arm.q, arm.v, arm.a, path.at(tau), path.velocity(tau), None)
+            if traj is None:
+                continue
+            shift = t + traj.duration - tau  # how much later than planned the path is then followed
+            if shift < best_shift - 1e-9:
+                best, best_shift = traj, shift
+        if best is None:
+            return  # ruckig refused; the limit filter alone takes the arm onto the path
+        traj = best
+        if abs(best_shift) > 1e-12:
+            path.shift(best_shift)
+        self.blend = Blend(traj, t)
+        self.blend_count += 1
+
+    def brake(self, arm: Arm, t: float) -> np.ndarray:
+        """Stop as fast as the limits allow from time t and hold there; returns the stopping configuration."""
+        traj = self._ruckig.stop(arm.q, arm.v, arm.a)
+        self.path = None
+        if traj is None:
+            self.blend = None
+            self.hold = arm.q.copy()
+        else:
+            self.blend = Blend(traj, t)
+            self.hold = self.blend.final()
+        return self.hold.copy()

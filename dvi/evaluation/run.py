@@ -1,0 +1,262 @@
+"""Closed-loop evaluation: every method on every task, judged by the success rule, re-checked.
+
+`evaluate(config)` returns {method name: MethodResult} in the `dvi.evaluation/1` layout.
+Each episode runs `dvi.control.loop.run_episode` with a fresh estimator, is judged by
+`dvi.control.truth.judge`, and its successes are re-checked independently
+(`dvi.evaluation.recheck`). An episode that raises is recorded as a failure with its reason.
+
+With `workers > 1` episodes run in spawned worker processes (each builds its own planners
+and pybullet world once). Planning time is real wall time in every case, so workers that
+share few cores make every planner look slower (and the OMPL baselines, whose calls use
+their whole budget, lose simulated time): on the 2-core reference machine use --workers 2 at
+most, and compare planning times only between runs made the same way.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dvi.control.loop import ControlOptions
+from dvi.data.schema import MethodResult, read_scenarios
+from dvi.evaluation.methods import (
+    MethodSpec,
+    PlannerSettings,
+    build_planner,
+    method_attrs,
+    parse_methods,
+    resolve_graphs,
+)
+from dvi.errors import InputError
+
+
+@dataclass(frozen=True)
+class EvaluateConfig:
+    """Everything `evaluate` needs (paths, method names, control thresholds)."""
+
+    scenarios: Path
+    methods: tuple[str, ...]
+    graph: Path | None = None
+    graphs_dir: Path | None = None
+    extra_graphs: tuple[tuple[str, str], ...] = ()
+    workers: int = 1
+    tasks: int = 0  # evaluate the first `tasks` tasks only (0 = all)
+    ompl_budget_s: float = 0.5
+    seed: int = 0
+    recheck: bool = True
+    control: ControlOptions = ControlOptions()
+
+    def __post_init__(self) -> None:
+        if self.workers < 1:
+            raise InputError(f"--workers must be >= 1, got {self.workers}")
+        if self.tasks < 0:
+            raise InputError(f"--tasks must be >= 0, got {self.tasks}")
+        if not self.ompl_budget_s > 0:
+            raise InputError(f"--ompl-budget must be > 0 s, got {self.ompl_budget_s}")
+
+
+@dataclass
+class EpisodeRecord:
+    """Everything one episode contributes to its method's arrays."""
+
+    task: int
+    success: bool
+    collided: bool
+    catch_time: float
+    min_clearance: float
+    closest: float
+    t: np.ndarray
+    q: np.ndarray
+    plan_ms: np.ndarray
+    plan_t: np.ndarray
+    plan_reason: list[str]
+    plan_success: np.ndarray
+    failure_reason: str
+    recheck_success: bool
+    recheck_reason: str
+    wall_s: float
+    crashed: bool = False
+    judge_success: bool = False
+
+
+def prepare(config: EvaluateConfig) -> tuple[list[MethodSpec], dict[str, Path]]:
+    """Parse the methods and find every artifact they need; raises before anything runs."""
+    specs = parse_methods(",".join(config.methods))
+    extra = {}
+    for key, path in config.extra_graphs:
+        extra[key] = Path(path)
+    graphs = resolve_graphs(specs, config.graph, config.graphs_dir, extra)
+    return specs, graphs
+
+
+@functools.cache
+def _scenarios(path: str):
+    return read_scenarios(path)
+
+
+_PLANNERS: dict[str, object] = {}
+
+
+def _planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
+    if spec.base + str(spec.latent_dim) not in _PLANNERS:
+        _PLANNERS[spec.base + str(spec.latent_dim)] = build_planner(spec, graphs, settings)
+    return _PLANNERS[spec.base + str(spec.latent_dim)]
+
+
+def run_one(scenarios_path: str, task: int, spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings,
+            control: ControlOptions, do_recheck: bool = True) -> EpisodeRecord:  # fmt: skip
+    """One episode of one method, judged and (if it succeeded) re-checked; never raises."""
+    from dvi.control.loop import run_episode
+    from dvi.control.truth import judge
+    from dvi.evaluation.recheck import recheck
+
+    sc = _scenarios(str(scenarios_path))
+    q0 = np.asarray(sc.start_q[task], float)
+    w0 = time.perf_counter()
+    try:
+        planner = _planner(spec, graphs, settings)
+        est = frames = None
+        if int(sc.kind[task]) == 1:
+            from dvi.tracking.camera import camera_frames
+            from dvi.tracking.estimators import make_estimator
+
+            est = make_estimator(spec.estimator, sc, task)
+            frames = camera_frames(sc, task)
+        ep = run_episode(sc, task, planner, est, frames, control)
+        verdict = judge(sc, task, ep.t, ep.q)
+        ok, why = recheck(sc, task, ep.t, ep.q) if (do_recheck and verdict.success) else (verdict.success, "")
+        calls = ep.calls
+        # A success the independent re-check does not confirm is not recorded as one.
+        success = verdict.success and ok
+        reason = verdict.reason if ok or not verdict.success else f"re-check refused: {why}"
+        return EpisodeRecord(
+            task, success, verdict.collided, verdict.catch_time, verdict.min_clearance, verdict.closest,
+            ep.t, ep.q, np.array([c.wall_ms for c in calls], float), np.array([c.t for c in calls], float),
+            [c.reason for c in calls], np.array([c.success for c in calls], bool), reason, ok, why,
+            time.perf_counter() - w0, False, verdict.success,
+        )  # fmt: skip
+    except Exception as exc:  # an episode that crashes is a failure with its reason, never dropped
+        reason = f"crashed: {type(exc).__name__}: {exc}".replace("\n", " ")[:300]
+        return EpisodeRecord(task, False, False, float("nan"), float("nan"), float("nan"), np.zeros(1), q0[None],
+                             np.zeros(0), np.zeros(0), [], np.zeros(0, bool), reason, False, reason,
+                             time.perf_counter() - w0, crashed=True)  # fmt: skip
+
+
+def _run_one_args(args) -> EpisodeRecord:
+    return run_one(*args)
+
+
+def _worker_init() -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover
+        pass
+
+
+def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> MethodResult:
+    """Per-task arrays (S,) and per-call arrays (R,) from the episodes (tasks not run: failure 'not run')."""
+    by_task = {r.task: r for r in records}
+    s = n_tasks
+    success = np.zeros(s, bool)
+    collided = np.zeros(s, bool)
+    catch_time = np.full(s, np.nan)
+    min_clear = np.full(s, np.nan)
+    closest = np.full(s, np.nan)
+    replans = np.zeros(s, np.int64)
+    reasons = np.array(["not run"] * s, dtype=object)
+    rc_ok = np.zeros(s, bool)
+    judged = np.zeros(s, bool)
+    rc_reason = np.array(["not run"] * s, dtype=object)
+    wall = np.full(s, np.nan)
+    sim = np.full(s, np.nan)
+    plan_ms, plan_ep, plan_t, plan_reason, plan_ok = [], [], [], [], []
+    episodes = {}
+    for i, r in sorted(by_task.items()):
+        success[i], collided[i], catch_time[i], min_clear[i], closest[i] = (
+            r.success, r.collided, r.catch_time, r.min_clearance, r.closest)  # fmt: skip
+        replans[i] = len(r.plan_ms)
+        reasons[i] = r.failure_reason
+        rc_ok[i], rc_reason[i], judged[i] = r.recheck_success, r.recheck_reason, r.judge_success
+        wall[i], sim[i] = r.wall_s, float(r.t[-1])
+        plan_ms.append(r.plan_ms)
+        plan_ep.append(np.full(len(r.plan_ms), i, np.int64))
+        plan_t.append(r.plan_t)
+        plan_reason.extend(r.plan_reason)
+        plan_ok.append(r.plan_success)
+        episodes[i] = (r.t, r.q)
+    cat = lambda xs, dt: np.concatenate(xs).astype(dt) if xs else np.zeros(0, dt)  # noqa: E731
+    return MethodResult(
+        success=success, collided=collided, catch_time=catch_time, min_clearance=min_clear, replans=replans,
+        plan_ms=cat(plan_ms, float), plan_episode=cat(plan_ep, np.int64), episodes=episodes, attrs=attrs,
+        extra={
+            "failure_reason": reasons.astype(str), "closest": closest, "recheck_success": rc_ok, "judge_success": judged,
+            "recheck_reason": rc_reason.astype(str), "episode_wall_s": wall, "episode_sim_s": sim,
+            "plan_t": cat(plan_t, float), "plan_reason": np.array(plan_reason, dtype=str),
+            "plan_success": cat(plan_ok, bool),
+        },
+    )  # fmt: skip
+
+
+def evaluate(config: EvaluateConfig, progress: Callable[[str, int], None] | None = None) -> dict[str, MethodResult]:
+    """Run every method of `config` over the tasks; `progress(method, episodes_done)` after each episode."""
+    specs, graphs = prepare(config)
+    sc = read_scenarios(config.scenarios)
+    n = len(sc) if config.tasks == 0 else min(config.tasks, len(sc))
+    settings = PlannerSettings(ompl_budget_s=config.ompl_budget_s, seed=config.seed)
+    control_attrs = {f"control_{k}": v for k, v in dataclasses.asdict(config.control).items()}
+    results: dict[str, MethodResult] = {}
+    pool = None
+    if config.workers > 1:
+        import multiprocessing as mp
+
+        pool = ProcessPoolExecutor(config.workers, mp_context=mp.get_context("spawn"), initializer=_worker_init)
+    try:
+        for spec in specs:
+            args = [(str(config.scenarios), i, spec, graphs, settings, config.control, config.recheck)
+                    for i in range(n)]  # fmt: skip
+            records = []
+            it = pool.map(_run_one_args, args) if pool is not None else map(_run_one_args, args)
+            for r in it:
+                records.append(r)
+                if progress:
+                    progress(spec.name, len(records))
+            attrs = {**method_attrs(spec, graphs, settings), **control_attrs, "tasks_run": n}
+            results[spec.name] = collect_result(records, len(sc), attrs)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    return results
+
+
+def summary_rows(results: dict[str, MethodResult], kind: np.ndarray) -> list[dict]:
+    """Per method: success on static / flying tasks run, planning time median / p95 (ms), re-check agreement."""
+    rows = []
+    for name, r in results.items():
+        run = np.asarray(r.extra.get("failure_reason", np.array([""] * len(r.success)))) != "not run"
+        row = {"method": name}
+        for label, k in (("static", 0), ("flying", 1)):
+            m = run & (kind == k)
+            row[f"{label}_n"] = int(m.sum())
+            row[f"{label}_success"] = float(r.success[m].mean()) if m.any() else float("nan")
+        row["plan_ms_median"] = float(np.median(r.plan_ms)) if len(r.plan_ms) else float("nan")
+        row["plan_ms_p95"] = float(np.percentile(r.plan_ms, 95)) if len(r.plan_ms) else float("nan")
+        row["replans_mean"] = float(r.replans[run].mean()) if run.any() else float("nan")
+        judged = np.asarray(r.extra.get("judge_success", r.success), bool)
+        rc = np.asarray(r.extra.get("recheck_success", r.success), bool)
+        row["recheck_agree"] = int(rc[judged].sum())  # successes by the loop's judge the re-check confirms
+        row["judged_successes"] = int(judged.sum())
+        row["successes"] = int(r.success.sum())
+        row["collided"] = int(r.collided[run].sum())
+        rows.append(row)
+    return rows

@@ -1,0 +1,116 @@
+"""Scripted episodes of the unified control loop with the stand-in DirectPlanner: known outcomes, the
+replan triggers, planning latency paid in simulated time."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dvi.control.direct import DirectPlanner
+from dvi.control.loop import ControlOptions, run_episode
+from dvi.control.truth import judge, limit_violation
+from dvi.evaluation.recheck import recheck
+from dvi.tracking.camera import Frame
+from dvi.world.kinematics import catch_point
+from dvi.world.limits import Q_READY
+from tests.control.helpers import Q_GOAL, FakeClock, ScriptedEstimator, static_task
+
+
+def _midpoint_obstacle():
+    """A sphere on the straight joint-space line's catch-point path, halfway."""
+    mid = catch_point((0.5 * (Q_READY + Q_GOAL))[None])[0]
+    return mid
+
+
+def test_free_static_task_succeeds_and_rechecks():
+    sc = static_task()
+    ep = run_episode(sc, 0, DirectPlanner())
+    v = judge(sc, 0, ep.t, ep.q)
+    assert v.success and v.caught and not v.collided and v.reason == ""
+    assert len(ep.calls) == 1 and ep.calls[0].reason == "start"
+    assert np.allclose(np.diff(ep.t), 1 / 240)
+    assert recheck(sc, 0, ep.t, ep.q) == (True, "")
+    assert limit_violation(ep.t, ep.q) == ""
+    # it ends at the catch: within catch_radius at the last step only
+    d = np.linalg.norm(catch_point(ep.q) - sc.target[0], axis=1)
+    assert d[-1] <= sc.catch_radius < d[-2]
+
+
+def test_blind_planner_through_an_obstacle_collides():
+    sc = static_task(obstacles=[(_midpoint_obstacle(), np.zeros(3), 0.06)])
+    ep = run_episode(sc, 0, DirectPlanner(), options=ControlOptions(lambda_obs=0.0))
+    v = judge(sc, 0, ep.t, ep.q)
+    assert v.collided and not v.success and v.min_clearance < 0
+    assert v.reason.startswith("collision with obstacle 0 at t=")
+    ok, why = recheck(sc, 0, ep.t, ep.q)
+    assert not ok and "obstacle 0" in why
+
+
+def test_obstacle_near_and_blocked_trigger_replans():
+    # Approaching obstacle: it sits off the path and drives onto it.
+    mid = _midpoint_obstacle()
+    sc = static_task(obstacles=[(mid + np.array([0.0, 0.0, 0.5]), np.array([0.0, 0.0, -0.5]), 0.05)])
+    ep = run_episode(sc, 0, DirectPlanner())
+    reasons = [c.reason for c in ep.calls]
+    assert reasons[0] == "start"
+    assert "path blocked" in reasons or "obstacle near" in reasons
+    # And a static obstacle right beside the path start triggers lambda_obs.
+    q0_point = catch_point(Q_READY[None])[0]
+    sc2 = static_task(obstacles=[(q0_point + np.array([0.0, 0.0, 0.11]), np.zeros(3), 0.05)])
+    ep2 = run_episode(sc2, 0, DirectPlanner(), options=ControlOptions(lambda_obs=0.5))
+    assert "obstacle near" in [c.reason for c in ep2.calls]
+
+
+def test_planning_latency_is_paid_in_simulated_time():
+    sc = static_task()
+    clock = FakeClock(0.2)  # every plan() call 'takes' 200 ms
+    ep = run_episode(sc, 0, DirectPlanner(), clock=clock)
+    assert ep.calls[0].wall_ms == 200.0
+    still = np.abs(ep.q - Q_READY).max(axis=1) < 1e-12
+    first_move = int(np.argmin(still))
+    assert first_move >= 48  # ceil(0.2 / (1/240)) steps at rest while the first plan was computed
+    fast = run_episode(sc, 0, DirectPlanner(), clock=FakeClock(0.0))
+    assert ep.t[-1] > fast.t[-1] + 0.15  # the catch came later (the blend catches up part of it)
+
+
+def _flying_task(p0, v, limit=1.5):
+    sc = static_task(time_limit=limit)
+    return sc.__class__(**{**sc.__dict__, "kind": np.array([1], np.int8), "target": np.full((1, 3), np.nan),
+                           "ball_p0": np.asarray(p0, float)[None], "ball_v0": np.asarray(v, float)[None],
+                           "gravity": 0.0, "ball_drag": 0.0})  # fmt: skip
+
+
+def _frames(limit=1.5, rate=60.0):
+    return [Frame(k / rate, k / rate + 0.02, 0.0, 0.0, 1.0, True) for k in range(int(limit * rate))]
+
+
+def test_target_move_triggers_a_replan_and_the_ball_is_caught():
+    # A slow ball (no gravity) crossing the catch region; the estimator's prediction jumps 8 cm at t = 0.5 s.
+    goal = catch_point(Q_GOAL[None])[0]
+    v = np.array([-0.4, 0.0, 0.0])
+    p0 = goal - 0.9 * v  # at the goal point at t = 0.9 s
+    sc = _flying_task(p0, v)
+    est = ScriptedEstimator(p0, v, jump_at=0.5, jump=np.array([0.0, 0.0, 0.08]))
+    ep = run_episode(sc, 0, DirectPlanner(), est, _frames())
+    reasons = [c.reason for c in ep.calls]
+    assert reasons[0] == "first estimate"
+    assert "target moved" in reasons
+    moved = ep.calls[reasons.index("target moved")]
+    assert 0.5 <= moved.t <= 0.55
+    # the jumped estimate is wrong by 8 cm: this is judged on the truth, so it is most likely a miss
+    v_ = judge(sc, 0, ep.t, ep.q)
+    assert v_.closest >= 0.0
+    # without the jump the same ball is caught
+    ep2 = run_episode(sc, 0, DirectPlanner(), ScriptedEstimator(p0, v), _frames())
+    v2 = judge(sc, 0, ep2.t, ep2.q)
+    assert v2.success and "target moved" not in [c.reason for c in ep2.calls]
+    assert recheck(sc, 0, ep2.t, ep2.q) == (True, "")
+
+
+def test_ball_seen_only_after_its_frames_arrive():
+    goal = catch_point(Q_GOAL[None])[0]
+    v = np.array([-0.4, 0.0, 0.0])
+    sc = _flying_task(goal - 0.9 * v, v)
+    frames = [Frame(k / 60, k / 60 + 0.3, 0.0, 0.0, 1.0, True) for k in range(90)]  # 300 ms latency
+    ep = run_episode(sc, 0, DirectPlanner(), ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.0), frames)
+    assert ep.calls[0].t >= 0.3 - 1e-9
+    assert np.abs(ep.q[ep.t < 0.3] - Q_READY).max() < 1e-12

@@ -1,0 +1,87 @@
+"""The simulated arm keeps every limit; it follows feasible plans exactly and blends onto new ones."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dvi.control.motion import DT, Arm, Motion, SampledPath
+from dvi.control.truth import limit_violation
+from dvi.planners.timing import time_parameterize
+from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, Q_READY, V_MAX
+
+
+def _fd(q):
+    v = np.diff(q, axis=0) / DT
+    a = np.diff(np.vstack([np.zeros(7), v]), axis=0) / DT
+    return v, a
+
+
+def test_arm_never_exceeds_limits_under_wild_commands(rng):
+    arm = Arm(Q_READY)
+    qs = [arm.q.copy()]
+    target = Q_READY
+    for k in range(1000):  # jumps of up to 3 rad, then a command far outside the joint limits
+        if k < 400 and k % 40 == 0:
+            target = Q_READY + rng.uniform(-3, 3, 7)
+        elif k >= 400:
+            target = Q_MAX + 1.0
+        qs.append(arm.step(target).copy())
+    q = np.array(qs)
+    v, a = _fd(q)
+    assert np.all(q >= Q_MIN - 1e-12) and np.all(q <= Q_MAX + 1e-12)
+    assert np.all(np.abs(v) <= V_MAX * (1 + 1e-9))
+    assert np.all(np.abs(a) <= A_MAX * (1 + 1e-6))
+    assert limit_violation(np.arange(len(q)) * DT, q) == ""
+    assert np.abs(q[-1] - Q_MAX).max() < 0.01  # it does get to the limit it was pushed to
+
+
+def test_follows_a_feasible_plan_exactly(rng):
+    path = np.vstack([Q_READY, Q_READY + rng.uniform(-0.5, 0.5, 7), Q_READY + rng.uniform(-0.5, 0.5, 7)])
+    q_ref, t_ref = time_parameterize(path)
+    arm, motion = Arm(Q_READY), Motion(Q_READY)
+    p = SampledPath(q_ref, t_ref, 0.0)
+    motion.follow(p, arm, 0.0)
+    err = []
+    for k in range(int(t_ref[-1] / DT) + 20):
+        arm.step(motion.reference((k + 1) * DT))
+        err.append(np.abs(arm.q - p.at((k + 1) * DT)).max())
+    assert motion.blend_count == 0
+    assert max(err) < 1e-3  # Hermite reading of 100 Hz samples: exact where the acceleration is constant
+    assert np.abs(arm.q - path[-1]).max() < 1e-9
+
+
+def test_blend_onto_a_new_plan_keeps_limits_and_joins_it(rng):
+    path = np.vstack([Q_READY, Q_READY + np.array([0.8, -0.5, 0.3, -0.6, 0.4, 0.5, -0.3])])
+    q_ref, t_ref = time_parameterize(path)
+    arm, motion = Arm(Q_READY), Motion(Q_READY)
+    motion.follow(SampledPath(q_ref, t_ref, 0.0), arm, 0.0)
+    qs = [arm.q.copy()]
+    for k in range(200):
+        if k == 60:  # mid-motion, at speed: a plan in another direction, from rest at the reference
+            t = k * DT
+            q2, t2 = time_parameterize(np.vstack([motion.reference(t), Q_READY - 0.3]))
+            new = SampledPath(q2, t2, t)
+            motion.follow(new, arm, t)
+            assert motion.blend is not None
+        qs.append(arm.step(motion.reference((k + 1) * DT)).copy())
+    q = np.array(qs)
+    assert limit_violation(np.arange(len(q)) * DT, q) == ""
+    end = motion.blend.end
+    later = np.arange(len(q)) * DT > end + 0.05
+    gap = [np.abs(q[k] - new.at(k * DT)).max() for k in np.flatnonzero(later)]
+    assert max(gap) < 2e-3  # back on the (re-timed) new path after the blend
+
+
+def test_brake_stops_within_limits():
+    path = np.vstack([Q_READY, Q_READY + 1.0 * np.sign(np.arange(7) % 2 - 0.5)])
+    q_ref, t_ref = time_parameterize(path)
+    arm, motion = Arm(Q_READY), Motion(Q_READY)
+    motion.follow(SampledPath(q_ref, t_ref, 0.0), arm, 0.0)
+    qs = [arm.q.copy()]
+    for k in range(150):
+        if k == 50:
+            stop = motion.brake(arm, k * DT)
+        qs.append(arm.step(motion.reference((k + 1) * DT)).copy())
+    q = np.array(qs)
+    assert limit_violation(np.arange(len(q)) * DT, q) == ""
+    assert np.abs(arm.v).max() < 1e-6 and np.abs(arm.q - stop).max() < 1e-6
