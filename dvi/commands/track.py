@@ -20,7 +20,7 @@ def main(
     lookahead: str = typer.Option("0.1,0.2,0.3,0.5", "--lookahead", help="Prediction horizons, s (comma list)."),
     window: int = typer.Option(20, "--window", help="Frames the regression baselines fit (0 = all so far)."),
     process_noise: float = typer.Option(
-        0.1, "--process-noise", help="EKF white-acceleration spectral density, (m/s^2)^2 s."
+        0.01, "--process-noise", help="EKF white-acceleration spectral density, (m/s^2)^2 s."
     ),
     outlier_rate: float = typer.Option(0.0, "--outlier-rate", help="Fraction (0-1) of camera frames corrupted."),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),

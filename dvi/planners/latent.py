@@ -56,7 +56,8 @@ class LatentGraphOptions:
     volume over this horizon (0 = as it is now); max_rounds: search rounds (lazy edge checks);
     edge_cost: "graph" (distance in the graph's space, the paper) or "joint" (joint-space length);
     shortcut_checks: segment checks spent on shortcutting; resolution: segment check step;
-    dt: sample step of the returned trajectory; validate: re-check the final path.
+    dt: sample step of the returned trajectory; validate: re-check the final path;
+    direct_first: try IK from the start and one straight segment before searching the graph.
     """
 
     goal_radius: float = 0.05
@@ -74,6 +75,7 @@ class LatentGraphOptions:
     dt: float = 0.01
     validate: bool = True
     exact_fallback: bool = True
+    direct_first: bool = True
 
     def __post_init__(self) -> None:
         if self.edge_cost not in EDGE_COSTS:
@@ -203,6 +205,17 @@ class LatentGraphPlanner:
             timings["mask"] = _ms(t0)
             return PlanResult(True, q_start[None].copy(), np.zeros(1), _ms(t_all), 0, "already at the goal", timings)
         caps = K.capsules(obstacles.centres, obstacles.radii, obstacles.velocities, o.sweep_s, o.margin)
+        if o.direct_first:
+            # The trivial query first: IK from the start and one straight segment, when it is free.
+            t1 = time.perf_counter()
+            q_ik, err = solve_ik(q_start[None], point[None], iterations=o.ik_iterations, tolerance=min(1e-4, tol / 10))
+            timings["goal"] += _ms(t1)
+            if err[0] <= 0.5 * tol and checker.segment_free(q_start, q_ik[0], o.resolution):
+                t1 = time.perf_counter()
+                q, t = time_parameterize(np.vstack([q_start, q_ik[0]]), V_MAX, A_MAX, o.dt)
+                timings["timing"] = _ms(t1)
+                timings["mask"] = _ms(t0) - timings["goal"] - timings["timing"]
+                return PlanResult(True, q, t, _ms(t_all), 0, "direct segment", timings)
         goals, radius = self.goal_nodes(point)
         if not len(goals):
             timings["mask"] = _ms(t0)
@@ -211,6 +224,9 @@ class LatentGraphPlanner:
         is_goal = np.zeros(n, dtype=np.bool_)
         is_goal[goals] = True
         goal_cost = np.zeros(n)
+        # Prefer goal nodes near the start in joint space: the graph's own weights do not see
+        # how far the arm must turn to reach a goal posture.
+        goal_cost[goals] = np.linalg.norm(self.q[goals] - q_start, axis=1) * self.scale
         goal_x = np.ascontiguousarray(self.x[goals])
         k = min(o.start_k, n)
         d, nn = self.q_tree.query(q_start, k)
@@ -285,7 +301,7 @@ class LatentGraphPlanner:
             if not free:  # cannot happen when every segment above was checked; never return a colliding path
                 return fail("the final path failed validation", expansions)
         t0 = time.perf_counter()
-        q, t = time_parameterize(path, V_MAX, A_MAX, o.dt)
+        q, t = time_parameterize(path, V_MAX, A_MAX, o.dt, checker=checker, resolution=o.resolution)
         timings["timing"] = _ms(t0)
         return PlanResult(True, q, t, _ms(t_all), expansions, "", timings)
 

@@ -327,6 +327,6 @@ class OmplPlanner:
             return fail("planned path does not end at the goal", expansions)
 
         mark = ms()
-        q_dense, t_dense = time_parameterize(waypoints)
+        q_dense, t_dense = time_parameterize(waypoints, checker=checker, resolution=resolution)
         timings["timing"] = ms() - mark
         return PlanResult(True, q_dense, t_dense, ms(), expansions, "", timings)

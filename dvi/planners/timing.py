@@ -10,13 +10,21 @@ straight line that must stop at its ends).
 Samples are exact positions of the profile at times no more than `dt` apart (corners are
 sampled exactly), so finite differences of the result never exceed the limits: a divided
 difference is a weighted average of the true derivative.
+
+Stopping at every corner is safe but slow. Given a `CollisionChecker`, the arm instead
+passes the interior waypoints at a heuristic via velocity (per joint: the smaller of the
+two adjacent straight-line cruise speeds when both segments move the joint the same way,
+else zero; the classic via-point rule of Biagiotti & Melchiorri) with one time-optimal,
+jerk-limited ruckig profile per segment. Such a trajectory leaves the straight segments
+near the corners, so it is sampled every `dt` and checked against the meshes at
+<= 0.01 rad; if any sample fails, or ruckig refuses, the corner-stopping version is used.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from dvi.world.limits import A_MAX, V_MAX
+from dvi.world.limits import A_MAX, J_MAX, Q_MAX, Q_MIN, V_MAX
 
 #: Fraction of the limits used, so rounding never pushes a finite difference over them.
 SAFETY = 0.999
@@ -62,13 +70,75 @@ def time_parameterize(
     v_max: np.ndarray = V_MAX,
     a_max: np.ndarray = A_MAX,
     dt: float = 0.01,
+    checker=None,
+    resolution: float = 0.01,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(K, 7) rad waypoints -> dense trajectory q (T, 7) rad and times t (T,) s from 0.
 
-    Samples are at most `dt` s apart, every waypoint is a sample (the arm stops there),
-    the first and last samples are at rest, and no joint exceeds `v_max` (rad/s) or
-    `a_max` (rad/s^2). A single waypoint gives q (1, 7), t = [0].
+    Samples are at most `dt` s apart, the first and last samples are at rest, and no joint
+    exceeds `v_max` (rad/s) or `a_max` (rad/s^2). Without `checker` every waypoint is a
+    sample where the arm stops; with one (a `CollisionChecker`), the interior waypoints are
+    passed without stopping when the blended trajectory checks free at `resolution` rad.
+    A single waypoint gives q (1, 7), t = [0].
     """
+    if checker is not None:
+        blended = blend_waypoints(path, v_max, a_max, dt)
+        if blended is not None and checker.path_free(blended[0], resolution):
+            return blended
+    return _stop_at_corners(path, v_max, a_max, dt)
+
+
+def via_velocities(path: np.ndarray, v_max: np.ndarray = V_MAX) -> np.ndarray:
+    """(K, 7) waypoints -> (K, 7) rad/s velocities to pass each waypoint at (zero at both ends)."""
+    d = np.diff(path, axis=0)
+    t_min = np.maximum(np.abs(d) / (SAFETY * v_max), 1e-9).max(axis=1)  # straight line at full speed
+    cruise = d / t_min[:, None]
+    v = np.zeros_like(path)
+    a, b = cruise[:-1], cruise[1:]
+    same = np.sign(a) == np.sign(b)
+    v[1:-1] = np.where(same, np.sign(a) * np.minimum(np.abs(a), np.abs(b)), 0.0)
+    return 0.8 * v
+
+
+def blend_waypoints(
+    path: np.ndarray, v_max: np.ndarray = V_MAX, a_max: np.ndarray = A_MAX, dt: float = 0.01
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Jerk-limited ruckig profiles through the waypoints at `via_velocities`; None if ruckig refuses."""
+    from ruckig import InputParameter, Result, Ruckig, Trajectory
+
+    path = _dedupe(np.atleast_2d(np.asarray(path, dtype=float)))
+    if len(path) < 3:
+        return None
+    vel = via_velocities(path, v_max)
+    otg, inp = Ruckig(7), InputParameter(7)
+    inp.max_velocity = (SAFETY * np.asarray(v_max)).tolist()
+    inp.max_acceleration = (SAFETY * np.asarray(a_max)).tolist()
+    inp.max_jerk = J_MAX.tolist()
+    inp.min_position, inp.max_position = Q_MIN.tolist(), Q_MAX.tolist()
+    qs, ts, t0, acc = [path[:1]], [np.zeros(1)], 0.0, np.zeros(7)
+    for k in range(len(path) - 1):
+        inp.current_position, inp.current_velocity = path[k].tolist(), vel[k].tolist()
+        inp.current_acceleration = acc.tolist()
+        inp.target_position, inp.target_velocity = path[k + 1].tolist(), vel[k + 1].tolist()
+        inp.target_acceleration = [0.0] * 7
+        traj = Trajectory(7)
+        try:
+            if otg.calculate(inp, traj) not in (Result.Working, Result.Finished):
+                return None
+        except RuntimeError:
+            return None
+        steps = max(1, int(np.ceil(traj.duration / dt - 1e-9)))
+        local = np.arange(1, steps + 1) * (traj.duration / steps)
+        qs.append(np.array([traj.at_time(float(x))[0] for x in local]))
+        ts.append(t0 + local)
+        t0 += traj.duration
+    return np.vstack(qs), np.concatenate(ts)
+
+
+def _stop_at_corners(
+    path: np.ndarray, v_max: np.ndarray = V_MAX, a_max: np.ndarray = A_MAX, dt: float = 0.01
+) -> tuple[np.ndarray, np.ndarray]:
+    """The corner-stopping parameterisation (every waypoint is a sample where the arm is at rest)."""
     path = np.atleast_2d(np.asarray(path, dtype=float))
     if path.ndim != 2 or path.shape[1] != 7 or len(path) == 0:
         raise ValueError(f"path must be (K, 7) with K >= 1, got {path.shape}")

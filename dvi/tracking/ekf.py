@@ -102,7 +102,7 @@ class BallEKF:
     dim_x = 6
     dim_z = 3
 
-    def __init__(self, camera: Camera, g: float, k: float, q: float = 0.1, gate: float = GATE) -> None:
+    def __init__(self, camera: Camera, g: float, k: float, q: float = 0.01, gate: float = GATE) -> None:
         self.camera, self.g, self.k, self.q, self.gate = camera, float(g), float(k), float(q), float(gate)
         self.x = np.zeros(6)
         self.P = np.eye(6)

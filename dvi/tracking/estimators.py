@@ -61,7 +61,7 @@ class EkfEstimator:
 
     name = "ekf"
 
-    def __init__(self, camera: Camera, g: float, k: float, q: float = 0.1, n_init: int = 4,
+    def __init__(self, camera: Camera, g: float, k: float, q: float = 0.01, n_init: int = 4,
                  gate: float = GATE, max_rejects: int = 5, max_step: float = 0.02) -> None:  # fmt: skip
         self.camera, self.g, self.k = camera, float(g), float(k)
         self.q, self.n_init, self.gate, self.max_rejects, self.max_step = q, n_init, gate, max_rejects, max_step
@@ -289,7 +289,7 @@ class OracleEstimator:
         return self.flight.state(np.maximum(t, 0.0))[0]
 
 
-def make_estimator(name: str, scenarios, task: int, window: int = BASELINE_WINDOW, q: float = 0.1) -> Estimator:
+def make_estimator(name: str, scenarios, task: int, window: int = BASELINE_WINDOW, q: float = 0.01) -> Estimator:
     """A fresh estimator `name` (one of `ESTIMATORS`) for flying task `task` of `scenarios`.
 
     `window` (frames, 0 = all) applies to the regression baselines, `q` ((m/s^2)^2 s) to the EKF.

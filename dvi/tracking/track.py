@@ -34,7 +34,7 @@ class TrackConfig:
     estimators: tuple[str, ...] = COMPARED
     lookahead: tuple[float, ...] = DEFAULT_LOOKAHEAD  # s
     window: int = 20  # frames the regression baselines fit (0 = all)
-    q: float = 0.1  # EKF process noise, (m/s^2)^2 s
+    q: float = 0.01  # EKF process noise, (m/s^2)^2 s
     outlier_rate: float = 0.0  # fraction of frames the camera corrupts
 
     def __post_init__(self) -> None:
