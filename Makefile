@@ -14,11 +14,13 @@ EPOCHS   ?= 30
 TASKS    ?= 40
 METHODS  ?= dvae,vae,ambient,rrtconnect,rrt
 WORKERS  ?= 2
+OMPL_BUDGET ?= 0.5
 SEED     ?= 11
 EVAL_SEED ?= 2026
 
-D := data
-A := artifacts
+D ?= data
+A ?= artifacts
+EXTRA_GRAPHS ?= $(A)/graph-vae.h5 $(A)/graph-ambient.h5
 
 .PHONY: all paper test bench clean distclean venv
 
@@ -65,16 +67,26 @@ $(A)/tracks.h5: $(D)/scenarios-eval.h5
 $(A)/plan.h5: $(A)/graph.h5 $(D)/scenarios-eval.h5
 	$(DVI) plan --graph $< --scenarios $(D)/scenarios-eval.h5 --out $@ --force
 
-$(A)/evaluation.h5: $(A)/graph.h5 $(A)/graph-vae.h5 $(A)/graph-ambient.h5 $(D)/scenarios-eval.h5
-	$(DVI) evaluate --graph $< --graphs $(A) --scenarios $(D)/scenarios-eval.h5 --methods $(METHODS) \
-		--workers $(WORKERS) --out $@ --force
+# dvae-<D>: the embedding-dimension ablation (make paper)
+$(A)/dvae-%.h5: $(D)/samples.h5
+	$(DVI) train --samples $< --out $@ --model dvae --latent-dim $* --epochs $(EPOCHS) --seed $(SEED) --force
 
-$(A)/report/report.md: $(A)/evaluation.h5
-	$(DVI) evaluate --report-only $< --report $(A)/report
+$(A)/embedding-dvae-%.h5: $(A)/dvae-%.h5 $(D)/samples.h5
+	$(DVI) embed --model $< --samples $(D)/samples.h5 --out $@ --force
+
+$(A)/graph-dvae-%.h5: $(A)/embedding-dvae-%.h5
+	$(DVI) build-graph --embedding $< --out $@ --force
+
+# evaluate writes the evaluation and its report in one run
+$(A)/evaluation.h5 $(A)/report/report.md &: $(A)/graph.h5 $(EXTRA_GRAPHS) $(D)/scenarios-eval.h5
+	$(DVI) evaluate --graph $(A)/graph.h5 --graphs $(A) --scenarios $(D)/scenarios-eval.h5 --methods $(METHODS) \
+		--workers $(WORKERS) --ompl-budget $(OMPL_BUDGET) --seed $(SEED) --out $(A)/evaluation.h5 \
+		--report $(A)/report --force
 
 # ---- the paper's scale: 200k samples, every method and ablation, >= 200 tasks of each kind
 paper:
 	$(MAKE) all SAMPLES=200000 EPOCHS=60 TASKS=400 D=data/paper A=artifacts/paper \
+		EXTRA_GRAPHS="artifacts/paper/graph-vae.h5 artifacts/paper/graph-ambient.h5 artifacts/paper/graph-dvae-1.h5 artifacts/paper/graph-dvae-3.h5 artifacts/paper/graph-dvae-4.h5" \
 		METHODS=dvae,vae,ambient,dvae-1,dvae-3,dvae-4,rrt,rrtstar,rrtconnect,bitstar,dvae+ols,dvae+poly,dvae+bspline,dvae+oracle
 
 test: $(VENV)/.ready

@@ -30,10 +30,11 @@ class Affinity:
     sigma: float
 
 
-def knn_affinity(x: np.ndarray, k: int, feature_weights: np.ndarray, n_jobs: int | None = None) -> Affinity:
+def knn_affinity(x: np.ndarray, k: int, feature_weights: np.ndarray, n_jobs: int | None = -1) -> Affinity:
     """Gaussian k-NN affinities of standardised samples x (N, F), self excluded.
 
-    sklearn's NearestNeighbors (a KD/ball tree, chosen by sklearn) on x * feature_weights.
+    sklearn's NearestNeighbors (algorithm chosen by sklearn) on x * feature_weights, queries spread over
+    `n_jobs` threads (-1 = every core; a one-off cost: ~8 s at 50k rows, ~100-170 s at 200k on 2 busy cores).
     """
     from sklearn.neighbors import NearestNeighbors
 

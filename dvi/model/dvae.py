@@ -34,7 +34,7 @@ from torch import nn
 MODEL_KINDS = ("dvae", "vae")
 INPUT_DIM = 18
 LOGVAR_MIN, LOGVAR_MAX = -12.0, 4.0
-WHITEN_EPS = 1e-5  # added to the batch covariance diagonal (in code units^2) before the Cholesky
+WHITEN_EPS = 1e-5  # ridge added to the covariance before the Cholesky, relative to its mean variance
 
 
 @dataclass(frozen=True)
@@ -58,13 +58,19 @@ def mlp(sizes: list[int]) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+def _ridge(cov: torch.Tensor, eps: float) -> torch.Tensor:
+    """cov + eps * mean(diag cov) * I (+ a tiny floor): keeps the Cholesky defined without biasing a small code."""
+    d = cov.shape[0]
+    scale = torch.diagonal(cov).mean().detach().clamp_min(1e-12)
+    return cov + (eps * scale) * torch.eye(d, dtype=cov.dtype, device=cov.device)
+
+
 def whiten(y: torch.Tensor, eps: float = WHITEN_EPS) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """(B, D) -> (z, mean, cov): z = (y - mean) L^-T with L L^T = cov + eps I, so z has identity covariance."""
     mean = y.mean(dim=0)
     yc = y - mean
     cov = yc.T @ yc / max(len(y) - 1, 1)
-    eye = torch.eye(y.shape[1], dtype=y.dtype, device=y.device)
-    chol = torch.linalg.cholesky(cov + eps * eye)
+    chol = torch.linalg.cholesky(_ridge(cov, eps))
     # z^T = L^-1 yc^T, a triangular solve (stabler than forming the inverse)
     z = torch.linalg.solve_triangular(chol, yc.T, upper=False).T
     return z, mean, cov
@@ -87,8 +93,7 @@ class Whiten(nn.Module):
                 self.running_mean.mul_(1 - m).add_(m * mean.detach())
                 self.running_cov.mul_(1 - m).add_(m * cov.detach())
             return z
-        eye = torch.eye(y.shape[1], dtype=y.dtype, device=y.device)
-        chol = torch.linalg.cholesky(self.running_cov + WHITEN_EPS * eye)
+        chol = torch.linalg.cholesky(_ridge(self.running_cov, WHITEN_EPS))
         return torch.linalg.solve_triangular(chol, (y - self.running_mean).T, upper=False).T
 
 

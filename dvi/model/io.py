@@ -112,7 +112,8 @@ def load_model(path: str | Path, check_stale: bool = True) -> TrainedModel:
         arch, config = _parse_config(f.attrs["model_config"], where)
         if "latent_dim" in f.attrs and int(f.attrs["latent_dim"]) != arch.latent_dim:
             raise ArtifactError(
-                f"{where}: attribute latent_dim {int(f.attrs['latent_dim'])} disagrees with its config ({arch.latent_dim})"
+                f"{where}: attribute latent_dim {int(f.attrs['latent_dim'])} disagrees with its config "
+                f"({arch.latent_dim})"
             )
         net = DVAE(arch)
         expected = net.state_dict()

@@ -46,10 +46,12 @@ class TrainConfig:
     weight_decay: float = 0.0
     seed: int = 0
     device: str = "auto"  # "auto" | "cpu" | "cuda"
-    threads: int = 0  # torch CPU threads; 0 = leave torch's default
+    # torch CPU threads; 0 = torch's default (all cores). 1 by default: these small matmuls gain
+    # little from 2 threads, and on a shared machine 2 spinning OpenMP threads ran 16x slower (measured)
+    threads: int = 1
     hidden: tuple[int, ...] = (256, 256)
     k: int = 10  # neighbours of the diffusion kernel
-    lambda_dm: float = 4.0  # weight of the diffusion-map loss (dvae only)
+    lambda_dm: float = 8.0  # weight of the diffusion-map loss (dvae only); 4 fell into a worse basin for 1 seed in 7
     beta: float = 0.5  # weight of the KL term
     kernel_weights: tuple[float, ...] = DEFAULT_KERNEL_WEIGHTS
     recon_weights: tuple[float, ...] = DEFAULT_RECON_WEIGHTS
@@ -183,7 +185,9 @@ def train(
     import torch
 
     from dvi.model.affinity import knn_affinity
-    from dvi.model.dvae import DVAE, diffusion_map_loss, kl_loss, reconstruction_loss, reparameterise
+    from dvi.model.dvae import (
+        DVAE, LOGVAR_MAX, LOGVAR_MIN, diffusion_map_loss, kl_loss, reconstruction_loss, reparameterise,
+    )
 
     data = np.asarray(samples.data)
     if data.ndim != 2 or data.shape[1] != INPUT_DIM:
@@ -241,7 +245,7 @@ def train(
     for epoch in range(config.epochs):
         te = time.perf_counter()
         perm = torch.randperm(n, generator=gen, device=device)
-        sums = dict.fromkeys(names, 0.0)
+        sums = torch.zeros(len(names), dtype=torch.float64, device=device)  # on device: no per-step sync
         for s in range(steps_per_epoch):
             for g in opt.param_groups:
                 g["lr"] = lr_at(step)
@@ -253,7 +257,7 @@ def train(
                 t = net.trunk(torch.cat([xi, x[j]]))
                 z = net.whiten(net.psi(t))
                 mu, z_j = z[:bs], z[bs:]
-                logvar = net.logvar(t[:bs]).clamp(-12.0, 4.0)
+                logvar = net.logvar(t[:bs]).clamp(LOGVAR_MIN, LOGVAR_MAX)
                 dm = diffusion_map_loss(mu, z_j, nbr_degree[b])
             else:
                 mu, logvar = net.encode(xi)
@@ -266,10 +270,9 @@ def train(
             loss.backward()
             opt.step()
             step += 1
-            for k_, v in zip(names, (loss, dm, rec, kl)):
-                sums[k_] += float(v.detach())
-        for k_ in names:
-            history[k_][epoch] = sums[k_] / steps_per_epoch
+            sums += torch.stack([loss.detach(), dm.detach(), rec.detach(), kl.detach()]).double()
+        for k_, v in zip(names, sums.cpu().numpy()):
+            history[k_][epoch] = v / steps_per_epoch
         if config.model != "dvae":
             history["dm"][epoch] = np.nan
         history["seconds"][epoch] = time.perf_counter() - te

@@ -1,0 +1,24 @@
+import numpy as np
+import pytest
+import torch
+
+from dvi.data.schema import Samples
+
+
+def synthetic_samples(n: int = 240, seed: int = 0) -> Samples:
+    """(n, 18) rows shaped like dvi samples: q in [-2, 2], a few derived columns, a balanced flag."""
+    rng = np.random.default_rng(seed)
+    data = rng.uniform(-1.0, 1.0, (n, 18)).astype(np.float32)
+    data[:, :7] *= 2.0
+    data[:, 17] = (rng.random(n) < 0.5).astype(np.float32)
+    return Samples(data, 0.05, seed)
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    torch.set_num_threads(1)
+
+
+@pytest.fixture
+def samples() -> Samples:
+    return synthetic_samples()
