@@ -175,6 +175,20 @@ def read_config(f: h5py.File) -> dict[str, Any]:
 
 
 @contextlib.contextmanager
+def open_any(path: str | Path) -> Iterator[h5py.File]:
+    """Open any HDF5 file read-only, with one-line errors for a missing or non-HDF5 file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ArtifactError(f"{path}: no such file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError:
+        raise ArtifactError(f"{path} is not an HDF5 file") from None
+    with f:
+        yield f
+
+
+@contextlib.contextmanager
 def open_h5(path: str | Path, schema: str | tuple[str, ...], check_stale: bool = True) -> Iterator[h5py.File]:
     """Open an artifact read-only after checking its schema, required layout and freshness.
 
@@ -185,13 +199,7 @@ def open_h5(path: str | Path, schema: str | tuple[str, ...], check_stale: bool =
 
     path = Path(path)
     accepted = (schema,) if isinstance(schema, str) else tuple(schema)
-    if not path.is_file():
-        raise ArtifactError(f"{path}: no such file")
-    try:
-        f = h5py.File(path, "r")
-    except OSError:
-        raise ArtifactError(f"{path} is not an HDF5 file") from None
-    with f:
+    with open_any(path) as f:
         found = f.attrs.get("schema")
         if found is None:
             raise ArtifactError(f"{path} is not a dvi artifact (no 'schema' attribute); expected {' or '.join(accepted)}")

@@ -27,7 +27,7 @@ from dvi.errors import InputError
 from dvi.world.kinematics import catch_point, hand_quaternion
 from dvi.world.limits import SAMPLING_MARGIN, sample_uniform
 from dvi.world.checker import self_collision_candidates
-from dvi.world.panda import PandaWorld
+from dvi.world.panda import shared_world
 from dvi.world.spheres import panda_spheres
 
 #: Axis-aligned box (m) from which "free" obstacle points are drawn: the arm's reach and more.
@@ -54,19 +54,11 @@ class CollectConfig:
             raise InputError(f"--workers must be >= 0 (0 = all cores), got {self.workers}")
 
 
-_WORLD: PandaWorld | None = None
-
-
-def _world() -> PandaWorld:
-    global _WORLD
-    if _WORLD is None:
-        _WORLD = PandaWorld()
-    return _WORLD
 
 
 def free_configurations(rng: np.random.Generator, n: int, margin: float = SAMPLING_MARGIN) -> np.ndarray:
     """(n, 7) rad: uniform configurations inside the limits with no self-collision."""
-    world = _world()
+    world = shared_world()
     kept: list[np.ndarray] = []
     while len(kept) < n:
         batch = sample_uniform(rng, max(16, int((n - len(kept)) * 1.25)), margin)
@@ -80,7 +72,7 @@ def free_configurations(rng: np.random.Generator, n: int, margin: float = SAMPLI
 def collect_chunk(seed: int, index: int, n: int, config: CollectConfig) -> np.ndarray:
     """(n, 18) float64 samples of chunk `index`, seeded from (seed, index)."""
     rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
-    world = _world()
+    world = shared_world()
     model = panda_spheres()
     q = free_configurations(rng, n, config.margin)
     ee = catch_point(q)

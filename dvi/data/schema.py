@@ -16,7 +16,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from dvi.data.artifact import open_h5, put, write_h5
+from dvi.data.artifact import open_any, open_h5, put, write_h5
 from dvi.errors import ArtifactError
 
 
@@ -422,13 +422,7 @@ def dataclass_from_dict(cls, data: Mapping[str, Any]):
 def artifact_summary(path: str | Path) -> dict[str, Any]:
     """Schema, root attributes and every dataset (shape, dtype) of any dvi artifact, for `dvi inspect`."""
     path = Path(path)
-    if not path.is_file():
-        raise ArtifactError(f"{path}: no such file")
-    try:
-        f = h5py.File(path, "r")
-    except OSError:
-        raise ArtifactError(f"{path} is not an HDF5 file") from None
-    with f:
+    with open_any(path) as f:
         schema = f.attrs.get("schema")
         if schema is None:
             raise ArtifactError(f"{path} is not a dvi artifact (no 'schema' attribute)")

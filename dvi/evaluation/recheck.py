@@ -13,18 +13,10 @@ import numpy as np
 
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, V_MAX
-from dvi.world.panda import PandaWorld
+from dvi.world.panda import shared_world
 
 MIN_RATE_HZ = 100.0
 TOLERANCE = 1e-3  # relative, on speed and acceleration limits
-_WORLD: PandaWorld | None = None
-
-
-def _world() -> PandaWorld:
-    global _WORLD
-    if _WORLD is None:
-        _WORLD = PandaWorld()
-    return _WORLD
 
 
 def recheck(scenarios, i: int, t: np.ndarray, q: np.ndarray) -> tuple[bool, str]:
@@ -68,7 +60,7 @@ def recheck(scenarios, i: int, t: np.ndarray, q: np.ndarray) -> tuple[bool, str]
     # Contacts: every step, every obstacle at its true position, exact meshes; and self-collision.
     used = ~np.isnan(scenarios.obstacle_radius[i])
     p0, v, r = scenarios.obstacle_p0[i][used], scenarios.obstacle_v[i][used], scenarios.obstacle_radius[i][used]
-    world = _world()
+    world = shared_world()
     for k in range(end + 1):
         world.set_q(qq[k])
         for m in range(len(r)):

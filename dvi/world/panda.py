@@ -6,6 +6,7 @@ worker process. Distances are pybullet's GJK/EPA on the URDF's collision hulls.
 
 from __future__ import annotations
 
+import functools
 import itertools
 
 import numpy as np
@@ -106,3 +107,9 @@ class PandaWorld:
             if self.client.getClosestPoints(self.robot, self.robot, margin, linkIndexA=int(a), linkIndexB=int(b)):
                 return True
         return False
+
+
+@functools.cache
+def shared_world() -> PandaWorld:
+    """One `PandaWorld` per process (each worker process gets its own on first use)."""
+    return PandaWorld()
