@@ -5,10 +5,16 @@ One episode = one task of a scenarios file, simulated at a fixed step `dt` (1/24
 - **Sensing.** Camera frames reach the estimator only once `t >= frame.t_available`; the
   controller never sees the true ball. Obstacles are seen as they are now, with their velocity.
 - **Goal.** Static task: the target. Flying task: an interception point on the predicted
-  flight, the earliest one on a 20 ms grid that is inside the catch region and that the arm
-  can reach in time (`select_interception`): a cheap screen (batched IK + the rest-to-rest
-  straight-line time, a lower bound of any plan's duration) discards hopeless candidates, then
-  the planner's own duration decides (`now + latency + duration + margin <= ball time`).
+  flight, on a 20 ms grid inside the catch region with an IK solution (`select_candidate`):
+  ranked by the slack left after the arm's jerk-limited time from its moving state (ruckig),
+  then by the distance to the goal already held (a correction, not a new choice) or, for a
+  first choice, by the time to get there; the first of them whose straight joint-space segment
+  is free of the obstacles is taken, because a detour through the graph takes seconds and is
+  useless for an interception (the graph is asked only while the arm has no plan yet). The
+  selection runs inside the timed planning call: its wall time is paid like the planner's.
+- **Target moved.** The arm waits on the ball's path, so the trigger is the distance from
+  the goal point to the whole predicted path (`closest_approach`), whose nearest time becomes
+  the interception time; not where the ball is at one fixed time.
 - **Replanning** (Algorithm 1's UPDATE branch) when
   the GJK robot-obstacle distance (python-fcl) falls below `lambda_obs`, when the ball's
   predicted position at the chosen interception time moves more than `lambda_obj`, when the
@@ -65,6 +71,17 @@ class ControlOptions:
     obstacle's motion over the next sweep_s s is added as extra spheres every sweep_step m.
     latency_init_s / latency_max_s: first and largest expected planning latency. attempts:
     plan calls per interception decision; retry_s: wait before trying again after a failure.
+    direct_screen: take the best candidate whose straight segment from the plan's start is free
+    (checked on the planner's obstacles), at most screen_max checked per decision.
+    graph_fallback: when no screened candidate is free, plan the best one through the graph even
+    if the arm already follows a plan (False: keep the current motion and decide again at the next
+    trigger; the graph is still asked while there is no plan at all). spatial_goal: "target moved"
+    is the distance from the goal point to the predicted path sampled every path_step_s (and
+    replans prefer candidates near the held goal); False: the prediction at the fixed goal time.
+    correction_slack_s: slack wanted while correcting a held goal (preferred_slack_s for a first
+    choice). ruckig_reach: candidates' time to reach = ruckig time from the reference state at
+    the plan's start (what `Motion.follow` achieves on a one-segment plan); False: the
+    rest-to-rest line time x lower_bound_factor.
     """
 
     dt: float = DT
@@ -89,6 +106,13 @@ class ControlOptions:
     latency_max_s: float = 1.0
     attempts: int = 3
     retry_s: float = 0.1
+    direct_screen: bool = True
+    screen_max: int = 16
+    spatial_goal: bool = True
+    correction_slack_s: float = 0.2
+    ruckig_reach: bool = True
+    graph_fallback: bool = False
+    path_step_s: float = 0.005
 
 
 @dataclass
@@ -127,7 +151,13 @@ def _world_tools():
     from dvi.world.panda import PandaWorld
     from dvi.world.spheres import panda_spheres
 
-    return PandaWorld(), FclRobot(), panda_spheres()
+    from dvi.world.checker import CollisionChecker
+    from dvi.world.limits import Q_READY
+
+    world = PandaWorld()
+    # Compile the checker's kernels now: a one-time start-up cost, not planning time of an episode.
+    CollisionChecker(np.array([[2.0, 2.0, 2.0]]), np.array([0.1]), world=world).segment_free(Q_READY, Q_READY + 0.1)
+    return world, FclRobot(), panda_spheres()
 
 
 def rest_to_rest_time(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
@@ -229,6 +259,7 @@ class Controller:
         self.last_obstacle_replan = -math.inf
         self.have_plan = False
         self.candidates: list[Candidate] = []
+        self.last_candidate: Candidate | None = None
         if self.est is not None:
             self.est.reset()
 
@@ -311,22 +342,34 @@ class Controller:
         return None
 
     # ------------------------------------------------------------------ planning
-    def plan_once(self, goal: Goal, reason: str, blocked_at: float | None = None) -> PlanResult | None:
-        """One timed plan() call; the arm moves on meanwhile; switches to the new path if it succeeded."""
+    def plan_once(self, goal: Goal | None, reason: str, blocked_at: float | None = None,
+                  select: Callable | None = None) -> PlanResult | None:  # fmt: skip
+        """One timed planning call; the arm moves on meanwhile; switches to the new path if it succeeded.
+
+        `select(q_start, t_start, obstacles) -> Candidate | None` picks the goal inside the timed section
+        (its wall time is paid like the planner's) and sets `self.last_candidate`.
+        """
+        o = self.o
         t_call = self.t
         latency = self.latency()
-        if blocked_at is not None and blocked_at <= t_call + latency + self.o.brake_horizon_s:
+        if blocked_at is not None and blocked_at <= t_call + latency + o.brake_horizon_s:
             q_start = self.motion.brake(self.arm, t_call)
             t_start = max(t_call, self.motion.end)
         else:
             t_start = t_call + latency
             q_start = np.clip(self.motion.reference(t_start), Q_MIN, Q_MAX)
-        obstacles = self.planner_obstacles(t_start, q_start)
         w0 = self.clock()
-        result = self.planner.plan(q_start, goal, obstacles)
+        obstacles = self.planner_obstacles(t_start, q_start)
+        if select is not None:
+            cand = self.last_candidate = select(q_start, t_start, obstacles)
+            goal = None if cand is None else Goal(cand.point, o.goal_tolerance, cand.q)
+        result = self.planner.plan(q_start, goal, obstacles) if goal is not None else None
         wall = max(0.0, self.clock() - w0)
-        self.walls.append(wall)
         self.last_attempt = t_call
+        if goal is None:  # nothing to plan for: only the selection's time was spent
+            self.advance(int(math.ceil(wall / self.dt - 1e-9)))
+            return None
+        self.walls.append(wall)
         self.advance(int(math.ceil(max(wall, t_start - t_call) / self.dt - 1e-9)))
         ok = bool(result.success) and len(result.q) > 0
         arrival = math.nan
@@ -342,40 +385,105 @@ class Controller:
         self.ep.calls.append(PlanCall(t_call, wall * 1e3, reason, ok, np.asarray(goal.point, float), arrival))
         return result if ok else None
 
+    def select_candidate(self, cands: list[Candidate], q_start: np.ndarray, t_start: float, obstacles: Obstacles,
+                         duration: float | None = None) -> Candidate | None:  # fmt: skip
+        """The interception candidate to plan for (None when no candidate has an IK solution).
+
+        Ranked by class (slack >= preferred_slack_s, slack >= 0, late; slack from the straight-line time
+        x lower_bound_factor, or `duration` of a plan already made), then, while a goal is held
+        (`spatial_goal`), by the distance to it (a correction, not a new choice), else by the straight-line
+        time. With `direct_screen`, the first of the `screen_max` best whose straight segment from q_start
+        is free of `obstacles` is taken: the planner then answers with that segment in milliseconds, where
+        a detour through the graph is seconds long and useless for an interception.
+        """
+        o = self.o
+        good = [c for c in cands if c.q is not None]
+        if not good:
+            return None
+        if duration is not None:
+            need = np.full(len(good), float(duration))
+        elif o.ruckig_reach:
+            need = self.reach_times(t_start, np.array([c.q for c in good]))
+        else:
+            need = np.array([c.lower_bound * o.lower_bound_factor for c in good])
+        slack = np.array([c.time for c in good]) - (t_start + need + o.arrival_margin_s)
+        correcting = o.spatial_goal and self.goal is not None
+        want = o.correction_slack_s if correcting else o.preferred_slack_s
+        cls = np.where(slack >= want, 0, np.where(slack >= 0.0, 1, 2))
+        if correcting:
+            second = np.array([np.linalg.norm(c.point - self.goal.point) for c in good])
+        else:
+            second = np.array([c.lower_bound for c in good])
+        second = np.where(cls == 2, -slack, second)  # late ones: the least late first
+        order = np.lexsort((second, cls))
+        if o.direct_screen:
+            radii = np.asarray(obstacles.radii, float).reshape(-1)
+            if not len(radii):
+                return good[int(order[0])]
+            from dvi.world.checker import CollisionChecker
+
+            checker = CollisionChecker(np.asarray(obstacles.centres, float).reshape(-1, 3), radii, world=self.world)
+            for j in order[: o.screen_max]:
+                if checker.segment_free(q_start, good[j].q, 0.01):
+                    return good[int(j)]
+            if not o.graph_fallback and self.have_plan:
+                return None  # keep the current motion; the next frame or obstacle move may free a line
+        return good[int(order[0])]
+
+    def reach_times(self, t_start: float, targets: np.ndarray) -> np.ndarray:
+        """Time (s) from the reference state at t_start (moving) to rest at each of targets (N, 7): the
+        jerk-limited time-optimal ruckig time, which `Motion.follow` can achieve on a one-segment plan
+        (its blend may join the path at its end), so the arrival after a switch at t_start; the
+        rest-to-rest line time x lower_bound_factor where ruckig refuses."""
+        q = np.clip(self.motion.reference(t_start), Q_MIN, Q_MAX)
+        v = np.clip(self.motion.reference_velocity(t_start), -V_MAX, V_MAX)
+        lb = rest_to_rest_time(q, targets) * self.o.lower_bound_factor
+        out = lb.copy()
+        for n, target in enumerate(targets):
+            traj = self.motion._ruckig.to_state(q, v, np.zeros(7), target, np.zeros(7), None)
+            if traj is not None:
+                out[n] = float(traj.duration)
+        return out
+
     def plan_interception(self, reason: str, blocked_at: float | None = None) -> None:
         """Choose an interception point and plan to it, trying later points when the plan is too slow."""
         o = self.o
-        t_ready = self.t + self.latency()
-        q_from = self.motion.reference(t_ready)
-        self.candidates = interception_candidates(self.est, t_ready, self.t_limit, q_from, o)
-        cand = choose_candidate(self.candidates, t_ready, o)
-        if cand is None:
-            self.last_attempt = self.t
-            return
-        tried = set()
+        tried: set[float] = set()
+        duration: float | None = None
         for _ in range(o.attempts):
-            tried.add(cand.time)
-            goal = Goal(cand.point, o.goal_tolerance, cand.q)
-            result = self.plan_once(goal, reason, blocked_at)
+
+            def select(q_start, t_start, obstacles, duration=duration):
+                cands = interception_candidates(self.est, t_start, self.t_limit, q_start, o)
+                self.candidates = [c for c in cands if c.time not in tried]
+                return self.select_candidate(self.candidates, q_start, t_start, obstacles, duration)
+
+            self.last_candidate = None
+            result = self.plan_once(None, reason, blocked_at, select=select)
             blocked_at = None
-            if self.caught or self.k >= self.n_max:
+            cand = self.last_candidate
+            if self.caught or self.k >= self.n_max or cand is None:
                 return
+            tried.add(cand.time)
             if result is not None:
-                self.goal, self.goal_time = goal, cand.time
+                self.goal, self.goal_time = Goal(cand.point, o.goal_tolerance, cand.q), cand.time
                 self.arrival = self.ep.calls[-1].arrival
                 if self.arrival + o.arrival_margin_s <= cand.time:
                     return
-                # Too slow: the earliest later point the same plan duration would reach.
-                duration = float(result.t[-1])
-                nxt = choose_candidate([c for c in self.candidates if c.time not in tried],
-                                       self.t + self.latency(), o, duration)  # fmt: skip
-            else:
-                nxt = choose_candidate([c for c in self.candidates if c.time not in tried and c.time > cand.time],
-                                       self.t + self.latency(), o)  # fmt: skip
-            if nxt is None or nxt.time in tried:
-                return
-            cand = nxt
+                duration = float(result.t[-1])  # too slow: a point the same plan duration would reach
             reason = "later interception"
+
+    def closest_approach(self, point: np.ndarray) -> tuple[float, float]:
+        """Distance (m) from `point` (3,) to the predicted flight over [now, time limit], and when (s)."""
+        taus = np.arange(self.t, self.t_limit, self.o.path_step_s)
+        taus = np.append(taus, self.t_limit) if not len(taus) or taus[-1] < self.t_limit - 1e-9 else taus
+        pts = np.asarray(self.est.predict(taus), float).reshape(-1, 3)
+        if len(pts) == 1:
+            return float(np.linalg.norm(pts[0] - point)), float(taus[0])
+        a, d = pts[:-1], np.diff(pts, axis=0)
+        s = np.clip(np.einsum("ij,ij->i", point - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-18), 0.0, 1.0)
+        gap = np.linalg.norm(a + s[:, None] * d - point, axis=1)
+        j = int(np.argmin(gap))
+        return float(gap[j]), float(taus[j] + s[j] * (taus[j + 1] - taus[j]))
 
     def replan(self, reason: str, blocked_at: float | None = None) -> None:
         if self.flying and (self.goal is None or reason != "obstacle near"):
@@ -395,9 +503,15 @@ class Controller:
             if self.goal is None:
                 return ("first estimate", None) if t - self.last_attempt >= o.retry_s else None
             if self.new_frame:
-                p = np.asarray(self.est.predict(np.array([self.goal_time])), float).reshape(3)
+                if o.spatial_goal:
+                    # The arm waits on the ball's path: what matters is how far the predicted path now
+                    # passes from the goal point (and when), not where the ball is at one fixed time.
+                    gap, self.goal_time = self.closest_approach(self.goal.point)
+                else:
+                    p = np.asarray(self.est.predict(np.array([self.goal_time])), float).reshape(3)
+                    gap = float(np.linalg.norm(p - self.goal.point))
                 threshold = max(o.lambda_obj, o.lambda_obj_rate * (self.goal_time - t))
-                if np.linalg.norm(p - self.goal.point) > threshold:
+                if gap > threshold:
                     return "target moved", None
             if t > self.goal_time + 2 * o.candidate_step_s and t - self.last_attempt >= o.retry_s:
                 return "interception missed", None

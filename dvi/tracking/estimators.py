@@ -57,11 +57,15 @@ def back_projection_cov(camera: Camera, p: np.ndarray, depth: float) -> np.ndarr
 
 
 class EkfEstimator:
-    """`BallEKF` started from a gravity-aware weighted fit of its first `n_init` frames."""
+    """`BallEKF` started from a gravity-aware weighted fit of its first `n_init` frames.
+
+    n_init = 6 (0.1 s at 60 Hz): a 4-frame start (0.05 s) leaves a velocity std of ~0.7 m/s, whose
+    early predictions of the catch region are 10-30 cm off and send the arm the wrong way; 6 frames
+    measured better closed-loop interception on dev scenario sets (seeds 5-7)."""
 
     name = "ekf"
 
-    def __init__(self, camera: Camera, g: float, k: float, q: float = 0.01, n_init: int = 4,
+    def __init__(self, camera: Camera, g: float, k: float, q: float = 0.01, n_init: int = 6,
                  gate: float = GATE, max_rejects: int = 5, max_step: float = 0.02) -> None:  # fmt: skip
         self.camera, self.g, self.k = camera, float(g), float(k)
         self.q, self.n_init, self.gate, self.max_rejects, self.max_step = q, n_init, gate, max_rejects, max_step

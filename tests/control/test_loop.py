@@ -114,3 +114,42 @@ def test_ball_seen_only_after_its_frames_arrive():
     ep = run_episode(sc, 0, DirectPlanner(), ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.0), frames)
     assert ep.calls[0].t >= 0.3 - 1e-9
     assert np.abs(ep.q[ep.t < 0.3] - Q_READY).max() < 1e-12
+
+
+def test_closest_approach_is_the_distance_to_the_predicted_path():
+    from dvi.control.loop import Controller
+
+    goal = catch_point(Q_GOAL[None])[0]
+    v = np.array([-0.4, 0.0, 0.0])
+    sc = _flying_task(goal - 0.9 * v, v)
+    c = Controller(sc, 0, DirectPlanner(), ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.0), _frames())
+    c.est.update(Frame(0.0, 0.02, 0.0, 0.0, 1.0, True))
+    gap, when = c.closest_approach(goal + np.array([0.0, 0.0, 0.05]))  # 5 cm off the line, beside t = 0.9 s
+    assert abs(gap - 0.05) < 1e-9 and abs(when - 0.9) < 1e-9
+    gap, when = c.closest_approach(goal + np.array([0.0031, 0.0, 0.0]))  # on the line between two samples
+    assert gap < 1e-9 and abs(when - (0.9 - 0.0031 / 0.4)) < 1e-9
+
+
+def test_selection_takes_a_candidate_whose_straight_segment_is_free():
+    from dvi.control.loop import Candidate, Controller
+    from dvi.planners.base import Obstacles
+    from dvi.world.checker import CollisionChecker
+
+    goal = catch_point(Q_GOAL[None])[0]
+    v = np.array([-0.4, 0.0, 0.0])
+    sc = _flying_task(goal - 0.9 * v, v)
+    c = Controller(sc, 0, DirectPlanner(), ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.0), _frames())
+    q_free = Q_READY + np.array([-0.4, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    on_line = catch_point((Q_READY + 0.75 * (Q_GOAL - Q_READY))[None])  # on the way to Q_GOAL, clear of Q_READY
+    obstacles = Obstacles(on_line, np.array([0.05]), np.zeros((1, 3)))
+    check = CollisionChecker(obstacles.centres, obstacles.radii)
+    assert not check.segment_free(Q_READY, Q_GOAL) and check.segment_free(Q_READY, q_free)
+    blocked = Candidate(1.0, goal, Q_GOAL.copy(), 0.1)  # ranked first: the quickest to reach
+    free = Candidate(1.2, catch_point(q_free[None])[0], q_free, 0.5)
+    assert c.select_candidate([blocked, free], Q_READY, 0.0, Obstacles.none()) is blocked
+    assert c.select_candidate([blocked, free], Q_READY, 0.0, obstacles) is free
+    # with no free line and no plan yet, the best one goes to the planner (the graph) all the same
+    c2 = Controller(sc, 0, DirectPlanner(), ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.0), _frames())
+    assert c2.select_candidate([blocked], Q_READY, 0.0, obstacles) is blocked
+    c2.have_plan = True  # following a plan: keep it rather than take a detour
+    assert c2.select_candidate([blocked], Q_READY, 0.0, obstacles) is None
