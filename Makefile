@@ -11,16 +11,16 @@ export DVI_NO_PROGRESS ?= 0
 # ---- quick preset (override on the command line, e.g. make all SAMPLES=50000)
 SAMPLES  ?= 20000
 EPOCHS   ?= 30
-TASKS    ?= 40
-METHODS  ?= dvae,vae,ambient,rrtconnect,rrt
+TASKS    ?= 80
+METHODS  ?= dvae,vae,ambient,dvae-3,rrt,rrtstar,rrtconnect,bitstar,dvae+ols,dvae+poly,dvae+bspline,dvae+oracle
 WORKERS  ?= 2
 OMPL_BUDGET ?= 0.5
 SEED     ?= 11
-EVAL_SEED ?= 2026
+EVAL_SEED ?= 4242  # never used while developing: the evaluation tasks are unseen
 
 D ?= data
 A ?= artifacts
-EXTRA_GRAPHS ?= $(A)/graph-vae.h5 $(A)/graph-ambient.h5
+EXTRA_GRAPHS ?= $(A)/graph-vae.h5 $(A)/graph-ambient.h5 $(A)/graph-dvae-3.h5
 
 .PHONY: all paper test bench clean distclean venv
 

@@ -74,7 +74,8 @@ def main() -> None:
         sub = samples.__class__(samples.data[:n], samples.obstacle_radius, samples.seed)
         e = Embedding(z=emb.z[:n], collision=emb.collision[:n])
         g = build_graph(e, sub, GraphConfig(k=12))
-        planner = LatentGraphPlanner(g, LatentGraphOptions(), world=world)
+        # direct_first=False: every query goes through the graph search, which is what is timed here
+        planner = LatentGraphPlanner(g, LatentGraphOptions(direct_first=False), world=world)
         run_tasks(planner, random_static_tasks(2, seed=1))  # warm up the compiled kernels
         res = run_tasks(planner, sc)
         ms = lambda *keys: [sum(r.timings.get(k, 0.0) for k in keys) for r in res]  # noqa: E731
@@ -92,17 +93,18 @@ def main() -> None:
         t0 = time.perf_counter()
         g = build_graph(e, sub, GraphConfig(k=12, space=space))
         build_s = time.perf_counter() - t0
-        planner = LatentGraphPlanner(g, LatentGraphOptions(), world=world)
-        run_tasks(planner, random_static_tasks(2, seed=1))
-        res = run_tasks(planner, tasks)
-        ok = [r for r in res if r.success]
-        rows.append((space, g.x.shape[1], len(ok) / len(res), np.median([r.plan_ms for r in res]),
-                     np.median([r.t[-1] for r in ok]) if ok else np.nan, build_s))
-    print(f"{'graph':>8} {'D':>3} {'success':>8} {'plan ms (med)':>14} {'motion s (med)':>15} {'build s':>8}"
-          "   | paper: success, time")
+        for direct in (False, True):
+            planner = LatentGraphPlanner(g, LatentGraphOptions(direct_first=direct), world=world)
+            run_tasks(planner, random_static_tasks(2, seed=1))
+            res = run_tasks(planner, tasks)
+            ok = [r for r in res if r.success]
+            rows.append((space, direct, g.x.shape[1], len(ok) / len(res), np.median([r.plan_ms for r in res]),
+                         np.median([r.t[-1] for r in ok]) if ok else np.nan, build_s))
+    print(f"{'graph':>8} {'direct first':>12} {'D':>3} {'success':>8} {'plan ms (med)':>14} {'motion s (med)':>15}"
+          f" {'build s':>8}   | paper: success, time")
     paper = {"latent": "97.23%, 5.36 s", "ambient": "32.38%, 47.61 s"}
-    for space, d, succ, pm, motion, bs in rows:
-        print(f"{space:>8} {d:3d} {succ:8.1%} {pm:14.1f} {motion:15.2f} {bs:8.1f}   | {paper[space]}")
+    for space, direct, d, succ, pm, motion, bs in rows:
+        print(f"{space:>8} {str(direct):>12} {d:3d} {succ:8.1%} {pm:14.1f} {motion:15.2f} {bs:8.1f}   | {paper[space]}")
     print("(the paper's time is its whole computation per task; ours is the planning call and the planned motion)")
 
 

@@ -125,6 +125,7 @@ class PlanCall:
     success: bool
     goal: np.ndarray  # (3,) m
     arrival: float  # s, when the new path ends (NaN if it failed)
+    route: str = ""  # what answered: "direct segment", "search" (the planner's own search) or why it failed
 
 
 @dataclass
@@ -382,7 +383,8 @@ class Controller:
             self.have_plan = True
         elif ok:
             arrival = t_start + float(result.t[-1])
-        self.ep.calls.append(PlanCall(t_call, wall * 1e3, reason, ok, np.asarray(goal.point, float), arrival))
+        route = (result.reason or "search") if result is not None else "no result"
+        self.ep.calls.append(PlanCall(t_call, wall * 1e3, reason, ok, np.asarray(goal.point, float), arrival, route))
         return result if ok else None
 
     def select_candidate(self, cands: list[Candidate], q_start: np.ndarray, t_start: float, obstacles: Obstacles,

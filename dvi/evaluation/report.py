@@ -320,6 +320,23 @@ def build_report(evaluation_path, out_dir, gif: bool = True) -> Path:
               _table(["method", "calls", "median ms", "p95 ms", "calls/episode", "median task time s (successes)",
                       "paper"], rows), "", "![planning time](planning_time.png)", ""]  # fmt: skip
 
+    # What answered the planning calls: the graph methods try one straight segment first.
+    rows = []
+    for name, r in results.items():
+        route = np.asarray(r.extra.get("plan_route", []), dtype=str)
+        ok = np.asarray(r.extra.get("plan_success", np.zeros(len(route), bool)), dtype=bool)[: len(route)]
+        if not len(route):
+            continue
+        direct = int(np.sum(ok & (route == "direct segment")))
+        search = int(np.sum(ok & (route == "search")))
+        rows.append([name, str(len(route)), str(direct), str(search), str(int(np.sum(~ok)))])
+    if rows:
+        lines += ["## How the plans were found", "",
+                  "Successful planning calls answered by the trivial straight joint-space segment (IK + one "
+                  "checked segment, tried before any search) and by the planner's own search (the latent "
+                  "graph's A*, or OMPL).", "",
+                  _table(["method", "calls", "direct segment", "search", "failed"], rows), ""]  # fmt: skip
+
     # Dimension ablation.
     points = []
     for name, r in results.items():

@@ -20,7 +20,7 @@ import os
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -85,6 +85,7 @@ class EpisodeRecord:
     wall_s: float
     crashed: bool = False
     judge_success: bool = False
+    plan_route: list[str] = field(default_factory=list)
 
 
 def prepare(config: EvaluateConfig) -> tuple[list[MethodSpec], dict[str, Path]]:
@@ -141,7 +142,7 @@ def run_one(scenarios_path: str, task: int, spec: MethodSpec, graphs: dict[str, 
             task, success, verdict.collided, verdict.catch_time, verdict.min_clearance, verdict.closest,
             ep.t, ep.q, np.array([c.wall_ms for c in calls], float), np.array([c.t for c in calls], float),
             [c.reason for c in calls], np.array([c.success for c in calls], bool), reason, ok, why,
-            time.perf_counter() - w0, False, verdict.success,
+            time.perf_counter() - w0, False, verdict.success, [c.route for c in calls],
         )  # fmt: skip
     except Exception as exc:  # an episode that crashes is a failure with its reason, never dropped
         reason = f"crashed: {type(exc).__name__}: {exc}".replace("\n", " ")[:300]
@@ -180,7 +181,7 @@ def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> M
     rc_reason = np.array(["not run"] * s, dtype=object)
     wall = np.full(s, np.nan)
     sim = np.full(s, np.nan)
-    plan_ms, plan_ep, plan_t, plan_reason, plan_ok = [], [], [], [], []
+    plan_ms, plan_ep, plan_t, plan_reason, plan_ok, plan_route = [], [], [], [], [], []
     episodes = {}
     for i, r in sorted(by_task.items()):
         success[i], collided[i], catch_time[i], min_clear[i], closest[i] = (
@@ -193,6 +194,7 @@ def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> M
         plan_ep.append(np.full(len(r.plan_ms), i, np.int64))
         plan_t.append(r.plan_t)
         plan_reason.extend(r.plan_reason)
+        plan_route.extend(r.plan_route)
         plan_ok.append(r.plan_success)
         episodes[i] = (r.t, r.q)
     cat = lambda xs, dt: np.concatenate(xs).astype(dt) if xs else np.zeros(0, dt)  # noqa: E731
@@ -203,7 +205,7 @@ def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> M
             "failure_reason": reasons.astype(str), "closest": closest, "recheck_success": rc_ok, "judge_success": judged,
             "recheck_reason": rc_reason.astype(str), "episode_wall_s": wall, "episode_sim_s": sim,
             "plan_t": cat(plan_t, float), "plan_reason": np.array(plan_reason, dtype=str),
-            "plan_success": cat(plan_ok, bool),
+            "plan_success": cat(plan_ok, bool), "plan_route": np.array(plan_route, dtype=str),
         },
     )  # fmt: skip
 
