@@ -23,6 +23,8 @@ A ?= artifacts
 EXTRA_GRAPHS ?= $(A)/graph-vae.h5 $(A)/graph-ambient.h5 $(A)/graph-dvae-3.h5
 
 .PHONY: all paper test bench clean distclean venv
+# keep every intermediate artifact (trained models are inputs that graphs record)
+.SECONDARY:
 
 all: $(A)/report/report.md $(A)/tracks.h5 $(A)/plan.h5
 
