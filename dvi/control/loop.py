@@ -79,7 +79,8 @@ class ControlOptions:
     is the distance from the goal point to the predicted path sampled every path_step_s (and
     replans prefer candidates near the held goal); False: the prediction at the fixed goal time.
     correction_slack_s: slack wanted while correcting a held goal (preferred_slack_s for a first
-    choice). ruckig_reach: candidates' time to reach = ruckig time from the reference state at
+    choice); 0.08 s, not 0.2: a late correction then stays near the held goal instead of jumping
+    to a far point of the path that leaves 0.2 s (which the arm then reaches late; dev throws). ruckig_reach: candidates' time to reach = ruckig time from the reference state at
     the plan's start (what `Motion.follow` achieves on a one-segment plan); False: the
     rest-to-rest line time x lower_bound_factor.
     """
@@ -109,7 +110,7 @@ class ControlOptions:
     direct_screen: bool = True
     screen_max: int = 16
     spatial_goal: bool = True
-    correction_slack_s: float = 0.2
+    correction_slack_s: float = 0.08
     ruckig_reach: bool = True
     graph_fallback: bool = False
     path_step_s: float = 0.005

@@ -23,10 +23,12 @@ MAX_DEPTH = 10.0
 PIXEL_FLOOR = 1e-3
 DEPTH_FLOOR = 1e-5
 
-#: Default pose: 2.6 m to the robot's right (2.9 m from the workspace centre), looking across
-#: the throwing lane at (1.6, 0, 0.8): it sees the catch region and ~93% of the default throws' frames.
-DEFAULT_EYE = (1.6, -2.6, 1.2)
-DEFAULT_LOOK_AT = (1.6, 0.0, 0.8)
+#: Default pose: a fixed (tripod or wall) RGB-D camera 3.2 m to the robot's right at 1.3 m, looking
+#: across the throwing lane at (1.7, 0, 0.8). On the dev throws (seeds 5-7) it sees 98.9% of the frames
+#: and 99.6% of the catch region; the earlier (1.6, -2.6, 1.2) -> (1.6, 0, 0.8) saw 92.4% / 87.7% and
+#: first saw 11 of 90 balls only after 0.1 s (6 after 0.2 s), too late to catch some; see docs/tracking.md.
+DEFAULT_EYE = (1.5, -3.2, 1.3)
+DEFAULT_LOOK_AT = (1.7, 0.0, 0.8)
 #: fx, fy, cx, cy (px): a RealSense D435 depth stream at 640x480 (~80 x 64 degree field of view).
 DEFAULT_INTRINSICS = (385.0, 385.0, 320.0, 240.0)
 DEFAULT_RESOLUTION = (640, 480)
