@@ -54,6 +54,8 @@ def main() -> None:
     ap.add_argument("--embedding", default="")
     ap.add_argument("--ablation-size", type=int, default=50000)
     ap.add_argument("--tasks", type=int, default=60)
+    ap.add_argument("--h-weight", type=float, default=LatentGraphOptions.h_weight,
+                    help="A* heuristic inflation (1 = plain A*; default: the planner's)")
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args()
     sizes = [int(s) for s in a.sizes.split(",")]
@@ -75,7 +77,7 @@ def main() -> None:
         e = Embedding(z=emb.z[:n], collision=emb.collision[:n])
         g = build_graph(e, sub, GraphConfig(k=12))
         # direct_first=False: every query goes through the graph search, which is what is timed here
-        planner = LatentGraphPlanner(g, LatentGraphOptions(direct_first=False), world=world)
+        planner = LatentGraphPlanner(g, LatentGraphOptions(direct_first=False, h_weight=a.h_weight), world=world)
         run_tasks(planner, random_static_tasks(2, seed=1))  # warm up the compiled kernels
         res = run_tasks(planner, sc)
         ms = lambda *keys: [sum(r.timings.get(k, 0.0) for k in keys) for r in res]  # noqa: E731

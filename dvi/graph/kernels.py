@@ -100,12 +100,14 @@ def _heuristic(x, n, goal_x):
 def astar(
     indptr, indices, weights, x, qs, state, edge_blocked, sources, source_cost, is_goal, goal_cost, goal_x,
     obs_a, obs_b, obs_r, parent_t, kind, origins, s_link, s_centre, s_radius, q_min, q_max, max_expansions,
+    h_weight=1.0,
 ):
-    """Multi-source, multi-goal A* with lazy node checks.
+    """Multi-source, multi-goal (weighted) A* with lazy node checks.
 
     Costs: edge e costs weights[e]; starting at sources[i] costs source_cost[i]; ending at a goal
     node n costs goal_cost[n]. The heuristic is the distance in x (N, D) to the nearest goal_x row,
-    admissible when weights are distances in x. Nodes are checked (into `state`) when popped; edges
+    admissible when weights are distances in x; `h_weight` > 1 inflates it (weighted A*: fewer
+    expansions, a path at most h_weight times the shortest). Nodes are checked (into `state`) when popped; edges
     with edge_blocked[e] are skipped. Returns (path nodes from source to goal, expansions); an empty
     path when no goal is reachable within max_expansions.
     """
@@ -122,7 +124,7 @@ def astar(
         if source_cost[i] < g[s]:
             g[s] = source_cost[i]
             h[s] = _heuristic(x, s, goal_x)
-            heapq.heappush(heap, (g[s] + h[s], np.int64(s)))
+            heapq.heappush(heap, (g[s] + h_weight * h[s], np.int64(s)))
     expansions = 0
     end = -1
     while len(heap) > 0 and expansions < max_expansions:
@@ -155,7 +157,7 @@ def astar(
                 parent[v] = u
                 if h[v] < 0.0:
                     h[v] = _heuristic(x, v, goal_x)
-                heapq.heappush(heap, (ng + h[v], np.int64(v)))
+                heapq.heappush(heap, (ng + h_weight * h[v], np.int64(v)))
     if end < 0:
         return np.zeros(0, dtype=np.int64), expansions
     count = 0

@@ -57,7 +57,10 @@ class LatentGraphOptions:
     edge_cost: "graph" (distance in the graph's space, the paper) or "joint" (joint-space length);
     shortcut_checks: segment checks spent on shortcutting; resolution: segment check step;
     dt: sample step of the returned trajectory; validate: re-check the final path;
-    direct_first: try IK from the start and one straight segment before searching the graph.
+    direct_first: try IK from the start and one straight segment before searching the graph;
+    h_weight: heuristic inflation of the A* (1 = shortest path in the graph; the default 2 = weighted
+    A*, a route at most twice the shortest, found with far fewer expansions: at 200k nodes mask + search
+    went from 2.9 ms median / 29 ms p95 to 1.8 / 6.3 ms, `benchmarks/plan.py --h-weight`).
     """
 
     goal_radius: float = 0.05
@@ -76,6 +79,7 @@ class LatentGraphOptions:
     validate: bool = True
     exact_fallback: bool = True
     direct_first: bool = True
+    h_weight: float = 2.0
 
     def __post_init__(self) -> None:
         if self.edge_cost not in EDGE_COSTS:
@@ -173,7 +177,7 @@ class LatentGraphPlanner:
         return K.astar(
             self.indptr, self.indices, self.weights, self.x, self.q, state, edge_blocked, sources, source_cost,
             is_goal, goal_cost, goal_x, caps[0], caps[1], caps[2], p, kind, origins, s_link, s_centre, s_radius,
-            Q_MIN, Q_MAX, self.options.max_expansions,
+            Q_MIN, Q_MAX, self.options.max_expansions, float(self.options.h_weight),
         )
 
     def _edge_index(self, u: int, v: int) -> int:
