@@ -150,13 +150,12 @@ class Episode:
 def _world_tools():
     """One pybullet world and one fcl robot per process, reused by every episode."""
     from dvi.world.collision import FclRobot
-    from dvi.world.panda import PandaWorld
-    from dvi.world.spheres import panda_spheres
-
     from dvi.world.checker import CollisionChecker
     from dvi.world.limits import Q_READY
+    from dvi.world.panda import shared_world
+    from dvi.world.spheres import panda_spheres
 
-    world = PandaWorld()
+    world = shared_world()
     # Compile the checker's kernels now: a one-time start-up cost, not planning time of an episode.
     CollisionChecker(np.array([[2.0, 2.0, 2.0]]), np.array([0.1]), world=world).segment_free(Q_READY, Q_READY + 0.1)
     return world, FclRobot(), panda_spheres()

@@ -171,7 +171,7 @@ class _Ruckig:
 
     def to_state(self, q, v, a, target_q, target_v, minimum_duration: float | None):
         """Trajectory (or None when ruckig refuses) from (q, v, a) to (target_q, target_v, 0)."""
-        from ruckig import ControlInterface, RuckigError, Trajectory
+        from ruckig import ControlInterface
 
         self._current(q, v, a)
         self.inp.control_interface = ControlInterface.Position
@@ -179,6 +179,12 @@ class _Ruckig:
         self.inp.target_velocity = np.clip(target_v, -V_MAX * 0.99, V_MAX * 0.99).tolist()
         self.inp.target_acceleration = [0.0] * 7
         self.inp.minimum_duration = minimum_duration
+        return self._calculate()
+
+    def _calculate(self):
+        """Ruckig's trajectory for the current input, or None when it refuses."""
+        from ruckig import RuckigError, Trajectory
+
         traj = Trajectory(7)
         try:
             self.otg.calculate(self.inp, traj)
@@ -188,21 +194,17 @@ class _Ruckig:
 
     def stop(self, q, v, a):
         """Time-optimal jerk-limited stop from (q, v, a) (velocity interface): trajectory or None."""
-        from ruckig import ControlInterface, RuckigError, Trajectory
+        from ruckig import ControlInterface
 
         self._current(q, v, a)
         self.inp.control_interface = ControlInterface.Velocity
         self.inp.target_velocity = [0.0] * 7
         self.inp.target_acceleration = [0.0] * 7
         self.inp.minimum_duration = None
-        traj = Trajectory(7)
         try:
-            self.otg.calculate(self.inp, traj)
-        except RuckigError:
-            return None
+            return self._calculate()
         finally:
             self.inp.control_interface = ControlInterface.Position
-        return traj
 
 
 class Arm:

@@ -18,7 +18,7 @@ import numpy as np
 
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, V_MAX
-from dvi.world.panda import PandaWorld
+from dvi.world.panda import PandaWorld, shared_world
 from dvi.world.spheres import panda_spheres
 
 #: Relative tolerance on the speed and acceleration limits (rounding of the stored q).
@@ -99,7 +99,7 @@ def judge(scenarios, task: int, t: np.ndarray, q: np.ndarray, world: PandaWorld 
     catch_time = float(t[k_end]) if caught else float("nan")
     tt, qq = t[: k_end + 1], q[: k_end + 1]
 
-    world = world or PandaWorld()
+    world = world or shared_world()  # one client per process, not one per judged episode
     centres, radii = obstacle_tracks(scenarios, task, tt)
     min_clear, collided, first_hit = float("inf"), False, None
     if len(radii):

@@ -281,7 +281,7 @@ def build_report(evaluation_path, out_dir, gif: bool = True) -> Path:
     attrs, results = read_evaluation(evaluation_path)
     sc = read_scenarios(str(attrs["scenarios"]))
     kind = np.asarray(sc.kind)
-    lines = [f"# dvi evaluation report", "", f"Evaluation `{evaluation_path}`; scenarios `{attrs['scenarios']}` "
+    lines = ["# dvi evaluation report", "", f"Evaluation `{evaluation_path}`; scenarios `{attrs['scenarios']}` "
              f"({int((kind == 0).sum())} static, {int((kind == 1).sum())} flying tasks)."]  # fmt: skip
     cfg = json.loads(str(attrs.get("config", "{}")) or "{}")
     ctl = cfg.get("control", {})

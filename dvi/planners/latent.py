@@ -238,8 +238,6 @@ class LatentGraphPlanner:
         source_cost = np.atleast_1d(d) * self.scale
         state = np.zeros(n, dtype=np.int8)
         edge_blocked = np.zeros(len(self.indices), dtype=np.bool_)
-        edge_free = set()
-        start_free: dict[int, bool] = {}
         timings["mask"] = _ms(t0)
 
         expansions, exact_done, path = 0, False, None

@@ -24,7 +24,7 @@ from dvi.errors import InputError
 from dvi.tracking.camera import Camera, Frame
 from dvi.tracking.ekf import GATE, BallEKF
 from dvi.tracking.flight import Flight, flight_of, propagate
-from dvi.tracking.workspace import in_reach
+from dvi.tracking.workspace import crossing
 
 ESTIMATORS = ("ekf", "ols", "poly", "bspline", "oracle")
 INIT_FLOOR = 1e-4  # m, std floor of a back-projected point in the EKF's initial fit
@@ -323,10 +323,8 @@ def predicted_crossing(estimator: Estimator, t_from: float, horizon: float = 1.5
     """
     times = t_from + np.arange(0.0, horizon + 1e-9, dt)
     pts = estimator.predict(times)
-    inside = in_reach(pts)
-    if not inside.any():
+    window = crossing(times, pts)
+    if window is None:
         return None
-    j = int(np.argmax(inside))
-    out = np.flatnonzero(~inside[j:])
-    last = j + (int(out[0]) - 1 if out.size else len(times) - 1 - j)
-    return float(times[j]), pts[j].copy(), float(times[last])
+    t_in, t_out = window
+    return t_in, pts[int(np.searchsorted(times, t_in))].copy(), t_out

@@ -64,7 +64,7 @@ def test_frame_noise_has_the_files_statistics(throws):
     from dvi.tracking.flight import ball_state
 
     cam = Camera.of(throws)
-    du, dz, zs = [], [], []
+    du, dz = [], []
     many = replace(throws, time_limit=np.full(len(throws), 1.0))
     for i in range(len(throws)):
         for f in camera_frames(many, i):
