@@ -70,7 +70,11 @@ class ControlOptions:
     may have. plan_margin: added to every obstacle radius the planner sees; sweep_s: each
     obstacle's motion over the next sweep_s s is added as extra spheres every sweep_step m.
     latency_init_s / latency_max_s: first and largest expected planning latency. attempts:
-    plan calls per interception decision; retry_s: wait before trying again after a failure.
+    plan calls per interception decision: a later point is tried only when a plan arrives late AND
+    more than retry_slower_s after the time the selection assumed (a detour through the graph); a plan
+    that is late as the selection knew is kept, because every other point ranked below it (retrying
+    then only made the arm switch between points 10 cm apart, each switch costing time: dev throws,
+    86% -> 95.5% caught). retry_s: wait before trying again after a failure.
     direct_screen: take the best candidate whose straight segment from the plan's start is free
     (checked on the planner's obstacles), at most screen_max checked per decision.
     graph_fallback: when no screened candidate is free, plan the best one through the graph even
@@ -106,6 +110,7 @@ class ControlOptions:
     latency_init_s: float = 0.02
     latency_max_s: float = 1.0
     attempts: int = 3
+    retry_slower_s: float = 0.05
     retry_s: float = 0.1
     direct_screen: bool = True
     screen_max: int = 16
@@ -127,6 +132,7 @@ class PlanCall:
     goal: np.ndarray  # (3,) m
     arrival: float  # s, when the new path ends (NaN if it failed)
     route: str = ""  # what answered: "direct segment", "search" (the planner's own search) or why it failed
+    t_start: float = math.nan  # s, when the new path starts (the state the plan was made from)
 
 
 @dataclass
@@ -261,6 +267,7 @@ class Controller:
         self.have_plan = False
         self.candidates: list[Candidate] = []
         self.last_candidate: Candidate | None = None
+        self.last_need: dict[float, float] = {}  # candidate time -> reach time the last selection assumed, s
         if self.est is not None:
             self.est.reset()
 
@@ -384,7 +391,8 @@ class Controller:
         elif ok:
             arrival = t_start + float(result.t[-1])
         route = (result.reason or "search") if result is not None else "no result"
-        self.ep.calls.append(PlanCall(t_call, wall * 1e3, reason, ok, np.asarray(goal.point, float), arrival, route))
+        self.ep.calls.append(PlanCall(t_call, wall * 1e3, reason, ok, np.asarray(goal.point, float), arrival, route,
+                                      t_start))  # fmt: skip
         return result if ok else None
 
     def select_candidate(self, cands: list[Candidate], q_start: np.ndarray, t_start: float, obstacles: Obstacles,
@@ -418,6 +426,7 @@ class Controller:
             second = np.array([c.lower_bound for c in good])
         second = np.where(cls == 2, -slack, second)  # late ones: the least late first
         order = np.lexsort((second, cls))
+        self.last_need = dict(zip((good[j].time for j in range(len(good))), need.tolist()))
         if o.direct_screen:
             radii = np.asarray(obstacles.radii, float).reshape(-1)
             if not len(radii):
@@ -471,7 +480,10 @@ class Controller:
                 self.arrival = self.ep.calls[-1].arrival
                 if self.arrival + o.arrival_margin_s <= cand.time:
                     return
-                duration = float(result.t[-1])  # too slow: a point the same plan duration would reach
+                expected = self.ep.calls[-1].t_start + self.last_need.get(cand.time, math.inf)
+                if self.arrival <= expected + o.retry_slower_s:
+                    return  # as slow as the selection knew: no other point is quicker (it ranked them)
+                duration = float(result.t[-1])  # slower than assumed (a detour): a point that duration reaches
             reason = "later interception"
 
     def closest_approach(self, point: np.ndarray) -> tuple[float, float]:
