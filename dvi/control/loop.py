@@ -111,6 +111,7 @@ class ControlOptions:
     latency_max_s: float = 1.0
     attempts: int = 3
     retry_slower_s: float = 0.05
+    spacetime_screen: bool = True
     retry_s: float = 0.1
     direct_screen: bool = True
     screen_max: int = 16
@@ -267,6 +268,7 @@ class Controller:
         self.have_plan = False
         self.candidates: list[Candidate] = []
         self.last_candidate: Candidate | None = None
+        self.own_plan: tuple[np.ndarray, np.ndarray] | None = None  # a segment the selection checked in time
         self.last_need: dict[float, float] = {}  # candidate time -> reach time the last selection assumed, s
         if self.est is not None:
             self.est.reset()
@@ -329,6 +331,19 @@ class Controller:
                 vels.append(self.obs_v[m])
         return Obstacles(np.array(centres), np.array(radii), np.array(vels))
 
+    def first_contact(self, qs: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> int | None:
+        """Index of the first configuration of qs (N, 7) that touches its own obstacle spheres centres
+        (N, M, 3), radii (M,) m (mesh test where the conservative sphere bound is unsure); None when clear."""
+        sph = self.spheres.world_centres(qs)
+        gap = np.linalg.norm(sph[:, :, None, :] - centres[:, None], axis=-1) - self.spheres.radius[None, :, None]
+        unsure = gap.min(axis=1) - radii[None] < 0  # (N, M)
+        for n in np.flatnonzero(unsure.any(axis=1)):
+            self.world.set_q(qs[n])
+            for m in np.flatnonzero(unsure[n]):
+                if self.world.sphere_collides(centres[n, m], radii[m]):
+                    return int(n)
+        return None
+
     def path_blocked(self) -> float | None:
         """Time (s) of the first configuration on the rest of the path that hits an obstacle extrapolated to
         when the arm gets there (capped at block_horizon_s ahead); None when clear."""
@@ -338,16 +353,28 @@ class Controller:
         ts, qs = path.remaining(self.t, self.o.block_resolution)
         ahead = np.minimum(ts - self.t, self.o.block_horizon_s)
         c0, r = self.obstacles_now(self.t)
-        centres = c0[None] + ahead[:, None, None] * self.obs_v[None]  # (N, M, 3)
-        sph = self.spheres.world_centres(qs)
-        gap = np.linalg.norm(sph[:, :, None, :] - centres[:, None], axis=-1) - self.spheres.radius[None, :, None]
-        unsure = gap.min(axis=1) - r[None] < 0  # (N, M)
-        for n in np.flatnonzero(unsure.any(axis=1)):
-            self.world.set_q(qs[n])
-            for m in np.flatnonzero(unsure[n]):
-                if self.world.sphere_collides(centres[n, m], r[m]):
-                    return float(ts[n])
-        return None
+        n = self.first_contact(qs, c0[None] + ahead[:, None, None] * self.obs_v[None], r)
+        return None if n is None else float(ts[n])
+
+    def timed_segment(self, q_start: np.ndarray, t_start: float, q_goal: np.ndarray,
+                      hold_until: float) -> tuple[np.ndarray, np.ndarray] | None:  # fmt: skip
+        """The straight segment q_start -> q_goal timed from rest at t_start, as (q (K, 7), t (K,) s from
+        t_start), when it stays `plan_margin` clear of every obstacle where that obstacle IS at each
+        instant (constant velocity, as the arm sees it), holding q_goal until `hold_until` (s); else None."""
+        from dvi.planners.timing import time_parameterize
+
+        o = self.o
+        q, t = time_parameterize(np.vstack([q_start, q_goal]))
+        steps = np.maximum(1, np.ceil(np.abs(np.diff(q, axis=0)).max(axis=1) / o.block_resolution)).astype(int)
+        s = [np.arange(n) / n for n in steps]
+        qs = np.vstack([q[k] + f[:, None] * (q[k + 1] - q[k]) for k, f in enumerate(s)] + [q[-1:]])
+        ts = np.concatenate([t[k] + f * (t[k + 1] - t[k]) for k, f in enumerate(s)] + [t[-1:]])
+        hold = np.arange(t[-1], hold_until - t_start, 0.05)[1:]
+        qs, ts = np.vstack([qs, np.repeat(q[-1:], len(hold), axis=0)]), np.concatenate([ts, hold])
+        c0, r = self.obstacles_now(t_start)
+        if self.first_contact(qs, c0[None] + ts[:, None, None] * self.obs_v[None], r + o.plan_margin) is not None:
+            return None
+        return q, t
 
     # ------------------------------------------------------------------ planning
     def plan_once(self, goal: Goal | None, reason: str, blocked_at: float | None = None,
@@ -371,7 +398,12 @@ class Controller:
         if select is not None:
             cand = self.last_candidate = select(q_start, t_start, obstacles)
             goal = None if cand is None else Goal(cand.point, o.goal_tolerance, cand.q)
-        result = self.planner.plan(q_start, goal, obstacles) if goal is not None else None
+        if self.own_plan is not None and goal is not None:
+            q_own, t_own = self.own_plan
+            result = PlanResult(True, q_own, t_own, 0.0, 0, "space-time segment")
+        else:
+            result = self.planner.plan(q_start, goal, obstacles) if goal is not None else None
+        self.own_plan = None
         wall = max(0.0, self.clock() - w0)
         self.last_attempt = t_call
         if goal is None:  # nothing to plan for: only the selection's time was spent
@@ -381,6 +413,7 @@ class Controller:
         self.advance(int(math.ceil(max(wall, t_start - t_call) / self.dt - 1e-9)))
         ok = bool(result.success) and len(result.q) > 0
         arrival = math.nan
+        route = (result.reason or "search") if result is not None else "no result"
         if ok and not (self.caught or self.k >= self.n_max):
             q, t = np.asarray(result.q, float).reshape(-1, 7), np.asarray(result.t, float).reshape(-1)
             keep = np.concatenate([[True], np.diff(t) > 1e-9])  # tolerate repeated time stamps
@@ -390,7 +423,6 @@ class Controller:
             self.have_plan = True
         elif ok:
             arrival = t_start + float(result.t[-1])
-        route = (result.reason or "search") if result is not None else "no result"
         self.ep.calls.append(PlanCall(t_call, wall * 1e3, reason, ok, np.asarray(goal.point, float), arrival, route,
                                       t_start))  # fmt: skip
         return result if ok else None
@@ -437,6 +469,14 @@ class Controller:
             for j in order[: o.screen_max]:
                 if checker.segment_free(q_start, good[j].q, 0.01):
                     return good[int(j)]
+            if o.spacetime_screen and len(self.obs_r):
+                # Blocked against the obstacles frozen (and swept) at t_start, but a moving obstacle may be
+                # gone by the time the arm passes: check the timed segment against where they will be.
+                for j in order[: o.screen_max]:
+                    timed = self.timed_segment(q_start, t_start, good[j].q, good[j].time)
+                    if timed is not None:
+                        self.own_plan = timed
+                        return good[int(j)]
             if not o.graph_fallback and self.have_plan:
                 return None  # keep the current motion; the next frame or obstacle move may free a line
         return good[int(order[0])]

@@ -153,3 +153,42 @@ def test_selection_takes_a_candidate_whose_straight_segment_is_free():
     assert c2.select_candidate([blocked], Q_READY, 0.0, obstacles) is blocked
     c2.have_plan = True  # following a plan: keep it rather than take a detour
     assert c2.select_candidate([blocked], Q_READY, 0.0, obstacles) is None
+
+
+def _flying_task_with(obstacles, p0, v, limit=1.5):
+    sc = _flying_task(p0, v, limit)
+    st = static_task(obstacles=obstacles, time_limit=limit)
+    return sc.__class__(**{**sc.__dict__, "obstacle_p0": st.obstacle_p0, "obstacle_v": st.obstacle_v,
+                           "obstacle_radius": st.obstacle_radius})  # fmt: skip
+
+
+def test_spacetime_screen_takes_a_line_a_moving_obstacle_leaves_and_refuses_one_it_enters():
+    from dvi.control.loop import Candidate, Controller
+    from dvi.planners.base import Obstacles
+
+    goal = catch_point(Q_GOAL[None])[0]
+    v = np.array([-0.4, 0.0, 0.0])
+    p0 = goal - 0.9 * v
+    on_line = catch_point((Q_READY + 0.75 * (Q_GOAL - Q_READY))[None])[0]  # on the way, 26 mm clear of Q_READY
+    cand = Candidate(0.9, goal, Q_GOAL.copy(), 0.3)
+    away = np.array([1.0, 0.0, 0.0])  # m/s
+    # On the line now and leaving at 1 m/s: frozen (as the planner sees it) it blocks the line.
+    leaving = _flying_task_with([(on_line, away, 0.025)], p0, v)
+    c = Controller(leaving, 0, DirectPlanner(), ScriptedEstimator(p0, v, ready_at=0.0), _frames())
+    frozen = c.planner_obstacles(0.0, Q_READY)
+    c.have_plan = True  # else the blocked candidate would go to the planner anyway
+    assert c.select_candidate([cand], Q_READY, 0.0, frozen) is cand
+    q, t = c.own_plan
+    assert np.allclose(q[0], Q_READY) and np.allclose(q[-1], Q_GOAL) and t[0] == 0.0
+    off = Controller(leaving, 0, DirectPlanner(), ScriptedEstimator(p0, v, ready_at=0.0), _frames(),
+                     ControlOptions(spacetime_screen=False))  # fmt: skip
+    off.have_plan = True
+    assert off.select_candidate([cand], Q_READY, 0.0, frozen) is None
+    # The same obstacle time-reversed: it reaches that point of the line just when the arm does. Refused.
+    s_line = np.linalg.norm(q - Q_READY, axis=1) / np.linalg.norm(Q_GOAL - Q_READY)
+    t_pass = float(np.interp(0.75, s_line, t))
+    entering = _flying_task_with([(on_line + t_pass * away, -away, 0.025)], p0, v)
+    c2 = Controller(entering, 0, DirectPlanner(), ScriptedEstimator(p0, v, ready_at=0.0), _frames())
+    c2.have_plan = True
+    assert c2.timed_segment(Q_READY, 0.0, Q_GOAL, 0.9) is None
+    assert c2.select_candidate([cand], Q_READY, 0.0, Obstacles(on_line[None], np.array([0.025]), np.zeros((1, 3)))) is None
