@@ -15,6 +15,7 @@ TASKS    ?= 80
 METHODS  ?= dvae,vae,ambient,dvae-3,rrt,rrtstar,rrtconnect,bitstar,dvae+ols,dvae+poly,dvae+bspline,dvae+oracle
 WORKERS  ?= 2
 OMPL_BUDGET ?= 0.5
+GRAPH_BUDGET ?= 0.5
 SEED     ?= 11
 EVAL_SEED ?= 4242  # never used while developing: the evaluation tasks are unseen
 
@@ -82,7 +83,7 @@ $(A)/graph-dvae-%.h5: $(A)/embedding-dvae-%.h5
 # evaluate writes the evaluation and its report in one run
 $(A)/evaluation.h5 $(A)/report/report.md &: $(A)/graph.h5 $(EXTRA_GRAPHS) $(D)/scenarios-eval.h5
 	$(DVI) evaluate --graph $(A)/graph.h5 --graphs $(A) --scenarios $(D)/scenarios-eval.h5 --methods $(METHODS) \
-		--workers $(WORKERS) --ompl-budget $(OMPL_BUDGET) --seed $(SEED) --out $(A)/evaluation.h5 \
+		--workers $(WORKERS) --ompl-budget $(OMPL_BUDGET) --graph-budget $(GRAPH_BUDGET) --seed $(SEED) --out $(A)/evaluation.h5 \
 		--report $(A)/report --force
 
 # ---- the paper's scale: 200k samples, every method and ablation, >= 200 tasks of each kind

@@ -28,6 +28,9 @@ def main(
     workers: int = typer.Option(1, "--workers", "-w", help="Episode worker processes (>= 1; they share the cores)."),
     tasks: int = typer.Option(0, "--tasks", help="Evaluate only the first N tasks (0 = all)."),
     ompl_budget: float = typer.Option(0.5, "--ompl-budget", help="Wall-clock budget per OMPL planning call, s."),
+    graph_budget: float = typer.Option(
+        0.5, "--graph-budget", help="Wall-clock budget per graph planning call (dvae, vae, ambient, dvae-D), s."
+    ),
     lambda_obs: float = typer.Option(0.05, "--lambda-obs", help="GJK robot-obstacle distance that triggers a replan, m."),
     lambda_obj: float = typer.Option(0.03, "--lambda-obj", help="Interception-point move that triggers a replan, m."),
     seed: int = typer.Option(0, "--seed", help="Seed of the stochastic planners (OMPL)."),
@@ -53,7 +56,7 @@ def main(
     config = EvaluateConfig(
         scenarios=scenarios, methods=tuple(m.strip() for m in methods.split(",") if m.strip()), graph=graph,
         graphs_dir=graphs, extra_graphs=tuple(pairs), workers=workers, tasks=tasks, ompl_budget_s=ompl_budget,
-        seed=seed, control=ControlOptions(lambda_obs=lambda_obs, lambda_obj=lambda_obj),
+        graph_budget_s=graph_budget, seed=seed, control=ControlOptions(lambda_obs=lambda_obs, lambda_obj=lambda_obj),
     )  # fmt: skip
     sc = read_scenarios(scenarios)  # refuses another schema before anything runs
     _, graph_paths = prepare(config)  # refuses unknown methods, missing graphs or models

@@ -92,6 +92,7 @@ class PlannerSettings:
     """Options of the planners that `evaluate` builds (units s, m)."""
 
     ompl_budget_s: float = 0.5  # wall-clock budget per OMPL call
+    graph_budget_s: float | None = 0.5  # wall-clock budget per graph planner call (None: none)
     seed: int = 0
     graph_edge_cost: str = "graph"
     extra: dict = field(default_factory=dict)
@@ -180,7 +181,8 @@ def build_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSe
         from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
 
         # The control loop already inflates and sweeps the obstacles it hands over.
-        opts = LatentGraphOptions(margin=0.0, sweep_s=0.0, edge_cost=settings.graph_edge_cost)
+        opts = LatentGraphOptions(margin=0.0, sweep_s=0.0, edge_cost=settings.graph_edge_cost,
+                                  time_budget_s=settings.graph_budget_s)  # fmt: skip
         planner = LatentGraphPlanner.from_file(graphs[spec.graph_key], opts)
     elif spec.kind == "ompl":
         from dvi.planners.ompl_planners import OmplOptions, OmplPlanner
@@ -201,6 +203,7 @@ def method_attrs(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSet
     if spec.kind == "graph":
         attrs["graph"] = str(graphs[spec.graph_key])
         attrs["edge_cost"] = settings.graph_edge_cost
+        attrs["time_budget_s"] = float("nan") if settings.graph_budget_s is None else settings.graph_budget_s
     if spec.kind == "ompl":
         attrs["time_budget_s"] = settings.ompl_budget_s
         attrs["seed"] = settings.seed

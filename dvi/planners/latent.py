@@ -61,6 +61,8 @@ class LatentGraphOptions:
     h_weight: heuristic inflation of the A* (1 = shortest path in the graph; the default 2 = weighted
     A*, a route at most twice the shortest, found with far fewer expansions: at 200k nodes mask + search
     went from 2.9 ms median / 29 ms p95 to 1.8 / 6.3 ms, `benchmarks/plan.py --h-weight`).
+    time_budget_s: wall time after which no new search round starts and the call fails (None: no
+    limit), like OMPL's planning budget: lazy edge checks of long joint-space edges can take seconds.
     """
 
     goal_radius: float = 0.05
@@ -80,6 +82,7 @@ class LatentGraphOptions:
     exact_fallback: bool = True
     direct_first: bool = True
     h_weight: float = 2.0
+    time_budget_s: float | None = None
 
     def __post_init__(self) -> None:
         if self.edge_cost not in EDGE_COSTS:
@@ -91,6 +94,8 @@ class LatentGraphOptions:
             raise InputError("margin and sweep_s must be >= 0")
         if self.start_k < 1 or self.max_rounds < 1:
             raise InputError("start_k and max_rounds must be >= 1")
+        if self.time_budget_s is not None and not self.time_budget_s > 0:
+            raise InputError(f"time_budget_s must be > 0 s (or None), got {self.time_budget_s}")
 
 
 def _ms(t0: float) -> float:
@@ -242,7 +247,9 @@ class LatentGraphPlanner:
 
         expansions, exact_done, path = 0, False, None
         known: dict[tuple, bool] = {}  # checked pieces: ("s", node), ("e", edge), ("g", node) -> free
-        for _ in range(o.max_rounds):
+        for rounds in range(o.max_rounds):
+            if o.time_budget_s is not None and time.perf_counter() - t_all > o.time_budget_s:
+                return fail(f"time budget of {o.time_budget_s:g} s spent after {rounds} search rounds", expansions)
             t0 = time.perf_counter()
             nodes, exp = self._search(state, edge_blocked, sources, source_cost, is_goal, goal_cost, goal_x, caps)
             timings["search"] += _ms(t0)

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from dvi.errors import InputError
 from dvi.graph import kernels as K
 from dvi.planners.base import Goal, Obstacles
 from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
@@ -55,6 +56,20 @@ def test_wall_forces_a_detour(planner):
     _assert_valid(res, goal, obstacles, margin=0.01)
     # The path detours: some sample keeps clear of the wall that the straight line crosses.
     assert CollisionChecker(obstacles.centres, obstacles.radii).clearance(res.q[len(res.q) // 2]) > 0.01
+
+
+def test_time_budget_stops_the_search(planner, world):
+    q_goal = Q_READY + np.array([1.6, 0.4, 0, 0.5, 0, -0.2, 0])
+    direct = interpolate(Q_READY, q_goal, 0.01)
+    mid = catch_point(direct[len(direct) // 2][None])[0]
+    obstacles = Obstacles(mid[None], np.array([0.12]), np.zeros((1, 3)))
+    goal = Goal(catch_point(q_goal[None])[0])
+    tight = LatentGraphPlanner(planner.graph, LatentGraphOptions(time_budget_s=1e-6), world=world)
+    res = tight.plan(Q_READY, goal, obstacles)
+    assert not res.success and res.reason == "time budget of 1e-06 s spent after 0 search rounds"
+    assert tight.plan(Q_READY, Goal(catch_point(Q_READY[None])[0]), obstacles).success  # trivial: no search
+    with pytest.raises(InputError, match="time_budget_s must be > 0 s"):
+        LatentGraphOptions(time_budget_s=0.0)
 
 
 def test_unreachable_and_enclosed_targets_fail_with_reason(planner):
