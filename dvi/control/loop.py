@@ -10,7 +10,9 @@ One episode = one task of a scenarios file, simulated at a fixed step `dt` (1/24
   then by the distance to the goal already held (a correction, not a new choice) or, for a
   first choice, by the time to get there; the first of them whose straight joint-space segment
   is free of the obstacles is taken, because a detour through the graph takes seconds and is
-  useless for an interception (the graph is asked only while the arm has no plan yet). The
+  useless for an interception (the graph is asked only while the arm has no plan yet). When every
+  straight segment is blocked by the obstacles frozen at the plan's start, each timed segment is checked
+  against where the moving obstacles will be (`timed_segment`) and one that passes is followed. The
   selection runs inside the timed planning call: its wall time is paid like the planner's.
 - **Target moved.** The arm waits on the ball's path, so the trigger is the distance from
   the goal point to the whole predicted path (`closest_approach`), whose nearest time becomes
@@ -74,7 +76,7 @@ class ControlOptions:
     more than retry_slower_s after the time the selection assumed (a detour through the graph); a plan
     that is late as the selection knew is kept, because every other point ranked below it (retrying
     then only made the arm switch between points 10 cm apart, each switch costing time: dev throws,
-    86% -> 95.5% caught). retry_s: wait before trying again after a failure.
+    86.0% -> 96.5% caught). retry_s: wait before trying again after a failure.
     direct_screen: take the best candidate whose straight segment from the plan's start is free
     (checked on the planner's obstacles), at most screen_max checked per decision.
     graph_fallback: when no screened candidate is free, plan the best one through the graph even
@@ -84,7 +86,11 @@ class ControlOptions:
     replans prefer candidates near the held goal); False: the prediction at the fixed goal time.
     correction_slack_s: slack wanted while correcting a held goal (preferred_slack_s for a first
     choice); 0.08 s, not 0.2: a late correction then stays near the held goal instead of jumping
-    to a far point of the path that leaves 0.2 s (which the arm then reaches late; dev throws). ruckig_reach: candidates' time to reach = ruckig time from the reference state at
+    to a far point of the path that leaves 0.2 s (which the arm then reaches late; dev throws).
+    spacetime_screen: when every straight segment is blocked by the planner's (frozen, swept) obstacles,
+    check each timed segment against where the obstacles will be and follow one that passes as the loop's
+    own plan (`timed_segment`; dev throws 96.5% -> 98.0%). ruckig_reach: candidates' time to reach =
+    ruckig time from the reference state at
     the plan's start (what `Motion.follow` achieves on a one-segment plan); False: the
     rest-to-rest line time x lower_bound_factor.
     """

@@ -327,15 +327,18 @@ def build_report(evaluation_path, out_dir, gif: bool = True) -> Path:
         ok = np.asarray(r.extra.get("plan_success", np.zeros(len(route), bool)), dtype=bool)[: len(route)]
         if not len(route):
             continue
-        direct = int(np.sum(ok & (route == "direct segment")))
-        search = int(np.sum(ok & (route == "search")))
-        rows.append([name, str(len(route)), str(direct), str(search), str(int(np.sum(~ok)))])
+        counts = [int(np.sum(ok & (route == r))) for r in ("direct segment", "space-time segment", "search")]
+        other = int(np.sum(ok)) - sum(counts)  # e.g. "already at the goal"
+        rows.append([name, str(len(route)), *map(str, counts), str(other), str(int(np.sum(~ok)))])
     if rows:
         lines += ["## How the plans were found", "",
                   "Successful planning calls answered by the trivial straight joint-space segment (IK + one "
-                  "checked segment, tried before any search) and by the planner's own search (the latent "
-                  "graph's A*, or OMPL).", "",
-                  _table(["method", "calls", "direct segment", "search", "failed"], rows), ""]  # fmt: skip
+                  "checked segment, tried before any search), by the loop's own space-time segment (a straight "
+                  "segment that the obstacles frozen at the plan's start block but that stays clear of them where "
+                  "they will be when the arm passes; no planner is called) and by the planner's own search (the "
+                  "latent graph's A*, or OMPL); 'other' is mostly 'already at the goal'.", "",
+                  _table(["method", "calls", "direct segment", "space-time segment", "search", "other", "failed"],
+                         rows), ""]  # fmt: skip
 
     # Dimension ablation.
     points = []

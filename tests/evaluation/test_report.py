@@ -48,5 +48,13 @@ def test_report_built_from_tiny_evaluation(tiny):
                     "Estimator ablation", "Independent re-check"):
         assert heading in text
     assert "98.6%" in text  # the paper's EKF number beside ours
+    # Every planning call is counted once in "How the plans were found": the columns add up to the calls.
+    _, res = read_evaluation(d / "ev.h5")
+    header = "| method | calls | direct segment | space-time segment | search | other | failed |"
+    rows = text.split(header)[1].split("\n\n")[0].strip().splitlines()[1:]
+    assert len(rows) == len(res)
+    for row in rows:
+        name, calls, *parts = [c.strip() for c in row.strip("|").split("|")]
+        assert int(calls) == len(res[name].plan_ms) == sum(map(int, parts)) > 0
     for f in ("success.png", "planning_time.png", "interception.png", "episode.gif"):
         assert (d / "report" / f).stat().st_size > 1000
