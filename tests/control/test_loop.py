@@ -192,3 +192,37 @@ def test_spacetime_screen_takes_a_line_a_moving_obstacle_leaves_and_refuses_one_
     c2.have_plan = True
     assert c2.timed_segment(Q_READY, 0.0, Q_GOAL, 0.9) is None
     assert c2.select_candidate([cand], Q_READY, 0.0, Obstacles(on_line[None], np.array([0.025]), np.zeros((1, 3)))) is None
+
+
+class _SlowPlanner:
+    """DirectPlanner whose paths run `factor` times slower than the selection assumes (a detour)."""
+
+    name = "slow"
+
+    def __init__(self, factor: float) -> None:
+        self.inner, self.factor = DirectPlanner(), factor
+
+    def plan(self, q_start, goal, obstacles):
+        res = DirectPlanner.plan(self.inner, q_start, goal, obstacles)
+        res.t = res.t * self.factor
+        return res
+
+
+def test_a_late_plan_is_retried_only_when_slower_than_assumed():
+    goal = catch_point(Q_GOAL[None])[0]
+    v = np.array([-0.4, 0.0, 0.0])
+    p0 = goal - 0.9 * v  # at the goal point at t = 0.9 s: in time for the straight move
+    sc = _flying_task(p0, v)
+    ep = run_episode(sc, 0, DirectPlanner(), ScriptedEstimator(p0, v), _frames())
+    assert judge(sc, 0, ep.t, ep.q).success and "later interception" not in [c.reason for c in ep.calls]
+    # The same plans eight times slower than the ruckig time the selection ranked by: try a later point.
+    slow = run_episode(sc, 0, _SlowPlanner(8.0), ScriptedEstimator(p0, v), _frames())
+    reasons = [c.reason for c in slow.calls]
+    assert reasons[:2] == ["first estimate", "later interception"]
+    # A fast ball: every point is late by the selection's own account, so the plan is kept, not retried.
+    fast_v = np.array([-4.0, 0.0, 0.0])
+    fast = _flying_task(goal - 0.2 * fast_v, fast_v)
+    ep = run_episode(fast, 0, DirectPlanner(), ScriptedEstimator(goal - 0.2 * fast_v, fast_v), _frames())
+    reasons = [c.reason for c in ep.calls]
+    assert reasons and reasons[0] == "first estimate" and "later interception" not in reasons
+    assert ep.calls[0].arrival > 0.2  # it was late
