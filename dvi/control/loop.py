@@ -118,6 +118,7 @@ class ControlOptions:
     attempts: int = 3
     retry_slower_s: float = 0.05
     spacetime_screen: bool = True
+    check_blends: bool = True
     retry_s: float = 0.1
     direct_screen: bool = True
     screen_max: int = 16
@@ -354,13 +355,23 @@ class Controller:
         """Time (s) of the first configuration on the rest of the path that hits an obstacle extrapolated to
         when the arm gets there (capped at block_horizon_s ahead); None when clear."""
         path = self.motion.path
-        if path is None or not len(self.obs_r) or path.end <= self.t:
+        if path is None or not len(self.obs_r) or self.motion.end <= self.t:
             return None
-        ts, qs = path.remaining(self.t, self.o.block_resolution)
+        # The blend onto the path too: it leaves the planned (checked) line between the arm and the path.
+        ts, qs = self.motion.remaining(self.t, self.o.block_resolution)
         ahead = np.minimum(ts - self.t, self.o.block_horizon_s)
         c0, r = self.obstacles_now(self.t)
         n = self.first_contact(qs, c0[None] + ahead[:, None, None] * self.obs_v[None], r)
         return None if n is None else float(ts[n])
+
+    def blend_free(self, trajectory, t0: float) -> bool:
+        """A ruckig blend from absolute time t0 (what `Motion.follow` would switch to) stays clear of the
+        obstacles extrapolated to each of its instants (sampled every 5 ms, capped at block_horizon_s)."""
+        bt = np.append(np.arange(0.0, trajectory.duration, 0.005), trajectory.duration)
+        qs = np.array([trajectory.at_time(x)[0] for x in bt])
+        ahead = np.minimum(bt + (t0 - self.t), self.o.block_horizon_s)
+        c0, r = self.obstacles_now(self.t)
+        return self.first_contact(qs, c0[None] + ahead[:, None, None] * self.obs_v[None], r) is None
 
     def timed_segment(self, q_start: np.ndarray, t_start: float, q_goal: np.ndarray,
                       hold_until: float) -> tuple[np.ndarray, np.ndarray] | None:  # fmt: skip
@@ -424,9 +435,11 @@ class Controller:
             q, t = np.asarray(result.q, float).reshape(-1, 7), np.asarray(result.t, float).reshape(-1)
             keep = np.concatenate([[True], np.diff(t) > 1e-9])  # tolerate repeated time stamps
             path = SampledPath(q[keep], t[keep], t_start)
-            self.motion.follow(path, self.arm, self.t)
-            arrival = path.end
-            self.have_plan = True
+            if self.motion.follow(path, self.arm, self.t, self.blend_free if (o.check_blends and len(self.obs_r)) else None):
+                arrival = path.end
+                self.have_plan = True
+            else:
+                ok, route = False, "every blend onto the new path meets an obstacle"
         elif ok:
             arrival = t_start + float(result.t[-1])
         self.ep.calls.append(PlanCall(t_call, wall * 1e3, reason, ok, np.asarray(goal.point, float), arrival, route,

@@ -266,6 +266,24 @@ class Motion:
     def reference_velocity(self, t: float, h: float = 1e-3) -> np.ndarray:
         return (self.reference(t + h) - self.reference(t)) / h
 
+    def remaining(self, t: float, resolution: float = 0.05, blend_step: float = 0.005) -> tuple[np.ndarray, np.ndarray]:
+        """The reference from t on: the blend (sampled every `blend_step` s) and then the path (no joint
+        moving more than `resolution` rad between samples): times (N,) s, configurations (N, 7)."""
+        ts, qs = [], []
+        if self.blend is not None and t < self.blend.end:
+            bt = np.append(np.arange(t, self.blend.end, blend_step), self.blend.end)
+            ts.append(bt)
+            qs.append(np.array([self.blend.at(x) for x in bt]))
+            t = self.blend.end
+        if self.path is not None and t < self.path.end:
+            pt, pq = self.path.remaining(t, resolution)
+            skip = 1 if ts else 0  # the blend's last sample is the path's first
+            ts.append(pt[skip:])
+            qs.append(pq[skip:])
+        if not ts:
+            return np.array([t]), self.reference(t)[None]
+        return np.concatenate(ts), np.vstack(qs)
+
     @property
     def end(self) -> float:
         """Time (s) after which the reference stands still."""
@@ -280,15 +298,19 @@ class Motion:
             return self.blend.final()
         return self.hold
 
-    def follow(self, path: SampledPath, arm: Arm, t: float) -> None:
-        """Switch to `path` at time t, blending from the arm's state when it is not already on it."""
-        self.path = path
-        self.blend = None
+    def follow(self, path: SampledPath, arm: Arm, t: float, blend_free=None) -> bool:
+        """Switch to `path` at time t, blending from the arm's state when it is not already on it.
+
+        `blend_free(trajectory, t) -> bool` vets each candidate blend (a ruckig trajectory from t), quickest
+        first; when every blend is refused the motion is left as it was and False is returned.
+        """
         at_rest = np.abs(arm.v).max() < 1e-9 and np.abs(arm.a).max() < 1e-9
         if at_rest and t <= path.t0 + 1e-9 and np.abs(path.at(path.t0) - arm.q).max() < 1e-6:
-            return  # starts here from rest: the plan itself is feasible
+            self.path, self.blend = path, None
+            return True  # starts here from rest: the plan itself is feasible
         if np.abs(path.at(t) - arm.q).max() < 1e-4 and np.abs(path.velocity(t) - arm.v).max() < 1e-3:
-            return  # already on it
+            self.path, self.blend = path, None
+            return True  # already on it
         # Join the new path where it is quickest to: ruckig, time-optimal from the arm's state, to a
         # sample of the path's first straight segment (a validated line; the blend cuts no corner of
         # the path), and the path is re-timed to continue from there. Joining at a later point than
@@ -299,21 +321,26 @@ class Motion:
             np.linspace(t + BLEND_HORIZONS[0], first_end, JOIN_CANDIDATES),
         ]))  # fmt: skip
         joins = joins[joins <= max(first_end, t + BLEND_HORIZONS[0]) + 1e-9]
-        best, best_shift = None, math.inf
+        options = []
         for tau in joins:
             traj = self._ruckig.to_state(arm.q, arm.v, arm.a, path.at(tau), path.velocity(tau), None)
-            if traj is None:
-                continue
-            shift = t + traj.duration - tau  # how much later than planned the path is then followed
-            if shift < best_shift - 1e-9:
-                best, best_shift = traj, shift
-        if best is None:
-            return  # ruckig refused; the limit filter alone takes the arm onto the path
-        traj = best
-        if abs(best_shift) > 1e-12:
-            path.shift(best_shift)
+            if traj is not None:
+                options.append((t + traj.duration - tau, float(tau), traj))  # shift: how much later than planned
+        options.sort(key=lambda o: o[0])
+        if not options:  # ruckig refused; the limit filter alone takes the arm onto the path
+            self.path, self.blend = path, None
+            return True
+        for shift, _, traj in options:
+            if blend_free is None or blend_free(traj, t):
+                break
+        else:
+            return False
+        if abs(shift) > 1e-12:
+            path.shift(shift)
+        self.path = path
         self.blend = Blend(traj, t)
         self.blend_count += 1
+        return True
 
     def brake(self, arm: Arm, t: float) -> np.ndarray:
         """Stop as fast as the limits allow from time t and hold there; returns the stopping configuration."""

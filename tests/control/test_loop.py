@@ -226,3 +226,14 @@ def test_a_late_plan_is_retried_only_when_slower_than_assumed():
     reasons = [c.reason for c in ep.calls]
     assert reasons and reasons[0] == "first estimate" and "later interception" not in reasons
     assert ep.calls[0].arrival > 0.2  # it was late
+
+
+def test_blend_free_checks_the_blend_against_the_moving_obstacles():
+    from dvi.control.loop import Controller
+
+    on_line = catch_point((Q_READY + 0.75 * (Q_GOAL - Q_READY))[None])[0]
+    c = Controller(static_task(obstacles=[(on_line, np.zeros(3), 0.025)]), 0, DirectPlanner())
+    traj = c.motion._ruckig.to_state(Q_READY, np.zeros(7), np.zeros(7), Q_GOAL, np.zeros(7), None)
+    assert not c.blend_free(traj, 0.0)
+    gone = Controller(static_task(obstacles=[(on_line, np.array([2.0, 0.0, 0.0]), 0.025)]), 0, DirectPlanner())
+    assert gone.blend_free(traj, 0.0)  # it has left by the time the blend gets there

@@ -72,6 +72,32 @@ def test_blend_onto_a_new_plan_keeps_limits_and_joins_it(rng):
     assert max(gap) < 2e-3  # back on the (re-timed) new path after the blend
 
 
+def test_follow_lets_a_vetting_callback_refuse_blends():
+    path = np.vstack([Q_READY, Q_READY + np.array([0.8, -0.5, 0.3, -0.6, 0.4, 0.5, -0.3])])
+    q_ref, t_ref = time_parameterize(path)
+    t = 60 * DT
+
+    def moving():
+        arm, motion = Arm(Q_READY), Motion(Q_READY)
+        motion.follow(SampledPath(q_ref, t_ref, 0.0), arm, 0.0)
+        for k in range(60):
+            arm.step(motion.reference((k + 1) * DT))
+        q2, t2 = time_parameterize(np.vstack([motion.reference(t), Q_READY - 0.3]))
+        return arm, motion, SampledPath(q2, t2, t)
+
+    arm, motion, new = moving()
+    old_path = motion.path
+    seen = []
+    assert not motion.follow(new, arm, t, lambda traj, t0: seen.append(traj.duration) or False)
+    assert motion.path is old_path and motion.blend is None and len(seen) > 1  # untouched; every blend tried
+    arm, motion, new = moving()
+    assert motion.follow(new, arm, t, lambda traj, t0: traj.duration > min(seen) + 1e-9)
+    assert motion.blend is not None and motion.blend.duration > min(seen)  # not the quickest: it was refused
+    times, qs = motion.remaining(t, 0.05)
+    assert times[0] == t and np.all(np.diff(times) > 0) and np.allclose(qs[-1], Q_READY - 0.3)
+    assert np.allclose(qs[0], motion.reference(t)) and np.abs(np.diff(qs, axis=0)).max() <= 0.05 + 1e-9
+
+
 def test_brake_stops_within_limits():
     path = np.vstack([Q_READY, Q_READY + 1.0 * np.sign(np.arange(7) % 2 - 0.5)])
     q_ref, t_ref = time_parameterize(path)
