@@ -15,7 +15,7 @@ TASKS    ?= 80
 METHODS  ?= dvae,vae,ambient,dvae-3,rrt,rrtstar,rrtconnect,bitstar,dvae+ols,dvae+poly,dvae+bspline,dvae+oracle
 WORKERS  ?= 2
 OMPL_BUDGET ?= 0.5
-GRAPH_BUDGET ?= 0.5
+GRAPH_BUDGET ?= 0  # s per graph planning call, 0 = none (0.5 s starved 200k-node static searches)
 SEED     ?= 11
 EVAL_SEED ?= 4242  # never used while developing: the evaluation tasks are unseen
 

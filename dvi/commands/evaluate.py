@@ -29,7 +29,8 @@ def main(
     tasks: int = typer.Option(0, "--tasks", help="Evaluate only the first N tasks (0 = all)."),
     ompl_budget: float = typer.Option(0.5, "--ompl-budget", help="Wall-clock budget per OMPL planning call, s."),
     graph_budget: float = typer.Option(
-        0.5, "--graph-budget", help="Wall-clock budget per graph planning call (dvae, vae, ambient, dvae-D), s."
+        0.0, "--graph-budget",
+        help="Wall-clock budget per graph planning call (dvae, vae, ambient, dvae-D), s; 0 = none.",
     ),
     lambda_obs: float = typer.Option(0.05, "--lambda-obs", help="GJK robot-obstacle distance that triggers a replan, m."),
     lambda_obj: float = typer.Option(0.03, "--lambda-obj", help="Interception-point move that triggers a replan, m."),

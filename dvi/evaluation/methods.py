@@ -92,7 +92,7 @@ class PlannerSettings:
     """Options of the planners that `evaluate` builds (units s, m)."""
 
     ompl_budget_s: float = 0.5  # wall-clock budget per OMPL call
-    graph_budget_s: float | None = 0.5  # wall-clock budget per graph planner call (None: none)
+    graph_budget_s: float | None = None  # wall-clock budget per graph planner call (None: none)
     seed: int = 0
     graph_edge_cost: str = "graph"
     extra: dict = field(default_factory=dict)

@@ -50,7 +50,7 @@ class EvaluateConfig:
     workers: int = 1
     tasks: int = 0  # evaluate the first `tasks` tasks only (0 = all)
     ompl_budget_s: float = 0.5
-    graph_budget_s: float = 0.5
+    graph_budget_s: float = 0.0  # 0 = no budget
     seed: int = 0
     recheck: bool = True
     control: ControlOptions = ControlOptions()
@@ -62,8 +62,8 @@ class EvaluateConfig:
             raise InputError(f"--tasks must be >= 0, got {self.tasks}")
         if not self.ompl_budget_s > 0:
             raise InputError(f"--ompl-budget must be > 0 s, got {self.ompl_budget_s}")
-        if not self.graph_budget_s > 0:
-            raise InputError(f"--graph-budget must be > 0 s, got {self.graph_budget_s}")
+        if not self.graph_budget_s >= 0:
+            raise InputError(f"--graph-budget must be >= 0 s (0 = none), got {self.graph_budget_s}")
 
 
 @dataclass
@@ -218,7 +218,7 @@ def evaluate(config: EvaluateConfig, progress: Callable[[str, int], None] | None
     specs, graphs = prepare(config)
     sc = read_scenarios(config.scenarios)
     n = len(sc) if config.tasks == 0 else min(config.tasks, len(sc))
-    settings = PlannerSettings(ompl_budget_s=config.ompl_budget_s, graph_budget_s=config.graph_budget_s,
+    settings = PlannerSettings(ompl_budget_s=config.ompl_budget_s, graph_budget_s=config.graph_budget_s or None,
                                seed=config.seed)  # fmt: skip
     control_attrs = {f"control_{k}": v for k, v in dataclasses.asdict(config.control).items()}
     results: dict[str, MethodResult] = {}
