@@ -39,6 +39,7 @@ time limit. `dvi.control.truth.judge` then applies the success rule to the recor
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import time
@@ -172,7 +173,8 @@ def _world_tools():
     world = shared_world()
     # Compile the checker's kernels now: a one-time start-up cost, not planning time of an episode.
     CollisionChecker(np.array([[2.0, 2.0, 2.0]]), np.array([0.1]), world=world).segment_free(Q_READY, Q_READY + 0.1)
-    return world, FclRobot(), panda_spheres()
+    itself = CollisionChecker(np.zeros((0, 3)), np.zeros(0), world=world)  # datasheet limits + self-collision
+    return world, FclRobot(), panda_spheres(), itself
 
 
 def rest_to_rest_time(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
@@ -189,6 +191,7 @@ class Candidate:
     point: np.ndarray  # (3,) m
     q: np.ndarray | None  # (7,) IK solution from the arm's state, None if IK missed
     lower_bound: float  # s, straight-line rest-to-rest time
+    plan: tuple[np.ndarray, np.ndarray] | None = None  # (q, t) the loop checked itself (space-time segment)
 
 
 def interception_candidates(estimator, t_from: float, t_limit: float, q_from: np.ndarray,
@@ -254,7 +257,7 @@ class Controller:
         self.obs_p0 = np.asarray(scenarios.obstacle_p0[task][used], float).reshape(-1, 3)
         self.obs_v = np.asarray(scenarios.obstacle_v[task][used], float).reshape(-1, 3)
         self.obs_r = np.asarray(scenarios.obstacle_radius[task][used], float).reshape(-1)
-        self.world, self.fcl, self.spheres = _world_tools()
+        self.world, self.fcl, self.spheres, self.itself = _world_tools()
 
         q0 = np.asarray(scenarios.start_q[task], float)
         self.arm = Arm(q0, self.dt)
@@ -275,8 +278,7 @@ class Controller:
         self.have_plan = False
         self.candidates: list[Candidate] = []
         self.last_candidate: Candidate | None = None
-        self.own_plan: tuple[np.ndarray, np.ndarray] | None = None  # a segment the selection checked in time
-        self.last_need: dict[float, float] = {}  # candidate time -> reach time the last selection assumed, s
+        self.last_need = math.inf  # s, time to reach the last selected candidate that the selection assumed
         if self.est is not None:
             self.est.reset()
 
@@ -338,9 +340,15 @@ class Controller:
                 vels.append(self.obs_v[m])
         return Obstacles(np.array(centres), np.array(radii), np.array(vels))
 
-    def first_contact(self, qs: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> int | None:
-        """Index of the first configuration of qs (N, 7) that touches its own obstacle spheres centres
-        (N, M, 3), radii (M,) m (mesh test where the conservative sphere bound is unsure); None when clear."""
+    def first_contact(self, ts: np.ndarray, qs: np.ndarray, margin: float = 0.0,
+                      horizon: float = math.inf) -> int | None:  # fmt: skip
+        """Index of the first configuration of qs (N, 7) at absolute times ts (N,) s that comes within
+        `margin` m of an obstacle where it is then (constant velocity, extrapolated at most `horizon` s past
+        now); the conservative sphere bound first, the mesh where it is unsure. None when clear."""
+        c0, r = self.obstacles_now(self.t)
+        ahead = np.minimum(np.asarray(ts, float) - self.t, horizon)
+        centres = c0[None] + ahead[:, None, None] * self.obs_v[None]  # (N, M, 3)
+        radii = r + margin
         sph = self.spheres.world_centres(qs)
         gap = np.linalg.norm(sph[:, :, None, :] - centres[:, None], axis=-1) - self.spheres.radius[None, :, None]
         unsure = gap.min(axis=1) - radii[None] < 0  # (N, M)
@@ -354,42 +362,38 @@ class Controller:
     def path_blocked(self) -> float | None:
         """Time (s) of the first configuration on the rest of the path that hits an obstacle extrapolated to
         when the arm gets there (capped at block_horizon_s ahead); None when clear."""
-        path = self.motion.path
-        if path is None or not len(self.obs_r) or self.motion.end <= self.t:
+        if self.motion.path is None or not len(self.obs_r) or self.motion.end <= self.t:
             return None
         # The blend onto the path too: it leaves the planned (checked) line between the arm and the path.
         ts, qs = self.motion.remaining(self.t, self.o.block_resolution)
-        ahead = np.minimum(ts - self.t, self.o.block_horizon_s)
-        c0, r = self.obstacles_now(self.t)
-        n = self.first_contact(qs, c0[None] + ahead[:, None, None] * self.obs_v[None], r)
+        n = self.first_contact(ts, qs, horizon=self.o.block_horizon_s)
         return None if n is None else float(ts[n])
 
     def blend_free(self, trajectory, t0: float) -> bool:
-        """A ruckig blend from absolute time t0 (what `Motion.follow` would switch to) stays clear of the
-        obstacles extrapolated to each of its instants (sampled every 5 ms, capped at block_horizon_s)."""
+        """A ruckig blend from absolute time t0 (what `Motion.follow` would switch to) keeps the limits, is
+        free of self-collision and clear of the obstacles extrapolated to its instants (every 5 ms, capped
+        at block_horizon_s)."""
         bt = np.append(np.arange(0.0, trajectory.duration, 0.005), trajectory.duration)
         qs = np.array([trajectory.at_time(x)[0] for x in bt])
-        ahead = np.minimum(bt + (t0 - self.t), self.o.block_horizon_s)
-        c0, r = self.obstacles_now(self.t)
-        return self.first_contact(qs, c0[None] + ahead[:, None, None] * self.obs_v[None], r) is None
+        if not self.itself.configs_free(qs).all():
+            return False
+        return self.first_contact(t0 + bt, qs, horizon=self.o.block_horizon_s) is None
 
     def timed_segment(self, q_start: np.ndarray, t_start: float, q_goal: np.ndarray,
                       hold_until: float) -> tuple[np.ndarray, np.ndarray] | None:  # fmt: skip
         """The straight segment q_start -> q_goal timed from rest at t_start, as (q (K, 7), t (K,) s from
-        t_start), when it stays `plan_margin` clear of every obstacle where that obstacle IS at each
-        instant (constant velocity, as the arm sees it), holding q_goal until `hold_until` (s); else None."""
+        t_start), when it is free of self-collision and stays `plan_margin` clear of every obstacle where
+        that obstacle IS at each instant (constant velocity, as the arm sees it), holding q_goal until
+        `hold_until` (s); else None."""
         from dvi.planners.timing import time_parameterize
 
-        o = self.o
+        if not self.itself.segment_free(q_start, q_goal, 0.01):
+            return None
         q, t = time_parameterize(np.vstack([q_start, q_goal]))
-        steps = np.maximum(1, np.ceil(np.abs(np.diff(q, axis=0)).max(axis=1) / o.block_resolution)).astype(int)
-        s = [np.arange(n) / n for n in steps]
-        qs = np.vstack([q[k] + f[:, None] * (q[k + 1] - q[k]) for k, f in enumerate(s)] + [q[-1:]])
-        ts = np.concatenate([t[k] + f * (t[k + 1] - t[k]) for k, f in enumerate(s)] + [t[-1:]])
-        hold = np.arange(t[-1], hold_until - t_start, 0.05)[1:]
-        qs, ts = np.vstack([qs, np.repeat(q[-1:], len(hold), axis=0)]), np.concatenate([ts, hold])
-        c0, r = self.obstacles_now(t_start)
-        if self.first_contact(qs, c0[None] + ts[:, None, None] * self.obs_v[None], r + o.plan_margin) is not None:
+        ts, qs = SampledPath(q, t, t_start).remaining(t_start, self.o.block_resolution)
+        hold = np.arange(ts[-1], hold_until, 0.05)[1:]
+        ts, qs = np.concatenate([ts, hold]), np.vstack([qs, np.repeat(q[-1:], len(hold), axis=0)])
+        if self.first_contact(ts, qs, margin=self.o.plan_margin) is not None:
             return None
         return q, t
 
@@ -412,15 +416,14 @@ class Controller:
             q_start = np.clip(self.motion.reference(t_start), Q_MIN, Q_MAX)
         w0 = self.clock()
         obstacles = self.planner_obstacles(t_start, q_start)
+        cand = None
         if select is not None:
             cand = self.last_candidate = select(q_start, t_start, obstacles)
             goal = None if cand is None else Goal(cand.point, o.goal_tolerance, cand.q)
-        if self.own_plan is not None and goal is not None:
-            q_own, t_own = self.own_plan
-            result = PlanResult(True, q_own, t_own, 0.0, 0, "space-time segment")
+        if cand is not None and cand.plan is not None:
+            result = PlanResult(True, *cand.plan, 0.0, 0, "space-time segment")
         else:
             result = self.planner.plan(q_start, goal, obstacles) if goal is not None else None
-        self.own_plan = None
         wall = max(0.0, self.clock() - w0)
         self.last_attempt = t_call
         if goal is None:  # nothing to plan for: only the selection's time was spent
@@ -477,28 +480,31 @@ class Controller:
             second = np.array([c.lower_bound for c in good])
         second = np.where(cls == 2, -slack, second)  # late ones: the least late first
         order = np.lexsort((second, cls))
-        self.last_need = dict(zip((good[j].time for j in range(len(good))), need.tolist()))
+
+        def take(j: int, plan=None) -> Candidate:
+            self.last_need = float(need[j])
+            return good[int(j)] if plan is None else dataclasses.replace(good[int(j)], plan=plan)
+
         if o.direct_screen:
             radii = np.asarray(obstacles.radii, float).reshape(-1)
             if not len(radii):
-                return good[int(order[0])]
+                return take(order[0])
             from dvi.world.checker import CollisionChecker
 
             checker = CollisionChecker(np.asarray(obstacles.centres, float).reshape(-1, 3), radii, world=self.world)
             for j in order[: o.screen_max]:
                 if checker.segment_free(q_start, good[j].q, 0.01):
-                    return good[int(j)]
+                    return take(j)
             if o.spacetime_screen and len(self.obs_r):
                 # Blocked against the obstacles frozen (and swept) at t_start, but a moving obstacle may be
                 # gone by the time the arm passes: check the timed segment against where they will be.
                 for j in order[: o.screen_max]:
                     timed = self.timed_segment(q_start, t_start, good[j].q, good[j].time)
                     if timed is not None:
-                        self.own_plan = timed
-                        return good[int(j)]
+                        return take(j, timed)
             if not o.graph_fallback and self.have_plan:
                 return None  # keep the current motion; the next frame or obstacle move may free a line
-        return good[int(order[0])]
+        return take(order[0])
 
     def reach_times(self, t_start: float, targets: np.ndarray) -> np.ndarray:
         """Time (s) from the reference state at t_start (moving) to rest at each of targets (N, 7): the
@@ -539,7 +545,7 @@ class Controller:
                 self.arrival = self.ep.calls[-1].arrival
                 if self.arrival + o.arrival_margin_s <= cand.time:
                     return
-                expected = self.ep.calls[-1].t_start + self.last_need.get(cand.time, math.inf)
+                expected = self.ep.calls[-1].t_start + self.last_need
                 if self.arrival <= expected + o.retry_slower_s:
                     return  # as slow as the selection knew: no other point is quicker (it ranked them)
                 duration = float(result.t[-1])  # slower than assumed (a detour): a point that duration reaches

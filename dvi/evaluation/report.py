@@ -327,7 +327,7 @@ def build_report(evaluation_path, out_dir, gif: bool = True) -> Path:
         ok = np.asarray(r.extra.get("plan_success", np.zeros(len(route), bool)), dtype=bool)[: len(route)]
         if not len(route):
             continue
-        counts = [int(np.sum(ok & (route == r))) for r in ("direct segment", "space-time segment", "search")]
+        counts = [int(np.sum(ok & (route == how))) for how in ("direct segment", "space-time segment", "search")]
         other = int(np.sum(ok)) - sum(counts)  # e.g. "already at the goal"
         rows.append([name, str(len(route)), *map(str, counts), str(other), str(int(np.sum(~ok)))])
     if rows:

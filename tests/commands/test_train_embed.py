@@ -75,11 +75,16 @@ def test_train_refuses_latent_dim_out_of_range(tmp_path, d):
     assert not (tmp_path / "m.h5").exists()
 
 
-def test_train_refuses_wrong_schema_and_nans(tmp_path):
+def _train_one_epoch(tmp_path) -> None:
+    """samples s.h5 and a one-epoch model m.h5 in tmp_path."""
     make_samples(tmp_path / "s.h5")
     res = runner.invoke(app, ["train", "--samples", str(tmp_path / "s.h5"), "--out", str(tmp_path / "m.h5"),
                               "--epochs", "1"])
     assert res.exit_code == 0
+
+
+def test_train_refuses_wrong_schema_and_nans(tmp_path):
+    _train_one_epoch(tmp_path)
     res = runner.invoke(app, ["train", "--samples", str(tmp_path / "m.h5"), "--out", str(tmp_path / "m2.h5")])
     one_line_error(res, "has schema 'dvi.model/1'; expected dvi.samples/1")
     make_samples(tmp_path / "nan.h5", nan=True)
@@ -99,10 +104,7 @@ def test_train_cuda_without_gpu(tmp_path):
 
 
 def test_embed_refuses_bad_inputs(tmp_path):
-    make_samples(tmp_path / "s.h5")
-    res = runner.invoke(app, ["train", "--samples", str(tmp_path / "s.h5"), "--out", str(tmp_path / "m.h5"),
-                              "--epochs", "1"])
-    assert res.exit_code == 0
+    _train_one_epoch(tmp_path)
     out = tmp_path / "e" / "embedding.h5"
     base = ["embed", "--model", str(tmp_path / "m.h5"), "--out", str(out)]
     one_line_error(runner.invoke(app, ["embed", "--model", str(tmp_path / "s.h5"), "--samples",

@@ -177,8 +177,9 @@ def test_spacetime_screen_takes_a_line_a_moving_obstacle_leaves_and_refuses_one_
     c = Controller(leaving, 0, DirectPlanner(), ScriptedEstimator(p0, v, ready_at=0.0), _frames())
     frozen = c.planner_obstacles(0.0, Q_READY)
     c.have_plan = True  # else the blocked candidate would go to the planner anyway
-    assert c.select_candidate([cand], Q_READY, 0.0, frozen) is cand
-    q, t = c.own_plan
+    taken = c.select_candidate([cand], Q_READY, 0.0, frozen)
+    assert taken is not None and taken.time == cand.time and taken.plan is not None and cand.plan is None
+    q, t = taken.plan
     assert np.allclose(q[0], Q_READY) and np.allclose(q[-1], Q_GOAL) and t[0] == 0.0
     off = Controller(leaving, 0, DirectPlanner(), ScriptedEstimator(p0, v, ready_at=0.0), _frames(),
                      ControlOptions(spacetime_screen=False))  # fmt: skip
@@ -237,3 +238,17 @@ def test_blend_free_checks_the_blend_against_the_moving_obstacles():
     assert not c.blend_free(traj, 0.0)
     gone = Controller(static_task(obstacles=[(on_line, np.array([2.0, 0.0, 0.0]), 0.025)]), 0, DirectPlanner())
     assert gone.blend_free(traj, 0.0)  # it has left by the time the blend gets there
+
+
+def test_loops_own_checks_refuse_self_collision():
+    from dvi.control.loop import Controller
+
+    folded = np.array([0.0, 1.403, 0.0, -2.993, 0.0, 3.569, 0.785])  # within the limits, hand in the forearm
+    far = (np.array([2.0, 2.0, 2.0]), np.zeros(3), 0.05)  # an obstacle nowhere near: only the arm itself blocks
+    c = Controller(static_task(obstacles=[far]), 0, DirectPlanner())
+    assert c.itself.segment_free(Q_READY, Q_GOAL) and not c.itself.config_free(folded)
+    assert c.timed_segment(Q_READY, 0.0, Q_GOAL, 0.5) is not None
+    assert c.timed_segment(Q_READY, 0.0, folded, 0.5) is None
+    to_goal = c.motion._ruckig.to_state(Q_READY, np.zeros(7), np.zeros(7), Q_GOAL, np.zeros(7), None)
+    to_folded = c.motion._ruckig.to_state(Q_READY, np.zeros(7), np.zeros(7), folded, np.zeros(7), None)
+    assert c.blend_free(to_goal, 0.0) and not c.blend_free(to_folded, 0.0)
