@@ -48,6 +48,15 @@ def main(
     camera_latency: float = typer.Option(0.02, "--camera-latency", help="Delay from capture to availability, s."),
     pixel_noise: float = typer.Option(1.0, "--pixel-noise", help="Pixel noise std of the ball centre, px."),
     depth_noise: str = typer.Option("0.001,0.0025", "--depth-noise", help="Depth std a + b*Z^2: 'a,b' (m, 1/m)."),
+    blocking: bool = typer.Option(
+        False, "--blocking",
+        help="Blocking tasks: the first obstacle crosses the straight joint-space motion to the goal when the arm "
+             "would pass there (a fraction 0.3-0.7 of the way, aimed at link 4..hand); tasks stay feasible and "
+             "every throw catchable by that motion with no obstacles.",
+    ),  # fmt: skip
+    side_throws: float = typer.Option(
+        0.0, "--side-throws", help="Chance (0-1) that a throw comes from the side (azimuth 60-100 degrees)."
+    ),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
 ) -> None:
     """Generate benchmark tasks: throws through the Panda's reach or static targets, with 1-3 sphere obstacles near the direct path (some moving); every task is checked solvable by a timed collision-free witness motion."""
@@ -70,7 +79,7 @@ def main(
         camera_eye=tuple(parse_floats(camera_position, 3, "--camera-position").tolist()),
         camera_look_at=tuple(parse_floats(camera_look_at, 3, "--camera-look-at").tolist()),
         camera_rate=camera_rate, camera_latency=camera_latency, pixel_noise=pixel_noise,
-        depth_noise=_range(depth_noise, "--depth-noise"),
+        depth_noise=_range(depth_noise, "--depth-noise"), blocking=blocking, side_fraction=side_throws,
     )  # fmt: skip
     check_writable(out, force)
     with progress_bar() as bar:

@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dvi.control.motion import DT, Arm, Motion, SampledPath
-from dvi.planners.base import Goal, Obstacles, PlanResult
+from dvi.planners.base import Goal, Obstacles, PlanResult, Route
 from dvi.world.kinematics import catch_point, solve_ik
 from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, V_MAX
 
@@ -128,6 +128,10 @@ class ControlOptions:
     ruckig_reach: bool = True
     graph_fallback: bool = False
     path_step_s: float = 0.005
+    graph_candidates: int = 2
+    evasion: bool = True
+    threat_horizon_s: float = 0.5
+    threat_margin: float = 0.01
 
 
 @dataclass
@@ -191,7 +195,8 @@ class Candidate:
     point: np.ndarray  # (3,) m
     q: np.ndarray | None  # (7,) IK solution from the arm's state, None if IK missed
     lower_bound: float  # s, straight-line rest-to-rest time
-    plan: tuple[np.ndarray, np.ndarray] | None = None  # (q, t) the loop checked itself (space-time segment)
+    plan: tuple[np.ndarray, np.ndarray] | None = None  # (q, t) found during the selection
+    route: str = Route.SPACETIME_SEGMENT  # what found `plan`
 
 
 def interception_candidates(estimator, t_from: float, t_limit: float, q_from: np.ndarray,
@@ -279,6 +284,10 @@ class Controller:
         self.candidates: list[Candidate] = []
         self.last_candidate: Candidate | None = None
         self.last_need = math.inf  # s, time to reach the last selected candidate that the selection assumed
+        # A space-time planner gets the obstacles as they are, with their velocities, and times its own plans.
+        self.spacetime = bool(getattr(planner, "spacetime", False))
+        self.rng = np.random.default_rng(int(scenarios.seed[task]) if scenarios.seed is not None else 0)
+        self.last_threat_check = -math.inf
         if self.est is not None:
             self.est.reset()
 
@@ -322,6 +331,8 @@ class Controller:
         c0, r0 = self.obstacles_now(t_start)
         if not len(r0):
             return Obstacles.none()
+        if self.spacetime:
+            return Obstacles(c0, r0, self.obs_v.copy())
         centres, radii, vels = [], [], []
         self.world.set_q(q_start)
         for m in range(len(r0)):
@@ -419,9 +430,11 @@ class Controller:
         cand = None
         if select is not None:
             cand = self.last_candidate = select(q_start, t_start, obstacles)
-            goal = None if cand is None else Goal(cand.point, o.goal_tolerance, cand.q)
+            goal = None if cand is None else Goal(cand.point, o.goal_tolerance, cand.q, max(0.0, cand.time - t_start))
+        elif goal is not None and self.flying and math.isfinite(self.goal_time):
+            goal = dataclasses.replace(goal, hold_s=max(0.0, self.goal_time - t_start))
         if cand is not None and cand.plan is not None:
-            result = PlanResult(True, *cand.plan, 0.0, 0, "space-time segment")
+            result = PlanResult(True, *cand.plan, 0.0, 0, str(cand.route))
         else:
             result = self.planner.plan(q_start, goal, obstacles) if goal is not None else None
         wall = max(0.0, self.clock() - w0)
@@ -437,7 +450,7 @@ class Controller:
         if ok and not (self.caught or self.k >= self.n_max):
             q, t = np.asarray(result.q, float).reshape(-1, 7), np.asarray(result.t, float).reshape(-1)
             keep = np.concatenate([[True], np.diff(t) > 1e-9])  # tolerate repeated time stamps
-            path = SampledPath(q[keep], t[keep], t_start)
+            path = SampledPath(q[keep], t[keep], t_start, timed=self.spacetime or route == Route.SPACETIME_SEGMENT)
             if self.motion.follow(path, self.arm, self.t, self.blend_free if (o.check_blends and len(self.obs_r)) else None):
                 arrival = path.end
                 self.have_plan = True
@@ -481,10 +494,13 @@ class Controller:
         second = np.where(cls == 2, -slack, second)  # late ones: the least late first
         order = np.lexsort((second, cls))
 
-        def take(j: int, plan=None) -> Candidate:
+        def take(j: int, plan=None, route: str = Route.SPACETIME_SEGMENT) -> Candidate:
             self.last_need = float(need[j])
-            return good[int(j)] if plan is None else dataclasses.replace(good[int(j)], plan=plan)
+            return good[int(j)] if plan is None else dataclasses.replace(good[int(j)], plan=plan, route=route)
 
+        if self.spacetime:
+            # A candidate the arm cannot reach in time even straight and at once is not worth timing.
+            return self.select_spacetime(good, order[cls[order] < 2], order, q_start, t_start, obstacles, take)
         if o.direct_screen:
             radii = np.asarray(obstacles.radii, float).reshape(-1)
             if not len(radii):
@@ -505,6 +521,42 @@ class Controller:
             if not o.graph_fallback and self.have_plan:
                 return None  # keep the current motion; the next frame or obstacle move may free a line
         return take(order[0])
+
+    def select_spacetime(self, good: list[Candidate], order: np.ndarray, ranked: np.ndarray, q_start: np.ndarray,
+                         t_start: float, obstacles: Obstacles, take: Callable) -> Candidate | None:  # fmt: skip
+        """Selection for a space-time planner: the best-ranked candidate whose straight segment, timed with
+        a wait where one helps, arrives in time; else the planner's graph routes for the best
+        `graph_candidates`; else (no plan yet) the best candidate, to plan for late."""
+        o = self.o
+
+        def in_time(c: Candidate, arrival: float) -> bool:
+            return t_start + arrival + o.arrival_margin_s <= c.time
+
+        late = None  # (lateness s, index, plan, route) of the least late plan found
+        for j in order[: o.screen_max]:
+            c = good[j]
+            timed = self.planner.straight(q_start, c.q, obstacles, hold_s=c.time - t_start)
+            if timed is not None:
+                route = Route.DIRECT if timed.waited == 0 else Route.WAIT_DIRECT
+                if in_time(c, timed.arrival):
+                    return take(j, timed.trajectory(), route)
+                lateness = t_start + timed.arrival - c.time
+                if late is None or lateness < late[0]:
+                    late = (lateness, j, timed.trajectory(), route)
+        for j in order[: o.graph_candidates]:
+            c = good[j]
+            result = self.planner.plan(q_start, Goal(c.point, o.goal_tolerance, c.q, c.time - t_start), obstacles)
+            if result.success:
+                if in_time(c, float(result.t[-1])):
+                    return take(j, (result.q, result.t), result.reason or Route.SEARCH)
+                lateness = t_start + float(result.t[-1]) - c.time
+                if late is None or lateness < late[0]:
+                    late = (lateness, j, (result.q, result.t), result.reason or Route.SEARCH)
+        if self.have_plan:
+            return None  # keep the current motion; the next frame or obstacle move may free a way
+        if late is not None:
+            return take(late[1], late[2], late[3])  # late, but the arm gets as close as it can
+        return take(ranked[0]) if len(ranked) else None
 
     def reach_times(self, t_start: float, targets: np.ndarray) -> np.ndarray:
         """Time (s) from the reference state at t_start (moving) to rest at each of targets (N, 7): the
@@ -565,17 +617,80 @@ class Controller:
         return float(gap[j]), float(taus[j] + s[j] * (taus[j + 1] - taus[j]))
 
     def replan(self, reason: str, blocked_at: float | None = None) -> None:
-        if self.flying and (self.goal is None or reason != "obstacle near"):
+        n_calls = len(self.ep.calls)
+        if self.flying and not self.est.ready():
+            pass  # nothing to plan for yet: only an escape can help
+        elif self.flying and (self.goal is None or reason != "obstacle near"):
             self.plan_interception(reason, blocked_at)
         elif self.goal is not None:
             result = self.plan_once(self.goal, reason, blocked_at)
             if result is not None and self.flying:
                 self.arrival = self.ep.calls[-1].arrival
+        planned = any(c.success for c in self.ep.calls[n_calls:])
+        if self.o.evasion and len(self.obs_r) and not planned and not (self.caught or self.k >= self.n_max):
+            if self.future_contact(self.o.threat_horizon_s) is not None:
+                self.evade(reason)
+
+    def future_contact(self, horizon: float) -> float | None:
+        """Time (s) at which the arm, following its reference over the next `horizon` s (the rest of its
+        motion, then standing where it ends), first comes within threat_margin of an obstacle; None if never."""
+        t = self.t
+        ts, qs = self.motion.remaining(t, self.o.block_resolution)
+        keep = ts <= t + horizon
+        ts, qs = ts[keep], qs[keep]
+        t_end = max(t, float(ts[-1]) if len(ts) else t)
+        stand = np.arange(t_end + 0.02, t + horizon + 1e-9, 0.02)
+        ts = np.concatenate([ts, stand])
+        qs = np.vstack([qs, np.repeat(self.motion.final()[None], len(stand), axis=0)])
+        n = self.first_contact(ts, qs, margin=self.threat_margins())
+        return None if n is None else float(ts[n])
+
+    def threat_margins(self) -> np.ndarray:
+        """Per obstacle, the margin (m) a threat is judged by: threat_margin, or less when the arm is already
+        closer now (an obstacle that stays where it is beside the arm is no threat)."""
+        c, r = self.obstacles_now(self.t)
+        gap = (np.linalg.norm(self.spheres.world_centres(self.arm.q[None])[0][:, None] - c[None], axis=-1)
+               - self.spheres.radius[:, None]).min(axis=0) - r  # fmt: skip
+        return np.clip(gap - 0.002, 0.0, self.o.threat_margin)
+
+    def evade(self, reason: str) -> bool:
+        """Move out of the way of an approaching obstacle (`dvi.control.evasion`); the search is timed like a
+        planning call and the arm keeps its old motion meanwhile. Returns whether an escape was taken."""
+        from dvi.control.evasion import EvasionOptions, find_escape
+
+        o = self.o
+        t_call = self.t
+        w0 = self.clock()
+        c, r = self.obstacles_now(t_call)
+        escape = find_escape(self.arm.q, self.arm.v, self.arm.a, t_call, Obstacles(c, r, self.obs_v), self.motion._ruckig,
+                             self.itself, self.rng, EvasionOptions(horizon_s=o.threat_horizon_s))  # fmt: skip
+        wall = max(0.0, self.clock() - w0)
+        self.walls.append(wall)
+        self.advance(int(math.ceil(wall / self.dt - 1e-9)))
+        ok, arrival = False, math.nan
+        if escape is not None and not (self.caught or self.k >= self.n_max):
+            # The search saw the state at the call; the escape starts from the state now, re-checked.
+            traj = self.motion._ruckig.to_state(self.arm.q, self.arm.v, self.arm.a, escape.target, np.zeros(7), None)
+            if traj is not None and self.blend_free(traj, self.t):
+                self.motion.escape(traj, self.t)
+                ok, arrival = True, self.t + float(traj.duration)
+                self.have_plan = False  # plan again from where the escape ends
+                self.arrival = math.inf
+        point = catch_point((escape.target if escape is not None else self.arm.q)[None])[0]
+        self.ep.calls.append(PlanCall(t_call, wall * 1e3, reason, ok, point, arrival, str(Route.EVASION) if ok else
+                                      "no clear escape", t_call))  # fmt: skip
+        self.last_attempt = t_call
+        return ok
 
     # ------------------------------------------------------------------ loop
     def decide(self) -> tuple[str, float | None] | None:
         """Algorithm 1's test: the reason to replan now (and where the path is blocked), or None to EXECUTE."""
         o, t = self.o, self.t
+        if len(self.obs_r) and o.evasion and self.k % o.block_check_every == 0 and t - self.last_attempt >= o.retry_s:
+            # Standing (or about to stand) where an obstacle will come: plan again, and evade if that fails.
+            # Checked before anything else: the arm must not wait in an obstacle's way for the first estimate.
+            if self.motion.end <= t + o.threat_horizon_s and self.future_contact(o.threat_horizon_s) is not None:
+                return "obstacle approaching", None
         if self.flying:
             if not self.est.ready():
                 return None

@@ -59,7 +59,8 @@ class SampledPath:
     240 Hz arm for 2.4x the planned acceleration at every sample and make it lag.
     """
 
-    def __init__(self, q: np.ndarray, t: np.ndarray, t0: float) -> None:
+    def __init__(self, q: np.ndarray, t: np.ndarray, t0: float, timed: bool = False) -> None:
+        self.timed = bool(timed)  # planned against moving obstacles: its times matter, not only its shape
         self.q = np.atleast_2d(np.asarray(q, dtype=float))
         self.t = np.asarray(t, dtype=float).reshape(-1) + float(t0)
         if len(self.q) != len(self.t) or self.q.shape[1] != 7:
@@ -305,7 +306,9 @@ class Motion:
         first; when every blend is refused the motion is left as it was and False is returned.
         """
         at_rest = np.abs(arm.v).max() < 1e-9 and np.abs(arm.a).max() < 1e-9
-        if at_rest and t <= path.t0 + 1e-9 and np.abs(path.at(path.t0) - arm.q).max() < 1e-6:
+        if at_rest and np.abs(path.at(path.t0) - arm.q).max() < 1e-6:
+            if t > path.t0:
+                path.shift(t - path.t0)  # planning took longer than expected: start from rest now
             self.path, self.blend = path, None
             return True  # starts here from rest: the plan itself is feasible
         if np.abs(path.at(t) - arm.q).max() < 1e-4 and np.abs(path.velocity(t) - arm.v).max() < 1e-3:
@@ -323,10 +326,18 @@ class Motion:
         joins = joins[joins <= max(first_end, t + BLEND_HORIZONS[0]) + 1e-9]
         options = []
         for tau in joins:
-            traj = self._ruckig.to_state(arm.q, arm.v, arm.a, path.at(tau), path.velocity(tau), None)
+            # A timed path was planned against where the obstacles will be: join it on time where ruckig can
+            # (a blend of exactly tau - t s), so it runs as planned; never earlier than planned.
+            least = (tau - t) if path.timed and tau > t else None
+            traj = self._ruckig.to_state(arm.q, arm.v, arm.a, path.at(tau), path.velocity(tau), least)
+            if traj is None and least is not None:
+                traj = self._ruckig.to_state(arm.q, arm.v, arm.a, path.at(tau), path.velocity(tau), None)
             if traj is not None:
-                options.append((t + traj.duration - tau, float(tau), traj))  # shift: how much later than planned
-        options.sort(key=lambda o: o[0])
+                shift = t + traj.duration - tau  # how much later than planned
+                if path.timed and shift < -1e-9:
+                    continue
+                options.append((max(shift, 0.0) if path.timed else shift, float(tau), traj))
+        options.sort(key=lambda o: (o[0], o[1]))
         if not options:  # ruckig refused; the limit filter alone takes the arm onto the path
             self.path, self.blend = path, None
             return True
@@ -341,6 +352,13 @@ class Motion:
         self.blend = Blend(traj, t)
         self.blend_count += 1
         return True
+
+    def escape(self, trajectory, t: float) -> None:
+        """Follow `trajectory` (ruckig, from the arm's state at absolute time t) and hold where it ends."""
+        self.path = None
+        self.blend = Blend(trajectory, t)
+        self.hold = self.blend.final()
+        self.blend_count += 1
 
     def brake(self, arm: Arm, t: float) -> np.ndarray:
         """Stop as fast as the limits allow from time t and hold there; returns the stopping configuration."""

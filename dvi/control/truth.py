@@ -40,6 +40,7 @@ class Verdict:
     min_clearance: float  # m, exact mesh distance, inf without obstacles
     closest: float  # m, closest catch-point approach to the ball/target
     reason: str  # "" on success, else the first failure
+    hit_time: float = float("nan")  # s, first robot-obstacle contact; NaN if none
 
 
 def target_positions(scenarios, task: int, t: np.ndarray) -> np.ndarray:
@@ -136,5 +137,6 @@ def judge(scenarios, task: int, t: np.ndarray, q: np.ndarray, world: PandaWorld 
         reason = limits
     else:
         reason = f"no catch by t={min(t[-1], limit):.2f} s (closest {d.min():.3f} m)"
+    hit_time = float(tt[first_hit[0]]) if first_hit is not None else float("nan")
     return Verdict(success, caught, collided, self_hit is not None, not limits, catch_time, min_clear,
-                   float(d.min()), reason)  # fmt: skip
+                   float(d.min()), reason, hit_time)  # fmt: skip

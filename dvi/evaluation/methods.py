@@ -180,10 +180,12 @@ def build_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSe
     if spec.kind == "graph":
         from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
 
-        # The control loop already inflates and sweeps the obstacles it hands over.
+        from dvi.planners.spacetime import SpaceTimeGraphPlanner
+
+        # The space-time planner sets the routes' margins and sweeps; it times them among the moving obstacles.
         opts = LatentGraphOptions(margin=0.0, sweep_s=0.0, edge_cost=settings.graph_edge_cost,
                                   time_budget_s=settings.graph_budget_s)  # fmt: skip
-        planner = LatentGraphPlanner.from_file(graphs[spec.graph_key], opts)
+        planner = SpaceTimeGraphPlanner(LatentGraphPlanner.from_file(graphs[spec.graph_key], opts, name=spec.base))
     elif spec.kind == "ompl":
         from dvi.planners.ompl_planners import OmplOptions, OmplPlanner
 

@@ -89,6 +89,42 @@ class EpisodeRecord:
     crashed: bool = False
     judge_success: bool = False
     plan_route: list[str] = field(default_factory=list)
+    failure_class: str = ""
+
+
+FAILURE_CLASSES = ("too slow", "no path", "goal occupied", "hit while moving", "hit while standing",
+                   "hit while evading", "limits or self-collision", "crashed")  # fmt: skip
+#: Joint speed (rad/s) below which an arm that is hit counts as standing.
+STANDING_SPEED = 0.05
+
+
+def failure_class(verdict, t: np.ndarray, q: np.ndarray, calls) -> str:
+    """Why an episode failed, as one of FAILURE_CLASSES ("" on success).
+
+    Hits: standing when no joint moved faster than STANDING_SPEED at the contact, evading when an escape
+    (route "evasion") was under way. Misses without contact: "goal occupied" when the last failed planning
+    call found the goal configuration occupied, "no path" when no call to the goal ever succeeded, else
+    "too slow" (a plan was followed but did not get there in time).
+    """
+    from dvi.planners.base import Route
+
+    if verdict.success:
+        return ""
+    if verdict.collided:
+        k = int(np.clip(np.searchsorted(t, verdict.hit_time), 1, len(t) - 1))
+        speed = float(np.abs((q[k] - q[k - 1]) / (t[k] - t[k - 1])).max()) if len(t) > 1 else 0.0
+        for c in calls:
+            if c.route == Route.EVASION and c.success and c.t_start <= verdict.hit_time <= c.arrival + 1e-9:
+                return "hit while evading"
+        return "hit while standing" if speed < STANDING_SPEED else "hit while moving"
+    if verdict.self_collided or not verdict.limits_ok:
+        return "limits or self-collision"
+    failed = [c for c in calls if not c.success]
+    if failed and "occupied" in failed[-1].route:
+        return "goal occupied"
+    if not any(c.success and c.route != Route.EVASION for c in calls):
+        return "no path"
+    return "too slow"
 
 
 def prepare(config: EvaluateConfig) -> tuple[list[MethodSpec], dict[str, Path]]:
@@ -146,12 +182,14 @@ def run_one(scenarios_path: str, task: int, spec: MethodSpec, graphs: dict[str, 
             ep.t, ep.q, np.array([c.wall_ms for c in calls], float), np.array([c.t for c in calls], float),
             [c.reason for c in calls], np.array([c.success for c in calls], bool), reason, ok, why,
             time.perf_counter() - w0, False, verdict.success, [c.route for c in calls],
+            "" if success else (failure_class(verdict, ep.t, ep.q, calls) if ok or not verdict.success
+                                else "re-check refused"),
         )  # fmt: skip
     except Exception as exc:  # an episode that crashes is a failure with its reason, never dropped
         reason = f"crashed: {type(exc).__name__}: {exc}".replace("\n", " ")[:300]
         return EpisodeRecord(task, False, False, float("nan"), float("nan"), float("nan"), np.zeros(1), q0[None],
                              np.zeros(0), np.zeros(0), [], np.zeros(0, bool), reason, False, reason,
-                             time.perf_counter() - w0, crashed=True)  # fmt: skip
+                             time.perf_counter() - w0, crashed=True, failure_class="crashed")  # fmt: skip
 
 
 def _run_one_args(args) -> EpisodeRecord:
@@ -179,6 +217,7 @@ def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> M
     closest = np.full(s, np.nan)
     replans = np.zeros(s, np.int64)
     reasons = np.array(["not run"] * s, dtype=object)
+    classes = np.array(["not run"] * s, dtype=object)
     rc_ok = np.zeros(s, bool)
     judged = np.zeros(s, bool)
     rc_reason = np.array(["not run"] * s, dtype=object)
@@ -191,6 +230,7 @@ def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> M
             r.success, r.collided, r.catch_time, r.min_clearance, r.closest)  # fmt: skip
         replans[i] = len(r.plan_ms)
         reasons[i] = r.failure_reason
+        classes[i] = r.failure_class
         rc_ok[i], rc_reason[i], judged[i] = r.recheck_success, r.recheck_reason, r.judge_success
         wall[i], sim[i] = r.wall_s, float(r.t[-1])
         plan_ms.append(r.plan_ms)
@@ -205,7 +245,7 @@ def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> M
         success=success, collided=collided, catch_time=catch_time, min_clearance=min_clear, replans=replans,
         plan_ms=cat(plan_ms, float), plan_episode=cat(plan_ep, np.int64), episodes=episodes, attrs=attrs,
         extra={
-            "failure_reason": reasons.astype(str), "closest": closest, "recheck_success": rc_ok, "judge_success": judged,
+            "failure_reason": reasons.astype(str), "failure_class": classes.astype(str), "closest": closest, "recheck_success": rc_ok, "judge_success": judged,
             "recheck_reason": rc_reason.astype(str), "episode_wall_s": wall, "episode_sim_s": sim,
             "plan_t": cat(plan_t, float), "plan_reason": np.array(plan_reason, dtype=str),
             "plan_success": cat(plan_ok, bool), "plan_route": np.array(plan_route, dtype=str),

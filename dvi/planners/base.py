@@ -7,6 +7,7 @@ planner only has to implement `Planner` (see docs/design.md, "to add a planner")
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Protocol
 
 import numpy as np
@@ -38,12 +39,27 @@ class Obstacles:
 class Goal:
     """Where the catch point must go: `point` (3,) m, reached within `tolerance` m.
 
-    `q` (7,) rad optionally names a goal configuration (then `point` is its catch point).
+    `q` (7,) rad optionally names a goal configuration (then `point` is its catch point). `hold_s` (s after
+    the plan's start): a space-time planner keeps the goal configuration clear of the moving obstacles
+    until then (when the ball arrives); 0 = only on arrival.
     """
 
     point: np.ndarray
     tolerance: float = 0.01
     q: np.ndarray | None = None
+    hold_s: float = 0.0
+
+
+class Route(StrEnum):
+    """What answered a planning call (stored as text in evaluation files and counted by the report)."""
+
+    DIRECT = "direct segment"  # one straight joint-space segment, free as it is
+    WAIT_DIRECT = "wait, then straight"  # the straight segment after a wait for the obstacles to pass
+    SPACETIME_SEGMENT = "space-time segment"  # the control loop's own timed straight segment
+    SPACETIME_SEARCH = "space-time search"  # a graph route timed among the moving obstacles
+    SEARCH = "search"  # the planner's own search among the obstacles as handed over
+    EVASION = "evasion"  # the control loop's escape from an approaching obstacle
+    ALREADY = "already at the goal"
 
 
 @dataclass

@@ -63,6 +63,8 @@ class LatentGraphOptions:
     went from 2.9 ms median / 29 ms p95 to 1.8 / 6.3 ms, `benchmarks/plan.py --h-weight`).
     time_budget_s: wall time after which no new search round starts and the call fails (None: no
     limit), like OMPL's planning budget: lazy edge checks of long joint-space edges can take seconds.
+    exact_checks: settle segment and node checks on the meshes where the sphere model is unsure (False:
+    the sphere model alone, conservative; for routes that are re-checked in time anyway).
     """
 
     goal_radius: float = 0.05
@@ -83,6 +85,7 @@ class LatentGraphOptions:
     direct_first: bool = True
     h_weight: float = 2.0
     time_budget_s: float | None = None
+    exact_checks: bool = True
 
     def __post_init__(self) -> None:
         if self.edge_cost not in EDGE_COSTS:
@@ -159,7 +162,7 @@ class LatentGraphPlanner:
             ts = np.linspace(0.0, self.options.sweep_s, steps + 1)
             c = (c[None] + ts[:, None, None] * v[None]).reshape(-1, 3)
             r = np.tile(r, len(ts))
-        return CollisionChecker(c, r, margin=self.options.margin, world=self.world)
+        return CollisionChecker(c, r, margin=self.options.margin, world=self.world, exact=self.options.exact_checks)
 
     def goal_nodes(self, point: np.ndarray) -> tuple[np.ndarray, float]:
         """Indices of nodes whose catch point is near `point` (3,) m, and the radius used (m)."""
@@ -193,6 +196,21 @@ class LatentGraphPlanner:
     # ------------------------------------------------------------------ the query
 
     def plan(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles) -> PlanResult:
+        """A timed collision-free path to `goal` among `obstacles` as they are (see the module docstring)."""
+        t_all = time.perf_counter()
+        found = self.route(q_start, goal, obstacles)
+        if not found.success or len(found.q) < 2:
+            found.plan_ms = _ms(t_all)
+            return found
+        t0 = time.perf_counter()
+        checker = self.checker(obstacles)
+        q, t = time_parameterize(found.q, V_MAX, A_MAX, self.options.dt, checker=checker,
+                                 resolution=self.options.resolution)  # fmt: skip
+        found.timings["timing"] = _ms(t0)
+        return PlanResult(True, q, t, _ms(t_all), found.expansions, found.reason, found.timings)
+
+    def route(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles) -> PlanResult:
+        """The validated waypoints (K, 7) of a route to `goal` (steps 1-6 above; `t` left zero), or a failure."""
         t_all = time.perf_counter()
         o = self.options
         timings = {k: 0.0 for k in ("mask", "search", "edges", "exact", "goal", "validate", "timing")}
@@ -220,11 +238,9 @@ class LatentGraphPlanner:
             q_ik, err = solve_ik(q_start[None], point[None], iterations=o.ik_iterations, tolerance=min(1e-4, tol / 10))
             timings["goal"] += _ms(t1)
             if err[0] <= 0.5 * tol and checker.segment_free(q_start, q_ik[0], o.resolution):
-                t1 = time.perf_counter()
-                q, t = time_parameterize(np.vstack([q_start, q_ik[0]]), V_MAX, A_MAX, o.dt)
-                timings["timing"] = _ms(t1)
-                timings["mask"] = _ms(t0) - timings["goal"] - timings["timing"]
-                return PlanResult(True, q, t, _ms(t_all), 0, "direct segment", timings)
+                timings["mask"] = _ms(t0) - timings["goal"]
+                path = np.vstack([q_start, q_ik[0]])
+                return PlanResult(True, path, np.zeros(2), _ms(t_all), 0, "direct segment", timings)
         goals, radius = self.goal_nodes(point)
         if not len(goals):
             timings["mask"] = _ms(t0)
@@ -309,10 +325,7 @@ class LatentGraphPlanner:
             timings["validate"] = _ms(t0)
             if not free:  # cannot happen when every segment above was checked; never return a colliding path
                 return fail("the final path failed validation", expansions)
-        t0 = time.perf_counter()
-        q, t = time_parameterize(path, V_MAX, A_MAX, o.dt, checker=checker, resolution=o.resolution)
-        timings["timing"] = _ms(t0)
-        return PlanResult(True, q, t, _ms(t_all), expansions, "", timings)
+        return PlanResult(True, path, np.zeros(len(path)), _ms(t_all), expansions, "", timings)
 
     def _check_route(self, route: np.ndarray, pieces: list, known: dict, checker: CollisionChecker):
         """Lazy check of a route (K, 7) with greedy shortcutting.

@@ -187,3 +187,29 @@ def finite_difference_limits(q: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, 
     # Start and end at rest: the first/last averaged velocity must be reachable from 0 within a_max.
     a_ends = np.vstack([v[0] / (h[0] / 2), v[-1] / (h[-1] / 2)])
     return np.abs(v).max(axis=0), np.abs(np.vstack([a, a_ends])).max(axis=0)
+
+
+def straight_samples(q0: np.ndarray, q1: np.ndarray, resolution: float = 0.02, max_dt: float = 0.01,
+                     v_max: np.ndarray = V_MAX, a_max: np.ndarray = A_MAX) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """The straight rest-to-rest move q0 -> q1 (the synchronised trapezoid of `time_parameterize`), sampled so
+    no joint moves more than `resolution` rad and no more than `max_dt` s pass between samples.
+
+    Returns local times u (n,) s from 0 to the move's duration and configurations (n, 7) rad, both ends included.
+    """
+    q0, q1 = np.asarray(q0, float).reshape(7), np.asarray(q1, float).reshape(7)
+    span = float(np.abs(q1 - q0).max())
+    if span <= 1e-12:
+        return np.zeros(1), q0[None].copy()
+    vs, acc, duration = (x[0] for x in segment_profiles(np.vstack([q0, q1]), v_max, a_max))
+    n = max(1, int(np.ceil(span / resolution)), int(np.ceil(duration / max_dt)))
+    # Dense in time first, then in path parameter where the joints move fastest.
+    u = np.linspace(0.0, duration, 4 * n + 1)
+    s = _s_of_t(u, np.full_like(u, vs), np.full_like(u, acc), np.full_like(u, duration))
+    keep = [0]
+    for k in range(1, len(u)):
+        if (s[k] - s[keep[-1]]) * span > resolution or u[k] - u[keep[-1]] > max_dt - 1e-12:
+            keep.append(k - 1 if k - 1 > keep[-1] else k)
+    if keep[-1] != len(u) - 1:
+        keep.append(len(u) - 1)
+    u, s = u[keep], s[keep]
+    return u, q0 + s[:, None] * (q1 - q0)

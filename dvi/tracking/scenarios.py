@@ -88,6 +88,10 @@ class ScenarioConfig:
     pixel_noise: float = 1.0  # px std
     depth_noise: tuple[float, float] = (0.001, 0.0025)  # depth std = a + b Z^2 (m, 1/m)
     max_tries: int = 200  # attempts per task before giving up
+    blocking: bool = False  # the first obstacle crosses the straight motion when the arm would pass there
+    side_fraction: float = 0.0  # chance that a throw comes from the side (azimuth side_azimuth_deg)
+    side_azimuth_deg: tuple[float, float] = (60.0, 100.0)  # |azimuth| range of side throws, degrees
+    blocked_fraction: tuple[float, float] = (0.3, 0.7)  # where along the straight motion the obstacle crosses
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -122,6 +126,14 @@ class ScenarioConfig:
                 raise InputError(f"{name} must be in [{lo_}, {hi_}], got {value}")
         if self.max_tries <= 0:
             raise InputError(f"max_tries must be > 0, got {self.max_tries}")
+        if not 0.0 <= self.side_fraction <= 1.0:
+            raise InputError(f"--side-throws must be in [0, 1], got {self.side_fraction}")
+        _pair(self.side_azimuth_deg, "side throw azimuth (deg)")
+        lo_f, hi_f = _pair(self.blocked_fraction, "blocked fraction")
+        if hi_f > 1.0:
+            raise InputError(f"blocked fraction must lie in [0, 1], got {lo_f},{hi_f}")
+        if self.blocking and self.obstacles[1] < 1:
+            raise InputError("--blocking needs at least one obstacle per task (--obstacles min,max with max >= 1)")
         values = [*self.camera_eye, *self.camera_look_at, *self.camera_intrinsics, *self.depth_noise]
         if not np.all(np.isfinite(values)) or min(self.depth_noise) < 0:
             raise InputError("camera position, look-at point, intrinsics and depth noise must be finite (noise >= 0)")
@@ -270,12 +282,13 @@ def robot_clearance(q: np.ndarray, times: np.ndarray, p0: np.ndarray, v: np.ndar
     return min(worst, float(bound[bound >= need].min()) if (bound >= need).any() else np.inf)
 
 
-def check_witness(sc: Scenarios, i: int, w: Witness, exact: bool = False, clearance: float = 0.0) -> list[str]:
+def check_witness(sc: Scenarios, i: int, w: Witness, exact: bool = False, clearance: float = 0.0,
+                  obstacles: bool = True) -> list[str]:  # fmt: skip
     """Problems (empty = none) of witness `w` for task i, checked at `CHECK_DT` (exact: 5 ms, pybullet meshes).
 
     Checks: joint limits, joint speeds (finite differences), arrival and catch within the time
     limit, the catch point within half the catch radius of the ball / target at t_catch,
-    no self-collision, and no obstacle contact (sphere model >= clearance, or exact mesh
+    no self-collision, and (with `obstacles`) no obstacle contact (sphere model >= clearance, or exact mesh
     distance > 0) at every sampled instant from 0 to the time limit.
     """
     problems = []
@@ -303,7 +316,7 @@ def check_witness(sc: Scenarios, i: int, w: Witness, exact: bool = False, cleara
         problems.append("the motion self-collides")
     used = ~np.isnan(sc.obstacle_radius[i])
     p0, v, r = sc.obstacle_p0[i][used], sc.obstacle_v[i][used], sc.obstacle_radius[i][used]
-    if len(r):
+    if len(r) and obstacles:
         if exact:
             world = _world()
             worst = np.inf
@@ -388,7 +401,10 @@ def _throw(rng, cfg: ScenarioConfig):
         aim = _sample_point(rng)
         t_hit = rng.uniform(*cfg.flight_time)
         dist = rng.uniform(*cfg.throw_distance)
-        az = np.radians(rng.uniform(-cfg.throw_azimuth_deg, cfg.throw_azimuth_deg))
+        if cfg.side_fraction > 0 and rng.random() < cfg.side_fraction:
+            az = np.radians(rng.choice([-1.0, 1.0]) * rng.uniform(*cfg.side_azimuth_deg))
+        else:
+            az = np.radians(rng.uniform(-cfg.throw_azimuth_deg, cfg.throw_azimuth_deg))
         p0 = np.array([dist * np.cos(az), dist * np.sin(az), rng.uniform(*cfg.release_height)])
         v0 = shoot(p0, aim, t_hit, cfg.gravity, cfg.ball_drag)
         speed = np.linalg.norm(v0)
@@ -490,6 +506,109 @@ def _generate_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
     )
 
 
+#: Links a blocking obstacle is aimed at: panda_link4 .. panda_link7 and the hand (pybullet indices).
+BLOCKED_LINKS = (3, 4, 5, 6, 8)
+#: s the start configuration must stay clear after the arm could first move, and the goal around arrival.
+START_CLEAR_S = 0.1
+GOAL_CLEAR_S = 0.2
+
+
+def _crossing_obstacle(rng, cfg: ScenarioConfig, q_a: np.ndarray, q_b: np.ndarray, depart: float):
+    """An obstacle (p0, v, r) that crosses the straight rest-to-rest motion q_a -> q_b (departing at `depart`)
+    at a random fraction of the way, at the instant the arm passes there, centred on a sphere of a random
+    link from link 4 to the hand; it moves at a speed drawn from `obstacle_speed` in a random direction."""
+    total = move_time(q_a, q_b)
+    tau = np.linspace(0.0, total, 401)
+    d = q_b - q_a
+    s = (_profile(tau, q_a, q_b) - q_a) @ d / max(d @ d, 1e-18)
+    f = rng.uniform(*cfg.blocked_fraction)
+    t_cross = depart + float(tau[min(int(np.searchsorted(s, f)), len(tau) - 1)])
+    model = panda_spheres()
+    link = int(rng.choice(BLOCKED_LINKS))
+    k = int(rng.choice(np.flatnonzero(model.link == link)))
+    aim = model.world_centres((q_a + f * d)[None])[0, k]
+    u = rng.normal(size=3)
+    v = u / np.linalg.norm(u) * rng.uniform(max(cfg.obstacle_speed[0], 1e-3), max(cfg.obstacle_speed[1], 1e-3))
+    return aim - t_cross * v, v, rng.uniform(*cfg.obstacle_radius)
+
+
+def _pose_clear(q: np.ndarray, t0: float, t1: float, p0, v, r, need: float) -> bool:
+    """Configuration q (7,) stays `need` m clear of the obstacle over [t0, t1] s (sphere bound, then meshes)."""
+    times = np.arange(t0, t1 + 1e-9, CHECK_DT)
+    if not len(times):
+        return True
+    qs = np.repeat(np.asarray(q, float)[None], len(times), axis=0)
+    return bool(robot_clearance(qs, times, p0[None], v[None], np.array([r]), need) >= need)
+
+
+def _generate_blocking_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
+    """A task whose straight motion is blocked (see `ScenarioConfig.blocking` and docs/scenarios.md).
+
+    Feasible by construction: every obstacle stays clear of the start configuration until the arm can
+    move (+ START_CLEAR_S), of the goal configuration from the straight motion's arrival to the catch
+    (+ GOAL_CLEAR_S for a static target), of the ball's whole path and of the floor; the throw is catchable
+    by that straight motion (timed within the speed and acceleration limits, starting at `reaction_time`)
+    when the obstacles are ignored. The witness is that obstacle-blind motion.
+    """
+    n_obs = int(rng.integers(max(1, cfg.obstacles[0]), cfg.obstacles[1] + 1))
+    for _ in range(cfg.max_tries):
+        task = _Task(kind=kind, start_q=_start_q(rng, cfg))
+        ball_path = None
+        if kind == 1:
+            throw = _throw(rng, cfg)
+            if throw is None:
+                continue
+            task.ball_p0, task.ball_v0, ftimes, path, t_in, t_out = throw
+            task.time_limit = t_out
+            sel = (ftimes >= t_in) & (ftimes <= t_out) & (ftimes >= cfg.reaction_time)
+            sel &= (np.arange(len(ftimes)) % 2 == 0) | (ftimes == t_out)
+            depart = cfg.reaction_time
+            cands = _witness_candidates(rng, cfg, task, path[sel], ftimes[sel], depart)
+            ball_path = path[ftimes <= t_out]
+        else:
+            task.target = _sample_point(rng)
+            task.time_limit = cfg.static_time_limit
+            depart = 0.0
+            cands = _witness_candidates(rng, cfg, task, task.target[None], np.array([cfg.static_time_limit]), 0.0)
+            cands = [(Witness(w.q, w.t, w.arrival()), qi) for w, qi in cands]
+        cands = [c for c in cands[:12] if _self_free(_dense(c[0].q[1:]))]
+        if not cands:
+            continue
+        witness, q_goal = cands[int(rng.integers(len(cands)))]
+        arrival = witness.arrival()
+        goal_until = witness.t_catch if kind == 1 else min(arrival + GOAL_CLEAR_S, task.time_limit)
+        times = np.arange(0.0, task.time_limit + 1e-9, CHECK_DT)
+        a = catch_point(task.start_q[None])[0]
+        b = catch_point(q_goal[None])[0]
+
+        def feasible(p0, v, r) -> bool:
+            return (_obstacle_clear_of_goal(cfg, task, p0, v, r, times, ball_path)
+                    and _pose_clear(task.start_q, 0.0, depart + START_CLEAR_S, p0, v, r, cfg.clearance)
+                    and _pose_clear(q_goal, arrival, goal_until, p0, v, r, cfg.clearance))  # fmt: skip
+
+        for _ in range(25):
+            p0, v, r = _crossing_obstacle(rng, cfg, task.start_q, q_goal, depart)
+            if feasible(p0, v, r):
+                task.obstacles.append((p0, v, r))
+                break
+        if not task.obstacles:
+            continue
+        for _ in range(25 * n_obs):
+            if len(task.obstacles) >= n_obs:
+                break
+            p0, v, r = _place_obstacle(rng, cfg, a, b, rng.uniform(depart, arrival))
+            if feasible(p0, v, r):
+                task.obstacles.append((p0, v, r))
+        if len(task.obstacles) < n_obs:
+            continue
+        task.witness = witness
+        return task
+    raise InputError(
+        f"could not generate a {'flying' if kind else 'static'} blocking task in {cfg.max_tries} tries; "
+        "loosen the difficulty options (fewer obstacles, wider flight time or ball speed range)"
+    )
+
+
 def _scenarios(cfg: ScenarioConfig, tasks: list[_Task], seeds: np.ndarray) -> Scenarios:
     s, m = len(tasks), max(1, cfg.obstacles[1])
     obs_p0, obs_v = np.zeros((s, m, 3)), np.zeros((s, m, 3))
@@ -527,13 +646,14 @@ def generate_with_witnesses(cfg: ScenarioConfig, progress=None) -> tuple[Scenari
     for i in range(cfg.count):
         ss = np.random.SeedSequence([cfg.seed, 1, i])
         seeds[i] = int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
-        tasks.append(_generate_task(np.random.default_rng(ss), cfg, int(kinds[i])))
+        make = _generate_blocking_task if cfg.blocking else _generate_task
+        tasks.append(make(np.random.default_rng(ss), cfg, int(kinds[i])))
         if progress:
             progress(1)
     sc = _scenarios(cfg, tasks, seeds)
     witnesses = [t.witness for t in tasks]
     for i, w in enumerate(witnesses):  # the final check, on the file's own numbers
-        problems = check_witness(sc, i, w, clearance=cfg.clearance * 0.5)
+        problems = check_witness(sc, i, w, clearance=cfg.clearance * 0.5, obstacles=not cfg.blocking)
         if problems:
             raise AssertionError(f"task {i}: generated witness fails its check: {'; '.join(problems)}")
     return sc, witnesses

@@ -70,7 +70,9 @@ class CollisionChecker:
 
     centres (M, 3) m, radii (M,) m; `margin` (m) inflates every obstacle, so "free"
     means a clearance of at least `margin`. `self_collision` also rejects
-    configurations whose non-adjacent links touch.
+    configurations whose non-adjacent links touch. `exact=False` settles obstacle checks on the
+    conservative sphere model alone (a configuration it cannot clear counts as blocked): never wrong
+    about "free", faster, and stricter near obstacles.
     """
 
     def __init__(
@@ -80,7 +82,9 @@ class CollisionChecker:
         margin: float = 0.0,
         self_collision: bool = True,
         world: PandaWorld | None = None,
+        exact: bool = True,
     ) -> None:
+        self.exact = bool(exact)
         self.centres = np.asarray(centres, dtype=float).reshape(-1, 3)
         self.margin = float(margin)
         self.radii = np.asarray(radii, dtype=float).reshape(-1) + margin
@@ -98,6 +102,9 @@ class CollisionChecker:
             unsure = obstacle_bound(world, self.model.radius, self.centres, self.radii) < 0  # (N, M)
         else:
             unsure = np.zeros((len(q), 0), dtype=bool)
+        if not self.exact and unsure.shape[1]:
+            free &= ~unsure.any(axis=1)
+            unsure = np.zeros_like(unsure)
         pairs = self_collision_candidates(q, world) if self.self_collision else [[] for _ in q]
         for i in range(len(q)):
             if not free[i] or (not unsure[i].any() and not pairs[i]):

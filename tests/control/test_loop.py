@@ -37,7 +37,7 @@ def test_free_static_task_succeeds_and_rechecks():
 
 def test_blind_planner_through_an_obstacle_collides():
     sc = static_task(obstacles=[(_midpoint_obstacle(), np.zeros(3), 0.06)])
-    ep = run_episode(sc, 0, DirectPlanner(), options=ControlOptions(lambda_obs=0.0))
+    ep = run_episode(sc, 0, DirectPlanner(), options=ControlOptions(lambda_obs=0.0, evasion=False))
     v = judge(sc, 0, ep.t, ep.q)
     assert v.collided and not v.success and v.min_clearance < 0
     assert v.reason.startswith("collision with obstacle 0 at t=")
@@ -52,7 +52,7 @@ def test_obstacle_near_and_blocked_trigger_replans():
     ep = run_episode(sc, 0, DirectPlanner())
     reasons = [c.reason for c in ep.calls]
     assert reasons[0] == "start"
-    assert "path blocked" in reasons or "obstacle near" in reasons
+    assert {"path blocked", "obstacle near", "obstacle approaching"} & set(reasons[1:])
     # And a static obstacle right beside the path start triggers lambda_obs.
     q0_point = catch_point(Q_READY[None])[0]
     sc2 = static_task(obstacles=[(q0_point + np.array([0.0, 0.0, 0.11]), np.zeros(3), 0.05)])

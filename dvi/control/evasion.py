@@ -1,0 +1,112 @@
+"""Evasion: getting out of an approaching obstacle's way when no plan to the goal is clear.
+
+The arm never waits in an obstacle's way. When an obstacle is predicted to reach the arm within
+`horizon_s` and no plan to the goal is clear, the loop moves to a nearby configuration that stays clear
+of every obstacle over that horizon (constant-velocity prediction, `margin` on the conservative sphere
+model), then plans again from there. Candidates are random joint-space steps around the arm and steps
+along the gradient that pushes its nearest spheres away from the obstacles; each is reached by the
+time-optimal jerk-limited ruckig motion from the arm's moving state, within the datasheet limits, and
+held to the end of the horizon. The quickest clear one that is free of self-collision wins.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dvi.planners.base import Obstacles
+from dvi.planners.spacetime import SpaceTimeOptions, departures_clear, start_caps
+from dvi.world.fast import sphere_world
+from dvi.world.limits import Q_MAX, Q_MIN
+from dvi.world.spheres import panda_spheres
+
+
+@dataclass(frozen=True)
+class EvasionOptions:
+    """horizon_s: how far ahead a contact is looked for, and how long an escape must stay clear after it
+    ends (s); candidates: escape targets tried; step: range (rad, joint-space norm) of the random steps;
+    margin: clearance (m, sphere model) an escape keeps; sample_s: time step at which an escape is checked."""
+
+    horizon_s: float = 0.5
+    candidates: int = 48
+    step: tuple[float, float] = (0.15, 0.7)
+    margin: float = 0.01
+    sample_s: float = 0.01
+
+
+@dataclass
+class Escape:
+    """A chosen escape: the ruckig trajectory from absolute time t0 and its target configuration."""
+
+    trajectory: object
+    target: np.ndarray
+    t0: float
+    clearance: float  # m, smallest sphere-model gap over the escape and the hold after it
+
+
+def _away_steps(q: np.ndarray, obstacles: Obstacles, n: int, scale: float) -> np.ndarray:
+    """Joint steps (n, 7) that increase the sphere gap to the nearest obstacle (finite-difference gradient)."""
+    if not len(obstacles) or n <= 0:
+        return np.zeros((0, 7))
+    radius = panda_spheres().radius
+    c, r = np.asarray(obstacles.centres, float), np.asarray(obstacles.radii, float)
+
+    def gap(qs):
+        w = sphere_world(qs)
+        return (np.linalg.norm(w[:, :, None] - c[None, None], axis=-1) - radius[None, :, None] - r[None, None]).min(axis=(1, 2))
+
+    h = 1e-3
+    probe = np.vstack([q, q + h * np.eye(7)])
+    g = gap(probe)
+    grad = (g[1:] - g[0]) / h
+    norm = np.linalg.norm(grad)
+    if norm < 1e-9:
+        return np.zeros((0, 7))
+    unit = grad / norm
+    return np.outer(np.linspace(0.3, 1.0, n) * scale, unit)
+
+
+def find_escape(q: np.ndarray, v: np.ndarray, a: np.ndarray, t: float, obstacles: Obstacles, ruckig, itself,
+                rng: np.random.Generator, options: EvasionOptions = EvasionOptions()) -> Escape | None:  # fmt: skip
+    """The quickest clear escape from the arm's state (q, v, a) at absolute time t, or None.
+
+    `obstacles` are the obstacles at time t with their velocities; `ruckig` is the arm's `_Ruckig`;
+    `itself` a `CollisionChecker` without obstacles (limits and self-collision).
+    """
+    o = options
+    n_away = max(4, o.candidates // 4)
+    steps = rng.normal(size=(o.candidates - n_away, 7))
+    steps *= (rng.uniform(*o.step, size=len(steps)) / np.linalg.norm(steps, axis=1))[:, None]
+    steps = np.vstack([_away_steps(q, obstacles, n_away, o.step[1]), steps, np.zeros((1, 7))])
+    targets = np.clip(q + steps, Q_MIN + 0.02, Q_MAX - 0.02)
+    timing = SpaceTimeOptions(margin=o.margin, margin_rate=0.0, margin_max=o.margin)
+    cap = start_caps(q, obstacles, timing)  # an arm already inside the margin may still leave
+    found = []
+    for target in targets:
+        traj = ruckig.to_state(q, v, a, target, np.zeros(7), None)
+        if traj is None:
+            continue
+        duration = float(traj.duration)
+        bt = np.append(np.arange(0.0, duration, o.sample_s), duration)
+        qs = np.array([traj.at_time(float(x))[0] for x in bt])
+        hold = np.arange(duration + o.sample_s, duration + o.horizon_s + 1e-9, o.sample_s)
+        ts = np.concatenate([bt, hold])
+        qs = np.vstack([qs, np.repeat(qs[-1:], len(hold), axis=0)])
+        if not departures_clear(sphere_world(qs), ts, np.zeros(1), obstacles, timing, cap)[0]:
+            continue
+        found.append((duration, target, traj, qs))
+    found.sort(key=lambda f: f[0])
+    for duration, target, traj, qs in found:
+        if itself.configs_free(qs[:: max(1, len(qs) // 40)]).all() and itself.configs_free(qs[-1:]).all():
+            return Escape(traj, target, float(t), _clearance(qs, obstacles))
+    return None
+
+
+def _clearance(qs: np.ndarray, obstacles: Obstacles) -> float:
+    if not len(obstacles):
+        return float("inf")
+    w = sphere_world(qs)
+    c, r = np.asarray(obstacles.centres, float), np.asarray(obstacles.radii, float)
+    return float((np.linalg.norm(w[:, :, None] - c[None, None], axis=-1) - panda_spheres().radius[None, :, None]
+                  - r[None, None]).min())  # fmt: skip

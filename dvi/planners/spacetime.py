@@ -1,0 +1,525 @@
+"""Timing joint-space routes among moving spheres: when to wait, when to go.
+
+A route (K waypoints joined by straight joint-space segments) is run rest-to-rest, segment by
+segment, each with the synchronised trapezoid of `dvi.planners.timing` (within the datasheet
+speed and acceleration limits); before each segment the arm may wait at rest at its waypoint.
+`time_route` finds the departure times that bring the arm to the last waypoint soonest while
+every sample of the motion, and every wait, stays clear of where each obstacle will be at that
+instant (constant velocity, as the arm sees it now) by a margin that grows with the look-ahead:
+a search over (waypoint, departure time) on a `wait_step` grid, the classic path-velocity
+decomposition (Kant & Zucker 1986) with waits as the velocity choice.
+
+Clearance is the conservative sphere model (`dvi.world.spheres`: sphere gap <= mesh distance), so a
+timed route that passes here is clear of the meshes too. Only robot spheres and obstacles that come
+near at all (closer than the largest margin to the obstacle's swept segment) are evaluated per
+departure time, which keeps a timing call at a few milliseconds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dvi.errors import InputError
+from dvi.planners.base import Obstacles, PlanResult, Route
+from dvi.planners.timing import straight_samples
+from dvi.world.fast import sphere_world
+from dvi.world.spheres import panda_spheres
+
+
+@dataclass(frozen=True)
+class SpaceTimeOptions:
+    """How timed routes are checked (m, s, rad).
+
+    margin: clearance demanded (sphere model) at look-ahead 0, growing by margin_rate per second of
+    look-ahead up to margin_max (a constant-velocity prediction is less sure the further it reaches).
+    wait_step: grid of departure times; horizon: latest time a plan may reach (s after its start);
+    resolution / sample_dt: largest joint step and time step between checked samples of a motion;
+    rest_dt: time step at which a wait is checked.
+    """
+
+    margin: float = 0.01
+    margin_rate: float = 0.02
+    margin_max: float = 0.03
+    wait_step: float = 0.05
+    horizon: float = 3.0
+    resolution: float = 0.02
+    sample_dt: float = 0.01
+    rest_dt: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("wait_step", "horizon", "resolution", "sample_dt", "rest_dt"):
+            if not getattr(self, name) > 0:
+                raise InputError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not 0 <= self.margin <= self.margin_max or self.margin_rate < 0:
+            raise InputError("need 0 <= margin <= margin_max and margin_rate >= 0")
+
+    def margin_at(self, t: np.ndarray) -> np.ndarray:
+        """Margin (m) demanded at look-ahead t (s)."""
+        return np.minimum(self.margin + self.margin_rate * np.maximum(t, 0.0), self.margin_max)
+
+
+def _as_moving(obstacles: Obstacles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    c = np.asarray(obstacles.centres, float).reshape(-1, 3)
+    r = np.asarray(obstacles.radii, float).reshape(-1)
+    v = np.zeros_like(c) if obstacles.velocities is None else np.asarray(obstacles.velocities, float).reshape(-1, 3)
+    return c, v, r
+
+
+def _seg_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from points p (..., 3) to segments a -> b (broadcast), m."""
+    d = b - a
+    s = np.clip(np.einsum("...i,...i->...", p - a, d) / np.maximum(np.einsum("...i,...i->...", d, d), 1e-18), 0, 1)
+    return np.linalg.norm(p - (a + s[..., None] * d), axis=-1)
+
+
+def departures_clear(world: np.ndarray, u: np.ndarray, taus: np.ndarray, obstacles: Obstacles,
+                     options: SpaceTimeOptions, cap: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    """For each departure time taus[j] (J,) s: does the motion whose sample i has its robot spheres at
+    world[i] (n, S, 3) at time taus[j] + u[i] keep `options.margin_at` clear of every obstacle (moving at
+    constant velocity from its position at time 0)? `cap` (M,) m bounds each obstacle's margin (a start
+    that is already closer than the margin). Returns (J,) bool."""
+    taus = np.asarray(taus, float).reshape(-1)
+    c, v, r = _as_moving(obstacles)
+    if not len(r) or not len(taus):
+        return np.ones(len(taus), bool)
+    radius = panda_spheres().radius
+    t_lo, t_hi = taus.min() + u.min(), taus.max() + u.max()
+    a, b = c + t_lo * v, c + t_hi * v  # each obstacle's swept segment over every instant asked
+    d = _seg_distance(world[:, :, None, :], a[None, None], b[None, None])  # (n, S, M)
+    need = radius[None, :, None] + r[None, None, :] + options.margin_max
+    i, s, m = np.nonzero(d < need)
+    if not len(i):
+        return np.ones(len(taus), bool)
+    times = taus[:, None] + u[i][None, :]  # (J, P)
+    centres = c[m][None] + times[..., None] * v[m][None]  # (J, P, 3)
+    margin = options.margin_at(times)
+    if cap is not None:
+        margin = np.minimum(margin, np.asarray(cap, float)[m][None])
+    gap = np.linalg.norm(world[i, s][None] - centres, axis=-1) - radius[s][None] - r[m][None] - margin
+    return (gap >= 0.0).all(axis=1)
+
+
+def start_caps(q_start: np.ndarray, obstacles: Obstacles, options: SpaceTimeOptions) -> np.ndarray:
+    """Per obstacle, the margin (m) the start configuration allows now: at most options.margin_max, and
+    5 mm less than the start's sphere gap when that is smaller, negative where the conservative spheres of a
+    start that is clear on the meshes already overlap (a start inside the margin may still leave, but not
+    come closer)."""
+    c, _, r = _as_moving(obstacles)
+    if not len(r):
+        return np.zeros(0)
+    world = sphere_world(np.asarray(q_start, float).reshape(1, 7))[0]
+    gap = (np.linalg.norm(world[:, None] - c[None], axis=-1) - panda_spheres().radius[:, None]).min(axis=0) - r
+    return np.minimum(gap - 0.005, options.margin_max)
+
+
+@dataclass
+class TimedRoute:
+    """A route timed with waits: waypoints (K, 7), departure times (K-1,) s and arrival times (K,) s."""
+
+    waypoints: np.ndarray
+    depart: np.ndarray
+    arrive: np.ndarray
+    hold_until: float
+
+    @property
+    def arrival(self) -> float:
+        return float(self.arrive[-1])
+
+    @property
+    def waited(self) -> float:
+        """Total time (s) spent waiting before departures."""
+        return float(np.sum(self.depart - self.arrive[:-1])) if len(self.depart) else 0.0
+
+    def trajectory(self, hold_step: float = 0.05, options: SpaceTimeOptions = SpaceTimeOptions(),
+                   final_hold: bool = False):  # fmt: skip
+        """Samples (q (T, 7) rad, t (T,) s) of the timed motion to its arrival (and, with `final_hold`, on
+        to hold_until); waits are runs of equal samples."""
+        qs, ts = [self.waypoints[:1]], [np.zeros(1)]
+        for k in range(len(self.depart)):
+            _append_hold(qs, ts, self.waypoints[k], self.arrive[k], self.depart[k], hold_step)
+            u, q = straight_samples(self.waypoints[k], self.waypoints[k + 1], options.resolution, options.sample_dt)
+            qs.append(q[1:])
+            ts.append(self.depart[k] + u[1:])
+        if final_hold:
+            _append_hold(qs, ts, self.waypoints[-1], self.arrive[-1], self.hold_until, hold_step)
+        return np.vstack(qs), np.concatenate(ts)
+
+
+def _append_hold(qs: list, ts: list, q: np.ndarray, t0: float, t1: float, step: float) -> None:
+    if t1 <= t0 + 1e-9:
+        return
+    n = max(1, int(np.ceil((t1 - t0) / step - 1e-9)))
+    ts.append(t0 + (t1 - t0) * np.arange(1, n + 1) / n)
+    qs.append(np.repeat(q[None], n, axis=0))
+
+
+def time_route(route: np.ndarray, obstacles: Obstacles, options: SpaceTimeOptions = SpaceTimeOptions(),
+               hold_until: float = 0.0, deadline: float | None = None) -> TimedRoute | None:  # fmt: skip
+    """The soonest timing of `route` (K, 7) among the moving `obstacles` (positions at time 0 = the plan's
+    start), or None when no departure schedule on the grid keeps clear.
+
+    The arm starts at rest at route[0] at time 0, may wait at any waypoint, runs each segment rest-to-rest,
+    and must then stay clear at the last waypoint until `hold_until` (s). `deadline` (s, default the
+    horizon) bounds the arrival. The route's own geometry (limits, self-collision, static obstacles) is
+    the caller's to have checked.
+    """
+    o = options
+    route = np.atleast_2d(np.asarray(route, float))
+    horizon = o.horizon if deadline is None else min(o.horizon, deadline)
+    cap = start_caps(route[0], obstacles, o)
+    grid = np.arange(0.0, horizon + 1e-9, o.wait_step)
+    fine = np.arange(0.0, max(horizon, hold_until) + o.rest_dt, o.rest_dt)
+    k_last = len(route) - 1
+    arrivals = np.zeros(1)  # arrival times at the current waypoint, sorted
+    parents: list[dict[float, tuple[float, float]]] = []  # per segment: arrival at k+1 -> (departure, arrival at k)
+    for k in range(k_last + 1):
+        world_k = sphere_world(route[k][None])
+        rest_ok = departures_clear(world_k, np.zeros(1), fine, obstacles, o, cap if k == 0 else None)
+        blocked = np.flatnonzero(~rest_ok)
+        # First blocked rest instant at or after each arrival: a wait there must end before it.
+        nxt = np.searchsorted(blocked, np.floor(arrivals / o.rest_dt + 1e-9).astype(int))
+        until = np.full(len(arrivals), np.inf)
+        has = nxt < len(blocked)
+        until[has] = fine[blocked[nxt[has]]]
+        if k == k_last:
+            ok = until > np.maximum(hold_until, arrivals) + 1e-9
+            if not ok.any():
+                return None
+            a = float(arrivals[np.argmax(ok)])
+            return _backtrack(route, parents, a, max(hold_until, a))
+        u, q = straight_samples(route[k], route[k + 1], o.resolution, o.sample_dt)
+        duration = float(u[-1])
+        # Departures: at each arrival (no wait), or at grid times reached by a wait that stays clear.
+        dep, par = list(arrivals[until > arrivals + 1e-9]), list(arrivals[until > arrivals + 1e-9])
+        for g in grid:
+            reach = (arrivals < g - 1e-9) & (until > g + 1e-9)
+            if reach.any():
+                dep.append(g)
+                par.append(float(arrivals[np.argmax(reach)]))
+        dep, par = np.array(dep), np.array(par)
+        fits = dep + duration <= horizon + 1e-9
+        dep, par = dep[fits], par[fits]
+        if not len(dep):
+            return None
+        free = departures_clear(sphere_world(q), u, dep, obstacles, o, cap if k == 0 else None)
+        if not free.any():
+            return None
+        dep, par = dep[free], par[free]
+        parents.append({round(float(d + duration), 9): (float(d), float(p)) for d, p in zip(dep[::-1], par[::-1])})
+        arrivals = np.unique(np.round(dep + duration, 9))
+    return None  # pragma: no cover (the loop returns at the last waypoint)
+
+
+@dataclass
+class TimedSamples:
+    """A sampled motion (q (T, 7), t (T,) s from its departure) that departs after a wait of `depart` s."""
+
+    q: np.ndarray
+    t: np.ndarray
+    depart: float
+
+    @property
+    def arrival(self) -> float:
+        return self.depart + float(self.t[-1])
+
+    @property
+    def waited(self) -> float:
+        return self.depart
+
+    def trajectory(self, hold_step: float = 0.05, options: SpaceTimeOptions | None = None):
+        if self.depart <= 0:
+            return self.q, self.t
+        n = max(1, int(np.ceil(self.depart / hold_step)))
+        hold_t = self.depart * np.arange(0, n) / n
+        return np.vstack([np.repeat(self.q[:1], n, axis=0), self.q]), np.concatenate([hold_t, self.depart + self.t])
+
+
+def time_samples(q: np.ndarray, t: np.ndarray, obstacles: Obstacles, options: SpaceTimeOptions = SpaceTimeOptions(),
+                 hold_until: float = 0.0) -> TimedSamples | None:  # fmt: skip
+    """The earliest departure (a wait at q[0] on the `wait_step` grid) of a fixed sampled motion q (T, 7) at
+    t (T,) s that keeps clear of the moving obstacles, the goal held until `hold_until`; None if none."""
+    o = options
+    cap = start_caps(q[0], obstacles, o)
+    fine = np.arange(0.0, max(o.horizon, hold_until) + o.rest_dt, o.rest_dt)
+    rest = departures_clear(sphere_world(q[:1]), np.zeros(1), fine, obstacles, o, cap)
+    first_block = fine[np.argmin(rest)] if not rest.all() else np.inf
+    grid = np.arange(0.0, min(o.horizon - t[-1], first_block) + 1e-9, o.wait_step)
+    if not len(grid):
+        return None
+    free = departures_clear(sphere_world(q), t, grid, obstacles, o, cap)
+    goal = departures_clear(sphere_world(q[-1:]), np.zeros(1), fine, obstacles, o)
+    for d in grid[free]:
+        k0 = int(np.floor((d + t[-1]) / o.rest_dt))
+        k1 = int(np.ceil(max(hold_until, d + t[-1]) / o.rest_dt)) + 1
+        if goal[k0:k1].all():
+            return TimedSamples(q, t, float(d))
+    return None
+
+
+def _backtrack(route: np.ndarray, parents: list, arrival: float, hold_until: float) -> TimedRoute:
+    k_last = len(route) - 1
+    arrive = np.zeros(k_last + 1)
+    depart = np.zeros(k_last)
+    arrive[k_last] = arrival
+    for k in range(k_last - 1, -1, -1):
+        depart[k], arrive[k] = parents[k][round(arrive[k + 1], 9)]
+    return TimedRoute(route.copy(), depart, arrive, float(hold_until))
+
+
+def motion_clear(ts: np.ndarray, qs: np.ndarray, obstacles: Obstacles, options: SpaceTimeOptions,
+                 cap: np.ndarray | None = None) -> bool:  # fmt: skip
+    """Whether configurations qs (N, 7) at times ts (N,) s (from the obstacles' time 0) keep the margin."""
+    world = sphere_world(np.asarray(qs, float).reshape(-1, 7))
+    return bool(departures_clear(world, np.asarray(ts, float).reshape(-1), np.zeros(1), obstacles, options, cap)[0])
+
+
+# --------------------------------------------------------------------------- the planner
+
+
+@dataclass(frozen=True)
+class SpaceTimePlannerOptions:
+    """Options of `SpaceTimeGraphPlanner` (m, s).
+
+    timing: how timed motions are checked. static_margin: clearance (exact meshes) from obstacles that do
+    not move. route_sweeps: the graph is asked for a route around the moving obstacles swept over each of
+    these horizons (0 = as they are now), after the straight segment; each route is then timed with waits.
+    via_nodes: graph nodes near the straight segment tried as single via points of a two-segment detour.
+    route_budget_s: wall time each route search may take (its checks use the conservative sphere model).
+    enough_s: a route that arrives within this much of the straight segment's rest-to-rest time is taken at
+    once (no quicker one can exist by much).
+    """
+
+    timing: SpaceTimeOptions = SpaceTimeOptions()
+    static_margin: float = 0.015
+    route_sweeps: tuple[float, ...] = (1.0, 0.0)
+    enough_s: float = 0.05
+    ik_iterations: int = 100
+    route_budget_s: float = 0.05
+    via_nodes: int = 8
+
+
+class SpaceTimeGraphPlanner:
+    """`Planner` among moving obstacles on a latent graph: the soonest timed motion within the limits.
+
+    Candidate routes: the straight segment to the goal configuration, then graph routes
+    (`LatentGraphPlanner.route`) around the moving obstacles swept over `route_sweeps` horizons. Each
+    route is checked exactly against the obstacles that do not move and timed with waits among the
+    moving ones (`time_route`: where each obstacle will be when the arm is there); the route arriving
+    soonest wins. `Obstacles` must carry velocities (positions at the plan's start time).
+    """
+
+    spacetime = True
+
+    def __init__(self, graph_planner, options: SpaceTimePlannerOptions = SpaceTimePlannerOptions()) -> None:
+        import copy
+        import dataclasses
+
+        from dvi.world.checker import CollisionChecker
+
+        self.graph = graph_planner
+        self.name = graph_planner.name
+        self.options = options
+        self.world = graph_planner.world
+        self._checker = CollisionChecker
+        # Route searches see the obstacles sampled along their sweep, already inflated and trimmed around
+        # the start (`route_obstacles`), and check on the sphere model within a budget.
+        self.router = copy.copy(graph_planner)
+        self.router.options = dataclasses.replace(graph_planner.options, sweep_s=0.0, margin=0.0, exact_checks=False,
+                                                  time_budget_s=options.route_budget_s)  # fmt: skip
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Compile and load every kernel a query uses now, not during the first timed planning call."""
+        from dvi.world.limits import Q_READY
+
+        q_goal = Q_READY + np.array([0.3, 0.2, 0.0, 0.2, 0.0, 0.0, 0.0])
+        obstacles = Obstacles(np.array([[0.4, 0.0, 0.9]]), np.array([0.05]), np.array([[0.0, 0.1, 0.0]]))
+        from dvi.planners.base import Goal
+        from dvi.world.kinematics import catch_point
+
+        self.plan(Q_READY, Goal(catch_point(q_goal[None])[0], 0.01, q_goal), obstacles)
+
+    def route_obstacles(self, q_start: np.ndarray, obstacles: Obstacles, sweep: float) -> Obstacles:
+        """Spheres for a route search: the obstacles that do not move, and each moving one sampled every half
+        radius along its motion over `sweep` s; all inflated by `static_margin`, less where that would swallow
+        the start configuration (a sample that reaches the start is left out; one there now is kept at its
+        radius, and the route search then says the start is blocked)."""
+        c, v, r = _as_moving(obstacles)
+        m = self.options.static_margin
+        world = sphere_world(np.asarray(q_start, float).reshape(1, 7))[0]
+        radius = panda_spheres().radius
+        centres, radii = [], []
+        for k in range(len(r)):
+            speed = float(np.linalg.norm(v[k]))
+            n = 1 + (int(np.ceil(speed * sweep / max(0.5 * r[k], 1e-3))) if sweep > 0 and speed > 0 else 0)
+            for j, tau in enumerate(np.linspace(0.0, sweep, n) if n > 1 else [0.0]):
+                centre = c[k] + tau * v[k]
+                gap = float((np.linalg.norm(world - centre, axis=1) - radius).min()) - r[k]
+                grown = min(r[k] + m, r[k] + gap - 0.005)
+                if grown < r[k]:
+                    if j > 0:
+                        continue
+                    # Clear on the meshes (the caller checked) but inside the conservative spheres: shrink
+                    # the obstacle so the sphere-model search can leave; the loop's mesh checks still apply.
+                    grown = max(grown, 0.5 * r[k])
+                centres.append(centre)
+                radii.append(grown)
+        return Obstacles(np.array(centres).reshape(-1, 3), np.array(radii))
+
+    def _static_checker(self, obstacles: Obstacles):
+        c, v, r = _as_moving(obstacles)
+        still = np.linalg.norm(v, axis=1) <= 1e-9
+        return self._checker(c[still], r[still], margin=self.options.static_margin, world=self.world), ~still
+
+    def timed(self, q_start: np.ndarray, route: np.ndarray, obstacles: Obstacles, hold_s: float):
+        """The sooner of `time_route` (rest at every waypoint, waits anywhere) and, for routes with corners,
+        the corner-blended jerk-limited trajectory with a wait at the start (`time_samples`), for a route
+        already checked against the static obstacles; among the moving ones. None if neither keeps clear."""
+        from dvi.planners.timing import blend_waypoints
+
+        c, v, r = _as_moving(obstacles)
+        moving = np.linalg.norm(v, axis=1) > 1e-9
+        mov = Obstacles(c[moving], r[moving], v[moving])
+        best = time_route(route, mov, self.options.timing, hold_s)
+        if len(route) >= 3:
+            blended = blend_waypoints(route)
+            if blended is not None:
+                checker = self._checker(c[~moving], r[~moving], margin=self.options.static_margin, world=self.world,
+                                        exact=False)  # fmt: skip
+                if checker.configs_free(blended[0]).all():
+                    smooth = time_samples(blended[0], blended[1], mov, self.options.timing, hold_s)
+                    if smooth is not None and (best is None or smooth.arrival < best.arrival):
+                        best = smooth
+        return best
+
+    def straight(self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles,
+                 hold_s: float = 0.0) -> TimedRoute | None:  # fmt: skip
+        """The straight segment q_start -> q_goal, timed with a wait where needed; None when blocked."""
+        checker, _ = self._static_checker(obstacles)
+        if not checker.segment_free(q_start, q_goal, 0.01):
+            return None
+        return self.timed(q_start, np.vstack([q_start, q_goal]), obstacles, hold_s)
+
+    def plan(self, q_start: np.ndarray, goal, obstacles: Obstacles) -> PlanResult:
+        import time
+
+        from dvi.planners.timing import trajectory_duration
+        from dvi.world.kinematics import catch_point, solve_ik
+
+        t_all = time.perf_counter()
+        o = self.options
+        q_start = np.asarray(q_start, float).reshape(7)
+        point = np.asarray(goal.point, float).reshape(3)
+        timings = {"goal": 0.0, "straight": 0.0, "routes": 0.0, "timing": 0.0}
+
+        def ms(t0: float) -> float:
+            return (time.perf_counter() - t0) * 1e3
+
+        def fail(reason: str) -> PlanResult:
+            return PlanResult.failure(q_start, ms(t_all), reason, timings=timings)
+
+        checker, _ = self._static_checker(obstacles)
+        if not checker.config_free(q_start):
+            return fail("the start configuration is outside the joint limits or touches a static obstacle")
+        if np.linalg.norm(catch_point(q_start[None])[0] - point) <= goal.tolerance:
+            return PlanResult(True, q_start[None].copy(), np.zeros(1), ms(t_all), 0, Route.ALREADY, timings)
+        t0 = time.perf_counter()
+        seed = q_start if goal.q is None else np.asarray(goal.q, float).reshape(7)
+        q_ik, err = solve_ik(seed[None], point[None], iterations=o.ik_iterations, tolerance=min(1e-4, goal.tolerance / 10))
+        q_goal = q_ik[0] if err[0] <= 0.5 * goal.tolerance else None
+        timings["goal"] = ms(t0)
+        best: tuple[TimedRoute, str] | None = None
+        floor = float("inf")
+        if q_goal is not None:
+            t0 = time.perf_counter()
+            floor = trajectory_duration(np.vstack([q_start, q_goal]))
+            timed = self.straight(q_start, q_goal, obstacles, goal.hold_s)
+            timings["straight"] = ms(t0)
+            if timed is not None:
+                best = (timed, Route.DIRECT if timed.waited == 0 else Route.WAIT_DIRECT)
+                if timed.arrival <= floor + o.enough_s:
+                    return self._result(best, t_all, timings)
+        def good_enough(timed: TimedRoute) -> bool:
+            # Soon enough: near the straight motion's own time, or (with a ball to meet) before it arrives.
+            return timed.arrival <= max(floor + o.enough_s, goal.hold_s - 0.05)
+
+        if best is not None and good_enough(best[0]):
+            return self._result(best, t_all, timings)
+        reasons = []
+        if q_goal is not None and o.via_nodes > 0:
+            t0 = time.perf_counter()
+            for timed in self._via_routes(q_start, q_goal, obstacles, goal.hold_s):
+                if best is None or timed.arrival < best[0].arrival - 1e-9:
+                    best = (timed, Route.SPACETIME_SEARCH)
+                if good_enough(best[0]):
+                    break
+            timings["via"] = ms(t0)
+            if best is not None and good_enough(best[0]):
+                return self._result(best, t_all, timings)
+        for sweep in o.route_sweeps:
+            t0 = time.perf_counter()
+            found = self.router.route(q_start, type(goal)(point, goal.tolerance, q_goal, goal.hold_s),
+                                      self.route_obstacles(q_start, obstacles, sweep))  # fmt: skip
+            timings["routes"] += ms(t0)
+            if not found.success or len(found.q) < 2:
+                reasons.append(found.reason)
+                continue
+            t0 = time.perf_counter()
+            timed = self.timed(q_start, found.q, obstacles, goal.hold_s)
+            timings["timing"] += ms(t0)
+            if timed is None:
+                reasons.append(f"the route around the obstacles swept {sweep:g} s meets them when timed")
+                continue
+            if best is None or timed.arrival < best[0].arrival - 1e-9:
+                best = (timed, Route.SPACETIME_SEARCH)
+            if good_enough(best[0]):
+                break
+        if best is None and q_goal is not None and self._occupied(q_goal, obstacles, floor, goal.hold_s):
+            return fail("the goal configuration is occupied by a moving obstacle whenever the arm could be there")
+        if best is None:
+            why = "IK missed the goal; " if q_goal is None else "the straight segment is blocked at every wait; "
+            return fail(why + "; ".join(dict.fromkeys(reasons)) if reasons else why.rstrip("; "))
+        return self._result(best, t_all, timings)
+
+    def _via_routes(self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles, hold_s: float):
+        """Timed two-segment detours through the graph nodes nearest the straight segment's midpoint (shortest
+        detour first), each checked on the sphere model against the obstacles that do not move."""
+        g = self.graph
+        mid = 0.5 * (q_start + q_goal)
+        k = min(4 * self.options.via_nodes, g.graph.n_nodes)
+        _, idx = g.q_tree.query(mid, k)
+        nodes = g.q[np.atleast_1d(idx)]
+        length = np.linalg.norm(nodes - q_start, axis=1) + np.linalg.norm(q_goal - nodes, axis=1)
+        c, v, r = _as_moving(obstacles)
+        still = np.linalg.norm(v, axis=1) <= 1e-9
+        checker = self._checker(c[still], r[still], margin=self.options.static_margin, world=self.world, exact=False)
+        tried = 0
+        for j in np.argsort(length):
+            if tried >= self.options.via_nodes:
+                return
+            via = nodes[j]
+            if not (checker.segment_free(q_start, via, 0.02) and checker.segment_free(via, q_goal, 0.02)):
+                continue
+            tried += 1
+            timed = self.timed(q_start, np.vstack([q_start, via, q_goal]), obstacles, hold_s)
+            if timed is not None:
+                yield timed
+
+    def _occupied(self, q_goal: np.ndarray, obstacles: Obstacles, earliest: float, hold_s: float) -> bool:
+        """The goal configuration is never clear (at rest) from the earliest arrival to the horizon."""
+        o = self.options.timing
+        times = np.arange(earliest, max(o.horizon, hold_s) + 1e-9, o.rest_dt)
+        c, v, r = _as_moving(obstacles)
+        moving = np.linalg.norm(v, axis=1) > 1e-9
+        clear = departures_clear(sphere_world(q_goal[None]), np.zeros(1), times,
+                                 Obstacles(c[moving], r[moving], v[moving]), o)  # fmt: skip
+        return bool(len(times)) and not clear.any()
+
+    def _result(self, best, t_all: float, timings: dict) -> PlanResult:
+        import time
+
+        timed, route = best
+        q, t = timed.trajectory(options=self.options.timing)
+        return PlanResult(True, q, t, (time.perf_counter() - t_all) * 1e3, 0, str(route), timings)
