@@ -18,6 +18,11 @@ OMPL_BUDGET ?= 0.5
 GRAPH_BUDGET ?= 0  # s per graph planning call, 0 = none (0.5 s starved 200k-node static searches)
 SEED     ?= 11
 EVAL_SEED ?= 4242  # never used while developing: the evaluation tasks are unseen
+# Blocking tasks: the first obstacle crosses the straight motion when the arm would pass there
+# (dev seeds 5 and 6 were used while developing; 4343 is unseen).
+BLOCK_TASKS ?= 40
+BLOCK_SEED ?= 4343
+BLOCK_METHODS ?= dvae,rrtconnect,dvae+oracle
 
 D ?= data
 A ?= artifacts
@@ -27,7 +32,7 @@ EXTRA_GRAPHS ?= $(A)/graph-vae.h5 $(A)/graph-ambient.h5 $(A)/graph-dvae-3.h5
 # keep every intermediate artifact (trained models are inputs that graphs record)
 .SECONDARY:
 
-all: $(A)/report/report.md $(A)/tracks.h5 $(A)/plan.h5
+all: $(A)/report/report.md $(A)/report-blocking/report.md $(A)/tracks.h5 $(A)/plan.h5
 
 venv: $(VENV)/.ready
 $(VENV)/.ready: pyproject.toml
@@ -85,6 +90,17 @@ $(A)/evaluation.h5 $(A)/report/report.md &: $(A)/graph.h5 $(EXTRA_GRAPHS) $(D)/s
 	$(DVI) evaluate --graph $(A)/graph.h5 --graphs $(A) --scenarios $(D)/scenarios-eval.h5 --methods $(METHODS) \
 		--workers $(WORKERS) --ompl-budget $(OMPL_BUDGET) --graph-budget $(GRAPH_BUDGET) --seed $(SEED) --out $(A)/evaluation.h5 \
 		--report $(A)/report --force
+
+$(D)/scenarios-blocking.h5: $(VENV)/.ready
+	$(DVI) scenarios --kind mixed --count $(BLOCK_TASKS) --seed $(BLOCK_SEED) --blocking --side-throws 0.5 \
+		--static-time-limit 3 --out $@ --force
+
+# the blocking tasks, with the easy tasks' success beside them in the report
+$(A)/evaluation-blocking.h5 $(A)/report-blocking/report.md &: $(A)/graph.h5 $(D)/scenarios-blocking.h5 $(A)/evaluation.h5
+	$(DVI) evaluate --graph $(A)/graph.h5 --scenarios $(D)/scenarios-blocking.h5 --methods $(BLOCK_METHODS) \
+		--workers $(WORKERS) --ompl-budget $(OMPL_BUDGET) --graph-budget $(GRAPH_BUDGET) --seed $(SEED) \
+		--out $(A)/evaluation-blocking.h5 --report $(A)/report-blocking --beside $(A)/evaluation.h5 \
+		--label blocking --beside-label easy --force
 
 # ---- the paper's scale: 200k samples, every method and ablation, >= 200 tasks of each kind
 paper:

@@ -37,6 +37,11 @@ def main(
     seed: int = typer.Option(0, "--seed", help="Seed of the stochastic planners (OMPL)."),
     report: Path = typer.Option(None, "--report", help="Also build the report (report.md + figures) in this folder."),
     no_gif: bool = typer.Option(False, "--no-gif", help="Skip the animated GIF of the report (it takes ~2 s)."),
+    beside: Path = typer.Option(
+        None, "--beside", help="Another dvi.evaluation/1 file whose success the report shows beside this one's."
+    ),
+    label: str = typer.Option("blocking", "--label", help="Name of these tasks in the side-by-side table."),
+    beside_label: str = typer.Option("easy", "--beside-label", help="Name of the --beside tasks in that table."),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
 ) -> None:
     """Run the unified control loop (Algorithm 1) in closed-loop simulation for every method on every task; each success is re-checked from the stored t, q and the scenario alone."""
@@ -62,6 +67,8 @@ def main(
     sc = read_scenarios(scenarios)  # refuses another schema before anything runs
     _, graph_paths = prepare(config)  # refuses unknown methods, missing graphs or models
     check_writable(out, force)
+    if beside is not None and not Path(beside).is_file():
+        raise InputError(f"--beside file not found: {beside}")
     n = len(sc) if tasks == 0 else min(tasks, len(sc))
     with progress_bar() as bar:
         ids = {}
@@ -89,5 +96,5 @@ def main(
     if report is not None:
         from dvi.evaluation.report import build_report
 
-        path = build_report(out, report, gif=not no_gif)
+        path = build_report(out, report, gif=not no_gif, beside=beside, label=label, beside_label=beside_label)
         console.print(f"wrote {path}")

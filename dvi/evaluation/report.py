@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from dvi.data.schema import MethodResult, read_evaluation, read_scenarios
+from dvi.planners.base import Route
 
 #: The paper's numbers (paper.md), by our method names.
 PAPER_SUCCESS = {
@@ -274,7 +275,64 @@ def episode_gif(sc, r: MethodResult, i: int, path: Path, frames: int = 40, size=
         client.disconnect()
 
 
-def build_report(evaluation_path, out_dir, gif: bool = True) -> Path:
+#: Plan routes tabulated, in this order.
+ROUTES = (Route.DIRECT, Route.WAIT_DIRECT, Route.SPACETIME_SEGMENT, Route.SPACETIME_SEARCH, Route.SEARCH,
+          Route.EVASION, Route.ALREADY)  # fmt: skip
+
+
+def failure_class_section(results: dict[str, MethodResult], kind: np.ndarray) -> list[str]:
+    """Markdown lines: per method and task kind, the failed episodes by `dvi.evaluation.run.FAILURE_CLASSES`."""
+    from dvi.evaluation.run import FAILURE_CLASSES
+
+    rows = []
+    for name, r in results.items():
+        classes = np.asarray(r.extra.get("failure_class", []), dtype=str)
+        if not len(classes):
+            continue
+        run = _run_mask(r)
+        for label, k in (("static", 0), ("flying", 1)):
+            m = run & (kind == k) & ~r.success
+            if not (run & (kind == k)).any():
+                continue
+            counts = Counter(classes[m])
+            rows.append([name, label, str(int(m.sum())), *[str(counts.get(c, 0)) for c in FAILURE_CLASSES],
+                         str(sum(v for c, v in counts.items() if c not in FAILURE_CLASSES))])  # fmt: skip
+    if not rows:
+        return []
+    return ["## Why episodes failed", "",
+            "Failed episodes by class (`dvi.evaluation.run.failure_class`): a hit is 'standing' when no joint "
+            "moved faster than 0.05 rad/s at the contact and 'evading' during an escape; a miss is 'goal occupied' "
+            "when the last failed planning call found the goal configuration occupied, 'no path' when no call to "
+            "the goal ever succeeded, else 'too slow'.", "",
+            _table(["method", "kind", "failed", *FAILURE_CLASSES, "other"], rows), ""]  # fmt: skip
+
+
+def beside_section(results: dict[str, MethodResult], kind: np.ndarray, other_path, label: str,
+                   other_label: str) -> list[str]:  # fmt: skip
+    """Markdown lines: success per method on these tasks and on another evaluation's, side by side."""
+    other_attrs, other = read_evaluation(other_path, with_episodes=False)
+    other_kind = np.asarray(read_scenarios(str(other_attrs["scenarios"])).kind)
+    rows = []
+    for name, r in results.items():
+        cells = [name]
+        for res, knd in ((r, kind), (other.get(name), other_kind)):
+            for k in (0, 1):
+                if res is None:
+                    cells.append("-")
+                    continue
+                rate, n = _rate(res, knd == k)
+                coll = int((res.collided & _run_mask(res) & (knd == k)).sum())
+                cells.append(f"{_pct(rate)} (n={n}, {coll} hit)" if n else "-")
+        rows.append(cells)
+    return [f"## {label.capitalize()} and {other_label} tasks side by side", "",
+            f"This evaluation ({label}) and `{other_path}` ({other_label}); success, task count and episodes with a "
+            "robot-obstacle contact.", "",
+            _table(["method", f"static ({label})", f"flying ({label})", f"static ({other_label})",
+                    f"flying ({other_label})"], rows), ""]  # fmt: skip
+
+
+def build_report(evaluation_path, out_dir, gif: bool = True, beside=None, label: str = "these",
+                 beside_label: str = "other") -> Path:  # fmt: skip
     """Write report.md and its figures into out_dir; returns the report's path."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -290,6 +348,8 @@ def build_report(evaluation_path, out_dir, gif: bool = True) -> Path:
                      f"lambda_obj = {ctl.get('lambda_obj')} m; planning time is real wall time "
                      f"(workers: {cfg.get('workers', 1)}).")  # fmt: skip
     lines.append("")
+    if beside is not None:
+        lines += beside_section(results, kind, beside, label, beside_label)
 
     # Success per method.
     success_figure(results, kind, out_dir / "success.png")
@@ -327,18 +387,17 @@ def build_report(evaluation_path, out_dir, gif: bool = True) -> Path:
         ok = np.asarray(r.extra.get("plan_success", np.zeros(len(route), bool)), dtype=bool)[: len(route)]
         if not len(route):
             continue
-        counts = [int(np.sum(ok & (route == how))) for how in ("direct segment", "space-time segment", "search")]
-        other = int(np.sum(ok)) - sum(counts)  # e.g. "already at the goal"
+        counts = [int(np.sum(ok & (route == str(how)))) for how in ROUTES]
+        other = int(np.sum(ok)) - sum(counts)
         rows.append([name, str(len(route)), *map(str, counts), str(other), str(int(np.sum(~ok)))])
     if rows:
         lines += ["## How the plans were found", "",
-                  "Successful planning calls answered by the trivial straight joint-space segment (IK + one "
-                  "checked segment, tried before any search), by the loop's own space-time segment (a straight "
-                  "segment that the obstacles frozen at the plan's start block but that stays clear of them where "
-                  "they will be when the arm passes; no planner is called) and by the planner's own search (the "
-                  "latent graph's A*, or OMPL); 'other' is mostly 'already at the goal'.", "",
-                  _table(["method", "calls", "direct segment", "space-time segment", "search", "other", "failed"],
-                         rows), ""]  # fmt: skip
+                  "Successful planning calls by what answered them (`dvi.planners.base.Route`): the straight "
+                  "joint-space segment free as it is; the straight segment after a wait for the moving obstacles "
+                  "to pass; the control loop's own timed straight segment (OMPL methods); a graph route timed "
+                  "among the moving obstacles (space-time search); the planner's own search among the obstacles "
+                  "as handed over (OMPL, frozen and swept); an escape from an approaching obstacle (evasion).", "",
+                  _table(["method", "calls", *[str(r) for r in ROUTES], "other", "failed"], rows), ""]  # fmt: skip
 
     # Dimension ablation.
     points = []
@@ -412,9 +471,12 @@ def build_report(evaluation_path, out_dir, gif: bool = True) -> Path:
     lines += ["## Independent re-check", "", "Every success of the loop's judge re-checked from the stored t, q and "
               "the scenario alone (`dvi.evaluation.recheck`); only confirmed ones count as successes.", "",
               _table(["method", "successes (judge)", "confirmed by re-check", "recorded successes"], rows), ""]  # fmt: skip
+    lines += failure_class_section(results, kind)
     lines += ["## Failure reasons", ""]
     for name, r in results.items():
         reasons = np.asarray(r.extra.get("failure_reason", []), dtype=str)
+        if len(reasons) != len(r.success):
+            continue
         run = _run_mask(r)
         fails = Counter(re.sub(r"[-\d.]+", "#", s) for s in reasons[run & ~r.success])
         if fails:

@@ -90,6 +90,7 @@ class EpisodeRecord:
     judge_success: bool = False
     plan_route: list[str] = field(default_factory=list)
     failure_class: str = ""
+    plan_goal: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (R, 3) m, what each call aimed at
 
 
 FAILURE_CLASSES = ("too slow", "no path", "goal occupied", "hit while moving", "hit while standing",
@@ -184,6 +185,7 @@ def run_one(scenarios_path: str, task: int, spec: MethodSpec, graphs: dict[str, 
             time.perf_counter() - w0, False, verdict.success, [c.route for c in calls],
             "" if success else (failure_class(verdict, ep.t, ep.q, calls) if ok or not verdict.success
                                 else "re-check refused"),
+            np.array([c.goal for c in calls], float).reshape(-1, 3),
         )  # fmt: skip
     except Exception as exc:  # an episode that crashes is a failure with its reason, never dropped
         reason = f"crashed: {type(exc).__name__}: {exc}".replace("\n", " ")[:300]
@@ -223,7 +225,7 @@ def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> M
     rc_reason = np.array(["not run"] * s, dtype=object)
     wall = np.full(s, np.nan)
     sim = np.full(s, np.nan)
-    plan_ms, plan_ep, plan_t, plan_reason, plan_ok, plan_route = [], [], [], [], [], []
+    plan_ms, plan_ep, plan_t, plan_reason, plan_ok, plan_route, plan_goal = [], [], [], [], [], [], []
     episodes = {}
     for i, r in sorted(by_task.items()):
         success[i], collided[i], catch_time[i], min_clear[i], closest[i] = (
@@ -238,6 +240,7 @@ def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> M
         plan_t.append(r.plan_t)
         plan_reason.extend(r.plan_reason)
         plan_route.extend(r.plan_route)
+        plan_goal.append(r.plan_goal.reshape(-1, 3))
         plan_ok.append(r.plan_success)
         episodes[i] = (r.t, r.q)
     cat = lambda xs, dt: np.concatenate(xs).astype(dt) if xs else np.zeros(0, dt)  # noqa: E731
@@ -249,6 +252,7 @@ def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> M
             "recheck_reason": rc_reason.astype(str), "episode_wall_s": wall, "episode_sim_s": sim,
             "plan_t": cat(plan_t, float), "plan_reason": np.array(plan_reason, dtype=str),
             "plan_success": cat(plan_ok, bool), "plan_route": np.array(plan_route, dtype=str),
+            "plan_goal": np.vstack(plan_goal).reshape(-1, 3) if plan_goal else np.zeros((0, 3)),
         },
     )  # fmt: skip
 

@@ -252,3 +252,21 @@ def test_loops_own_checks_refuse_self_collision():
     to_goal = c.motion._ruckig.to_state(Q_READY, np.zeros(7), np.zeros(7), Q_GOAL, np.zeros(7), None)
     to_folded = c.motion._ruckig.to_state(Q_READY, np.zeros(7), np.zeros(7), folded, np.zeros(7), None)
     assert c.blend_free(to_goal, 0.0) and not c.blend_free(to_folded, 0.0)
+
+
+def test_graph_planner_gets_past_an_obstacle_crossing_the_straight_path():
+    from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
+    from dvi.planners.spacetime import SpaceTimeGraphPlanner
+    from tests.graph.fixtures import graph_q
+    from tests.planners.test_spacetime import Q_GOAL as Q_FAR
+    from tests.planners.test_spacetime import _crossing
+
+    obs = _crossing()
+    sc = static_task(obstacles=[(obs.centres[0], obs.velocities[0], float(obs.radii[0]))],
+                     target=catch_point(Q_FAR[None])[0])  # fmt: skip
+    planner = SpaceTimeGraphPlanner(LatentGraphPlanner(graph_q(), LatentGraphOptions(margin=0.0)))
+    # (going straight at once runs into it: tests/planners/test_spacetime.py)
+    ep = run_episode(sc, 0, planner)
+    v = judge(sc, 0, ep.t, ep.q)
+    assert v.success and not v.collided and v.min_clearance > 0.005
+    assert {c.route for c in ep.calls if c.success} & {"wait, then straight", "space-time search"}

@@ -127,3 +127,32 @@ def test_bad_configs_are_refused(kw, message):
 def test_an_impossible_difficulty_fails_clearly():
     with pytest.raises(InputError, match="could not generate a solvable flying task in 3 tries"):
         generate(ScenarioConfig(kind="flying", count=1, flight_time=(0.05, 0.06), max_tries=3))
+
+
+def test_blocking_tasks_block_the_straight_motion_and_stay_feasible():
+    from dvi.tracking.scenarios import START_CLEAR_S, robot_clearance
+
+    cfg = ScenarioConfig(kind="mixed", count=6, seed=3, blocking=True, static_time_limit=3.0, side_fraction=0.5)
+    sc, witnesses = generate_with_witnesses(cfg)
+    assert np.allclose(sc.time_limit[sc.kind == 0], 3.0)
+    for i, w in enumerate(witnesses):
+        used = ~np.isnan(sc.obstacle_radius[i])
+        p0, v, r = sc.obstacle_p0[i][used], sc.obstacle_v[i][used], sc.obstacle_radius[i][used]
+        assert np.linalg.norm(v[0]) > 0  # the blocking obstacle moves across the way
+        times = np.arange(0.0, float(sc.time_limit[i]), 0.01)
+        q = w.at(times)
+        # the obstacle-blind straight motion (the witness) runs into obstacle 0 ...
+        assert robot_clearance(q, times, p0[:1], v[:1], r[:1], 0.0) < 0
+        # ... which leaves the start configuration alone until the arm can move, and the goal at the catch
+        depart = float(w.t[1])
+        still = times <= depart + START_CLEAR_S
+        assert robot_clearance(np.repeat(w.q[:1], still.sum(), 0), times[still], p0, v, r, 0.02) >= 0.02
+        assert w.arrival() <= w.t_catch + 1e-9 <= float(sc.time_limit[i]) + 1e-9
+        assert check_witness(sc, i, w, obstacles=False) == []
+    azimuth = np.degrees(np.abs(np.arctan2(sc.ball_p0[sc.kind == 1, 1], sc.ball_p0[sc.kind == 1, 0])))
+    assert len(azimuth) == 3
+
+
+def test_blocking_needs_an_obstacle():
+    with pytest.raises(InputError, match="--blocking needs at least one obstacle per task"):
+        ScenarioConfig(blocking=True, obstacles=(0, 0))

@@ -1,0 +1,94 @@
+"""Space-time timing of routes among moving spheres, and the graph planner built on it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dvi.planners.base import Goal, Obstacles, Route
+from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
+from dvi.planners.spacetime import SpaceTimeGraphPlanner, SpaceTimeOptions, departures_clear, motion_clear, time_route
+from dvi.planners.timing import straight_samples, trajectory_duration
+from dvi.world.fast import sphere_world
+from dvi.world.kinematics import catch_point
+from dvi.world.limits import Q_READY
+
+#: A long straight move (0.7 s), so the hand sweeps well away from where it starts.
+Q_GOAL = Q_READY + np.array([1.2, 0.3, 0.0, 0.4, 0.0, -0.2, 0.0])
+from tests.graph.fixtures import graph_q
+
+OPTS = SpaceTimeOptions()
+
+
+def _crossing(delay: float = 0.0, speed: float = 1.5):
+    """An obstacle that sweeps fast across the middle of the straight move Q_READY -> Q_GOAL while the arm
+    would pass there (delay s later), far from the start and the goal configurations at every instant."""
+    u, q = straight_samples(Q_READY, Q_GOAL)
+    mid = len(u) // 2
+    centre = sphere_world(q[mid][None])[0]
+    rng = np.random.default_rng(7)
+    ends = ((sphere_world(Q_READY[None]), np.arange(0.0, 1.2, 0.01)), (sphere_world(Q_GOAL[None]), np.arange(0.3, 2.0, 0.01)))
+    moved = np.flatnonzero(np.minimum(np.linalg.norm(centre - ends[0][0][0], axis=1),
+                                      np.linalg.norm(centre - ends[1][0][0], axis=1)) > 0.12)  # fmt: skip
+    for _ in range(400):
+        s = int(rng.choice(moved))
+        d = rng.normal(size=3)
+        v = d / np.linalg.norm(d) * speed
+        obs = Obstacles((centre[s] - (u[mid] + delay) * v)[None], np.array([0.04]), v[None])
+        if all(departures_clear(w, np.zeros(1), times, obs, OPTS).all() for w, times in ends):
+            return obs
+    raise AssertionError("no crossing obstacle found")  # pragma: no cover
+
+
+def test_no_obstacles_takes_the_rest_to_rest_time():
+    timed = time_route(np.vstack([Q_READY, Q_GOAL]), Obstacles.none())
+    assert timed.waited == 0.0
+    assert timed.arrival == pytest.approx(trajectory_duration(np.vstack([Q_READY, Q_GOAL])))
+    q, t = timed.trajectory()
+    assert np.allclose(q[0], Q_READY) and np.allclose(q[-1], Q_GOAL) and np.all(np.diff(t) > 0)
+
+
+def test_an_obstacle_crossing_the_path_is_waited_for():
+    obs = _crossing()
+    route = np.vstack([Q_READY, Q_GOAL])
+    u, q = straight_samples(Q_READY, Q_GOAL)
+    assert not departures_clear(sphere_world(q), u, np.zeros(1), obs, OPTS)[0]  # going at once hits it
+    timed = time_route(route, obs)
+    assert timed is not None and timed.waited > 0
+    qs, ts = timed.trajectory()
+    assert motion_clear(ts, qs, obs, OPTS)
+    assert timed.arrival == pytest.approx(timed.depart[0] + u[-1])
+
+
+def test_hold_until_keeps_the_goal_clear():
+    # An obstacle that passes through the goal configuration about 1 s from now.
+    centre = sphere_world(Q_GOAL[None])[0, 55]
+    v = np.array([0.0, 0.0, -0.3])
+    obs = Obstacles((centre - 1.0 * v)[None], np.array([0.04]), v[None])
+    route = np.vstack([Q_READY, Q_GOAL])
+    quick = time_route(route, obs, hold_until=0.0)
+    assert quick is not None
+    held = time_route(route, obs, hold_until=2.0)
+    assert held is not None and held.arrival >= quick.arrival
+    qs, ts = held.trajectory(final_hold=True)
+    assert ts[-1] == pytest.approx(2.0) and motion_clear(ts, qs, obs, OPTS)
+
+
+@pytest.fixture(scope="module")
+def planner():
+    return SpaceTimeGraphPlanner(LatentGraphPlanner(graph_q(), LatentGraphOptions(margin=0.0)))
+
+
+def test_planner_goes_straight_when_nothing_is_in_the_way(planner):
+    goal = Goal(catch_point(Q_GOAL[None])[0], 0.01, Q_GOAL)
+    result = planner.plan(Q_READY, goal, Obstacles.none())
+    assert result.success and result.reason == Route.DIRECT
+    assert np.linalg.norm(catch_point(result.q[-1:])[0] - goal.point) <= goal.tolerance
+
+
+def test_planner_waits_for_a_crossing_obstacle_and_stays_clear(planner):
+    obs = _crossing()
+    goal = Goal(catch_point(Q_GOAL[None])[0], 0.01, Q_GOAL)
+    result = planner.plan(Q_READY, goal, obs)
+    assert result.success and result.reason in (Route.WAIT_DIRECT, Route.SPACETIME_SEARCH)
+    assert motion_clear(result.t, result.q, obs, OPTS)
