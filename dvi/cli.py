@@ -27,6 +27,7 @@ STAGES = {
     "plan": "plan",
     "evaluate": "evaluate",
     "inspect": "inspect",
+    "show": "show",
 }
 
 
@@ -46,7 +47,7 @@ def _version(value: bool) -> None:
 def _root(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
 ) -> None:
-    """dvi: collect, train, embed, build-graph, scenarios, track, plan, evaluate, inspect."""
+    """dvi: collect, train, embed, build-graph, scenarios, track, plan, evaluate, inspect, show."""
 
 
 _register()
