@@ -36,7 +36,7 @@ def main(
     lambda_obj: float = typer.Option(0.03, "--lambda-obj", help="Interception-point move that triggers a replan, m."),
     seed: int = typer.Option(0, "--seed", help="Seed of the stochastic planners (OMPL)."),
     report: Path = typer.Option(None, "--report", help="Also build the report (report.md + figures) in this folder."),
-    no_gif: bool = typer.Option(False, "--no-gif", help="Skip the animated GIF of the report (it takes ~2 s)."),
+    no_gif: bool = typer.Option(False, "--no-gif", help="Skip the animated GIFs of the report (a success and a failure; ~10 s)."),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
 ) -> None:
     """Run the unified control loop (Algorithm 1) in closed-loop simulation for every method on every task; each success is re-checked from the stored t, q and the scenario alone."""

@@ -8,8 +8,9 @@ and graph files it names) and writes:
 - the embedding-dimension ablation (`dvae-<D>`, `dvae`, `ambient` = R^18),
 - the estimator ablation (`<method>+ols|poly|bspline|oracle` beside `+ekf`),
 - the latent embedding (copied from `<artifacts>/figures/embedding.png`, else plotted),
-- one interception in 3-D (catch-point path, ball, obstacles, replan points),
-- an animated GIF of that episode rendered with pybullet's TinyRenderer,
+- success against task difficulty (throw speed, obstacle speed, number of obstacles),
+- one interception in 3-D (the arm at the catch and at each planning call, ball, obstacles),
+- the timeline and an animated GIF (`dvi show`'s renderer) of that episode and of a failure of `dvae`,
 - the independent re-check agreement and the failure reasons.
 """
 
@@ -189,89 +190,76 @@ def _pick_episode(results: dict[str, MethodResult], kind: np.ndarray) -> tuple[s
 
 
 def interception_figure(sc, name: str, r: MethodResult, i: int, path: Path) -> None:
+    """3-D view of episode i: the arm at the catch (or the closest approach) and, faded, at each planning
+    call; the catch point's path, the ball's true path (or the target) and the obstacles with their paths."""
     from dvi.control.truth import obstacle_tracks, target_positions
+    from dvi.evaluation.episode import episode_from_result
+    from dvi.evaluation.render import arm_points, default_still_time, interest_points
     from dvi.world.kinematics import catch_point
 
     plt = _plt()
-    t, q = r.episodes[i]
+    ep = episode_from_result(sc, name, r, i)
+    t, q = ep.t, ep.q
     ee = catch_point(q)
-    fig = plt.figure(figsize=(6, 5))
+    pts = interest_points(ep)
+    lo, hi = pts.min(axis=0) - 0.05, pts.max(axis=0) + 0.05
+    inside = lambda p: np.where(((p >= lo) & (p <= hi)).all(axis=1)[:, None], p, np.nan)  # noqa: E731
+    fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
+    t_key = default_still_time(ep)
+    calls = ep.calls
+    timed = np.isfinite(calls.t)
+    for n, tk in enumerate(calls.t[timed]):  # the arm at each planning call, faded
+        arm = arm_points(ep.q_at(np.array([tk])))[0]
+        ax.plot(*arm.T, "-", color="0.45", lw=2, alpha=0.22, label="arm at a planning call" if n == 0 else None)
+    arm = arm_points(ep.q_at(np.array([t_key])))[0]
+    key = "arm at the catch" if ep.success else "arm at the closest approach"
+    ax.plot(*arm.T, "o-", color="0.15", lw=4, ms=4, label=f"{key} ({t_key:.2f} s)")
     ax.plot(*ee.T, "b-", lw=2, label="catch point")
     if int(sc.kind[i]) == 1:
-        tb = np.linspace(0, float(sc.time_limit[i]), 200)
+        tb = np.linspace(0, float(sc.time_limit[i]), 300)
         ball = target_positions(sc, i, tb)
-        ax.plot(*ball.T, "g--", lw=1, label="ball (truth)")
+        ax.plot(*inside(ball).T, "--", color="goldenrod", lw=1.2, label="ball (truth)")
+        ax.scatter(*target_positions(sc, i, np.array([t_key]))[0], color="gold", edgecolors="k", s=60,
+                   depthshade=False)  # fmt: skip
     else:
         ax.scatter(*sc.target[i], c="g", s=40, label="target")
-    centres, radii = obstacle_tracks(sc, i, np.array([0.0, t[-1]]))
+    centres, radii = obstacle_tracks(sc, i, np.array([0.0, t_key, t[-1]]))
     u, v = np.mgrid[0 : 2 * np.pi : 16j, 0 : np.pi : 8j]
     for m, rad in enumerate(radii):
-        c = centres[-1, m]
+        c = centres[1, m]
         ax.plot_wireframe(c[0] + rad * np.cos(u) * np.sin(v), c[1] + rad * np.sin(u) * np.sin(v),
                           c[2] + rad * np.cos(v), color="r", lw=0.4)  # fmt: skip
-        ax.plot(*centres[:, m].T, "r:", lw=1)
-    sel = r.plan_episode == i
-    pt = np.asarray(r.extra.get("plan_t", np.zeros(len(r.plan_ms))))[sel]
-    if len(pt):
-        k = np.clip(np.round(pt / (t[1] - t[0]) if len(t) > 1 else 0).astype(int), 0, len(t) - 1)
-        ax.scatter(*ee[k].T, c="k", s=12, label=f"replans ({len(k)})")
+        ax.plot(*centres[[0, 2], m].T, "r:", lw=1.2)
+    if timed.any():
+        cp = catch_point(ep.q_at(calls.t[timed]))
+        ax.scatter(*cp.T, c="k", s=12, depthshade=False, label=f"planning calls ({int(timed.sum())})")
     ax.scatter(*ee[-1], c="b", marker="*", s=80, label="end")
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(max(0.0, lo[2]), hi[2])
+    ax.set_box_aspect(np.maximum(hi - np.array([lo[0], lo[1], max(0.0, lo[2])]), 1e-3))
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
-    ax.set_title(f"{name}, task {i}: {'caught' if r.success[i] else 'missed'} at t={t[-1]:.2f} s")
+    ax.set_title(f"{name}, task {i}: {ep.outcome()}", fontsize=10)
     ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def episode_gif(sc, r: MethodResult, i: int, path: Path, frames: int = 40, size=(320, 240)) -> None:
-    """Render episode i with pybullet's TinyRenderer (~40 ms a frame) and save an animated GIF."""
-    from PIL import Image
+def episode_gif(sc, r: MethodResult, i: int, path: Path, frames: int = 40, size=(640, 480), name: str = "") -> None:
+    """Render episode i with `dvi show`'s renderer (`dvi.evaluation.render`) and save an animated GIF."""
+    from dvi.evaluation.episode import episode_from_result
+    from dvi.evaluation.render import RenderOptions, render_frames, write_frames
 
-    from dvi.control.truth import obstacle_tracks, target_positions
-    from dvi.world._quiet import quiet_stdout
-
-    with quiet_stdout():
-        import pybullet
-        import pybullet_data
-        from pybullet_utils.bullet_client import BulletClient
-
-        client = BulletClient(connection_mode=pybullet.DIRECT)
-    try:
-        client.setAdditionalSearchPath(pybullet_data.getDataPath())
-        client.loadURDF("plane.urdf", [0, 0, 0])
-        robot = client.loadURDF("franka_panda/panda.urdf", useFixedBase=True)
-        t, q = r.episodes[i]
-        ks = np.unique(np.linspace(0, len(t) - 1, frames).round().astype(int))
-        ball = target_positions(sc, i, t[ks])
-        centres, radii = obstacle_tracks(sc, i, t[ks])
-
-        def sphere(radius, rgba):
-            vis = client.createVisualShape(pybullet.GEOM_SPHERE, radius=float(radius), rgbaColor=rgba)
-            return client.createMultiBody(baseMass=0, baseVisualShapeIndex=vis, basePosition=[0, 0, -5])
-
-        ball_id = sphere(sc.ball_radius, [0.1, 0.8, 0.1, 1])
-        obs_ids = [sphere(rad, [0.9, 0.2, 0.2, 0.6]) for rad in radii]
-        view = client.computeViewMatrix([2.0, -1.4, 1.3], [0.3, 0.0, 0.5], [0, 0, 1])
-        proj = client.computeProjectionMatrixFOV(55, size[0] / size[1], 0.05, 10.0)
-        images = []
-        for n, k in enumerate(ks):
-            for j in range(7):
-                client.resetJointState(robot, j, float(q[k, j]))
-            for j in (9, 10):
-                client.resetJointState(robot, j, 0.04)
-            client.resetBasePositionAndOrientation(ball_id, ball[n].tolist(), [0, 0, 0, 1])
-            for m, oid in enumerate(obs_ids):
-                client.resetBasePositionAndOrientation(oid, centres[n, m].tolist(), [0, 0, 0, 1])
-            img = client.getCameraImage(size[0], size[1], view, proj, renderer=pybullet.ER_TINY_RENDERER)[2]
-            images.append(Image.fromarray(np.asarray(img, dtype=np.uint8).reshape(size[1], size[0], 4)[:, :, :3]))
-        duration = max(20, int(1000 * (t[-1] / max(len(ks) - 1, 1))))
-        images[0].save(path, save_all=True, append_images=images[1:], duration=duration, loop=0)
-    finally:
-        client.disconnect()
+    ep = episode_from_result(sc, name or str(r.attrs.get("planner", "method")), r, i)
+    speed = 0.5  # half real time: the throws last under a second
+    times = np.linspace(0.0, ep.duration, max(2, frames))
+    fps = (len(times) - 1) / max(ep.duration / speed, 1e-3)
+    opts = RenderOptions(width=int(size[0]), height=int(size[1]), fps=min(max(fps, 1.0), 50.0), speed=speed)
+    write_frames(render_frames(ep, opts, times=times), path, ".gif", opts.fps, opts.hold_s)
 
 
 def build_report(evaluation_path, out_dir, gif: bool = True) -> Path:
@@ -302,6 +290,12 @@ def build_report(evaluation_path, out_dir, gif: bool = True) -> Path:
         rows.append([name, f"{_pct(s_rate)} (n={s_n})", paper[0], f"{_pct(f_rate)} (n={f_n})", paper[1]])
     lines += ["## Success ratio per method", "", _table(["method", "static (ours)", "static (paper)",
               "flying (ours)", "flying (paper)"], rows), "", "![success](success.png)", ""]  # fmt: skip
+    from dvi.evaluation.difficulty import difficulty_figure
+
+    difficulty_figure(results, sc, out_dir / "difficulty.png")
+    lines += ["## Success against task difficulty", "", "Success ratio per bin of throw speed, fastest obstacle "
+              "speed and number of obstacles (n = tasks in the bin), one line per method.", "",
+              "![difficulty](difficulty.png)", ""]  # fmt: skip
 
     # Planning time.
     timing_figure(results, out_dir / "planning_time.png")
@@ -394,12 +388,24 @@ def build_report(evaluation_path, out_dir, gif: bool = True) -> Path:
         lines += [f"Method `{name}`, task {i} ({'flying' if kind[i] == 1 else 'static'}): "
                   f"{'success' if results[name].success[i] else 'failure'}, {results[name].replans[i]} planning calls.",
                   "", "![interception](interception.png)", ""]  # fmt: skip
-        if gif:
-            try:
-                episode_gif(sc, results[name], i, out_dir / "episode.gif")
-                lines += ["![episode](episode.gif)", ""]
-            except Exception as exc:  # the report stands without its animation
-                lines += [f"(GIF not rendered: {type(exc).__name__}: {exc})", ""]
+        from dvi.evaluation.episode import episode_from_result, pick_failure
+        from dvi.evaluation.timeline import timeline_figure
+
+        shown = [(name, i, "")]
+        fail = pick_failure(results["dvae"], kind) if "dvae" in results else None
+        shown += [("dvae", fail, "-failure")] if fail is not None else []
+        for gname, gi, tag in shown:
+            ep = episode_from_result(sc, gname, results[gname], gi)
+            timeline_figure(ep, out_dir / f"timeline{tag}.png")
+            lines += [f"`{gname}`, task {gi} ({'flying' if ep.flying else 'static'}): {ep.outcome()} "
+                      f"(`dvi show -e {evaluation_path} -m {gname} -t {gi}`).", "",
+                      f"![timeline](timeline{tag}.png)", ""]  # fmt: skip
+            if gif:
+                try:
+                    episode_gif(sc, results[gname], gi, out_dir / f"episode{tag}.gif", name=gname)
+                    lines += [f"![episode](episode{tag}.gif)", ""]
+                except Exception as exc:  # the report stands without its animation
+                    lines += [f"(GIF not rendered: {type(exc).__name__}: {exc})", ""]
     else:
         lines += ["(no episode recorded)", ""]
 
