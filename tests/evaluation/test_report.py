@@ -7,7 +7,7 @@ import pytest
 
 from dvi.data.schema import read_evaluation, write_scenarios
 from dvi.evaluation.recheck import recheck
-from dvi.evaluation.report import build_report
+from dvi.evaluation.report import ROUTES, build_report
 from dvi.evaluation.run import EvaluateConfig, evaluate
 from dvi.data.schema import write_evaluation
 
@@ -45,12 +45,12 @@ def test_report_built_from_tiny_evaluation(tiny):
     path = build_report(d / "ev.h5", d / "report", gif=True)
     text = path.read_text()
     for heading in ("Success ratio per method", "Planning time", "Embedding dimension ablation",
-                    "Estimator ablation", "Independent re-check"):
+                    "Estimator ablation", "Independent re-check", "Why episodes failed"):
         assert heading in text
     assert "98.6%" in text  # the paper's EKF number beside ours
     # Every planning call is counted once in "How the plans were found": the columns add up to the calls.
     _, res = read_evaluation(d / "ev.h5")
-    header = "| method | calls | direct segment | space-time segment | search | other | failed |"
+    header = "| method | calls | " + " | ".join(str(r) for r in ROUTES) + " | other | failed |"
     rows = text.split(header)[1].split("\n\n")[0].strip().splitlines()[1:]
     assert len(rows) == len(res)
     for row in rows:
