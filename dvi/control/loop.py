@@ -533,12 +533,14 @@ class Controller:
             return t_start + arrival + o.arrival_margin_s <= c.time
 
         late = None  # (lateness s, index, plan, route) of the least late plan found
-        for j in order[: o.screen_max]:
+        for j in ranked[: o.screen_max]:
             c = good[j]
             timed = self.planner.straight(q_start, c.q, obstacles, hold_s=c.time - t_start)
             if timed is not None:
                 route = Route.DIRECT if timed.waited == 0 else Route.WAIT_DIRECT
-                if in_time(c, timed.arrival):
+                # In the ranking's order (late ones least late first), as the loop does for every planner: a
+                # straight segment that is clear at once is taken; one that must wait only if still in time.
+                if timed.waited == 0 or in_time(c, timed.arrival):
                     return take(j, timed.trajectory(), route)
                 lateness = t_start + timed.arrival - c.time
                 if late is None or lateness < late[0]:
