@@ -390,6 +390,16 @@ class Controller:
             return False
         return self.first_contact(t0 + bt, qs, horizon=self.o.block_horizon_s) is None
 
+    def early_free(self, path: SampledPath, shift: float) -> bool:
+        """A timed path run `shift` s (< 0) earlier than planned stays `plan_margin` clear of the obstacles
+        where they will be, up to its end (the goal then held until the interception time)."""
+        ts, qs = path.remaining(self.t - shift, self.o.block_resolution)
+        ts = ts + shift
+        if self.flying and math.isfinite(self.goal_time) and self.goal_time > ts[-1]:
+            hold = np.arange(ts[-1] + 0.02, self.goal_time + 1e-9, 0.02)
+            ts, qs = np.concatenate([ts, hold]), np.vstack([qs, np.repeat(qs[-1:], len(hold), axis=0)])
+        return self.first_contact(ts, qs, margin=self.o.plan_margin) is None
+
     def timed_segment(self, q_start: np.ndarray, t_start: float, q_goal: np.ndarray,
                       hold_until: float) -> tuple[np.ndarray, np.ndarray] | None:  # fmt: skip
         """The straight segment q_start -> q_goal timed from rest at t_start, as (q (K, 7), t (K,) s from
@@ -451,7 +461,9 @@ class Controller:
             q, t = np.asarray(result.q, float).reshape(-1, 7), np.asarray(result.t, float).reshape(-1)
             keep = np.concatenate([[True], np.diff(t) > 1e-9])  # tolerate repeated time stamps
             path = SampledPath(q[keep], t[keep], t_start, timed=self.spacetime or route == Route.SPACETIME_SEGMENT)
-            if self.motion.follow(path, self.arm, self.t, self.blend_free if (o.check_blends and len(self.obs_r)) else None):
+            checks = o.check_blends and len(self.obs_r)
+            if self.motion.follow(path, self.arm, self.t, self.blend_free if checks else None,
+                                  self.early_free if checks else (lambda p, s: True)):  # fmt: skip
                 arrival = path.end
                 self.have_plan = True
             else:

@@ -299,11 +299,13 @@ class Motion:
             return self.blend.final()
         return self.hold
 
-    def follow(self, path: SampledPath, arm: Arm, t: float, blend_free=None) -> bool:
+    def follow(self, path: SampledPath, arm: Arm, t: float, blend_free=None, early_free=None) -> bool:
         """Switch to `path` at time t, blending from the arm's state when it is not already on it.
 
         `blend_free(trajectory, t) -> bool` vets each candidate blend (a ruckig trajectory from t), quickest
-        first; when every blend is refused the motion is left as it was and False is returned.
+        first; when every blend is refused the motion is left as it was and False is returned. A timed path
+        is run earlier than planned (the arm's momentum skips its slow start) only where
+        `early_free(path, shift) -> bool` finds the path, moved by shift < 0 s, still clear.
         """
         at_rest = np.abs(arm.v).max() < 1e-9 and np.abs(arm.a).max() < 1e-9
         if at_rest and np.abs(path.at(path.t0) - arm.q).max() < 1e-6:
@@ -326,17 +328,27 @@ class Motion:
         joins = joins[joins <= max(first_end, t + BLEND_HORIZONS[0]) + 1e-9]
         options = []
         for tau in joins:
-            # A timed path was planned against where the obstacles will be: join it on time where ruckig can
-            # (a blend of exactly tau - t s), so it runs as planned; never earlier than planned.
-            least = (tau - t) if path.timed and tau > t else None
-            traj = self._ruckig.to_state(arm.q, arm.v, arm.a, path.at(tau), path.velocity(tau), least)
-            if traj is None and least is not None:
-                traj = self._ruckig.to_state(arm.q, arm.v, arm.a, path.at(tau), path.velocity(tau), None)
+            traj = self._ruckig.to_state(arm.q, arm.v, arm.a, path.at(tau), path.velocity(tau), None)
             if traj is not None:
-                shift = t + traj.duration - tau  # how much later than planned
-                if path.timed and shift < -1e-9:
-                    continue
-                options.append((max(shift, 0.0) if path.timed else shift, float(tau), traj))
+                options.append((t + traj.duration - tau, float(tau), traj))  # shift: how much later than planned
+            if path.timed and tau > t:
+                # Planned against where the obstacles will be: also a blend of exactly tau - t s, which joins
+                # the path on time, so it runs as planned.
+                traj = self._ruckig.to_state(arm.q, arm.v, arm.a, path.at(tau), path.velocity(tau), tau - t)
+                if traj is not None:
+                    options.append((max(t + traj.duration - tau, 0.0), float(tau), traj))
+        if path.timed:
+            early_ok: dict[float, bool] = {}
+
+            def allowed(shift: float) -> bool:
+                if shift >= -1e-9:
+                    return True
+                key = round(shift, 4)
+                if key not in early_ok:
+                    early_ok[key] = early_free is not None and bool(early_free(path, shift))
+                return early_ok[key]
+
+            options = [opt for opt in sorted(options, key=lambda o: (o[0], o[1])) if allowed(opt[0])]
         options.sort(key=lambda o: (o[0], o[1]))
         if not options:  # ruckig refused; the limit filter alone takes the arm onto the path
             self.path, self.blend = path, None

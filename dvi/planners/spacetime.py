@@ -300,7 +300,73 @@ class SpaceTimePlannerOptions:
     via_nodes: int = 8
 
 
-class SpaceTimeGraphPlanner:
+class SpaceTimeBase:
+    """What every space-time planner shares: the obstacles that do not move are checked on the meshes
+    (`static_margin`), the moving ones in time (`time_route`); `straight()` is the loop's candidate screen."""
+
+    spacetime = True
+
+    def __init__(self, timing: SpaceTimeOptions, static_margin: float, world) -> None:
+        from dvi.world.checker import CollisionChecker
+
+        self._timing = timing
+        self._static_margin = float(static_margin)
+        self.world = world
+        self._checker = CollisionChecker
+
+    def _static_checker(self, obstacles: Obstacles):
+        c, v, r = _as_moving(obstacles)
+        still = np.linalg.norm(v, axis=1) <= 1e-9
+        return self._checker(c[still], r[still], margin=self._static_margin, world=self.world), ~still
+
+    def timed(self, q_start: np.ndarray, route: np.ndarray, obstacles: Obstacles, hold_s: float):
+        """The sooner of `time_route` (rest at every waypoint, waits anywhere) and, for routes with corners,
+        the corner-blended jerk-limited trajectory with a wait at the start (`time_samples`), for a route
+        already checked against the static obstacles; among the moving ones. None if neither keeps clear."""
+        from dvi.planners.timing import blend_waypoints
+
+        c, v, r = _as_moving(obstacles)
+        moving = np.linalg.norm(v, axis=1) > 1e-9
+        mov = Obstacles(c[moving], r[moving], v[moving])
+        best = time_route(route, mov, self._timing, hold_s)
+        if len(route) >= 3:
+            blended = blend_waypoints(route)
+            if blended is not None:
+                checker = self._checker(c[~moving], r[~moving], margin=self._static_margin, world=self.world,
+                                        exact=False)  # fmt: skip
+                if checker.configs_free(blended[0]).all():
+                    smooth = time_samples(blended[0], blended[1], mov, self._timing, hold_s)
+                    if smooth is not None and (best is None or smooth.arrival < best.arrival):
+                        best = smooth
+        return best
+
+    def straight(self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles,
+                 hold_s: float = 0.0) -> TimedRoute | None:  # fmt: skip
+        """The straight segment q_start -> q_goal, timed with a wait where needed; None when blocked."""
+        checker, _ = self._static_checker(obstacles)
+        if not checker.segment_free(q_start, q_goal, 0.01):
+            return None
+        return self.timed(q_start, np.vstack([q_start, q_goal]), obstacles, hold_s)
+
+    def occupied(self, q_goal: np.ndarray, obstacles: Obstacles, earliest: float, hold_s: float) -> bool:
+        """The goal configuration is never clear (at rest) of the moving obstacles from the earliest arrival
+        to the horizon."""
+        o = self._timing
+        times = np.arange(earliest, max(o.horizon, hold_s) + 1e-9, o.rest_dt)
+        c, v, r = _as_moving(obstacles)
+        moving = np.linalg.norm(v, axis=1) > 1e-9
+        clear = departures_clear(sphere_world(q_goal[None]), np.zeros(1), times,
+                                 Obstacles(c[moving], r[moving], v[moving]), o)  # fmt: skip
+        return bool(len(times)) and not clear.any()
+
+    def result(self, timed, route: str, t_all: float, timings: dict) -> PlanResult:
+        import time
+
+        q, t = timed.trajectory(options=self._timing)
+        return PlanResult(True, q, t, (time.perf_counter() - t_all) * 1e3, 0, str(route), timings)
+
+
+class SpaceTimeGraphPlanner(SpaceTimeBase):
     """`Planner` among moving obstacles on a latent graph: the soonest timed motion within the limits.
 
     Candidate routes: the straight segment to the goal configuration, then graph routes
@@ -310,19 +376,14 @@ class SpaceTimeGraphPlanner:
     soonest wins. `Obstacles` must carry velocities (positions at the plan's start time).
     """
 
-    spacetime = True
-
     def __init__(self, graph_planner, options: SpaceTimePlannerOptions = SpaceTimePlannerOptions()) -> None:
         import copy
         import dataclasses
 
-        from dvi.world.checker import CollisionChecker
-
+        super().__init__(options.timing, options.static_margin, graph_planner.world)
         self.graph = graph_planner
         self.name = graph_planner.name
         self.options = options
-        self.world = graph_planner.world
-        self._checker = CollisionChecker
         # Route searches see the obstacles sampled along their sweep, already inflated and trimmed around
         # the start (`route_obstacles`), and check on the sphere model within a budget.
         self.router = copy.copy(graph_planner)
@@ -368,40 +429,6 @@ class SpaceTimeGraphPlanner:
                 radii.append(grown)
         return Obstacles(np.array(centres).reshape(-1, 3), np.array(radii))
 
-    def _static_checker(self, obstacles: Obstacles):
-        c, v, r = _as_moving(obstacles)
-        still = np.linalg.norm(v, axis=1) <= 1e-9
-        return self._checker(c[still], r[still], margin=self.options.static_margin, world=self.world), ~still
-
-    def timed(self, q_start: np.ndarray, route: np.ndarray, obstacles: Obstacles, hold_s: float):
-        """The sooner of `time_route` (rest at every waypoint, waits anywhere) and, for routes with corners,
-        the corner-blended jerk-limited trajectory with a wait at the start (`time_samples`), for a route
-        already checked against the static obstacles; among the moving ones. None if neither keeps clear."""
-        from dvi.planners.timing import blend_waypoints
-
-        c, v, r = _as_moving(obstacles)
-        moving = np.linalg.norm(v, axis=1) > 1e-9
-        mov = Obstacles(c[moving], r[moving], v[moving])
-        best = time_route(route, mov, self.options.timing, hold_s)
-        if len(route) >= 3:
-            blended = blend_waypoints(route)
-            if blended is not None:
-                checker = self._checker(c[~moving], r[~moving], margin=self.options.static_margin, world=self.world,
-                                        exact=False)  # fmt: skip
-                if checker.configs_free(blended[0]).all():
-                    smooth = time_samples(blended[0], blended[1], mov, self.options.timing, hold_s)
-                    if smooth is not None and (best is None or smooth.arrival < best.arrival):
-                        best = smooth
-        return best
-
-    def straight(self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles,
-                 hold_s: float = 0.0) -> TimedRoute | None:  # fmt: skip
-        """The straight segment q_start -> q_goal, timed with a wait where needed; None when blocked."""
-        checker, _ = self._static_checker(obstacles)
-        if not checker.segment_free(q_start, q_goal, 0.01):
-            return None
-        return self.timed(q_start, np.vstack([q_start, q_goal]), obstacles, hold_s)
-
     def plan(self, q_start: np.ndarray, goal, obstacles: Obstacles) -> PlanResult:
         import time
 
@@ -440,13 +467,13 @@ class SpaceTimeGraphPlanner:
             if timed is not None:
                 best = (timed, Route.DIRECT if timed.waited == 0 else Route.WAIT_DIRECT)
                 if timed.arrival <= floor + o.enough_s:
-                    return self._result(best, t_all, timings)
+                    return self.result(*best, t_all, timings)
         def good_enough(timed: TimedRoute) -> bool:
             # Soon enough: near the straight motion's own time, or (with a ball to meet) before it arrives.
             return timed.arrival <= max(floor + o.enough_s, goal.hold_s - 0.05)
 
         if best is not None and good_enough(best[0]):
-            return self._result(best, t_all, timings)
+            return self.result(*best, t_all, timings)
         reasons = []
         if q_goal is not None and o.via_nodes > 0:
             t0 = time.perf_counter()
@@ -457,7 +484,7 @@ class SpaceTimeGraphPlanner:
                     break
             timings["via"] = ms(t0)
             if best is not None and good_enough(best[0]):
-                return self._result(best, t_all, timings)
+                return self.result(*best, t_all, timings)
         for sweep in o.route_sweeps:
             t0 = time.perf_counter()
             found = self.router.route(q_start, type(goal)(point, goal.tolerance, q_goal, goal.hold_s),
@@ -476,12 +503,12 @@ class SpaceTimeGraphPlanner:
                 best = (timed, Route.SPACETIME_SEARCH)
             if good_enough(best[0]):
                 break
-        if best is None and q_goal is not None and self._occupied(q_goal, obstacles, floor, goal.hold_s):
+        if best is None and q_goal is not None and self.occupied(q_goal, obstacles, floor, goal.hold_s):
             return fail("the goal configuration is occupied by a moving obstacle whenever the arm could be there")
         if best is None:
             why = "IK missed the goal; " if q_goal is None else "the straight segment is blocked at every wait; "
             return fail(why + "; ".join(dict.fromkeys(reasons)) if reasons else why.rstrip("; "))
-        return self._result(best, t_all, timings)
+        return self.result(*best, t_all, timings)
 
     def _via_routes(self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles, hold_s: float):
         """Timed two-segment detours through the graph nodes nearest the straight segment's midpoint (shortest
@@ -507,19 +534,3 @@ class SpaceTimeGraphPlanner:
             if timed is not None:
                 yield timed
 
-    def _occupied(self, q_goal: np.ndarray, obstacles: Obstacles, earliest: float, hold_s: float) -> bool:
-        """The goal configuration is never clear (at rest) from the earliest arrival to the horizon."""
-        o = self.options.timing
-        times = np.arange(earliest, max(o.horizon, hold_s) + 1e-9, o.rest_dt)
-        c, v, r = _as_moving(obstacles)
-        moving = np.linalg.norm(v, axis=1) > 1e-9
-        clear = departures_clear(sphere_world(q_goal[None]), np.zeros(1), times,
-                                 Obstacles(c[moving], r[moving], v[moving]), o)  # fmt: skip
-        return bool(len(times)) and not clear.any()
-
-    def _result(self, best, t_all: float, timings: dict) -> PlanResult:
-        import time
-
-        timed, route = best
-        q, t = timed.trajectory(options=self.options.timing)
-        return PlanResult(True, q, t, (time.perf_counter() - t_all) * 1e3, 0, str(route), timings)
