@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
+import signal
 from collections.abc import Callable
 from typing import Any, TypeVar
 
@@ -20,19 +22,62 @@ err_console = Console(stderr=True, highlight=False)
 F = TypeVar("F", bound=Callable[..., Any])
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like Ctrl-C so that every cleanup path runs."""
+
+
+def _on_signal(signum, frame):  # noqa: ARG001
+    """First SIGINT / SIGTERM: stop the stage (KeyboardInterrupt); later ones are ignored so cleanup can finish."""
+    for s in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(ValueError, OSError):
+            signal.signal(s, signal.SIG_IGN)
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def interrupted_message() -> str:
+    """What an interrupted stage leaves behind, truthfully: nothing, or the outputs already renamed into place."""
+    from dvi.data.artifact import written
+
+    done = written()
+    if not done:
+        return "nothing was written"
+    names = ", ".join(str(p) for p in done)
+    return f"{names} {'was' if len(done) == 1 else 'were'} already written; the rest of the stage was not"
+
+
 def stage(func: F) -> F:
-    """Run a command body; show a `DviError` as one red line and exit with its code, Ctrl-C as exit 130."""
+    """Run a command body; show a `DviError` as one red line and exit with its code; Ctrl-C (exit 130) and
+    SIGTERM (exit 143) stop it the same way: temporary files removed, worker processes ended, and a line
+    that says what (if anything) was already written."""
 
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
+        from dvi.data.artifact import reset_written
+
+        reset_written()
+        previous = {}
+        for s in (signal.SIGINT, signal.SIGTERM):
+            try:
+                previous[s] = signal.signal(s, _on_signal)
+            except (ValueError, OSError):  # not the main thread: leave the signals alone
+                pass
         try:
             return func(*args, **kwargs)
         except DviError as exc:
-            err_console.print(f"[red]error:[/red] {exc}", soft_wrap=True)
+            from dvi.data.artifact import written
+
+            done = written()
+            verb = "was" if len(done) == 1 else "were"
+            note = f" ({', '.join(map(str, done))} {verb} already written)" if done else ""
+            err_console.print(f"[red]error:[/red] {exc}{note}", soft_wrap=True)
             raise typer.Exit(exc.exit_code) from None
-        except KeyboardInterrupt:
-            err_console.print("[red]interrupted[/red]: nothing was written")
-            raise typer.Exit(130) from None
+        except KeyboardInterrupt as exc:
+            err_console.print(f"[red]interrupted[/red]: {interrupted_message()}", soft_wrap=True)
+            raise typer.Exit(143 if isinstance(exc, Terminated) else 130) from None
+        finally:
+            for s, handler in previous.items():
+                with contextlib.suppress(ValueError, OSError, TypeError):
+                    signal.signal(s, handler if handler is not None else signal.SIG_DFL)
 
     return wrapper  # type: ignore[return-value]
 

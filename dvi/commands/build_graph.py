@@ -41,12 +41,13 @@ def main(
     from dvi.graph.build import GraphConfig, build_graph, connected_components
 
     config = GraphConfig(k=k, space=space, max_edge_rad=max_edge_rad)
-    check_writable(out, force)
+    check_writable(out, force, {"embedding": embedding, **({"samples": samples} if samples else {})})
     emb = read_embedding(embedding)
     if samples is None:
         if not emb.samples:
             raise ArtifactError(f"{embedding} names no samples file; pass --samples")
         samples = resolve_samples_path(emb.samples, embedding)
+        check_writable(out, force, {"samples": samples})
     data = read_samples(samples)
     graph = build_graph(emb, data, config, embedding_path=str(embedding), samples_path=str(samples))
     write_graph(out, graph, config=config, inputs={"embedding": embedding, "samples": samples}, force=force)

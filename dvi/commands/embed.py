@@ -24,14 +24,18 @@ def main(
     """Embed every sample with a trained model; store and print flag k-NN accuracy, decoder errors, trustworthiness."""
     from rich.table import Table
 
-    from dvi.data.artifact import check_writable
+    from dvi.data.artifact import check_writable, together
     from dvi.data.schema import read_samples, write_embedding
     from dvi.errors import ArtifactError
     from dvi.model.embed import EmbedConfig, embed, embedding_figure
     from dvi.model.io import load_model
 
     config = EmbedConfig(seed=seed)
-    check_writable(out, force)
+    inputs = {"model": model, "samples": samples}
+    # named after the output, so artifacts/embedding-vae.h5 does not overwrite figures/embedding.png
+    figure_path = out.parent / "figures" / f"{out.stem}.png"
+    check_writable(out, force, inputs)
+    check_writable(figure_path, force, inputs, what="figure")
     trained = load_model(model)
     if latent_dim > 0 and trained.latent_dim != latent_dim:
         raise ArtifactError(f"{model} has latent_dim {trained.latent_dim}, but --latent-dim {latent_dim} was asked for")
@@ -39,11 +43,11 @@ def main(
     emb = embed(trained, data, config, model_path=str(model), samples_path=str(samples))
     emb = type(emb)(z=emb.z, collision=emb.collision, z_logvar=emb.z_logvar, model=trained.arch.kind,
                     samples=str(samples), quality=emb.quality)
-    write_embedding(out, emb, config={"embed": config, "model": str(model), "samples": str(samples)},
-                    inputs={"model": model, "samples": samples}, force=force)
-    # named after the output, so artifacts/embedding-vae.h5 does not overwrite figures/embedding.png
-    figure = embedding_figure(out.parent / "figures" / f"{out.stem}.png", emb.z, emb.collision,
-                              title=f"{trained.arch.kind} latent codes (D={trained.latent_dim}), {len(emb.z)} samples")
+    with together():  # the embedding and its figure appear together or not at all
+        write_embedding(out, emb, config={"embed": config, "model": str(model), "samples": str(samples)},
+                        inputs=inputs, force=force)
+        title = f"{trained.arch.kind} latent codes (D={trained.latent_dim}), {len(emb.z)} samples"
+        figure = embedding_figure(figure_path, emb.z, emb.collision, force=force, title=title)
     table = Table(title=f"embedding quality ({trained.arch.kind}, D={trained.latent_dim})")
     table.add_column("figure")
     table.add_column("value", justify="right")

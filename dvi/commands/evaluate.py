@@ -41,9 +41,9 @@ def main(
 ) -> None:
     """Run the unified control loop (Algorithm 1) in closed-loop simulation for every method on every task; each success is re-checked from the stored t, q and the scenario alone."""
     from dvi.control.loop import ControlOptions
-    from dvi.data.artifact import check_writable
+    from dvi.data.artifact import atomic_dir, check_folder_output, check_writable, replacing
     from dvi.data.schema import read_scenarios, write_evaluation
-    from dvi.errors import InputError
+    from dvi.errors import DviError, InputError
     from dvi.evaluation.run import EvaluateConfig, evaluate, prepare, summary_rows
 
     pairs = []
@@ -59,9 +59,13 @@ def main(
         graphs_dir=graphs, extra_graphs=tuple(pairs), workers=workers, tasks=tasks, ompl_budget_s=ompl_budget,
         graph_budget_s=graph_budget, seed=seed, control=ControlOptions(lambda_obs=lambda_obs, lambda_obj=lambda_obj),
     )  # fmt: skip
-    sc = read_scenarios(scenarios)  # refuses another schema before anything runs
+    sc = read_scenarios(scenarios)  # refuses another schema or invalid tasks before anything runs
     _, graph_paths = prepare(config)  # refuses unknown methods, missing graphs or models
-    check_writable(out, force)
+    inputs = {"scenarios": scenarios, **{f"graph_{k}": p for k, p in graph_paths.items()}}
+    check_writable(out, force, inputs)
+    if report is not None:  # every output is checked before the episodes run
+        check_folder_output(report, force, what="--report")
+        _check_report_folder(report, out, inputs)
     n = len(sc) if tasks == 0 else min(tasks, len(sc))
     with progress_bar() as bar:
         ids = {}
@@ -72,8 +76,21 @@ def main(
             bar.update(ids[name], completed=done)
 
         results = evaluate(config, progress)
-    inputs = {"scenarios": scenarios, **{f"graph_{k}": p for k, p in graph_paths.items()}}
-    write_evaluation(out, scenarios, results, config=config, inputs=inputs, force=force)
+    report_path = None
+    with replacing(out):  # the evaluation and its report are in place together, or neither is
+        write_evaluation(out, scenarios, results, config=config, inputs=inputs, force=force)
+        if report is not None:
+            from dvi.evaluation.report import build_report
+
+            with atomic_dir(report, force, what="--report") as tmp:
+                try:
+                    build_report(out, tmp, gif=not no_gif)
+                except (DviError, KeyboardInterrupt):
+                    raise
+                except Exception as exc:  # noqa: BLE001 - one line, and neither output is kept
+                    raise InputError(f"the report could not be built ({type(exc).__name__}: {exc}); "
+                                     f"neither {out} nor {report} was written") from None  # fmt: skip
+            report_path = report / "report.md"
 
     from rich.table import Table
 
@@ -86,8 +103,25 @@ def main(
                       f"{row['plan_ms_median']:.2f}", f"{row['plan_ms_p95']:.2f}", f"{row['replans_mean']:.1f}",
                       f"{row['recheck_agree']}/{row['judged_successes']}")  # fmt: skip
     console.print(table)
-    if report is not None:
-        from dvi.evaluation.report import build_report
+    if report_path is not None:
+        console.print(f"wrote {report_path}")
 
-        path = build_report(out, report, gif=not no_gif)
-        console.print(f"wrote {path}")
+
+#: What a report folder may hold; `--force` replaces only a folder like that, never one with other files.
+REPORT_SUFFIXES = (".md", ".png", ".gif", ".svg", ".csv", ".json", ".html")
+
+
+def _check_report_folder(report: Path, out: Path, inputs: dict) -> None:
+    import os
+
+    from dvi.errors import InputError
+
+    root = os.path.abspath(report)
+    for what, p in (("--out", out), *inputs.items()):
+        if os.path.commonpath([root, os.path.abspath(p)]) == root:
+            raise InputError(f"--report {report} would hold {what} ({p}); give the report its own folder")
+    if report.is_dir():
+        other = [p.name for p in report.iterdir() if not (p.is_file() and p.suffix in REPORT_SUFFIXES)]
+        if other:
+            raise InputError(f"--report {report} holds files that are not a report ({other[0]}); "
+                             "give the report its own folder")  # fmt: skip

@@ -25,6 +25,23 @@ def _short(value, width: int = 90) -> str:
     return text if len(text) <= width else text[: width - 1] + "…"
 
 
+def _inputs_text(raw) -> str:
+    """The input records as one line; a malformed attribute is shown as such, never a traceback."""
+    try:
+        records = json.loads(raw or "{}")
+    except (TypeError, ValueError):
+        return f"(malformed: {_short(raw, 60)})"
+    if not isinstance(records, dict):
+        return f"(malformed: {_short(raw, 60)})"
+    parts = []
+    for k, r in records.items():
+        if isinstance(r, dict):
+            parts.append(f"{k}: {r.get('path', '?')} ({str(r.get('sha256', ''))[:12]})")
+        else:
+            parts.append(f"{k}: (malformed record)")
+    return "; ".join(parts) or "none"
+
+
 @stage
 def main(
     file: Path = typer.Argument(..., help="Any dvi HDF5 artifact."),
@@ -37,8 +54,7 @@ def main(
     for key in PROVENANCE_ATTRS[1:]:
         value = info["attrs"].get(key, "")
         if key == "inputs":
-            records = json.loads(value or "{}")
-            value = "; ".join(f"{k}: {r['path']} ({r['sha256'][:12]})" for k, r in records.items()) or "none"
+            value = _inputs_text(value)
         prov.add_row(key, _short(value, 120))
     console.print(prov)
     attrs = Table(title="attributes")

@@ -45,14 +45,15 @@ def main(
         raise InputError(f"--margin must be >= 0 m, got {margin}")
     if not goal_radius > 0:
         raise InputError(f"--goal-radius must be > 0 m, got {goal_radius}")
-    options = LatentGraphOptions(goal_radius=goal_radius, goal_radius_max=3 * goal_radius, margin=margin)
+    # rounded, so messages say 0.15 m, not 0.15000000000000002 m
+    options = LatentGraphOptions(goal_radius=goal_radius, goal_radius_max=round(3 * goal_radius, 9), margin=margin)
     if single:  # parse everything before any heavy work
         query = Query(
             parse_floats(start_q, 7, "--start-q"),
             parse_floats(target, 3, "--target"),
             np.array([parse_floats(o, 4, "--obstacle") for o in obstacle]).reshape(-1, 4),
         )
-    check_writable(out, force)
+    check_writable(out, force, {"graph": graph, **({"scenarios": scenarios} if scenarios is not None else {})})
     sc = read_scenarios(scenarios) if scenarios is not None else None
     planner = LatentGraphPlanner.from_file(graph, options)
     config = {"graph": str(graph), "options": options}

@@ -29,7 +29,7 @@ def main(
     import numpy as np
     from rich.table import Table
 
-    from dvi.data.artifact import check_writable
+    from dvi.data.artifact import atomic_path, check_writable, together
     from dvi.data.schema import read_scenarios, write_tracks
     from dvi.errors import InputError
     from dvi.tracking.track import COMPARED, TrackConfig, plot_tracking, run_tracking
@@ -41,7 +41,9 @@ def main(
         raise InputError("--lookahead needs at least one time (s)")
     config = TrackConfig(estimators=names, lookahead=tuple(la.tolist()), window=window, q=process_noise,
                          outlier_rate=outlier_rate)  # fmt: skip
-    check_writable(out, force)
+    figure = out.parent / "figures" / "tracking.png"
+    check_writable(out, force, {"scenarios": scenarios})
+    check_writable(figure, force, {"scenarios": scenarios}, what="figure")
     sc = read_scenarios(scenarios)
     n_flying = int((sc.kind == 1).sum())
     with progress_bar() as bar:
@@ -52,11 +54,11 @@ def main(
         extra[f"err_{n}"] = result.err[n]
         extra[f"D_{n}"] = result.D[n]
         extra[f"err_now_{n}"] = result.err_now[n]
-    write_tracks(out, la, result.tracks, config=config, inputs={"scenarios": scenarios}, force=force,
-                 extra_attrs=extra)  # fmt: skip
-    figure = out.parent / "figures" / "tracking.png"
-    figure.parent.mkdir(parents=True, exist_ok=True)
-    plot_tracking(sc, result, figure)
+    with together():  # the tracks and the figure appear together or not at all
+        write_tracks(out, la, result.tracks, config=config, inputs={"scenarios": scenarios}, force=force,
+                     extra_attrs=extra)  # fmt: skip
+        with atomic_path(figure, force, suffix=".png") as tmp:
+            plot_tracking(sc, result, tmp)
 
     h_ref = int(np.argmin(np.abs(la - 0.3)))
     table = Table(title=f"ball tracking, {len(result.tasks)} throws, {result.frames_scored} frames scored")

@@ -34,7 +34,7 @@ def main(
         model=model, latent_dim=latent_dim, epochs=epochs, seed=seed, device=device,
         batch_size=batch_size, threads=threads,
     )
-    check_writable(out, force)
+    check_writable(out, force, {"samples": samples})
     resolved = resolve_device(config.device)
     data = read_samples(samples)
     check_finite(data.data, str(samples))  # the error names the file

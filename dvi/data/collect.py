@@ -16,13 +16,12 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
-import multiprocessing
 import numpy as np
 
 from dvi.data.schema import Samples
+from dvi.data.validate import MAX_ROWS, MAX_WORKERS, check_count, check_seed
 from dvi.errors import InputError
 from dvi.world.kinematics import catch_point, hand_quaternion
 from dvi.world.limits import SAMPLING_MARGIN, sample_uniform
@@ -48,10 +47,12 @@ class CollectConfig:
     def __post_init__(self) -> None:
         if self.samples <= 0:
             raise InputError(f"--samples must be a positive whole number, got {self.samples}")
-        if not self.obstacle_radius > 0:
-            raise InputError(f"--obstacle-radius must be > 0 m, got {self.obstacle_radius}")
-        if self.workers < 0:
-            raise InputError(f"--workers must be >= 0 (0 = all cores), got {self.workers}")
+        check_count(self.samples, "--samples", MAX_ROWS, "the most rows a dvi samples file may hold")
+        check_seed(self.seed)
+        if not 0 < self.obstacle_radius <= 1.0:
+            raise InputError(f"--obstacle-radius must be > 0 m and <= 1 m, got {self.obstacle_radius}")
+        if not 0 <= self.workers <= MAX_WORKERS:
+            raise InputError(f"--workers must be from 0 (all cores) to {MAX_WORKERS}, got {self.workers}")
 
 
 
@@ -119,19 +120,21 @@ def collect(config: CollectConfig, progress: Callable[[int], None] | None = None
             if progress:
                 progress(n)
     else:
-        ctx = multiprocessing.get_context("fork")
-        with ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=ctx) as pool:
-            futures = {pool.submit(collect_chunk, config.seed, i, n, config): (i, n) for i, n in chunks}
-            try:
-                from concurrent.futures import as_completed
+        from concurrent.futures import as_completed
 
-                for fut in as_completed(futures):
-                    i, n = futures[fut]
-                    results[i] = fut.result()
-                    if progress:
-                        progress(n)
-            except BaseException:
-                pool.shutdown(wait=False, cancel_futures=True)
-                raise
+        from dvi.pool import process_pool, stop_pool
+
+        pool = process_pool(min(workers, len(chunks)), "fork")
+        try:
+            futures = {pool.submit(collect_chunk, config.seed, i, n, config): (i, n) for i, n in chunks}
+            for fut in as_completed(futures):
+                i, n = futures[fut]
+                results[i] = fut.result()
+                if progress:
+                    progress(n)
+        except BaseException:  # an error, Ctrl-C or SIGTERM: no worker outlives the command
+            stop_pool(pool, kill=True)
+            raise
+        stop_pool(pool, kill=False)
     data = np.vstack([results[i] for i, _ in chunks]).astype(np.float32)
     return Samples(data, config.obstacle_radius, config.seed)

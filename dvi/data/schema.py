@@ -17,7 +17,10 @@ import h5py
 import numpy as np
 
 from dvi.data.artifact import open_any, open_h5, put, write_h5
+from dvi.data.validate import MAX_EDGES, MAX_ROWS, MAX_SLOTS, MAX_TASKS, MAX_TIME_LIMIT, FileCheck
 from dvi.errors import ArtifactError
+
+_ROW_LIMIT = {"N": (MAX_ROWS, "the documented limit of rows a dvi file may hold")}
 
 
 @dataclass(frozen=True)
@@ -134,11 +137,27 @@ def write_samples(path, samples: Samples, config: Any = None, inputs=None, force
 
 
 def read_samples(path) -> Samples:
+    """The samples of a `dvi.samples/1` file, validated: (N, 18) finite, joints inside the limits, flags 0/1."""
     with open_h5(path, SAMPLES) as f:
-        data = f["samples"][()]
-        if data.ndim != 2 or data.shape[1] != len(SAMPLE_COLUMNS):
-            raise ArtifactError(f"{path}: dataset 'samples' is {data.shape}, expected (N, {len(SAMPLE_COLUMNS)})")
-        return Samples(data, float(f.attrs["obstacle_radius"]), int(f.attrs["seed"]))
+        c = FileCheck(f, path)
+        columns = c.attr("columns")
+        names = [x.decode() if isinstance(x, bytes) else str(x) for x in np.atleast_1d(columns)]
+        if names != list(SAMPLE_COLUMNS):
+            c.fail(f"attribute 'columns' is {names[:4]}...; expected {', '.join(SAMPLE_COLUMNS)}")
+        radius = c.number("obstacle_radius", lo=0.0, lo_open=True, hi=10.0)
+        seed = c.number("seed", lo=0, integer=True)
+        data = c.read("samples", ("N", len(SAMPLE_COLUMNS)), "f", _ROW_LIMIT)
+    if len(data) == 0:
+        c.fail("dataset 'samples' holds no rows")
+    bad = ~np.isfinite(data).all(axis=1)
+    if bad.any():
+        raise ArtifactError(
+            f"{path}: {int(bad.sum())} sample rows contain NaN or inf (first: row {int(np.flatnonzero(bad)[0])}); "
+            "re-collect the samples"
+        )
+    c.joints("samples", data[:, Q_COLS])
+    c.flags("samples", data[:, FLAG_COL])
+    return Samples(data, radius, seed)
 
 
 # --------------------------------------------------------------------------- scenarios
@@ -193,17 +212,79 @@ def write_scenarios(path, sc: Scenarios, config: Any = None, inputs=None, force:
 
 
 def read_scenarios(path) -> Scenarios:
+    """The tasks of a `dvi.scenarios/1` file, validated (shapes, kinds, finite values where a task needs them,
+    time limits, camera), so `track`, `plan` and `evaluate` refuse the same files with the same line."""
     with open_h5(path, SCENARIOS) as f:
-        kw = {name: f[name][()] for name in _DATASET_FIELDS}
-        for name in _ATTR_FIELDS:
-            value = f.attrs[name]
-            kw[name] = float(value) if np.ndim(value) == 0 else np.asarray(value)
-    sc = Scenarios(**kw)
-    s = len(sc.kind)
-    for name in _DATASET_FIELDS:
-        if len(getattr(sc, name)) != s:
-            raise ArtifactError(f"{path}: dataset {name!r} has {len(getattr(sc, name))} rows, expected {s}")
-    return sc
+        c = FileCheck(f, path)
+        limits = {"S": (MAX_TASKS, "the documented limit of tasks in a scenarios file"),
+                  "M": (MAX_SLOTS, "the documented limit of obstacle slots per task")}  # fmt: skip
+        kw: dict[str, Any] = {
+            "kind": c.read("kind", ("S",), "iu", limits),
+            "start_q": c.read("start_q", ("S", 7), "f", limits),
+            "target": c.read("target", ("S", 3), "f", limits),
+            "ball_p0": c.read("ball_p0", ("S", 3), "f", limits),
+            "ball_v0": c.read("ball_v0", ("S", 3), "f", limits),
+            "obstacle_p0": c.read("obstacle_p0", ("S", "M", 3), "f", limits),
+            "obstacle_v": c.read("obstacle_v", ("S", "M", 3), "f", limits),
+            "obstacle_radius": c.read("obstacle_radius", ("S", "M"), "f", limits),
+            "time_limit": c.read("time_limit", ("S",), "f", limits),
+            "seed": c.read("seed", ("S",), "iu", limits),
+        }
+        kw["gravity"] = c.number("gravity", lo=0.0, hi=100.0)
+        kw["ball_radius"] = c.number("ball_radius", lo=0.0, lo_open=True, hi=1.0)
+        kw["ball_drag"] = c.number("ball_drag", lo=0.0, hi=10.0)
+        kw["catch_radius"] = c.number("catch_radius", lo=0.0, lo_open=True, hi=1.0)
+        kw["camera_pose"] = c.vector("camera_pose", (4, 4))
+        kw["camera_intrinsics"] = c.vector("camera_intrinsics", 4)
+        c.vector("camera_resolution", 2)
+        kw["camera_resolution"] = np.asarray(c.attr("camera_resolution"))
+        kw["camera_rate"] = c.number("camera_rate", lo=0.0, lo_open=True, hi=1000.0)
+        kw["camera_latency"] = c.number("camera_latency", lo=0.0, hi=1.0)
+        kw["pixel_noise"] = c.number("pixel_noise", lo=0.0, hi=100.0)
+        kw["depth_noise"] = c.vector("depth_noise", 2)
+    _check_scenarios(c, kw)
+    return Scenarios(**kw)
+
+
+def _check_scenarios(c: FileCheck, kw: dict[str, Any]) -> None:
+    kind = kw["kind"]
+    if len(kind) == 0:
+        c.fail("holds no tasks")
+    if not np.isin(kind, (0, 1)).all():
+        i = int(np.flatnonzero(~np.isin(kind, (0, 1)))[0])
+        c.fail(f"dataset 'kind' row {i} is {int(kind[i])}; expected 0 (static) or 1 (flying)")
+    if (kw["seed"] < 0).any():
+        c.within("seed", kw["seed"], lo=0)
+    c.finite("start_q", kw["start_q"])
+    c.joints("start_q", kw["start_q"])
+    c.finite("time_limit", kw["time_limit"])
+    c.within("time_limit", kw["time_limit"], lo=0.0, lo_open=True, hi=MAX_TIME_LIMIT, unit=" s")
+    static, flying = kind == 0, kind == 1
+    for name, rows in (("target", static), ("ball_p0", flying), ("ball_v0", flying)):
+        bad = ~np.isfinite(kw[name]).all(axis=1) & rows
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            what = "a static task needs a finite target" if name == "target" else \
+                "a flying task needs a finite ball_p0 and ball_v0"
+            c.fail(f"task {i}: {what}")
+    r = kw["obstacle_radius"]
+    used = ~np.isnan(r)
+    finite = np.isfinite(kw["obstacle_p0"]).all(-1) & np.isfinite(kw["obstacle_v"]).all(-1)
+    bad = used & ~((r > 0) & np.isfinite(r) & finite)
+    if bad.any():
+        i, m = (int(v) for v in np.argwhere(bad)[0])
+        c.fail(f"task {i}: obstacle slot {m} has a non-finite centre or velocity, or a radius <= 0 "
+               "(NaN radius marks an empty slot)")  # fmt: skip
+    pose = kw["camera_pose"]
+    rot = pose[:3, :3]
+    if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or not np.allclose(pose[3], [0, 0, 0, 1]):
+        c.fail("attribute 'camera_pose' is not a rigid transform (orthonormal rotation, last row 0, 0, 0, 1)")
+    fx, fy = kw["camera_intrinsics"][:2]
+    res = np.asarray(kw["camera_resolution"], float)
+    if not (fx > 0 and fy > 0 and (res > 0).all() and (res <= 100_000).all() and (res == np.round(res)).all()):
+        c.fail("camera focal lengths must be > 0 px and camera_resolution two whole numbers in 1..100000")
+    if (kw["depth_noise"] < 0).any():
+        c.fail("attribute 'depth_noise' must be >= 0")
 
 
 # --------------------------------------------------------------------------- embedding
@@ -239,16 +320,26 @@ def write_embedding(path, emb: Embedding, config: Any = None, inputs=None, force
 
 
 def read_embedding(path) -> Embedding:
+    """The codes of a `dvi.embedding/1` file, validated: z (N, D) finite, D = latent_dim, flags (N,) 0/1."""
     with open_h5(path, EMBEDDING) as f:
-        quality = {k[len("quality_"):]: float(v) for k, v in f.attrs.items() if k.startswith("quality_")}
-        return Embedding(
-            z=f["z"][()],
-            collision=f["collision"][()],
-            z_logvar=f["z_logvar"][()] if "z_logvar" in f else None,
-            model=str(f.attrs.get("model", "")),
-            samples=str(f.attrs.get("samples", "")),
-            quality=quality,
-        )
+        c = FileCheck(f, path)
+        dim = c.number("latent_dim", lo=1, hi=len(SAMPLE_COLUMNS), integer=True)
+        z = c.read("z", ("N", dim), "f", _ROW_LIMIT)
+        collision = c.read("collision", ("N",), "fiub", _ROW_LIMIT)
+        z_logvar = c.read("z_logvar", ("N", dim), "f") if "z_logvar" in f else None
+        quality = {}
+        for k in f.attrs:
+            if k.startswith("quality_"):
+                quality[k[len("quality_"):]] = c.number(k)
+        model, samples = c.text("model"), c.text("samples")
+    if len(z) == 0:
+        c.fail("dataset 'z' holds no rows")
+    c.finite("z", z)
+    c.finite("collision", collision)
+    c.flags("collision", collision)
+    if z_logvar is not None:
+        c.finite("z_logvar", z_logvar)
+    return Embedding(z=z, collision=collision, z_logvar=z_logvar, model=model, samples=samples, quality=quality)
 
 
 # --------------------------------------------------------------------------- plans
@@ -494,23 +585,56 @@ def write_graph(path, graph: Graph, config: Any = None, inputs=None, force: bool
 
 
 def read_graph(path, check_stale: bool = True) -> Graph:
+    """A `dvi.graph/1` file, validated before any search sees it: CSR `indptr` (N+1,) from 0, non-decreasing,
+    ending at E; `indices` (E,) in [0, N); finite non-negative edge lengths; node data with N rows, finite,
+    joints inside the limits."""
     with open_h5(path, GRAPH, check_stale=check_stale) as f:
-        for name in ("joint_length", *(f"nodes/{n}" for n in _GRAPH_NODE_DATA)):
-            if name not in f:
-                raise ArtifactError(f"{path} ({GRAPH}) lacks the dataset {name!r}")
-        g = Graph(
-            indptr=f["indptr"][()].astype(np.int64),
-            indices=f["indices"][()].astype(np.int32),
-            weights=f["weights"][()],
-            joint_length=f["joint_length"][()],
-            **{name: f[f"nodes/{name}"][()] for name in _GRAPH_NODE_DATA},
-            space=str(f.attrs.get("space", "latent")),
-            k=int(f.attrs.get("k", 0)),
-            embedding=str(f.attrs.get("embedding", "")),
-            samples=str(f.attrs.get("samples", "")),
-            model=str(f.attrs.get("model", "")),
-        )
-    n = g.n_nodes
-    if g.indptr[-1] != g.n_edges or len(g.weights) != g.n_edges or any(len(getattr(g, a)) != n for a in _GRAPH_NODE_DATA):
-        raise ArtifactError(f"{path}: inconsistent graph layout ({n} nodes, {g.n_edges} edges)")
-    return g
+        c = FileCheck(f, path)
+        limits = {"N": _ROW_LIMIT["N"], "E": (MAX_EDGES, "the documented limit of graph edges")}
+        nodes = {
+            "x": c.read("nodes/x", ("N", None), "f", limits),
+            "q": c.read("nodes/q", ("N", 7), "f", limits),
+            "ee": c.read("nodes/ee", ("N", 3), "f", limits),
+            "collision": c.read("nodes/collision", ("N",), "fiub", limits),
+        }
+        n = c.dims["N"][0]
+        indptr = c.read("indptr", (n + 1,), "iu")
+        indices = c.read("indices", ("E",), "iu", limits)
+        weights = c.read("weights", ("E",), "f", limits)
+        joint_length = c.read("joint_length", ("E",), "f", limits)
+        space = c.text("space", "latent")
+        k = c.number("k", lo=0, integer=True, default=0)
+        attrs = {name: c.text(name) for name in ("embedding", "samples", "model")}
+        if "latent_dim" in f.attrs and c.number("latent_dim", integer=True) != nodes["x"].shape[1]:
+            c.fail(f"attribute 'latent_dim' is {int(f.attrs['latent_dim'])} but 'nodes/x' has "
+                   f"{nodes['x'].shape[1]} columns")  # fmt: skip
+    e = len(indices)
+    if n == 0:
+        c.fail("holds no nodes")
+    if not 1 <= nodes["x"].shape[1] <= len(SAMPLE_COLUMNS):
+        c.fail(f"dataset 'nodes/x' has {nodes['x'].shape[1]} columns; expected 1 to {len(SAMPLE_COLUMNS)}")
+    if int(indptr[0]) != 0 or int(indptr[-1]) != e:
+        c.fail(f"dataset 'indptr' must run from 0 to the {e} edges, got {int(indptr[0])} to {int(indptr[-1])}")
+    steps = np.diff(indptr.astype(np.int64))
+    if (steps < 0).any():
+        row = int(np.flatnonzero(steps < 0)[0])
+        c.fail(f"dataset 'indptr' decreases at row {row}; CSR rows must be non-decreasing")
+    if e and (int(indices.min()) < 0 or int(indices.max()) >= n):
+        bad = int(np.flatnonzero((indices < 0) | (indices >= n))[0])
+        c.fail(f"dataset 'indices' row {bad} is {int(indices[bad])}; node indices must be in [0, {n})")
+    for name, arr in (("weights", weights), ("joint_length", joint_length)):
+        c.finite(name, arr)
+        c.within(name, arr, lo=0.0)
+    for name in ("x", "q", "ee", "collision"):
+        c.finite(f"nodes/{name}", nodes[name])
+    c.joints("nodes/q", nodes["q"])
+    return Graph(
+        indptr=indptr.astype(np.int64),
+        indices=indices.astype(np.int32),
+        weights=weights,
+        joint_length=joint_length,
+        **nodes,
+        space=space,
+        k=k,
+        **attrs,
+    )

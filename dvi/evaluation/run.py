@@ -19,14 +19,13 @@ import functools
 import os
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from dvi.control.loop import ControlOptions
-from dvi.data.schema import MethodResult, read_scenarios
+from dvi.data.schema import MethodResult, read_graph, read_scenarios
 from dvi.evaluation.methods import (
     MethodSpec,
     PlannerSettings,
@@ -56,8 +55,11 @@ class EvaluateConfig:
     control: ControlOptions = ControlOptions()
 
     def __post_init__(self) -> None:
-        if self.workers < 1:
-            raise InputError(f"--workers must be >= 1, got {self.workers}")
+        from dvi.data.validate import MAX_WORKERS, check_seed
+
+        if not 1 <= self.workers <= MAX_WORKERS:
+            raise InputError(f"--workers must be from 1 to {MAX_WORKERS}, got {self.workers}")
+        check_seed(self.seed)
         if self.tasks < 0:
             raise InputError(f"--tasks must be >= 0, got {self.tasks}")
         if not self.ompl_budget_s > 0:
@@ -216,7 +218,9 @@ def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> M
 def evaluate(config: EvaluateConfig, progress: Callable[[str, int], None] | None = None) -> dict[str, MethodResult]:
     """Run every method of `config` over the tasks; `progress(method, episodes_done)` after each episode."""
     specs, graphs = prepare(config)
-    sc = read_scenarios(config.scenarios)
+    sc = read_scenarios(config.scenarios)  # invalid tasks are refused here, not recorded as crashed episodes
+    for path in graphs.values():  # so are invalid graphs (the compiled search must never see one)
+        read_graph(path)
     n = len(sc) if config.tasks == 0 else min(config.tasks, len(sc))
     settings = PlannerSettings(ompl_budget_s=config.ompl_budget_s, graph_budget_s=config.graph_budget_s or None,
                                seed=config.seed)  # fmt: skip
@@ -224,9 +228,11 @@ def evaluate(config: EvaluateConfig, progress: Callable[[str, int], None] | None
     results: dict[str, MethodResult] = {}
     pool = None
     if config.workers > 1:
-        import multiprocessing as mp
+        from dvi.pool import process_pool, stop_pool
 
-        pool = ProcessPoolExecutor(config.workers, mp_context=mp.get_context("spawn"), initializer=_worker_init)
+        # spawned workers ignore SIGINT and die with this process (also after SIGKILL of it)
+        pool = process_pool(config.workers, "spawn", initializer=_worker_init)
+    ok = False
     try:
         for spec in specs:
             args = [(str(config.scenarios), i, spec, graphs, settings, config.control, config.recheck)
@@ -239,9 +245,10 @@ def evaluate(config: EvaluateConfig, progress: Callable[[str, int], None] | None
                     progress(spec.name, len(records))
             attrs = {**method_attrs(spec, graphs, settings), **control_attrs, "tasks_run": n}
             results[spec.name] = collect_result(records, len(sc), attrs)
+        ok = True
     finally:
-        if pool is not None:
-            pool.shutdown()
+        if pool is not None:  # on an error, Ctrl-C or SIGTERM every worker is killed at once
+            stop_pool(pool, kill=not ok)
     return results
 
 

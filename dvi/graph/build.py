@@ -83,6 +83,10 @@ def build_graph(
         raise ArtifactError(f"the embedding has {len(embedding.z)} rows but its samples file has {n}")
     if n < 2:
         raise InputError(f"a graph needs at least 2 samples, got {n}")
+    differ = int(((np.asarray(embedding.collision) > 0.5) != (np.asarray(samples.collision) > 0.5)).sum())
+    if differ:
+        raise ArtifactError(f"the embedding's collision flags differ from its samples file's in {differ} rows: "
+                            "it was made from other samples")  # fmt: skip
     x = graph_coordinates(embedding, samples, config.space)
     if not np.all(np.isfinite(x)):
         raise ArtifactError("the embedding holds non-finite latent codes")

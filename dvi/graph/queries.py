@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dvi.data.schema import PlanRecord, Scenarios
-from dvi.errors import InputError
+from dvi.errors import InputError, PlanningError
 from dvi.planners.base import Goal, Obstacles, PlanResult
 from dvi.planners.latent import LatentGraphPlanner
 from dvi.world.limits import Q_MAX, Q_MIN, within_limits
@@ -39,7 +39,7 @@ def check_query(planner: LatentGraphPlanner, query: Query) -> tuple[Goal, Obstac
         raise InputError("--obstacle radius must be > 0 m")
     target = np.asarray(query.target, float)
     if np.linalg.norm(target - SHOULDER) > REACH_M or not len(planner.goal_nodes(target)[0]):
-        raise InputError(
+        raise PlanningError(
             f"--target {','.join(f'{v:g}' for v in target)} is out of reach: no graph node's catch point lies "
             f"within {planner.options.goal_radius_max:g} m of it"
         )

@@ -35,6 +35,11 @@ class EmbedConfig:
     trust_subsample: int = 3000
     trust_k: int = 10
 
+    def __post_init__(self) -> None:
+        from dvi.data.validate import check_seed
+
+        check_seed(self.seed)
+
 
 def flag_knn_accuracy(z: np.ndarray, flag: np.ndarray, k: int, rng: np.random.Generator, max_test: int) -> float:
     """Held-out k-NN accuracy of `flag` (N,) from codes z (N, D), 80/20 split."""
@@ -97,7 +102,7 @@ def embed(model: TrainedModel, samples: Samples, config: EmbedConfig = EmbedConf
 
 
 def embedding_figure(path: str | Path, z: np.ndarray, collision: np.ndarray, title: str = "",
-                     max_points: int = 60000, seed: int = 0) -> Path:
+                     max_points: int = 60000, seed: int = 0, force: bool = True) -> Path:
     """Scatter of the 2-D codes (or the first two dimensions) coloured free/colliding; written atomically as PNG."""
     import matplotlib
 
@@ -122,8 +127,9 @@ def embedding_figure(path: str | Path, z: np.ndarray, collision: np.ndarray, tit
     ax.legend(markerscale=8, loc="best")
     ax.set_aspect("equal" if z.shape[1] > 1 else "auto")
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path, force=True) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
+    try:
+        with atomic_path(path, force=force) as tmp:
+            fig.savefig(tmp, format="png")
+    finally:
+        plt.close(fig)
     return path

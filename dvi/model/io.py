@@ -17,13 +17,19 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import h5py
 import numpy as np
 
 from dvi.data.artifact import open_h5, put, write_h5
+from dvi.data.validate import FileCheck
 from dvi.data.schema import MODEL, SAMPLE_COLUMNS
 from dvi.errors import ArtifactError, InputError
 from dvi.model.dvae import INPUT_DIM, MODEL_KINDS, Architecture
 from dvi.model.train import TrainConfig, TrainedModel
+
+
+#: No trained weight or buffer comes near this; a larger one is damage (files without checksums).
+WEIGHT_BOUND = 1e6
 
 
 def _arch_dict(arch: Architecture) -> dict[str, Any]:
@@ -110,40 +116,49 @@ def load_model(path: str | Path, check_stale: bool = True) -> TrainedModel:
     where = str(path)
     with open_h5(path, MODEL, check_stale=check_stale) as f:
         arch, config = _parse_config(f.attrs["model_config"], where)
-        if "latent_dim" in f.attrs and int(f.attrs["latent_dim"]) != arch.latent_dim:
+        stored_dim = FileCheck(f, where).number("latent_dim", integer=True, default=arch.latent_dim)
+        if stored_dim != arch.latent_dim:
             raise ArtifactError(
-                f"{where}: attribute latent_dim {int(f.attrs['latent_dim'])} disagrees with its config "
-                f"({arch.latent_dim})"
+                f"{where}: attribute latent_dim {stored_dim} disagrees with its config ({arch.latent_dim})"
             )
         net = DVAE(arch)
         expected = net.state_dict()
         stored = f["weights"]
+        if not isinstance(stored, h5py.Group):
+            raise ArtifactError(f"{where}: 'weights' must be a group of datasets")
         missing = [k for k in expected if k not in stored]
         extra = [k for k in stored if k not in expected]
         if missing or extra:
             what = f"lacks weights {missing[:3]}" if missing else f"has unexpected weights {extra[:3]}"
             raise ArtifactError(f"{where} {what} for a {arch.kind} model with latent_dim {arch.latent_dim}")
         state = {}
+        check = FileCheck(f, where)
         for key, ref in expected.items():
-            arr = stored[key][()]
-            if tuple(arr.shape) != tuple(ref.shape):
+            ds = stored[key]
+            shape = getattr(ds, "shape", None)
+            if not isinstance(ds, h5py.Dataset) or tuple(shape or ()) != tuple(ref.shape):
                 raise ArtifactError(
-                    f"{where}: weights {key!r} have shape {tuple(arr.shape)}, expected {tuple(ref.shape)} "
+                    f"{where}: weights {key!r} have shape {shape}, expected {tuple(ref.shape)} "
                     f"for latent_dim {arch.latent_dim}"
                 )
+            arr = check.read(f"weights/{key}", tuple(ref.shape), "f")  # a bad checksum is one line, never garbage
             if not np.isfinite(arr).all():
                 raise ArtifactError(f"{where}: weights {key!r} contain NaN or inf")
+            if arr.size and np.abs(arr).max() > WEIGHT_BOUND:  # files from before checksums: damage shows here
+                raise ArtifactError(f"{where}: weights {key!r} hold values up to {np.abs(arr).max():.3g}; "
+                                    "the file is damaged")  # fmt: skip
             state[key] = torch.from_numpy(np.ascontiguousarray(arr, dtype=np.float32))
         net.load_state_dict(state)
         net.eval()
-        try:
-            mean = f["standardise/mean"][()].astype(np.float64)
-            std = f["standardise/std"][()].astype(np.float64)
-        except KeyError:
-            raise ArtifactError(f"{where} lacks the datasets standardise/mean and standardise/std") from None
-        if mean.shape != (INPUT_DIM,) or std.shape != (INPUT_DIM,) or not (std > 0).all():
-            raise ArtifactError(f"{where}: standardise/mean and std must be ({INPUT_DIM},) with std > 0")
-        history = {k: v[()] for k, v in f["history"].items()} if "history" in f else {}
+        c = FileCheck(f, where)
+        mean = c.read("standardise/mean", (INPUT_DIM,), "f").astype(np.float64)
+        std = c.read("standardise/std", (INPUT_DIM,), "f").astype(np.float64)
+        if not (np.isfinite(mean).all() and np.isfinite(std).all() and (std > 0).all()):
+            raise ArtifactError(f"{where}: standardise/mean and std must be finite ({INPUT_DIM},) with std > 0")
+        history = {}
+        if isinstance(f.get("history"), h5py.Group):
+            for k in f["history"]:
+                history[k] = FileCheck(f["history"], where).read(k, (None,), "f")
         try:
             info = json.loads(f.attrs.get("info", "{}"))
         except (TypeError, json.JSONDecodeError):

@@ -60,6 +60,9 @@ class TrainConfig:
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
         object.__setattr__(self, "kernel_weights", tuple(float(w) for w in self.kernel_weights))
         object.__setattr__(self, "recon_weights", tuple(float(w) for w in self.recon_weights))
+        from dvi.data.validate import check_seed
+
+        check_seed(self.seed)
         if self.model not in MODEL_KINDS:
             raise InputError(f"--model must be one of {', '.join(MODEL_KINDS)}, got {self.model!r}")
         if not 1 <= self.latent_dim <= INPUT_DIM:

@@ -92,8 +92,13 @@ class ScenarioConfig:
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise InputError(f"unknown scenario kind {self.kind!r}; valid: {', '.join(KINDS)}")
+        from dvi.data.validate import MAX_COUNT, check_count, check_seed
+
         if self.count <= 0:
             raise InputError(f"--count must be a positive whole number, got {self.count}")
+        why = "each task is checked solvable, about 0.15 s a task on 2 cores"
+        check_count(self.count, "--count", MAX_COUNT, why)
+        check_seed(self.seed)
         lo, hi = (int(x) for x in self.obstacles)
         if not 0 <= lo <= hi <= 8:
             raise InputError(f"obstacle count range must satisfy 0 <= min <= max <= 8, got {lo},{hi}")
@@ -105,6 +110,21 @@ class ScenarioConfig:
         _pair(self.throw_distance, "--throw-distance (m)", lo=1.0)
         _pair(self.release_height, "--release-height (m)", strict=True)
         _pair(self.flight_time, "--flight-time (s)", strict=True)
+        # upper bounds: beyond them no throw passes through the Panda's reach and generation only spins
+        for what, (_, hi), top in (("--ball-speed (m/s)", self.ball_speed, 30.0),
+                                   ("--throw-distance (m)", self.throw_distance, 10.0),
+                                   ("--release-height (m)", self.release_height, 5.0),
+                                   ("--flight-time (s)", self.flight_time, 3.0)):  # fmt: skip
+            if hi > top:
+                raise InputError(f"{what} must be at most {top:g} (a throw that can reach the arm), got max {hi:g}")
+        if self.kind != "static":
+            lo, hi = _throw_speed_bounds(self)
+            if lo > self.ball_speed[1] or hi * 1.25 < self.ball_speed[0]:
+                raise InputError(
+                    f"no throw can reach the arm: from {self.throw_distance[0]:g}-{self.throw_distance[1]:g} m away "
+                    f"with a {self.flight_time[0]:g}-{self.flight_time[1]:g} s flight a throw needs {lo:.1f}-{hi:.1f} "
+                    f"m/s (drag aside), outside --ball-speed {self.ball_speed[0]:g},{self.ball_speed[1]:g}"
+                )
         scalars = {
             "--throw-azimuth (deg)": (self.throw_azimuth_deg, 0.0, 90.0),
             "--reaction-time (s)": (self.reaction_time, 0.0, 1.0),
@@ -126,6 +146,20 @@ class ScenarioConfig:
         if not np.all(np.isfinite(values)) or min(self.depth_noise) < 0:
             raise InputError("camera position, look-at point, intrinsics and depth noise must be finite (noise >= 0)")
         look_at(self.camera_eye, self.camera_look_at)  # raises on a degenerate pose
+
+
+def _throw_speed_bounds(cfg: ScenarioConfig) -> tuple[float, float]:
+    """Least and greatest drag-free release speed (m/s) of any throw the ranges of `cfg` allow, on a grid of
+    flight times: a quick check that generation is not asked for throws that cannot exist."""
+    reach = float(np.hypot(TARGET_HI[0], max(abs(TARGET_LO[1]), TARGET_HI[1])))  # farthest aim point, horizontally
+    near = max(cfg.throw_distance[0] - reach, 0.0)
+    far = cfg.throw_distance[1] + reach
+    dz_lo, dz_hi = TARGET_LO[2] - cfg.release_height[1], TARGET_HI[2] - cfg.release_height[0]
+    t = np.linspace(cfg.flight_time[0], cfg.flight_time[1], 64)
+    vz_lo, vz_hi = dz_lo / t + 0.5 * cfg.gravity * t, dz_hi / t + 0.5 * cfg.gravity * t
+    vz_min = np.where((vz_lo <= 0) & (vz_hi >= 0), 0.0, np.minimum(np.abs(vz_lo), np.abs(vz_hi)))
+    vz_max = np.maximum(np.abs(vz_lo), np.abs(vz_hi))
+    return float(np.hypot(near / t, vz_min).min()), float(np.hypot(far / t, vz_max).max())
 
 
 # --------------------------------------------------------------------------- timing of joint-space moves

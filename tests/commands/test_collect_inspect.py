@@ -71,3 +71,32 @@ def test_every_stage_has_help_with_units():
         res = runner.invoke(app, [stage, "--help"])
         assert res.exit_code == 0, stage
     assert "(m)" in runner.invoke(app, ["collect", "--help"]).output
+
+
+def test_inspect_survives_a_malformed_inputs_attribute(tmp_path):
+    out = tmp_path / "s.h5"
+    res = runner.invoke(app, ["collect", "--samples", "20", "--workers", "1", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    for raw in ("{not json", "[1, 2]", '{"a": 3}'):
+        with h5py.File(out, "r+") as f:
+            f.attrs["inputs"] = raw
+        res = runner.invoke(app, ["inspect", str(out)])
+        assert res.exit_code == 0 and "Traceback" not in res.output, res.output
+        assert "malformed" in res.output
+
+
+def test_a_directory_as_input_is_named_a_directory(tmp_path):
+    res = runner.invoke(app, ["inspect", str(tmp_path)])
+    assert res.exit_code == 2 and res.output.strip() == f"error: {tmp_path} is a directory, not a dvi artifact"
+
+
+def test_collect_onto_a_fifo_or_device_is_refused_with_force(tmp_path):
+    fifo = tmp_path / "s.h5"
+    os.mkfifo(fifo)
+    res = runner.invoke(app, ["collect", "--samples", "5", "--out", str(fifo), "--force"])
+    assert res.exit_code == 2
+    assert res.output.strip() == f"error: {fifo} is a FIFO, not a regular file; dvi writes only regular files"
+    assert fifo.is_fifo()
+    res = runner.invoke(app, ["collect", "--samples", "5", "--out", "/dev/null", "--force"])
+    assert res.exit_code == 2
+    assert res.output.strip() == "error: /dev/null is a device, not a regular file; dvi writes only regular files"

@@ -60,3 +60,68 @@ def test_tiny_run(scen):
     assert (scen / "rep" / "report.md").is_file()
     r = _run("--scenarios", scen / "sc.h5", "--methods", "direct", "--out", out)
     assert r.exit_code == 2 and "exists" in r.output
+
+
+@pytest.mark.parametrize("setup, text", [
+    (lambda d: (d / "rep.txt").write_text("x"), "error: --report {d}/rep.txt exists and is not a folder"),
+    (lambda d: (d / "rep.txt").mkdir() or (d / "rep.txt" / "report.md").write_text("old"),
+     "error: --report {d}/rep.txt exists; pass --force to overwrite it"),
+])  # fmt: skip
+def test_the_report_folder_is_checked_before_any_episode(scen, tmp_path, setup, text):
+    setup(tmp_path)
+    out = tmp_path / "e.h5"
+    r = _run("--scenarios", scen / "sc.h5", "--methods", "direct", "--out", out, "--report", tmp_path / "rep.txt")
+    assert r.exit_code == 2 and r.output.strip() == text.format(d=tmp_path)
+    assert not out.exists()
+
+
+def test_force_replaces_a_report_folder_only(scen, tmp_path):
+    out = tmp_path / "e.h5"
+    r = _run("--scenarios", scen / "sc.h5", "--methods", "direct", "--out", out, "--report", tmp_path, "--force")
+    assert r.exit_code == 2 and not out.exists()
+    assert r.output.strip() == f"error: --report {tmp_path} would hold --out ({out}); give the report its own folder"
+    rep = tmp_path / "rep"
+    rep.mkdir()
+    (rep / "notes.txt").write_text("mine")
+    r = _run("--scenarios", scen / "sc.h5", "--methods", "direct", "--out", out, "--report", rep, "--force")
+    assert r.exit_code == 2 and not out.exists() and (rep / "notes.txt").read_text() == "mine"
+    assert r.output.strip() == f"error: --report {rep} holds files that are not a report (notes.txt); give the report its own folder"
+
+
+def test_a_report_that_fails_takes_the_evaluation_with_it(scen, tmp_path, monkeypatch):
+    import dvi.evaluation.report as report
+
+    out = tmp_path / "e.h5"
+    out.write_bytes(b"the previous evaluation")
+    monkeypatch.setattr(report, "build_report", lambda *a, **k: (_ for _ in ()).throw(PermissionError("read-only")))
+    r = _run("--scenarios", scen / "sc.h5", "--methods", "direct", "--out", out, "--report", tmp_path / "rep",
+             "--force", "--no-gif")  # fmt: skip
+    assert r.exit_code == 2
+    assert r.output.strip().splitlines()[-1] == (
+        f"error: the report could not be built (PermissionError: read-only); neither {out} nor {tmp_path / 'rep'} "
+        "was written")  # fmt: skip
+    assert out.read_bytes() == b"the previous evaluation" and sorted(p.name for p in tmp_path.iterdir()) == ["e.h5"]
+
+
+def test_invalid_graphs_are_refused_before_any_episode(scen, tmp_path):
+    """A graph whose CSR indices point outside its nodes is one line, not 'crashed' episodes and exit 0."""
+    from dvi.data.schema import Samples, write_graph
+    from dvi.graph.build import GraphConfig, build_graph
+    from tests.data.test_schema import valid_samples
+    from dvi.data.schema import Embedding
+
+    s = Samples(valid_samples(60), 0.05, 0)
+    g = build_graph(Embedding(s.data[:, :2].copy(), s.collision.copy()), s, GraphConfig(k=4, space="ambient"))
+    write_graph(tmp_path / "g.h5", g)
+    with h5py.File(tmp_path / "g.h5", "r+") as f:
+        f.attrs["space"] = "ambient"
+        idx = f["indices"][()]
+        idx[0] = 10_000_000
+        f["indices"][...] = idx
+    out = tmp_path / "e.h5"
+    r = _run("--scenarios", scen / "sc.h5", "--methods", "ambient", "--extra-graph", f"ambient={tmp_path / 'g.h5'}",
+             "--out", out)  # fmt: skip
+    assert r.exit_code == 2, r.output
+    assert r.output.strip() == (f"error: {tmp_path / 'g.h5'}: dataset 'indices' row 0 is 10000000; node indices "
+                                "must be in [0, 60)")  # fmt: skip
+    assert not out.exists()

@@ -62,7 +62,6 @@ def test_no_path_exits_3_with_the_reason(graph_file, tmp_path):
     [
         (["--start-q", "0,0,0,0,0,0,0", "--target", "0.5,0,0.4"], "--start-q joint 4 = 0.0000 rad is outside its limits"),
         (["--start-q", READY, "--target", "0.5,zero,0.4"], "--target must be 3 comma-separated numbers"),
-        (["--start-q", READY, "--target", "3,0,0.4"], "--target 3,0,0.4 is out of reach"),
         (["--start-q", READY, "--target", "0.5,0,0.4", "--obstacle", "0.3,0,0.5"], "--obstacle must be 4 comma-separated"),
         (["--start-q", READY, "--target", "0.5,0,0.4", "--obstacle", "0.3,0,0.5,-1"], "--obstacle radius must be > 0 m"),
         (["--start-q", READY, "--target", "0.5,0,0.4", "--obstacle", "0.3,0,0.48,0.1"], "an obstacle covers the start"),
@@ -74,6 +73,14 @@ def test_bad_input_is_refused_with_one_line(graph_file, tmp_path, args, message)
     res = runner.invoke(app, ["plan", "--graph", str(graph_file), *args, "--out", str(out)])
     assert res.exit_code == 2 and message in text(res), res.output
     assert len(res.output.strip().splitlines()) <= 3 and not out.exists()
+
+
+def test_an_unreachable_target_exits_3_with_a_rounded_radius(graph_file, tmp_path):
+    out = tmp_path / "p.h5"
+    res = runner.invoke(app, ["plan", "--graph", str(graph_file), "--start-q", READY, "--target", "3,0,0.4",
+                              "--out", str(out)])
+    assert res.exit_code == 3 and "--target 3,0,0.4 is out of reach" in text(res), res.output
+    assert "within 0.15 m of it" in text(res) and not out.exists()
 
 
 def test_wrong_schema_graph_is_refused(graph_file, tmp_path):
@@ -90,9 +97,10 @@ def test_batch_plans_static_tasks_only(graph_file, tmp_path):
     sc = static_scenarios(4, seed=8)
     kind = sc.kind.copy()
     kind[2] = 1  # a flying task: not planned
-    target = sc.target.copy()
+    target, p0, v0 = sc.target.copy(), sc.ball_p0.copy(), sc.ball_v0.copy()
     target[2] = np.nan
-    sc = sc.__class__(**{**sc.__dict__, "kind": kind, "target": target})
+    p0[2], v0[2] = [3.0, 0.0, 1.2], [-4.0, 0.0, 2.0]
+    sc = sc.__class__(**{**sc.__dict__, "kind": kind, "target": target, "ball_p0": p0, "ball_v0": v0})
     write_scenarios(tmp_path / "sc.h5", sc)
     out = tmp_path / "p.h5"
     res = runner.invoke(app, ["plan", "--graph", str(graph_file), "--scenarios", str(tmp_path / "sc.h5"), "--out", str(out)])
@@ -105,3 +113,37 @@ def test_batch_plans_static_tasks_only(graph_file, tmp_path):
     for i, p in plans.items():
         if p.success:
             assert np.linalg.norm(catch_point(p.q[-1:])[0] - sc.target[i]) <= sc.catch_radius
+
+
+def test_build_graph_refuses_an_embedding_of_other_samples_and_nan_samples(graph_file, tmp_path):
+    import shutil
+
+    d = graph_file.parent
+    other = tmp_path / "other.h5"
+    shutil.copy(d / "samples.h5", other)
+    with h5py.File(other, "r+") as f:
+        data = f["samples"][()]
+        data[:5, 17] = 1 - data[:5, 17]
+        f["samples"][...] = data
+    out = tmp_path / "g.h5"
+    res = runner.invoke(app, ["build-graph", "--embedding", str(d / "emb.h5"), "--samples", str(other), "--out", str(out)])
+    assert res.exit_code == 2 and not out.exists()
+    assert text(res) == ("error: the embedding's collision flags differ from its samples file's in 5 rows: it was "
+                         "made from other samples")  # fmt: skip
+    with h5py.File(other, "r+") as f:
+        data[7, 12] = np.nan
+        f["samples"][...] = data
+    res = runner.invoke(app, ["build-graph", "--embedding", str(d / "emb.h5"), "--samples", str(other), "--out", str(out)])
+    assert res.exit_code == 2 and not out.exists()
+    assert text(res) == f"error: {other}: 1 sample rows contain NaN or inf (first: row 7); re-collect the samples"
+
+
+def test_build_graph_refuses_its_input_as_output(graph_file, tmp_path):
+    d = graph_file.parent
+    link = tmp_path / "link.h5"
+    link.symlink_to(d / "emb.h5")
+    before = (d / "emb.h5").read_bytes()
+    res = runner.invoke(app, ["build-graph", "--embedding", str(d / "emb.h5"), "--out", str(link), "--force"])
+    assert res.exit_code == 2
+    assert text(res) == f"error: {link} is the input embedding ({d / 'emb.h5'}); write the output to another path"
+    assert (d / "emb.h5").read_bytes() == before and link.is_symlink()

@@ -131,3 +131,60 @@ def test_help_states_units():
     assert r.exit_code == 0
     for unit in ("m/s", "Hz", "degrees", "px"):
         assert unit in r.output
+
+
+def test_the_figure_obeys_force_and_is_checked_before_the_tracks(scenario_file, tmp_path):
+    out = tmp_path / "a" / "tracks.h5"
+    (tmp_path / "a" / "figures").mkdir(parents=True)
+    (tmp_path / "a" / "figures" / "tracking.png").write_bytes(b"keep me")
+    r = _run("track", "--scenarios", scenario_file, "--out", out, "--estimator", "ekf")
+    assert r.exit_code == 2
+    assert _error_line(r) == f"error: figure {tmp_path / 'a' / 'figures' / 'tracking.png'} exists; pass --force to overwrite it"
+    assert not out.exists() and (tmp_path / "a" / "figures" / "tracking.png").read_bytes() == b"keep me"
+    r = _run("track", "--scenarios", scenario_file, "--out", out, "--estimator", "ekf", "--force")
+    assert r.exit_code == 0, r.output
+    assert out.is_file() and (tmp_path / "a" / "figures" / "tracking.png").stat().st_size > 10_000
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "figures").write_text("a file where the folder goes")
+    r = _run("track", "--scenarios", scenario_file, "--out", tmp_path / "b" / "t.h5", "--estimator", "ekf")
+    assert r.exit_code == 2 and "is not a folder" in _error_line(r)
+    assert sorted(p.name for p in (tmp_path / "b").iterdir()) == ["figures"]
+
+
+def test_out_onto_its_own_input_is_refused(scenario_file, tmp_path):
+    import shutil
+
+    copy = tmp_path / "sc.h5"
+    shutil.copy(scenario_file, copy)
+    before = copy.read_bytes()
+    r = _run("track", "--scenarios", copy, "--out", copy, "--force")
+    assert r.exit_code == 2
+    assert _error_line(r) == f"error: {copy} is the input scenarios ({copy}); write the output to another path"
+    assert copy.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["sc.h5"]
+
+
+@pytest.mark.parametrize("edit, text", [
+    ({"kind": 7}, "dataset 'kind' row 0 is 7; expected 0 (static) or 1 (flying)"),
+    ({"time_limit": -1.0}, "dataset 'time_limit' row 0 is -1 s; values must be > 0 and <= 120 s"),
+    ({"camera_rate": 0.0}, "attribute 'camera_rate' must be a finite number > 0 and <= 1000, got 0.0"),
+])
+def test_track_plan_and_evaluate_refuse_the_same_invalid_tasks_with_one_line(scenario_file, tmp_path, edit, text):
+    import shutil
+
+    bad = tmp_path / "bad.h5"
+    shutil.copy(scenario_file, bad)
+    with h5py.File(bad, "r+") as f:
+        for name, value in edit.items():
+            if name in f:
+                arr = f[name][()]
+                arr[0] = value
+                f[name][...] = arr
+            else:
+                f.attrs[name] = value
+    graph = tmp_path / "no-graph.h5"  # plan reads the scenarios before the graph
+    for args in (["track", "--scenarios", bad], ["plan", "--graph", graph, "--scenarios", bad],
+                 ["evaluate", "--scenarios", bad, "--methods", "direct"]):  # fmt: skip
+        r = _run(*args, "--out", tmp_path / "out" / "o.h5")
+        assert r.exit_code == 2, r.output
+        assert _error_line(r) == f"error: {bad}: {text}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.h5"]

@@ -6,6 +6,7 @@ from typer.testing import CliRunner
 
 from dvi.cli import app
 from dvi.data.schema import Samples, read_embedding, write_samples
+from dvi.world.limits import Q_MAX, Q_MIN
 
 runner = CliRunner(env={"DVI_NO_PROGRESS": "1"})
 
@@ -13,6 +14,7 @@ runner = CliRunner(env={"DVI_NO_PROGRESS": "1"})
 def make_samples(path, n=300, seed=0, nan=False):
     rng = np.random.default_rng(seed)
     data = rng.uniform(-1, 1, (n, 18)).astype(np.float32)
+    data[:, :7] = Q_MIN + (Q_MAX - Q_MIN) * (0.5 + 0.45 * data[:, :7])  # inside the joint limits
     data[:, 17] = (rng.random(n) < 0.5).astype(np.float32)
     if nan:
         data[5, 2] = np.nan
@@ -118,3 +120,31 @@ def test_embed_refuses_bad_inputs(tmp_path):
     one_line_error(runner.invoke(app, [*base, "--samples", str(tmp_path / "nan.h5")]),
                    "1 sample rows contain NaN or inf (first: row 5)")
     assert not out.exists() and not (tmp_path / "e" / "figures").exists()
+
+
+def test_embed_figure_obeys_force_and_train_refuses_its_own_input(tmp_path):
+    _train_one_epoch(tmp_path)
+    out = tmp_path / "art" / "embedding.h5"
+    (tmp_path / "art" / "figures").mkdir(parents=True)
+    (tmp_path / "art" / "figures" / "embedding.png").write_bytes(b"keep me")
+    res = runner.invoke(app, ["embed", "--model", str(tmp_path / "m.h5"), "--samples", str(tmp_path / "s.h5"),
+                              "--out", str(out)])  # fmt: skip
+    one_line_error(res, f"figure {tmp_path / 'art' / 'figures' / 'embedding.png'} exists; pass --force to overwrite it")
+    assert not out.exists() and (tmp_path / "art" / "figures" / "embedding.png").read_bytes() == b"keep me"
+    before = (tmp_path / "s.h5").read_bytes()
+    res = runner.invoke(app, ["train", "--samples", str(tmp_path / "s.h5"), "--out", str(tmp_path / "s.h5"), "--force"])
+    one_line_error(res, f"{tmp_path / 's.h5'} is the input samples ({tmp_path / 's.h5'}); write the output to another path")
+    assert (tmp_path / "s.h5").read_bytes() == before
+
+
+def test_samples_outside_the_joint_limits_or_with_bad_flags_do_not_train(tmp_path):
+    data = make_samples(tmp_path / "s.h5")
+    for col, value, text in ((0, 25.0, "dataset 'samples' row 3: q1 = 25 rad is outside its limits [-2.8973, 2.8973]"),
+                             (17, 7.0, "dataset 'samples' row 3 is 7; collision flags must be 0 or 1")):  # fmt: skip
+        bad = data.copy()
+        bad[3, col] = value
+        with h5py.File(tmp_path / "s.h5", "r+") as f:
+            f["samples"][...] = bad
+        res = runner.invoke(app, ["train", "--samples", str(tmp_path / "s.h5"), "--out", str(tmp_path / "m.h5")])
+        one_line_error(res, f"{tmp_path / 's.h5'}: {text}")
+        assert not (tmp_path / "m.h5").exists()

@@ -100,3 +100,130 @@ def test_stale_input_is_refused(tmp_path):
     with pytest.raises(ArtifactError, match="is stale: its input source"):
         with open_h5(out, SAMPLES):
             pass
+
+
+# --------------------------------------------------------------------------- what --force may replace
+
+
+def test_out_onto_a_fifo_a_device_or_a_folder_is_refused_even_with_force(tmp_path):
+    fifo = tmp_path / "pipe.h5"
+    os.mkfifo(fifo)
+    with pytest.raises(InputError) as exc:
+        _write(fifo, force=True)
+    assert str(exc.value) == f"{fifo} is a FIFO, not a regular file; dvi writes only regular files"
+    assert fifo.is_fifo()
+    with pytest.raises(InputError) as exc:
+        check_writable("/dev/null", force=True)
+    assert str(exc.value) == "/dev/null is a device, not a regular file; dvi writes only regular files"
+    with pytest.raises(InputError) as exc:
+        check_writable(tmp_path, force=True)
+    assert str(exc.value) == f"{tmp_path} is a directory, not a file path"
+
+
+def test_out_equal_to_an_input_is_refused_through_links(tmp_path):
+    src = tmp_path / "in.h5"
+    _write(src)
+    before = src.read_bytes()
+    (tmp_path / "link.h5").symlink_to(src)
+    os.link(src, tmp_path / "hard.h5")
+    for out in (src, tmp_path / "link.h5", tmp_path / "hard.h5", tmp_path / "." / "in.h5"):
+        with pytest.raises(InputError) as exc:
+            _write(out, force=True, inputs={"samples": src})
+        assert str(exc.value) == f"{out} is the input samples ({src}); write the output to another path"
+    assert src.read_bytes() == before
+
+
+def test_inputs_are_recorded_absolute_so_staleness_holds_from_any_folder(tmp_path, monkeypatch):
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    monkeypatch.chdir(tmp_path / "a")
+    src = tmp_path / "a" / "in.bin"
+    src.write_bytes(b"one")
+    _write("out.h5", inputs={"source": "in.bin"})
+    with h5py.File("out.h5") as f:
+        assert json.loads(f.attrs["inputs"])["source"]["path"] == str(src)
+    src.write_bytes(b"two")
+    monkeypatch.chdir(tmp_path / "b")
+    with pytest.raises(ArtifactError, match=r"out.h5 is stale: its input source \(.*/a/in.bin\) changed"):
+        with open_h5(tmp_path / "a" / "out.h5", SAMPLES):
+            pass
+
+
+def test_a_failed_write_removes_the_folders_it_made(tmp_path):
+    out = tmp_path / "new" / "deeper" / "a.h5"
+    check_writable(out, force=False)
+    assert not (tmp_path / "new").exists()  # checking creates nothing
+    with pytest.raises(RuntimeError):
+        with write_h5(out, SAMPLES):
+            raise RuntimeError("boom")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_file_where_a_folder_must_go_is_refused(tmp_path):
+    (tmp_path / "figures").write_text("not a folder")
+    with pytest.raises(InputError) as exc:
+        check_writable(tmp_path / "figures" / "x.png", force=True)
+    assert str(exc.value) == f"cannot create folder {tmp_path / 'figures'}: {tmp_path / 'figures'} is not a folder"
+
+
+def test_outputs_written_together_appear_together_or_not_at_all(tmp_path):
+    from dvi.data.artifact import atomic_path, reset_written, together, written
+
+    reset_written()
+    with pytest.raises(RuntimeError):
+        with together():
+            _write(tmp_path / "a.h5")
+            assert not (tmp_path / "a.h5").exists()  # renamed only at the end
+            with atomic_path(tmp_path / "fig" / "b.png") as tmp:
+                tmp.write_bytes(b"png")
+            raise RuntimeError("the figure failed")
+    assert list(tmp_path.iterdir()) == [] and written() == []
+    with pytest.raises(RuntimeError):  # both written, then a failure: the folders made for them go too
+        with together():
+            _write(tmp_path / "art" / "a.h5")
+            with atomic_path(tmp_path / "art" / "figures" / "b.png") as tmp:
+                tmp.write_bytes(b"png")
+            raise RuntimeError("late")
+    assert list(tmp_path.iterdir()) == [] and written() == []
+    with together():
+        _write(tmp_path / "a.h5")
+        with atomic_path(tmp_path / "fig" / "b.png") as tmp:
+            tmp.write_bytes(b"png")
+    assert (tmp_path / "a.h5").is_file() and (tmp_path / "fig" / "b.png").read_bytes() == b"png"
+    assert written() == [tmp_path / "a.h5", tmp_path / "fig" / "b.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.h5", "fig"]
+
+
+def test_a_report_folder_is_replaced_whole_and_an_old_output_restored_on_failure(tmp_path):
+    from dvi.data.artifact import atomic_dir, replacing
+
+    rep = tmp_path / "rep"
+    rep.mkdir()
+    (rep / "old.png").write_bytes(b"old")
+    with pytest.raises(OutputExistsError):
+        with atomic_dir(rep, force=False):
+            pass
+    with pytest.raises(RuntimeError):
+        with atomic_dir(rep, force=True) as tmp:
+            (tmp / "report.md").write_text("new")
+            raise RuntimeError("boom")
+    assert sorted(p.name for p in rep.iterdir()) == ["old.png"]
+    with atomic_dir(rep, force=True) as tmp:
+        (tmp / "report.md").write_text("new")
+    assert sorted(p.name for p in rep.iterdir()) == ["report.md"]
+    out = tmp_path / "e.h5"
+    _write(out)
+    before = out.read_bytes()
+    with pytest.raises(RuntimeError):
+        with replacing(out):
+            _write(out)
+            raise RuntimeError("the report failed")
+    assert out.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["e.h5", "rep"]
+
+
+def test_a_directory_given_as_input_is_named_as_such(tmp_path):
+    with pytest.raises(ArtifactError) as exc:
+        with open_h5(tmp_path, SAMPLES):
+            pass
+    assert str(exc.value) == f"{tmp_path} is a directory, not a dvi artifact"

@@ -3,13 +3,23 @@ import pytest
 
 from dvi.data import schema as S
 from dvi.errors import ArtifactError
+from dvi.world.limits import Q_MAX, Q_MIN, Q_READY
+
+
+def valid_samples(n: int = 50, seed: int = 0) -> np.ndarray:
+    """(n, 18) float32 rows a samples file may hold: joints inside the limits, flags 0 or 1."""
+    rng = np.random.default_rng(seed)
+    data = rng.normal(size=(n, 18)).astype(np.float32)
+    data[:, :7] = Q_MIN + (Q_MAX - Q_MIN) * rng.random((n, 7))
+    data[:, 17] = rng.random(n) < 0.5
+    return data
 
 
 def _scenarios(s=3, m=2):
     rng = np.random.default_rng(0)
     return S.Scenarios(
         kind=np.array([0, 1, 1], np.int8)[:s],
-        start_q=rng.normal(size=(s, 7)),
+        start_q=Q_READY + 0.1 * rng.normal(size=(s, 7)),
         target=np.array([[0.5, 0, 0.5], [np.nan] * 3, [np.nan] * 3])[:s],
         ball_p0=np.array([[np.nan] * 3, [3, 0, 1], [3, 1, 1]])[:s],
         ball_v0=np.array([[np.nan] * 3, [-4, 0, 2], [-4, -1, 2]])[:s],
@@ -18,12 +28,12 @@ def _scenarios(s=3, m=2):
         obstacle_radius=np.array([[0.1, np.nan], [0.05, 0.08], [np.nan, np.nan]])[:s],
         time_limit=np.array([5.0, 1.0, 1.1])[:s],
         seed=np.arange(s, dtype=np.int64),
-        camera_pose=np.eye(4) * 2,
+        camera_pose=np.diag([1.0, -1.0, -1.0, 1.0]),
     )
 
 
 def test_samples_round_trip_bit_exact(tmp_path):
-    data = np.random.default_rng(0).normal(size=(50, 18)).astype(np.float32)
+    data = valid_samples()
     S.write_samples(tmp_path / "s.h5", S.Samples(data, 0.05, 7))
     back = S.read_samples(tmp_path / "s.h5")
     assert np.array_equal(back.data, data) and back.obstacle_radius == 0.05 and back.seed == 7

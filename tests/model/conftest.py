@@ -6,10 +6,12 @@ from dvi.data.schema import Samples
 
 
 def synthetic_samples(n: int = 240, seed: int = 0) -> Samples:
-    """(n, 18) rows shaped like dvi samples: q in [-2, 2], a few derived columns, a balanced flag."""
+    """(n, 18) rows shaped like dvi samples: q inside the joint limits, a few derived columns, a balanced flag."""
     rng = np.random.default_rng(seed)
     data = rng.uniform(-1.0, 1.0, (n, 18)).astype(np.float32)
-    data[:, :7] *= 2.0
+    from dvi.world.limits import Q_MAX, Q_MIN
+
+    data[:, :7] = Q_MIN + (Q_MAX - Q_MIN) * (0.5 + 0.45 * data[:, :7])  # inside the joint limits
     data[:, 17] = (rng.random(n) < 0.5).astype(np.float32)
     return Samples(data, 0.05, seed)
 

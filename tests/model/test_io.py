@@ -94,3 +94,38 @@ def test_wrong_schemas_are_refused(saved, tmp_path):
     _tamper(d / "m.h5", tmp_path / "nan.h5", lambda f: f["weights/psi.bias"].__setitem__(0, np.nan))
     with pytest.raises(ArtifactError, match="weights 'psi.bias' contain NaN or inf"):
         load_model(tmp_path / "nan.h5")
+
+
+def test_damaged_weights_are_one_line_not_garbage(saved, tmp_path):
+    """Weights carry HDF5 Fletcher-32 checksums: 4000 overwritten bytes are an error, never a model."""
+    d, _, _ = saved
+    bad = tmp_path / "damaged.h5"
+    shutil.copy(d / "m.h5", bad)
+    with h5py.File(bad) as f:
+        ds = f["weights/trunk.0.2.weight"]
+        assert ds.fletcher32
+        info = ds.id.get_chunk_info(0)
+    raw = bytearray(bad.read_bytes())
+    raw[info.byte_offset + 100: info.byte_offset + 4100] = bytes(4000)
+    bad.write_bytes(bytes(raw))
+    with pytest.raises(ArtifactError) as exc:
+        load_model(bad)
+    assert str(exc.value) == (f"{bad}: dataset 'weights/trunk.0.2.weight' cannot be read (Can't synchronously read "
+                              "data (filter returned failure during read)); the file is damaged")  # fmt: skip
+
+
+def test_models_written_before_checksums_still_load_and_absurd_weights_are_refused(saved, tmp_path):
+    d, _, m = saved
+
+    def strip_checksums(f):
+        for name in list(f["weights"]):
+            data = f[f"weights/{name}"][()]
+            del f[f"weights/{name}"]
+            f.create_dataset(f"weights/{name}", data=data)
+
+    _tamper(d / "m.h5", tmp_path / "old.h5", strip_checksums)
+    back = load_model(tmp_path / "old.h5")
+    assert all(torch.equal(back.network.state_dict()[k], v) for k, v in m.network.state_dict().items())
+    _tamper(tmp_path / "old.h5", tmp_path / "huge.h5", lambda f: f["weights/psi.bias"].__setitem__(0, 4.5e33))
+    with pytest.raises(ArtifactError, match=r"weights 'psi.bias' hold values up to 4.5e\+33; the file is damaged"):
+        load_model(tmp_path / "huge.h5")

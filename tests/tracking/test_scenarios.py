@@ -126,4 +126,20 @@ def test_bad_configs_are_refused(kw, message):
 
 def test_an_impossible_difficulty_fails_clearly():
     with pytest.raises(InputError, match="could not generate a solvable flying task in 3 tries"):
-        generate(ScenarioConfig(kind="flying", count=1, flight_time=(0.05, 0.06), max_tries=3))
+        generate(ScenarioConfig(kind="flying", count=1, reaction_time=1.0, flight_time=(0.6, 0.7), max_tries=3))
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"flight_time": (0.05, 0.06)}, "no throw can reach the arm: from 2-4 m away with a 0.05-0.06 s flight a "
+                                    "throw needs 18.8-102.2 m/s (drag aside), outside --ball-speed 3,6"),
+    ({"throw_distance": (100.0, 200.0)}, "--throw-distance (m) must be at most 10 (a throw that can reach the arm), "
+                                         "got max 200"),
+    ({"throw_distance": (6.5, 7.0)}, "no throw can reach the arm: from 6.5-7 m away"),
+    ({"count": 10**12}, "--count must be at most 10,000 (each task is checked solvable, about 0.15 s a task "
+                        "on 2 cores), got 1,000,000,000,000"),
+    ({"seed": -1}, "--seed must be a whole number from 0 to 4294967295 (2**32 - 1), got -1"),
+])
+def test_throws_that_cannot_exist_and_absurd_sizes_are_refused_up_front(kw, message):
+    with pytest.raises(InputError) as exc:
+        ScenarioConfig(kind="flying", **{"count": 1, **kw})
+    assert str(exc.value).startswith(message)

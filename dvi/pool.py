@@ -1,0 +1,65 @@
+"""Worker processes that die with their parent: the one executor seam of `collect` and `evaluate`.
+
+`process_pool` is a `ProcessPoolExecutor` whose workers
+- ignore SIGINT (Ctrl-C reaches the whole process group; the parent decides) and take
+  SIGTERM's default action (a forked worker would otherwise inherit the CLI's handler),
+- ask Linux to SIGKILL them when the parent dies (`PR_SET_PDEATHSIG`), so even a
+  SIGKILL of the parent leaves no orphan computing for minutes.
+`stop_pool(pool, kill=True)` ends every worker at once (on an error, Ctrl-C or SIGTERM);
+`kill=False` is the ordinary shutdown.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import ctypes.util
+import os
+import signal
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    with contextlib.suppress(Exception):
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(1)
+
+
+def _init_worker(parent_pid: int, initializer: Callable[..., Any] | None, initargs: tuple) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _die_with_parent(parent_pid)
+    if initializer is not None:
+        initializer(*initargs)
+
+
+def process_pool(workers: int, start_method: str, initializer: Callable[..., Any] | None = None,
+                 initargs: tuple = ()) -> ProcessPoolExecutor:  # fmt: skip
+    """A pool of `workers` processes started by `start_method` ('fork' | 'spawn') that die with this process."""
+    import multiprocessing as mp
+
+    return ProcessPoolExecutor(
+        max_workers=workers, mp_context=mp.get_context(start_method), initializer=_init_worker,
+        initargs=(os.getpid(), initializer, initargs),
+    )  # fmt: skip
+
+
+def stop_pool(pool: ProcessPoolExecutor, kill: bool) -> None:
+    """Shut the pool down; with `kill`, SIGKILL every worker first and wait for each (no orphan, no zombie)."""
+    if not kill:
+        pool.shutdown(wait=True)
+        return
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.kill()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.join(timeout=10)

@@ -1,0 +1,196 @@
+"""Ctrl-C and SIGTERM: no worker outlives the command (also after SIGKILL), no temp file, a true message."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import typer
+from typer.testing import CliRunner
+
+from dvi.commands._common import stage
+
+ENV = {**os.environ, "DVI_NO_PROGRESS": "1"}
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _descendants(pid: int) -> list[int]:
+    kids = _children(pid)
+    return kids + [d for k in kids for d in _descendants(k)]
+
+
+def _alive(pid: int) -> bool:
+    """Running (a zombie, reparented and not yet reaped, is dead)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state != "Z"
+
+
+def _start(args, need: int, tmp: Path):
+    proc = subprocess.Popen([sys.executable, "-m", "dvi.cli", *map(str, args)], cwd=tmp, env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+    deadline = time.monotonic() + 60
+    kids: list[int] = []
+    while time.monotonic() < deadline and proc.poll() is None:
+        kids = [k for k in _descendants(proc.pid) if _alive(k)]
+        if len(kids) >= need:
+            break
+        time.sleep(0.2)
+    assert len(kids) >= need, f"workers never started: {proc.poll()} {proc.stderr.read() if proc.poll() is not None else ''}"
+    time.sleep(1.0)  # the workers are busy now
+    return proc, _descendants(proc.pid)
+
+
+def _all_gone(pids: list[int], within: float = 10.0) -> list[int]:
+    deadline = time.monotonic() + within
+    while time.monotonic() < deadline:
+        left = [p for p in pids if _alive(p)]
+        if not left:
+            return []
+        time.sleep(0.2)
+    return [p for p in pids if _alive(p)]
+
+
+def test_sigterm_of_collect_with_two_workers_leaves_no_process_and_no_file(tmp_path):
+    proc, kids = _start(["collect", "--samples", "400000", "--workers", "2", "--out", tmp_path / "d" / "s.h5"], 2,
+                        tmp_path)  # fmt: skip
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 143, err
+    assert b"interrupted: nothing was written" in err and b"Traceback" not in err
+    assert _all_gone(kids) == []
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_workers_die_with_a_sigkilled_parent(tmp_path):
+    proc, kids = _start(["collect", "--samples", "400000", "--workers", "2", "--out", tmp_path / "s.h5"], 2, tmp_path)
+    proc.kill()
+    proc.communicate(timeout=30)
+    assert _all_gone(kids) == []
+
+
+def test_sigterm_of_evaluate_with_two_workers_leaves_no_process_and_no_file(tmp_path):
+    import numpy as np
+
+    from dvi.data.schema import Scenarios, write_scenarios
+    from tests.control.helpers import static_task
+
+    one = static_task()
+    many = Scenarios(**{k: (np.repeat(v, 8, axis=0) if isinstance(v, np.ndarray) and k in (
+        "kind", "start_q", "target", "ball_p0", "ball_v0", "obstacle_p0", "obstacle_v", "obstacle_radius",
+        "time_limit", "seed") else v) for k, v in one.__dict__.items()})  # fmt: skip
+    write_scenarios(tmp_path / "sc.h5", many)
+    proc, kids = _start(["evaluate", "--scenarios", "sc.h5", "--methods", "direct,rrtconnect", "--workers", "2",
+                         "--out", "out/e.h5", "--report", "rep"], 2, tmp_path)  # fmt: skip
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 143, err
+    assert b"interrupted: nothing was written" in err and b"Traceback" not in err
+    assert _all_gone(kids) == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sc.h5"]
+
+
+# --------------------------------------------------------------------------- the message is true
+
+
+def _app(body):
+    app = typer.Typer()
+
+    @app.command()
+    @stage
+    def main() -> None:
+        body()
+
+    return app
+
+
+def _write(path) -> None:
+    from dvi.data.schema import Samples, write_samples
+    from tests.data.test_schema import valid_samples
+
+    write_samples(path, Samples(valid_samples(10), 0.05, 0))
+
+
+def test_an_interrupt_after_the_rename_says_the_file_was_written(tmp_path):
+    out = tmp_path / "s.h5"
+
+    def body():
+        _write(out)
+        raise KeyboardInterrupt  # e.g. Ctrl-C during a figure drawn after the artifact
+
+    res = CliRunner().invoke(_app(body), [])
+    assert res.exit_code == 130
+    assert res.output.strip() == f"interrupted: {out} was already written; the rest of the stage was not"
+    res = CliRunner().invoke(_app(lambda: (_ for _ in ()).throw(KeyboardInterrupt())), [])
+    assert res.exit_code == 130 and res.output.strip() == "interrupted: nothing was written"
+
+
+def test_sigterm_is_handled_like_ctrl_c(tmp_path):
+    out = tmp_path / "s.h5"
+
+    def body():
+        from dvi.data.artifact import write_h5
+        from dvi.data.schema import SAMPLES
+
+        with write_h5(out, SAMPLES):
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)
+        raise AssertionError("not reached")
+
+    before = signal.getsignal(signal.SIGTERM)
+    res = CliRunner().invoke(_app(body), [])
+    assert res.exit_code == 143 and res.output.strip() == "interrupted: nothing was written"
+    assert list(tmp_path.iterdir()) == []  # the temporary file is gone
+    assert signal.getsignal(signal.SIGTERM) is before  # the handler is the command's only
+
+
+@pytest.mark.parametrize("args", [
+    ["collect", "--samples", "5"],
+    ["train", "--samples", "s.h5"],
+    ["embed", "--model", "m.h5", "--samples", "s.h5"],
+    ["scenarios", "--count", "2"],
+    ["evaluate", "--scenarios", "sc.h5", "--methods", "direct"],
+])
+def test_a_negative_seed_is_refused_by_every_command_with_the_same_line(tmp_path, args):
+    from dvi.cli import app
+
+    res = CliRunner().invoke(app, [*args, "--seed", "-1", "--out", str(tmp_path / "o.h5")])
+    assert res.exit_code == 2, res.output
+    assert res.output.strip() == "error: --seed must be a whole number from 0 to 4294967295 (2**32 - 1), got -1"
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("args, text", [
+    (["collect", "--samples", str(10**12)],
+     "error: --samples must be at most 10,000,000 (the most rows a dvi samples file may hold), got 1,000,000,000,000"),
+    (["scenarios", "--count", str(10**12)],
+     "error: --count must be at most 10,000 (each task is checked solvable, about 0.15 s a task on 2 cores), got "
+     "1,000,000,000,000"),
+    (["scenarios", "--count", "2", "--kind", "flying", "--throw-distance", "100,200"],
+     "error: --throw-distance (m) must be at most 10 (a throw that can reach the arm), got max 200"),
+])  # fmt: skip
+def test_absurd_sizes_are_refused_up_front_with_the_limit(tmp_path, args, text):
+    from dvi.cli import app
+
+    t0 = time.monotonic()
+    res = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "o.h5")])
+    assert res.exit_code == 2 and res.output.strip() == text
+    assert time.monotonic() - t0 < 5 and list(tmp_path.iterdir()) == []
