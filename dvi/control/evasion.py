@@ -3,7 +3,8 @@
 The arm never waits in an obstacle's way. When an obstacle is predicted to reach the arm within
 `horizon_s` and no plan to the goal is clear, the loop moves to a nearby configuration that stays clear
 of every obstacle over that horizon (constant-velocity prediction, `margin` on the conservative sphere
-model), then plans again from there. Candidates are random joint-space steps around the arm and steps
+model), then plans again from there; when no escape keeps the margin, the one that keeps farthest from the
+obstacles, if that beats standing still. Candidates are random joint-space steps around the arm and steps
 along the gradient that pushes its nearest spheres away from the obstacles; each is reached by the
 time-optimal jerk-limited ruckig motion from the arm's moving state, within the datasheet limits, and
 held to the end of the horizon. The quickest clear one that is free of self-collision wins.
@@ -42,7 +43,7 @@ class Escape:
     trajectory: object
     target: np.ndarray
     t0: float
-    clearance: float  # m, smallest sphere-model gap over the escape and the hold after it
+    clearance: float  # m, smallest sphere-model gap to the moving obstacles over the escape and the hold after it
 
 
 def _away_steps(q: np.ndarray, obstacles: Obstacles, n: int, scale: float) -> np.ndarray:
@@ -93,20 +94,32 @@ def find_escape(q: np.ndarray, v: np.ndarray, a: np.ndarray, t: float, obstacles
         hold = np.arange(duration + o.sample_s, duration + o.horizon_s + 1e-9, o.sample_s)
         ts = np.concatenate([bt, hold])
         qs = np.vstack([qs, np.repeat(qs[-1:], len(hold), axis=0)])
-        if not departures_clear(sphere_world(qs), ts, np.zeros(1), obstacles, timing, cap)[0]:
-            continue
-        found.append((duration, target, traj, qs))
-    found.sort(key=lambda f: f[0])
-    for duration, target, traj, qs in found:
+        gap = moving_gap(qs, ts, obstacles)
+        clear = bool(departures_clear(sphere_world(qs), ts, np.zeros(1), obstacles, timing, cap)[0])
+        found.append((not clear, duration if clear else -gap, target, traj, qs, gap))
+    # The quickest clear escape; when none is clear, the one that keeps farthest from the obstacles, if that
+    # is farther than standing still (the last target) keeps.
+    found.sort(key=lambda f: (f[0], f[1]))
+    standing = moving_gap(np.repeat(q[None], 2, axis=0), np.array([0.0, o.horizon_s]), obstacles, dense=o.sample_s)
+    for unclear, _, target, traj, qs, gap in found:
+        if unclear and gap <= standing + 0.005:
+            break
         if itself.configs_free(qs[:: max(1, len(qs) // 40)]).all() and itself.configs_free(qs[-1:]).all():
-            return Escape(traj, target, float(t), _clearance(qs, obstacles))
+            return Escape(traj, target, float(t), gap)
     return None
 
 
-def _clearance(qs: np.ndarray, obstacles: Obstacles) -> float:
+def moving_gap(qs: np.ndarray, ts: np.ndarray, obstacles: Obstacles, dense: float | None = None) -> float:
+    """Smallest sphere-model gap (m) between the arm at qs (N, 7) at times ts (N,) s and the moving obstacles
+    (positions at time 0); with `dense`, a configuration held from ts[0] to ts[-1] sampled every dense s."""
     if not len(obstacles):
         return float("inf")
-    w = sphere_world(qs)
+    if dense is not None:
+        ts = np.arange(ts[0], ts[-1] + 1e-9, dense)
+        qs = np.repeat(qs[:1], len(ts), axis=0)
     c, r = np.asarray(obstacles.centres, float), np.asarray(obstacles.radii, float)
-    return float((np.linalg.norm(w[:, :, None] - c[None, None], axis=-1) - panda_spheres().radius[None, :, None]
-                  - r[None, None]).min())  # fmt: skip
+    v = np.zeros_like(c) if obstacles.velocities is None else np.asarray(obstacles.velocities, float)
+    centres = c[None] + ts[:, None, None] * v[None]  # (N, M, 3)
+    w = sphere_world(qs)
+    d = np.linalg.norm(w[:, :, None] - centres[:, None], axis=-1) - panda_spheres().radius[None, :, None] - r[None, None]
+    return float(d.min())

@@ -128,7 +128,7 @@ class ControlOptions:
     ruckig_reach: bool = True
     graph_fallback: bool = False
     path_step_s: float = 0.005
-    graph_candidates: int = 2
+    graph_candidates: int = 1
     evasion: bool = True
     threat_horizon_s: float = 0.5
     threat_margin: float = 0.01

@@ -3,7 +3,8 @@
 Names: `dvae` (ours: the D-VAE latent graph), `vae` (a plain-VAE latent graph, DAMON-like),
 `ambient` (the same graph built in the 18-D sample space), `dvae-<D>` (D-VAE graphs of other
 latent dimensions), the OMPL baselines `rrt`, `rrtstar`, `rrtconnect`, `bitstar` (replanning with
-the same collision checker and a wall-clock budget per call), and `direct` (IK + one straight
+the same collision checker and a wall-clock budget per call), `rrtconnect-st` (OMPL's RRTConnect in
+space-time, the peer of the graph methods, which plan in space-time too), and `direct` (IK + one straight
 joint-space line, blind to obstacles: a sanity floor). Any of them takes an estimator suffix
 `+ekf` (the default), `+ols`, `+poly`, `+bspline` or `+oracle`.
 
@@ -22,16 +23,17 @@ from dvi.errors import ArtifactError, InputError
 
 GRAPH_METHODS = ("dvae", "vae", "ambient")
 OMPL_METHODS = ("rrt", "rrtstar", "rrtconnect", "bitstar")
+SPACETIME_OMPL_METHODS = ("rrtconnect-st",)
 OTHER_METHODS = ("direct",)
 ESTIMATORS = ("ekf", "ols", "poly", "bspline", "oracle")
 DEFAULT_ESTIMATOR = "ekf"
 
-_NAME = re.compile(r"^(?P<base>[a-z]+)(?:-(?P<dim>\d+))?(?:\+(?P<est>[a-z]+))?$")
+_NAME = re.compile(r"^(?P<base>[a-z]+(?:-st)?)(?:-(?P<dim>\d+))?(?:\+(?P<est>[a-z]+))?$")
 
 
 def valid_names() -> str:
     """The list shown when a name is unknown."""
-    bases = ", ".join((*GRAPH_METHODS, "dvae-<D>", *OMPL_METHODS, *OTHER_METHODS))
+    bases = ", ".join((*GRAPH_METHODS, "dvae-<D>", *OMPL_METHODS, *SPACETIME_OMPL_METHODS, *OTHER_METHODS))
     return f"{bases}; each optionally +{'|+'.join(ESTIMATORS)} (default +{DEFAULT_ESTIMATOR})"
 
 
@@ -48,6 +50,8 @@ class MethodSpec:
     def kind(self) -> str:
         if self.base in GRAPH_METHODS:
             return "graph"
+        if self.base in SPACETIME_OMPL_METHODS:
+            return "ompl-st"
         return "ompl" if self.base in OMPL_METHODS else self.base
 
     @property
@@ -65,7 +69,8 @@ def parse_method(name: str) -> MethodSpec:
     if not m:
         raise InputError(f"unknown method {name!r}; valid: {valid_names()}")
     base, dim, est = m["base"], m["dim"], m["est"] or DEFAULT_ESTIMATOR
-    if base not in (*GRAPH_METHODS, *OMPL_METHODS, *OTHER_METHODS) or (dim is not None and base != "dvae"):
+    if base not in (*GRAPH_METHODS, *OMPL_METHODS, *SPACETIME_OMPL_METHODS, *OTHER_METHODS) or (
+            dim is not None and base != "dvae"):  # fmt: skip
         raise InputError(f"unknown method {name!r}; valid: {valid_names()}")
     if est not in ESTIMATORS:
         raise InputError(f"unknown estimator {est!r} in method {name!r}; valid: {', '.join(ESTIMATORS)}")
@@ -191,6 +196,12 @@ def build_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSe
 
         planner = OmplPlanner(OmplOptions(algorithm=spec.base, time_budget_s=settings.ompl_budget_s, margin=0.0,
                                           seed=settings.seed))  # fmt: skip
+    elif spec.kind == "ompl-st":
+        from dvi.planners.ompl_planners import OmplOptions
+        from dvi.planners.ompl_spacetime import OmplSpaceTimeOptions, OmplSpaceTimePlanner
+
+        planner = OmplSpaceTimePlanner(OmplSpaceTimeOptions(ompl=OmplOptions(
+            algorithm="rrtconnect", time_budget_s=settings.ompl_budget_s, margin=0.0, seed=settings.seed)))  # fmt: skip
     else:
         from dvi.control.direct import DirectPlanner
 
@@ -206,7 +217,7 @@ def method_attrs(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSet
         attrs["graph"] = str(graphs[spec.graph_key])
         attrs["edge_cost"] = settings.graph_edge_cost
         attrs["time_budget_s"] = float("nan") if settings.graph_budget_s is None else settings.graph_budget_s
-    if spec.kind == "ompl":
+    if spec.kind in ("ompl", "ompl-st"):
         attrs["time_budget_s"] = settings.ompl_budget_s
         attrs["seed"] = settings.seed
     return attrs

@@ -285,6 +285,7 @@ class SpaceTimePlannerOptions:
     timing: how timed motions are checked. static_margin: clearance (exact meshes) from obstacles that do
     not move. route_sweeps: the graph is asked for a route around the moving obstacles swept over each of
     these horizons (0 = as they are now), after the straight segment; each route is then timed with waits.
+    time_budget_s: no further route is tried once a call has taken this long (s); the best so far is returned.
     via_nodes: graph nodes near the straight segment tried as single via points of a two-segment detour.
     route_budget_s: wall time each route search may take (its checks use the conservative sphere model).
     enough_s: a route that arrives within this much of the straight segment's rest-to-rest time is taken at
@@ -298,6 +299,7 @@ class SpaceTimePlannerOptions:
     ik_iterations: int = 100
     route_budget_s: float = 0.05
     via_nodes: int = 8
+    time_budget_s: float = 0.06
 
 
 class SpaceTimeBase:
@@ -478,14 +480,17 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         if q_goal is not None and o.via_nodes > 0:
             t0 = time.perf_counter()
             for timed in self._via_routes(q_start, q_goal, obstacles, goal.hold_s):
-                if best is None or timed.arrival < best[0].arrival - 1e-9:
+                if timed is not None and (best is None or timed.arrival < best[0].arrival - 1e-9):
                     best = (timed, Route.SPACETIME_SEARCH)
-                if good_enough(best[0]):
+                if (best is not None and good_enough(best[0])) or time.perf_counter() - t_all > o.time_budget_s:
                     break
             timings["via"] = ms(t0)
             if best is not None and good_enough(best[0]):
                 return self.result(*best, t_all, timings)
         for sweep in o.route_sweeps:
+            if time.perf_counter() - t_all > o.time_budget_s:
+                reasons.append(f"time budget of {o.time_budget_s:g} s spent")
+                break
             t0 = time.perf_counter()
             found = self.router.route(q_start, type(goal)(point, goal.tolerance, q_goal, goal.hold_s),
                                       self.route_obstacles(q_start, obstacles, sweep))  # fmt: skip
@@ -530,7 +535,5 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
             if not (checker.segment_free(q_start, via, 0.02) and checker.segment_free(via, q_goal, 0.02)):
                 continue
             tried += 1
-            timed = self.timed(q_start, np.vstack([q_start, via, q_goal]), obstacles, hold_s)
-            if timed is not None:
-                yield timed
+            yield self.timed(q_start, np.vstack([q_start, via, q_goal]), obstacles, hold_s)
 

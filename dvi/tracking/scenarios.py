@@ -542,8 +542,7 @@ def _generate_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
 
 #: Links a blocking obstacle is aimed at: panda_link4 .. panda_link7 and the hand (pybullet indices).
 BLOCKED_LINKS = (3, 4, 5, 6, 8)
-#: s the start configuration must stay clear after the arm could first move, and the goal around arrival.
-START_CLEAR_S = 0.1
+#: s the goal configuration must stay clear after a static target is reached.
 GOAL_CLEAR_S = 0.2
 
 
@@ -578,8 +577,8 @@ def _pose_clear(q: np.ndarray, t0: float, t1: float, p0, v, r, need: float) -> b
 def _generate_blocking_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
     """A task whose straight motion is blocked (see `ScenarioConfig.blocking` and docs/scenarios.md).
 
-    Feasible by construction: every obstacle stays clear of the start configuration until the arm can
-    move (+ START_CLEAR_S), of the goal configuration from the straight motion's arrival to the catch
+    Feasible by construction: every obstacle stays clear of the start configuration throughout the task (an
+    arm that has not moved is never hit), of the goal configuration from the straight motion's arrival to the catch
     (+ GOAL_CLEAR_S for a static target), of the ball's whole path and of the floor; the throw is catchable
     by that straight motion (timed within the speed and acceleration limits, starting at `reaction_time`)
     when the obstacles are ignored. The witness is that obstacle-blind motion.
@@ -617,7 +616,7 @@ def _generate_blocking_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
 
         def feasible(p0, v, r) -> bool:
             return (_obstacle_clear_of_goal(cfg, task, p0, v, r, times, ball_path)
-                    and _pose_clear(task.start_q, 0.0, depart + START_CLEAR_S, p0, v, r, cfg.clearance)
+                    and _pose_clear(task.start_q, 0.0, task.time_limit, p0, v, r, cfg.clearance)
                     and _pose_clear(q_goal, arrival, goal_until, p0, v, r, cfg.clearance))  # fmt: skip
 
         for _ in range(25):

@@ -146,7 +146,7 @@ def test_throws_that_cannot_exist_and_absurd_sizes_are_refused_up_front(kw, mess
 
 
 def test_blocking_tasks_block_the_straight_motion_and_stay_feasible():
-    from dvi.tracking.scenarios import START_CLEAR_S, robot_clearance
+    from dvi.tracking.scenarios import robot_clearance
 
     cfg = ScenarioConfig(kind="mixed", count=6, seed=3, blocking=True, static_time_limit=3.0, side_fraction=0.5)
     sc, witnesses = generate_with_witnesses(cfg)
@@ -159,10 +159,8 @@ def test_blocking_tasks_block_the_straight_motion_and_stay_feasible():
         q = w.at(times)
         # the obstacle-blind straight motion (the witness) runs into obstacle 0 ...
         assert robot_clearance(q, times, p0[:1], v[:1], r[:1], 0.0) < 0
-        # ... which leaves the start configuration alone until the arm can move, and the goal at the catch
-        depart = float(w.t[1])
-        still = times <= depart + START_CLEAR_S
-        assert robot_clearance(np.repeat(w.q[:1], still.sum(), 0), times[still], p0, v, r, 0.02) >= 0.02
+        # ... while every obstacle leaves the start configuration alone throughout the task
+        assert robot_clearance(np.repeat(w.q[:1], len(times), 0), times, p0, v, r, 0.02) >= 0.02
         assert w.arrival() <= w.t_catch + 1e-9 <= float(sc.time_limit[i]) + 1e-9
         assert check_witness(sc, i, w, obstacles=False) == []
     azimuth = np.degrees(np.abs(np.arctan2(sc.ball_p0[sc.kind == 1, 1], sc.ball_p0[sc.kind == 1, 0])))
