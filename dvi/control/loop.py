@@ -91,6 +91,10 @@ class ControlOptions:
     spacetime_screen: when every straight segment is blocked by the planner's (frozen, swept) obstacles,
     check each timed segment against where the obstacles will be and follow one that passes as the loop's
     own plan (`timed_segment`; dev throws 96.5% -> 98.0%). ruckig_reach: candidates' time to reach =
+    contact_margin: clearance (m) the rest of the path and every blend onto a new one must keep (so no
+    success rests on a millimetre of model error). threat_margin / threat_horizon_s: an obstacle predicted
+    within this of the arm's reference over the horizon is a threat (plan again, else evade).
+    graph_candidates: candidates a space-time planner is asked to plan for when no straight one is in time.
     ruckig time from the reference state at
     the plan's start (what `Motion.follow` achieves on a one-segment plan); False: the
     rest-to-rest line time x lower_bound_factor.
@@ -132,6 +136,7 @@ class ControlOptions:
     evasion: bool = True
     threat_horizon_s: float = 0.5
     threat_margin: float = 0.01
+    contact_margin: float = 0.005
 
 
 @dataclass
@@ -377,7 +382,7 @@ class Controller:
             return None
         # The blend onto the path too: it leaves the planned (checked) line between the arm and the path.
         ts, qs = self.motion.remaining(self.t, self.o.block_resolution)
-        n = self.first_contact(ts, qs, horizon=self.o.block_horizon_s)
+        n = self.first_contact(ts, qs, margin=self.o.contact_margin, horizon=self.o.block_horizon_s)
         return None if n is None else float(ts[n])
 
     def blend_free(self, trajectory, t0: float) -> bool:
@@ -388,7 +393,7 @@ class Controller:
         qs = np.array([trajectory.at_time(x)[0] for x in bt])
         if not self.itself.configs_free(qs).all():
             return False
-        return self.first_contact(t0 + bt, qs, horizon=self.o.block_horizon_s) is None
+        return self.first_contact(t0 + bt, qs, margin=self.o.contact_margin, horizon=self.o.block_horizon_s) is None
 
     def early_free(self, path: SampledPath, shift: float) -> bool:
         """A timed path run `shift` s (< 0) earlier than planned stays `plan_margin` clear of the obstacles

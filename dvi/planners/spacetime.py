@@ -39,9 +39,9 @@ class SpaceTimeOptions:
     rest_dt: time step at which a wait is checked.
     """
 
-    margin: float = 0.01
+    margin: float = 0.005
     margin_rate: float = 0.02
-    margin_max: float = 0.03
+    margin_max: float = 0.02
     wait_step: float = 0.05
     horizon: float = 3.0
     resolution: float = 0.02
