@@ -22,7 +22,7 @@ EVAL_SEED ?= 4242  # never used while developing: the evaluation tasks are unsee
 # (dev seeds 5 and 6 were used while developing; 4343 is unseen).
 BLOCK_TASKS ?= 40
 BLOCK_SEED ?= 4343
-BLOCK_METHODS ?= dvae,rrtconnect,dvae+oracle
+BLOCK_METHODS ?= dvae,ambient,rrtconnect,rrtconnect-st,dvae+oracle
 
 D ?= data
 A ?= artifacts
@@ -95,12 +95,16 @@ $(D)/scenarios-blocking.h5: $(VENV)/.ready
 	$(DVI) scenarios --kind mixed --count $(BLOCK_TASKS) --seed $(BLOCK_SEED) --blocking --side-throws 0.5 \
 		--static-time-limit 3 --out $@ --force
 
+# what is possible at all on the blocking tasks (true ball, unlimited planning time; a lower bound)
+$(A)/ceiling-blocking.json: $(A)/graph.h5 $(D)/scenarios-blocking.h5
+	$(PY) benchmarks/ceiling.py --scenarios $(D)/scenarios-blocking.h5 --graph $(A)/graph.h5 --out $@
+
 # the blocking tasks, with the easy tasks' success beside them in the report
-$(A)/evaluation-blocking.h5 $(A)/report-blocking/report.md &: $(A)/graph.h5 $(D)/scenarios-blocking.h5 $(A)/evaluation.h5
+$(A)/evaluation-blocking.h5 $(A)/report-blocking/report.md &: $(A)/graph.h5 $(D)/scenarios-blocking.h5 $(A)/evaluation.h5 $(A)/ceiling-blocking.json
 	$(DVI) evaluate --graph $(A)/graph.h5 --scenarios $(D)/scenarios-blocking.h5 --methods $(BLOCK_METHODS) \
 		--workers $(WORKERS) --ompl-budget $(OMPL_BUDGET) --graph-budget $(GRAPH_BUDGET) --seed $(SEED) \
 		--out $(A)/evaluation-blocking.h5 --report $(A)/report-blocking --beside $(A)/evaluation.h5 \
-		--label blocking --beside-label easy --force
+		--label blocking --beside-label easy --ceiling $(A)/ceiling-blocking.json --force
 
 # ---- the paper's scale: 200k samples, every method and ablation, >= 200 tasks of each kind
 paper:

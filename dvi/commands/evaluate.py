@@ -41,6 +41,9 @@ def main(
         None, "--beside", help="Another dvi.evaluation/1 file whose success the report shows beside this one's."
     ),
     label: str = typer.Option("blocking", "--label", help="Name of these tasks in the side-by-side table."),
+    ceiling: Path = typer.Option(
+        None, "--ceiling", help="Labels of benchmarks/ceiling.py for these tasks: the report gives success over them too."
+    ),
     beside_label: str = typer.Option("easy", "--beside-label", help="Name of the --beside tasks in that table."),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
 ) -> None:
@@ -73,6 +76,8 @@ def main(
         _check_report_folder(report, out, inputs)
     if beside is not None and not Path(beside).is_file():
         raise InputError(f"--beside file not found: {beside}")
+    if ceiling is not None and not Path(ceiling).is_file():
+        raise InputError(f"--ceiling file not found: {ceiling}")
     n = len(sc) if tasks == 0 else min(tasks, len(sc))
     with progress_bar() as bar:
         ids = {}
@@ -91,7 +96,8 @@ def main(
 
             with atomic_dir(report, force, what="--report") as tmp:
                 try:
-                    build_report(out, tmp, gif=not no_gif, beside=beside, label=label, beside_label=beside_label)
+                    build_report(out, tmp, gif=not no_gif, beside=beside, label=label, beside_label=beside_label,
+                                 ceiling=ceiling)
                 except (DviError, KeyboardInterrupt):
                     raise
                 except Exception as exc:  # noqa: BLE001 - one line, and neither output is kept

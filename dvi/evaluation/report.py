@@ -319,8 +319,39 @@ def beside_section(results: dict[str, MethodResult], kind: np.ndarray, other_pat
                     f"flying ({other_label})"], rows), ""]  # fmt: skip
 
 
+def ceiling_section(results: dict[str, MethodResult], kind: np.ndarray, ceiling_path, scenarios_sha256: str) -> list[str]:
+    """Markdown lines: success per method over all tasks and over those `benchmarks/ceiling.py` solves."""
+    from dvi.errors import ArtifactError
+
+    try:
+        labels = json.loads(Path(ceiling_path).read_text())
+        solved = np.asarray(labels["solved"], bool)
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ArtifactError(f"{ceiling_path} is not a ceiling file of benchmarks/ceiling.py ({exc})") from None
+    if labels.get("scenarios_sha256") != scenarios_sha256:
+        raise ArtifactError(f"{ceiling_path} labels other tasks than this evaluation's (scenario hash differs)")
+    full = np.zeros(len(kind), bool)
+    full[: len(solved)] = solved
+    rows = []
+    for name, r in results.items():
+        cells = [name]
+        for k in (0, 1):
+            for mask in (kind == k, (kind == k) & full):
+                rate, n = _rate(r, mask)
+                cells.append(f"{_pct(rate)} (n={n})" if n else "-")
+        rows.append(cells)
+    return ["## Against what is possible", "",
+            f"`{ceiling_path}` (`benchmarks/ceiling.py`: the true ball, unlimited planning time, every route the "
+            "space-time planner knows, from rest when the arm can first act; a lower bound of what is possible) "
+            f"solves {int((full & (kind == 0)).sum())} of {int((kind == 0).sum())} static and "
+            f"{int((full & (kind == 1)).sum())} of {int((kind == 1).sum())} flying tasks. The closed loop can do "
+            "better than it (it replans as the obstacles move, keeps momentum, and catches on the way).", "",
+            _table(["method", "static (all)", "static (ceiling solves)", "flying (all)", "flying (ceiling solves)"],
+                   rows), ""]  # fmt: skip
+
+
 def build_report(evaluation_path, out_dir, gif: bool = True, beside=None, label: str = "these",
-                 beside_label: str = "other") -> Path:  # fmt: skip
+                 beside_label: str = "other", ceiling=None) -> Path:  # fmt: skip
     """Write report.md and its figures into out_dir; returns the report's path."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -338,6 +369,8 @@ def build_report(evaluation_path, out_dir, gif: bool = True, beside=None, label:
     lines.append("")
     if beside is not None:
         lines += beside_section(results, kind, beside, label, beside_label)
+    if ceiling is not None:
+        lines += ceiling_section(results, kind, ceiling, str(attrs.get("scenarios_sha256", "")))
 
     # Success per method.
     success_figure(results, kind, out_dir / "success.png")

@@ -58,3 +58,27 @@ def test_report_built_from_tiny_evaluation(tiny):
         assert int(calls) == len(res[name].plan_ms) == sum(map(int, parts)) > 0
     for f in ("success.png", "planning_time.png", "interception.png", "episode.gif"):
         assert (d / "report" / f).stat().st_size > 1000
+
+
+def test_report_sets_easy_beside_blocking_and_against_the_ceiling(tiny, tmp_path):
+    import json
+
+    from dvi.errors import ArtifactError
+
+    d, sc = tiny
+    attrs, res = read_evaluation(d / "ev.h5", with_episodes=False)
+    ceiling = tmp_path / "ceiling.json"
+    solved = (np.asarray(sc.kind) == 0).tolist()  # the static task is solvable, the throw is not
+    ceiling.write_text(json.dumps({"scenarios_sha256": attrs["scenarios_sha256"], "solved": solved}))
+    text = build_report(d / "ev.h5", tmp_path / "r", gif=False, beside=d / "ev.h5", label="blocking",
+                        beside_label="easy", ceiling=ceiling).read_text()  # fmt: skip
+    assert "## Blocking and easy tasks side by side" in text
+    assert "| method | static (blocking) | flying (blocking) | static (easy) | flying (easy) |" in text
+    section = text.split("## Against what is possible")[1].split("\n## ")[0]
+    assert "solves 1 of 1 static and 0 of 1 flying tasks" in section
+    for name, r in res.items():
+        row = next(line for line in section.splitlines() if line.startswith(f"| {name} |"))
+        assert row.count("(n=1)") == 3  # static all, static solved, flying all; flying solved: none
+    ceiling.write_text(json.dumps({"scenarios_sha256": "0" * 64, "solved": [True, True]}))
+    with pytest.raises(ArtifactError, match="labels other tasks than this evaluation's"):
+        build_report(d / "ev.h5", tmp_path / "r2", gif=False, ceiling=ceiling)
