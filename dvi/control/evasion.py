@@ -12,11 +12,14 @@ held to the end of the horizon. The quickest clear one that is free of self-coll
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from dvi.planners.base import Obstacles
+from dvi.control.simulation import PlanCall
+from dvi.planners.base import Obstacles, Route
+from dvi.world.kinematics import catch_point
 from dvi.planners.spacetime import SpaceTimeOptions, departures_clear, start_caps
 from dvi.world.fast import sphere_world
 from dvi.world.limits import Q_MAX, Q_MIN
@@ -123,3 +126,61 @@ def moving_gap(qs: np.ndarray, ts: np.ndarray, obstacles: Obstacles, dense: floa
     w = sphere_world(qs)
     d = np.linalg.norm(w[:, :, None] - centres[:, None], axis=-1) - panda_spheres().radius[None, :, None] - r[None, None]
     return float(d.min())
+
+
+class EvasionMixin:
+    """The controller's side of evasion (a mixin of `Controller`): threat prediction along its reference
+    and the timed escape."""
+
+    def future_contact(self, horizon: float) -> float | None:
+        """Time (s) at which the arm, following its reference over the next `horizon` s (the rest of its
+        motion, then standing where it ends), first comes within threat_margin of an obstacle; None if never."""
+        t = self.t
+        ts, qs = self.motion.remaining(t, self.o.block_resolution)
+        keep = ts <= t + horizon
+        ts, qs = ts[keep], qs[keep]
+        t_end = max(t, float(ts[-1]) if len(ts) else t)
+        stand = np.arange(t_end + 0.02, t + horizon + 1e-9, 0.02)
+        ts = np.concatenate([ts, stand])
+        qs = np.vstack([qs, np.repeat(self.motion.final()[None], len(stand), axis=0)])
+        n = self.first_contact(ts, qs, margin=self.threat_margins())
+        return None if n is None else float(ts[n])
+
+    def threat_margins(self) -> np.ndarray:
+        """Per obstacle, the margin (m) a threat is judged by: threat_margin, or less when the arm is already
+        closer now (an obstacle that stays where it is beside the arm is no threat)."""
+        c, r = self.obstacles_now(self.t)
+        gap = (np.linalg.norm(self.spheres.world_centres(self.arm.q[None])[0][:, None] - c[None], axis=-1)
+               - self.spheres.radius[:, None]).min(axis=0) - r  # fmt: skip
+        return np.clip(gap - 0.002, 0.0, self.o.threat_margin)
+
+    def evade(self, reason: str) -> bool:
+        """Move out of the way of an approaching obstacle (`dvi.control.evasion`); the search is timed like a
+        planning call and the arm keeps its old motion meanwhile. Returns whether an escape was taken."""
+        from dvi.control.evasion import EvasionOptions, find_escape
+
+        o = self.o
+        t_call = self.t
+        w0 = self.clock()
+        c, r = self.obstacles_now(t_call)
+        escape = find_escape(self.arm.q, self.arm.v, self.arm.a, t_call, Obstacles(c, r, self.obs_v), self.motion._ruckig,
+                             self.itself, self.rng, EvasionOptions(horizon_s=o.threat_horizon_s))  # fmt: skip
+        wall = max(0.0, self.clock() - w0)
+        self.walls.append(wall)
+        self.advance(int(math.ceil(wall / self.dt - 1e-9)))
+        ok, arrival = False, math.nan
+        if escape is not None and not (self.caught or self.k >= self.n_max):
+            # The search saw the state at the call; the escape starts from the state now, re-checked.
+            traj = self.motion._ruckig.to_state(self.arm.q, self.arm.v, self.arm.a, escape.target, np.zeros(7), None)
+            if traj is not None and self.blend_free(traj, self.t):
+                self.motion.escape(traj, self.t)
+                ok, arrival = True, self.t + float(traj.duration)
+                self.have_plan = False  # plan again from where the escape ends
+                self.arrival = math.inf
+        point = catch_point((escape.target if escape is not None else self.arm.q)[None])[0]
+        self.ep.calls.append(PlanCall(t_call, wall * 1e3, reason, ok, point, arrival, str(Route.EVASION) if ok else
+                                      "no clear escape", t_call))  # fmt: skip
+        self.last_attempt = t_call
+        return ok
+
+    # ------------------------------------------------------------------ loop

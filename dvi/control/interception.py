@@ -7,15 +7,18 @@ then the distance to the goal already held or the time to get there).
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from dvi.control.options import ControlOptions
-from dvi.planners.base import Route
+from dvi.control.triggers import Reason
+from dvi.planners.base import Goal, Obstacles, Route
 from dvi.world.kinematics import solve_ik
-from dvi.world.limits import A_MAX, V_MAX
+from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, V_MAX
 
 
 def rest_to_rest_time(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
@@ -58,23 +61,6 @@ def interception_candidates(estimator, t_from: float, t_limit: float, q_from: np
     ]
 
 
-def choose_candidate(cands: list[Candidate], t_ready: float, options: ControlOptions,
-                     duration: float | None = None) -> Candidate | None:  # fmt: skip
-    """The earliest candidate the arm can reach: from t_ready, in the straight-line lower bound (x factor)
-    or, when `duration` (s) of an actual plan is known, in that time; None if there are none.
-    When none is in time, the one with the least lateness."""
-    good = [c for c in cands if c.q is not None]
-    if not good:
-        return None
-    need = [(duration if duration is not None else c.lower_bound * options.lower_bound_factor) for c in good]
-    slack = [c.time - (t_ready + n + options.arrival_margin_s) for c, n in zip(good, need)]
-    for want in (options.preferred_slack_s, 0.0):
-        for c, s in zip(good, slack):
-            if s >= want:
-                return c
-    return good[int(np.argmax(slack))]
-
-
 def rank(cands: list[Candidate], need: np.ndarray, t_start: float, options: ControlOptions,
          held_point: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """Order (indices), slack (s) and class of `cands` given the time `need` (s) to reach each from t_start.
@@ -93,3 +79,155 @@ def rank(cands: list[Candidate], need: np.ndarray, t_start: float, options: Cont
         second = np.array([c.lower_bound for c in cands])
     second = np.where(cls == 2, -slack, second)
     return np.lexsort((second, cls)), slack, cls
+
+
+class InterceptionChoice:
+    """The controller's choice of an interception point for a throw (a mixin of `Controller`): candidates
+    from the estimator, ranked (`rank`), screened by their straight segments (timed among the moving
+    obstacles for a space-time planner), planned inside the timed planning call, retried at later points
+    when a plan comes out slower than the selection assumed."""
+
+    def select_candidate(self, cands: list[Candidate], q_start: np.ndarray, t_start: float, obstacles: Obstacles,
+                         duration: float | None = None) -> Candidate | None:  # fmt: skip
+        """The interception candidate to plan for (None when no candidate has an IK solution).
+
+        Ranked by `rank` (the time to reach each: the ruckig time from the arm's moving state, or
+        `duration` of a plan already made). A space-time planner screens them itself (`select_spacetime`).
+        Otherwise the first of the `screen_max` best whose straight segment from q_start is free of
+        `obstacles` is taken: the planner then answers with that segment in milliseconds, where a detour
+        through the graph is seconds long and useless for an interception; with `spacetime_screen`, a
+        segment those frozen obstacles block is checked in time (`timed_segment`) and followed if clear.
+        While a plan is held and nothing is free, the arm keeps its motion (None).
+        """
+        o = self.o
+        good = [c for c in cands if c.q is not None]
+        if not good:
+            return None
+        if duration is not None:
+            need = np.full(len(good), float(duration))
+        else:
+            need = self.reach_times(t_start, np.array([c.q for c in good]))
+        order, slack, cls = rank(good, need, t_start, o, self.goal.point if self.goal is not None else None)
+
+        def take(j: int, plan=None, route: str = Route.SPACETIME_SEGMENT) -> Candidate:
+            self.last_need = float(need[j])
+            return good[int(j)] if plan is None else dataclasses.replace(good[int(j)], plan=plan, route=route)
+
+        if self.spacetime:
+            # A candidate the arm cannot reach in time even straight and at once is not worth timing.
+            return self.select_spacetime(good, order[cls[order] < 2], order, q_start, t_start, obstacles, take)
+        radii = np.asarray(obstacles.radii, float).reshape(-1)
+        if not len(radii):
+            return take(order[0])
+        from dvi.world.checker import CollisionChecker
+
+        checker = CollisionChecker(np.asarray(obstacles.centres, float).reshape(-1, 3), radii, world=self.world)
+        for j in order[: o.screen_max]:
+            if checker.segment_free(q_start, good[j].q, 0.01):
+                return take(j)
+        if o.spacetime_screen and len(self.obs_r):
+            # Blocked against the obstacles frozen (and swept) at t_start, but a moving obstacle may be
+            # gone by the time the arm passes: check the timed segment against where they will be.
+            for j in order[: o.screen_max]:
+                timed = self.timed_segment(q_start, t_start, good[j].q, good[j].time)
+                if timed is not None:
+                    return take(j, timed)
+        if self.have_plan:
+            return None  # keep the current motion; the next frame or obstacle move may free a line
+        return take(order[0])
+
+    def select_spacetime(self, good: list[Candidate], order: np.ndarray, ranked: np.ndarray, q_start: np.ndarray,
+                         t_start: float, obstacles: Obstacles, take: Callable) -> Candidate | None:  # fmt: skip
+        """Selection for a space-time planner: the best-ranked candidate whose straight segment, timed with
+        a wait where one helps, arrives in time; else the planner's graph routes for the best
+        `graph_candidates`; else (no plan yet) the best candidate, to plan for late."""
+        o = self.o
+
+        def in_time(c: Candidate, arrival: float) -> bool:
+            return t_start + arrival + o.arrival_margin_s <= c.time
+
+        late = None  # (lateness s, index, plan, route) of the least late plan found
+        for j in ranked[: o.screen_max]:
+            c = good[j]
+            timed = self.planner.straight(q_start, c.q, obstacles, hold_s=c.time - t_start)
+            if timed is not None:
+                route = Route.DIRECT if timed.waited == 0 else Route.WAIT_DIRECT
+                # In the ranking's order (late ones least late first), as the loop does for every planner: a
+                # straight segment that is clear at once is taken; one that must wait only if still in time.
+                if timed.waited == 0 or in_time(c, timed.arrival):
+                    return take(j, timed.trajectory(), route)
+                lateness = t_start + timed.arrival - c.time
+                if late is None or lateness < late[0]:
+                    late = (lateness, j, timed.trajectory(), route)
+        for j in order[: o.graph_candidates]:
+            c = good[j]
+            result = self.planner.plan(q_start, Goal(c.point, o.goal_tolerance, c.q, c.time - t_start), obstacles)
+            if result.success:
+                if in_time(c, float(result.t[-1])):
+                    return take(j, (result.q, result.t), result.reason or Route.SEARCH)
+                lateness = t_start + float(result.t[-1]) - c.time
+                if late is None or lateness < late[0]:
+                    late = (lateness, j, (result.q, result.t), result.reason or Route.SEARCH)
+        if self.have_plan:
+            return None  # keep the current motion; the next frame or obstacle move may free a way
+        if late is not None:
+            return take(late[1], late[2], late[3])  # late, but the arm gets as close as it can
+        return take(ranked[0]) if len(ranked) else None
+
+    def reach_times(self, t_start: float, targets: np.ndarray) -> np.ndarray:
+        """Time (s) from the reference state at t_start (moving) to rest at each of targets (N, 7): the
+        jerk-limited time-optimal ruckig time, which `Motion.follow` can achieve on a one-segment plan
+        (its blend may join the path at its end), so the arrival after a switch at t_start; the
+        rest-to-rest line time x lower_bound_factor where ruckig refuses."""
+        q = np.clip(self.motion.reference(t_start), Q_MIN, Q_MAX)
+        v = np.clip(self.motion.reference_velocity(t_start), -V_MAX, V_MAX)
+        lb = rest_to_rest_time(q, targets) * self.o.lower_bound_factor
+        out = lb.copy()
+        for n, target in enumerate(targets):
+            traj = self.motion._ruckig.to_state(q, v, np.zeros(7), target, np.zeros(7), None)
+            if traj is not None:
+                out[n] = float(traj.duration)
+        return out
+
+    def plan_interception(self, reason: str, blocked_at: float | None = None) -> None:
+        """Choose an interception point and plan to it, trying later points when the plan is too slow."""
+        o = self.o
+        tried: set[float] = set()
+        duration: float | None = None
+        for _ in range(o.attempts):
+
+            def select(q_start, t_start, obstacles, duration=duration):
+                cands = interception_candidates(self.est, t_start, self.t_limit, q_start, o)
+                self.candidates = [c for c in cands if c.time not in tried]
+                return self.select_candidate(self.candidates, q_start, t_start, obstacles, duration)
+
+            self.last_candidate = None
+            result = self.plan_once(None, reason, blocked_at, select=select)
+            blocked_at = None
+            cand = self.last_candidate
+            if self.caught or self.k >= self.n_max or cand is None:
+                return
+            tried.add(cand.time)
+            if result is not None:
+                self.goal, self.goal_time = Goal(cand.point, o.goal_tolerance, cand.q), cand.time
+                self.arrival = self.ep.calls[-1].arrival
+                if self.arrival + o.arrival_margin_s <= cand.time:
+                    return
+                expected = self.ep.calls[-1].t_start + self.last_need
+                if self.arrival <= expected + o.retry_slower_s:
+                    return  # as slow as the selection knew: no other point is quicker (it ranked them)
+                duration = float(result.t[-1])  # slower than assumed (a detour): a point that duration reaches
+            reason = Reason.LATER_INTERCEPTION
+
+    def closest_approach(self, point: np.ndarray) -> tuple[float, float]:
+        """Distance (m) from `point` (3,) to the predicted flight over [now, time limit], and when (s)."""
+        taus = np.arange(self.t, self.t_limit, self.o.path_step_s)
+        taus = np.append(taus, self.t_limit) if not len(taus) or taus[-1] < self.t_limit - 1e-9 else taus
+        pts = np.asarray(self.est.predict(taus), float).reshape(-1, 3)
+        if len(pts) == 1:
+            return float(np.linalg.norm(pts[0] - point)), float(taus[0])
+        a, d = pts[:-1], np.diff(pts, axis=0)
+        s = np.clip(np.einsum("ij,ij->i", point - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-18), 0.0, 1.0)
+        gap = np.linalg.norm(a + s[:, None] * d - point, axis=1)
+        j = int(np.argmin(gap))
+        return float(gap[j]), float(taus[j] + s[j] * (taus[j + 1] - taus[j]))

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dvi.control.motion import Arm, Motion
+from dvi.control.motion import Arm, Motion, SampledPath
 from dvi.control.options import ControlOptions
 from dvi.world.kinematics import catch_point
 
@@ -158,3 +158,53 @@ class Simulation:
                 if self.world.sphere_collides(centres[n, m], radii[m]):
                     return int(n)
         return None
+
+    def path_blocked(self) -> float | None:
+        """Time (s) of the first configuration on the rest of the path that hits an obstacle extrapolated to
+        when the arm gets there (capped at block_horizon_s ahead); None when clear."""
+        if self.motion.path is None or not len(self.obs_r) or self.motion.end <= self.t:
+            return None
+        # The blend onto the path too: it leaves the planned (checked) line between the arm and the path.
+        ts, qs = self.motion.remaining(self.t, self.o.block_resolution)
+        n = self.first_contact(ts, qs, margin=self.o.contact_margin, horizon=self.o.block_horizon_s)
+        return None if n is None else float(ts[n])
+
+    def blend_free(self, trajectory, t0: float) -> bool:
+        """A ruckig blend from absolute time t0 (what `Motion.follow` would switch to) keeps the limits, is
+        free of self-collision and clear of the obstacles extrapolated to its instants (every 5 ms, capped
+        at block_horizon_s)."""
+        bt = np.append(np.arange(0.0, trajectory.duration, 0.005), trajectory.duration)
+        qs = np.array([trajectory.at_time(x)[0] for x in bt])
+        if not self.itself.configs_free(qs).all():
+            return False
+        return self.first_contact(t0 + bt, qs, margin=self.o.contact_margin, horizon=self.o.block_horizon_s) is None
+
+    def early_free(self, path: SampledPath, shift: float) -> bool:
+        """A timed path run `shift` s (< 0) earlier than planned stays `plan_margin` clear of the obstacles
+        where they will be, up to its end (the goal then held until the interception time)."""
+        ts, qs = path.remaining(self.t - shift, self.o.block_resolution)
+        ts = ts + shift
+        if self.flying and math.isfinite(self.goal_time) and self.goal_time > ts[-1]:
+            hold = np.arange(ts[-1] + 0.02, self.goal_time + 1e-9, 0.02)
+            ts, qs = np.concatenate([ts, hold]), np.vstack([qs, np.repeat(qs[-1:], len(hold), axis=0)])
+        return self.first_contact(ts, qs, margin=self.o.plan_margin) is None
+
+    def timed_segment(self, q_start: np.ndarray, t_start: float, q_goal: np.ndarray,
+                      hold_until: float) -> tuple[np.ndarray, np.ndarray] | None:  # fmt: skip
+        """The straight segment q_start -> q_goal timed from rest at t_start, as (q (K, 7), t (K,) s from
+        t_start), when it is free of self-collision and stays `plan_margin` clear of every obstacle where
+        that obstacle IS at each instant (constant velocity, as the arm sees it), holding q_goal until
+        `hold_until` (s); else None."""
+        from dvi.planners.timing import time_parameterize
+
+        if not self.itself.segment_free(q_start, q_goal, 0.01):
+            return None
+        q, t = time_parameterize(np.vstack([q_start, q_goal]))
+        ts, qs = SampledPath(q, t, t_start).remaining(t_start, self.o.block_resolution)
+        hold = np.arange(ts[-1], hold_until, 0.05)[1:]
+        ts, qs = np.concatenate([ts, hold]), np.vstack([qs, np.repeat(q[-1:], len(hold), axis=0)])
+        if self.first_contact(ts, qs, margin=self.o.plan_margin) is not None:
+            return None
+        return q, t
+
+    # ------------------------------------------------------------------ planning

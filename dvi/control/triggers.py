@@ -11,9 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 
-import numpy as np
-
-
 class Reason(StrEnum):
     """Why a planning call was made."""
 
@@ -75,19 +72,14 @@ class FirstGoal:
 
 class TargetMoved:
     """A new frame moved the predicted flight more than max(lambda_obj, lambda_obj_rate x time to go) from
-    the goal point (spatial_goal: the distance to the whole predicted path, whose nearest time becomes the
-    interception time; else the prediction at the goal time). Options: lambda_obj, lambda_obj_rate,
-    spatial_goal, path_step_s."""
+    the goal point: the distance to the whole predicted path (the arm waits on the ball's path), whose
+    nearest time becomes the interception time. Options: lambda_obj, lambda_obj_rate, path_step_s."""
 
     def __call__(self, c):
         o = c.o
         if not (c.flying and c.new_frame):
             return None
-        if o.spatial_goal:
-            gap, c.goal_time = c.closest_approach(c.goal.point)
-        else:
-            p = np.asarray(c.est.predict(np.array([c.goal_time])), float).reshape(3)
-            gap = float(np.linalg.norm(p - c.goal.point))
+        gap, c.goal_time = c.closest_approach(c.goal.point)
         if gap > max(o.lambda_obj, o.lambda_obj_rate * (c.goal_time - c.t)):
             return Fired(Reason.TARGET_MOVED)
         return None
