@@ -50,10 +50,10 @@ def self_collision_candidates(q: np.ndarray, world: np.ndarray | None = None) ->
     world = sphere_world(q) if world is None else world
     near = pair_overlap(world, model.radius, *_sphere_pairs())
     wrist_unsure = ~wrist_clear(q)
-    out = []
-    for row, unsure in zip(near, wrist_unsure):
-        pairs = [_OTHER_PAIRS[k] for k in np.flatnonzero(row)]
-        out.append(pairs + list(_WRIST_PAIRS) if unsure else pairs)
+    out: list[list[tuple[int, int]]] = [[] for _ in range(len(q))]
+    for i in np.flatnonzero(near.any(axis=1) | wrist_unsure):  # most configurations need no exact check
+        pairs = [_OTHER_PAIRS[k] for k in np.flatnonzero(near[i])]
+        out[i] = pairs + list(_WRIST_PAIRS) if wrist_unsure[i] else pairs
     return out
 
 
@@ -106,9 +106,8 @@ class CollisionChecker:
             free &= ~unsure.any(axis=1)
             unsure = np.zeros_like(unsure)
         pairs = self_collision_candidates(q, world) if self.self_collision else [[] for _ in q]
-        for i in range(len(q)):
-            if not free[i] or (not unsure[i].any() and not pairs[i]):
-                continue
+        has_pairs = np.array([bool(p) for p in pairs], dtype=bool)
+        for i in np.flatnonzero(free & (unsure.any(axis=1) | has_pairs)):
             self.world.set_q(q[i])
             self.exact_checks += 1
             for m in np.flatnonzero(unsure[i]):
