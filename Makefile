@@ -14,6 +14,12 @@ EPOCHS   ?= 30
 TASKS    ?= 80
 METHODS  ?= dvae,vae,ambient,dvae-3,rrt,rrtstar,rrtconnect,bitstar,dvae+ols,dvae+poly,dvae+bspline,dvae+oracle
 WORKERS  ?= 2
+# where collect's chunks and evaluate's episodes run: local (process pool) or ray (a local Ray instance of
+# WORKERS CPUs, or the cluster at RAY_ADDRESS); the results do not depend on it
+EXECUTOR ?= local
+# an interrupted evaluation keeps its finished episodes in <out>.partial; the next make runs only the rest
+# (RESUME= refuses a leftover partial run instead)
+RESUME   ?= --resume
 OMPL_BUDGET ?= 0.5
 GRAPH_BUDGET ?= 0  # s per graph planning call, 0 = none (0.5 s starved 200k-node static searches)
 SEED     ?= 11
@@ -43,7 +49,7 @@ $(VENV)/.ready: pyproject.toml
 	touch $@
 
 $(D)/samples.h5: $(VENV)/.ready
-	$(DVI) collect --samples $(SAMPLES) --seed $(SEED) --out $@ --force
+	$(DVI) collect --samples $(SAMPLES) --seed $(SEED) --executor $(EXECUTOR) --out $@ --force
 
 $(A)/dvae.h5: $(D)/samples.h5
 	$(DVI) train --samples $< --out $@ --model dvae --latent-dim 2 --epochs $(EPOCHS) --seed $(SEED) --force
@@ -89,7 +95,7 @@ $(A)/graph-dvae-%.h5: $(A)/embedding-dvae-%.h5
 $(A)/evaluation.h5 $(A)/report/report.md &: $(A)/graph.h5 $(EXTRA_GRAPHS) $(D)/scenarios-eval.h5
 	$(DVI) evaluate --graph $(A)/graph.h5 --graphs $(A) --scenarios $(D)/scenarios-eval.h5 --methods $(METHODS) \
 		--workers $(WORKERS) --ompl-budget $(OMPL_BUDGET) --graph-budget $(GRAPH_BUDGET) --seed $(SEED) --out $(A)/evaluation.h5 \
-		--report $(A)/report --force
+		--report $(A)/report --executor $(EXECUTOR) $(RESUME) --force
 
 $(D)/scenarios-blocking.h5: $(VENV)/.ready
 	$(DVI) scenarios --kind mixed --count $(BLOCK_TASKS) --seed $(BLOCK_SEED) --blocking --side-throws 0.5 \
@@ -100,7 +106,7 @@ $(A)/evaluation-blocking.h5 $(A)/report-blocking/report.md &: $(A)/graph.h5 $(D)
 	$(DVI) evaluate --graph $(A)/graph.h5 --scenarios $(D)/scenarios-blocking.h5 --methods $(BLOCK_METHODS) \
 		--workers $(WORKERS) --ompl-budget $(OMPL_BUDGET) --graph-budget $(GRAPH_BUDGET) --seed $(SEED) \
 		--out $(A)/evaluation-blocking.h5 --report $(A)/report-blocking --beside $(A)/evaluation.h5 \
-		--label blocking --beside-label easy --force
+		--label blocking --beside-label easy --executor $(EXECUTOR) $(RESUME) --force
 
 # ---- the paper's scale: 200k samples, every method and ablation, >= 200 tasks of each kind
 paper:

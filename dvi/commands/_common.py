@@ -26,23 +26,49 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM, raised in the main thread like Ctrl-C so that every cleanup path runs."""
 
 
+#: The signal that stopped the stage (a C extension such as Ray's may re-raise Terminated as a KeyboardInterrupt).
+_STOPPED_BY: list[int] = []
+
+
 def _on_signal(signum, frame):  # noqa: ARG001
     """First SIGINT / SIGTERM: stop the stage (KeyboardInterrupt); later ones are ignored so cleanup can finish."""
+    _STOPPED_BY.append(signum)
     for s in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(ValueError, OSError):
             signal.signal(s, signal.SIG_IGN)
     raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
 
 
+#: Callables that say what a stopped stage keeps on purpose (e.g. finished episodes for --resume); see keep_note.
+_KEPT: list[Callable[[], str | None]] = []
+
+
+def keep_note(note: Callable[[], str | None]) -> None:
+    """Register `note()`: called if the stage stops (error, Ctrl-C, SIGTERM), its text (if any) ends the line."""
+    _KEPT.append(note)
+
+
+def _kept() -> str:
+    notes = []
+    for note in _KEPT:
+        with contextlib.suppress(Exception):
+            if text := note():
+                notes.append(text)
+    return "; ".join(notes)
+
+
 def interrupted_message() -> str:
-    """What an interrupted stage leaves behind, truthfully: nothing, or the outputs already renamed into place."""
+    """What an interrupted stage leaves behind, truthfully: nothing, or the outputs already renamed into place
+    (and what it keeps on purpose)."""
     from dvi.data.artifact import written
 
     done = written()
+    kept = _kept()
     if not done:
-        return "nothing was written"
+        return "nothing was written" + (f"; {kept}" if kept else "")
     names = ", ".join(str(p) for p in done)
-    return f"{names} {'was' if len(done) == 1 else 'were'} already written; the rest of the stage was not"
+    return (f"{names} {'was' if len(done) == 1 else 'were'} already written; the rest of the stage was not"
+            + (f"; {kept}" if kept else ""))  # fmt: skip
 
 
 def stage(func: F) -> F:
@@ -55,6 +81,8 @@ def stage(func: F) -> F:
         from dvi.data.artifact import reset_written
 
         reset_written()
+        _KEPT.clear()
+        _STOPPED_BY.clear()
         previous = {}
         for s in (signal.SIGINT, signal.SIGTERM):
             try:
@@ -69,11 +97,14 @@ def stage(func: F) -> F:
             done = written()
             verb = "was" if len(done) == 1 else "were"
             note = f" ({', '.join(map(str, done))} {verb} already written)" if done else ""
+            kept = _kept()
+            note += f"; {kept}" if kept else ""
             err_console.print(f"[red]error:[/red] {exc}{note}", soft_wrap=True)
             raise typer.Exit(exc.exit_code) from None
         except KeyboardInterrupt as exc:
             err_console.print(f"[red]interrupted[/red]: {interrupted_message()}", soft_wrap=True)
-            raise typer.Exit(143 if isinstance(exc, Terminated) else 130) from None
+            term = isinstance(exc, Terminated) or _STOPPED_BY[:1] == [signal.SIGTERM]
+            raise typer.Exit(143 if term else 130) from None
         finally:
             for s, handler in previous.items():
                 with contextlib.suppress(ValueError, OSError, TypeError):

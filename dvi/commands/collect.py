@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import typer
@@ -22,13 +23,31 @@ def main(
         0.05, "--obstacle-radius", help="Radius (m) of the sphere around the obstacle point used for the flag."
     ),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
+    executor: str = typer.Option(
+        "local", "--executor",
+        help="Where sample chunks run: local (--workers processes) or ray (one Ray task of one CPU per chunk, "
+        "retried if its worker dies); the samples are the same either way.",
+    ),  # fmt: skip
+    ray_address: str = typer.Option(
+        None, "--ray-address",
+        help="Ray cluster to run on with --executor ray (default: $RAY_ADDRESS, else a local instance of "
+        "--workers CPUs).",
+    ),  # fmt: skip
 ) -> None:
     """Draw uniform collision-free Panda configurations with a point obstacle and an exact mesh collision flag."""
-    config = CollectConfig(samples=samples, seed=seed, workers=workers, obstacle_radius=obstacle_radius)
+    config = CollectConfig(samples=samples, seed=seed, workers=workers, obstacle_radius=obstacle_radius,
+                           executor=executor, ray_address=ray_address or None)  # fmt: skip
     check_writable(out, force)
     with progress_bar() as bar:
         task = bar.add_task("collect", total=config.samples, info="")
-        result = collect(config, progress=lambda k: bar.advance(task, k))
+        t0 = time.monotonic()
+
+        def progress(k: int) -> None:
+            bar.advance(task, k)
+            rate = bar.tasks[0].completed / max(time.monotonic() - t0, 1e-9)
+            bar.update(task, info=f"{rate:,.0f} samples/s")
+
+        result = collect(config, progress=progress)
     write_samples(out, result, config=config, force=force)
     console.print(
         f"wrote {out}: {len(result.data)} samples, {result.collision.mean():.1%} colliding "

@@ -9,7 +9,8 @@ model and half anywhere in the workspace box, and each is redrawn (up to
 keeps the colliding fraction near one half.
 
 Work is split into fixed chunks, each seeded from (seed, chunk index), so the
-output is the same whatever the number of workers.
+output is the same whatever the executor (`local` process pool or `ray`, `dvi.executor`)
+and the number of workers.
 """
 
 from __future__ import annotations
@@ -43,6 +44,8 @@ class CollectConfig:
     margin: float = SAMPLING_MARGIN  # rad kept from each joint limit
     chunk: int = 2000  # samples per independently seeded chunk
     max_tries: int = 8  # redraws of an obstacle point to match its aimed label
+    executor: str = "local"  # local | ray (dvi.executor); the samples are the same either way
+    ray_address: str | None = None  # a running Ray cluster (None: RAY_ADDRESS, else a local instance)
 
     def __post_init__(self) -> None:
         if self.samples <= 0:
@@ -53,6 +56,9 @@ class CollectConfig:
             raise InputError(f"--obstacle-radius must be > 0 m and <= 1 m, got {self.obstacle_radius}")
         if not 0 <= self.workers <= MAX_WORKERS:
             raise InputError(f"--workers must be from 0 (all cores) to {MAX_WORKERS}, got {self.workers}")
+        from dvi.executor import check_executor
+
+        check_executor(self.executor)
 
 
 
@@ -111,30 +117,20 @@ def _chunks(config: CollectConfig) -> list[tuple[int, int]]:
 
 def collect(config: CollectConfig, progress: Callable[[int], None] | None = None) -> Samples:
     """Draw `config.samples` samples; `progress(k)` is called as each k samples are done."""
+    from dvi.executor import ExecutorConfig, open_executor
+
     chunks = _chunks(config)
     workers = config.workers or os.cpu_count() or 1
+    if config.executor == "local":
+        workers = min(workers, len(chunks))
     results: dict[int, np.ndarray] = {}
-    if workers == 1 or len(chunks) == 1:
-        for index, n in chunks:
-            results[index] = collect_chunk(config.seed, index, n, config)
+    # an error, Ctrl-C or SIGTERM stops every worker at once: none outlives the command
+    with open_executor(ExecutorConfig(config.executor, workers, config.ray_address), "fork") as ex:
+        items = [(config.seed, i, n, config) for i, n in chunks]
+        for k, data in ex.run(collect_chunk, items):
+            index, n = chunks[k]
+            results[index] = data
             if progress:
                 progress(n)
-    else:
-        from concurrent.futures import as_completed
-
-        from dvi.pool import process_pool, stop_pool
-
-        pool = process_pool(min(workers, len(chunks)), "fork")
-        try:
-            futures = {pool.submit(collect_chunk, config.seed, i, n, config): (i, n) for i, n in chunks}
-            for fut in as_completed(futures):
-                i, n = futures[fut]
-                results[i] = fut.result()
-                if progress:
-                    progress(n)
-        except BaseException:  # an error, Ctrl-C or SIGTERM: no worker outlives the command
-            stop_pool(pool, kill=True)
-            raise
-        stop_pool(pool, kill=False)
     data = np.vstack([results[i] for i, _ in chunks]).astype(np.float32)
     return Samples(data, config.obstacle_radius, config.seed)
