@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import typer
 
-from dvi.commands._common import console, progress_bar, stage
+from dvi.commands._common import console, keep_note, progress_bar, stage
 
 
 @stage
@@ -43,13 +44,29 @@ def main(
     label: str = typer.Option("blocking", "--label", help="Name of these tasks in the side-by-side table."),
     beside_label: str = typer.Option("easy", "--beside-label", help="Name of the --beside tasks in that table."),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
+    executor: str = typer.Option(
+        "local", "--executor",
+        help="Where episodes run: local (this process, or --workers processes) or ray (one Ray task of one CPU "
+        "per episode, retried if its worker dies; the results do not depend on it).",
+    ),  # fmt: skip
+    ray_address: str = typer.Option(
+        None, "--ray-address",
+        help="Ray cluster to run on with --executor ray (default: $RAY_ADDRESS, else a local instance of "
+        "--workers CPUs).",
+    ),  # fmt: skip
+    resume: bool = typer.Option(
+        False, "--resume",
+        help="Finish an interrupted run: finished episodes are kept in <out>.partial as they complete; run "
+        "only the missing ones and write the same output (nothing to resume: run all).",
+    ),  # fmt: skip
 ) -> None:
     """Run the unified control loop (Algorithm 1) in closed-loop simulation for every method on every task; each success is re-checked from the stored t, q and the scenario alone."""
     from dvi.control.loop import ControlOptions
     from dvi.data.artifact import atomic_dir, check_folder_output, check_writable, replacing
     from dvi.data.schema import read_scenarios, write_evaluation
     from dvi.errors import DviError, InputError
-    from dvi.evaluation.run import EvaluateConfig, evaluate, prepare, summary_rows
+    from dvi.evaluation.resume import partial_dir
+    from dvi.evaluation.run import EvaluateConfig, evaluate, open_store, prepare, summary_rows
 
     pairs = []
     for item in extra_graph:
@@ -63,6 +80,7 @@ def main(
         scenarios=scenarios, methods=tuple(m.strip() for m in methods.split(",") if m.strip()), graph=graph,
         graphs_dir=graphs, extra_graphs=tuple(pairs), workers=workers, tasks=tasks, ompl_budget_s=ompl_budget,
         graph_budget_s=graph_budget, seed=seed, control=ControlOptions(lambda_obs=lambda_obs, lambda_obj=lambda_obj),
+        executor=executor, ray_address=ray_address or None,
     )  # fmt: skip
     sc = read_scenarios(scenarios)  # refuses another schema or invalid tasks before anything runs
     _, graph_paths = prepare(config)  # refuses unknown methods, missing graphs or models
@@ -74,15 +92,22 @@ def main(
     if beside is not None and not Path(beside).is_file():
         raise InputError(f"--beside file not found: {beside}")
     n = len(sc) if tasks == 0 else min(tasks, len(sc))
+    keep = partial_dir(out)
+    check_writable(keep / "run.json", True, inputs)  # the folder for finished episodes can be made
+    store = open_store(config, keep, resume)  # refuses a leftover partial run without --resume
+    keep_note(lambda: _kept_note(keep))
     with progress_bar() as bar:
-        ids = {}
+        ids: dict = {}
 
         def progress(name: str, done: int) -> None:
-            if name not in ids:
-                ids[name] = bar.add_task(name, total=n, info="")
-            bar.update(ids[name], completed=done)
+            if name not in ids:  # done at the first call = episodes resumed; the rate counts this run's only
+                ids[name] = (bar.add_task(name, total=n, info=""), done, time.monotonic())
+            task, resumed, t0 = ids[name]
+            rate = (done - resumed) / max(time.monotonic() - t0, 1e-9)
+            info = " ".join(([f"{rate:.2f} ep/s"] if done > resumed else []) + ([f"({resumed} resumed)"] if resumed else []))
+            bar.update(task, completed=done, info=info)
 
-        results = evaluate(config, progress)
+        results = evaluate(config, progress, keep=store)
     report_path = None
     with replacing(out):  # the evaluation and its report are in place together, or neither is
         write_evaluation(out, scenarios, results, config=config, inputs=inputs, force=force)
@@ -98,6 +123,9 @@ def main(
                     raise InputError(f"the report could not be built ({type(exc).__name__}: {exc}); "
                                      f"neither {out} nor {report} was written") from None  # fmt: skip
             report_path = report / "report.md"
+
+    with _signals_held():  # the output is in place: the kept episodes are not needed any more
+        store.remove()
 
     from rich.table import Table
 
@@ -132,3 +160,19 @@ def _check_report_folder(report: Path, out: Path, inputs: dict) -> None:
         if other:
             raise InputError(f"--report {report} holds files that are not a report ({other[0]}); "
                              "give the report its own folder")  # fmt: skip
+
+
+def _kept_note(keep: Path) -> str | None:
+    """What an interrupted or failed run leaves for --resume (None when it keeps nothing)."""
+    if not keep.is_dir():
+        return None
+    k = sum(1 for d in keep.iterdir() if d.is_dir() for _ in d.glob("[0-9]*.h5"))
+    if not k:
+        return None
+    return f"{k} finished episode{'s' if k != 1 else ''} kept in {keep}; the same command with --resume runs the rest"
+
+
+def _signals_held():
+    from dvi.data.artifact import _signals_blocked
+
+    return _signals_blocked()

@@ -5,11 +5,17 @@ Each episode runs `dvi.control.loop.run_episode` with a fresh estimator, is judg
 `dvi.control.truth.judge`, and its successes are re-checked independently
 (`dvi.evaluation.recheck`). An episode that raises is recorded as a failure with its reason.
 
-With `workers > 1` episodes run in spawned worker processes (each builds its own planners
-and pybullet world once). Planning time is real wall time in every case, so workers that
-share few cores make every planner look slower (and the OMPL baselines, whose calls use
-their whole budget, lose simulated time): on the 2-core reference machine use --workers 2 at
-most, and compare planning times only between runs made the same way.
+Episodes run through the executor seam (`dvi.executor`): in this process (`workers == 1`), in
+spawned worker processes (`workers > 1`; each builds its own planners and pybullet world once),
+or as Ray tasks of one CPU each (`executor="ray"`), locally or on a cluster; the task set, the
+order of the stored episodes, the seeds and the scenario hashes are the same whichever ran them.
+Planning time is real wall time in every case, so workers that share few cores make every
+planner look slower (and the OMPL baselines, whose calls use their whole budget, lose simulated
+time): on the 2-core reference machine use --workers 2 at most, and compare planning times only
+between runs made the same way. Every episode records where it ran (`dvi.evaluation.machines`).
+
+With `keep` (a folder, `<out>.partial`) every finished episode is kept there as it completes
+(`dvi.evaluation.resume`); `resume=True` then runs only the episodes it lacks.
 """
 
 from __future__ import annotations
@@ -53,9 +59,14 @@ class EvaluateConfig:
     seed: int = 0
     recheck: bool = True
     control: ControlOptions = ControlOptions()
+    executor: str = "local"  # local | ray (dvi.executor); how episodes run, never what they compute
+    ray_address: str | None = None  # a running Ray cluster (None: RAY_ADDRESS, else a local instance)
 
     def __post_init__(self) -> None:
         from dvi.data.validate import MAX_WORKERS, check_seed
+        from dvi.executor import check_executor
+
+        check_executor(self.executor)
 
         if not 1 <= self.workers <= MAX_WORKERS:
             raise InputError(f"--workers must be from 1 to {MAX_WORKERS}, got {self.workers}")
@@ -93,6 +104,9 @@ class EpisodeRecord:
     plan_route: list[str] = field(default_factory=list)
     failure_class: str = ""
     plan_goal: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (R, 3) m, what each call aimed at
+    host: str = ""  # where the episode ran: host name,
+    cpu: str = ""  # CPU model,
+    cpus: int = 0  # and the CPUs its worker could use (dvi.executor.host_info)
 
 
 FAILURE_CLASSES = ("too slow", "no path", "goal occupied", "hit while moving", "hit while standing",
@@ -200,6 +214,29 @@ def _run_one_args(args) -> EpisodeRecord:
     return run_one(*args)
 
 
+_CONTEXT: list = []  # the (graphs, settings) this process's cached planners were built for
+
+
+def _episode(scenarios, task: int, spec: MethodSpec, graphs: dict, settings: PlannerSettings,
+             control: ControlOptions, do_recheck: bool = True) -> EpisodeRecord:  # fmt: skip
+    """`run_one` in any worker (files given as paths or `dvi.executor` handles), stamped with where it ran."""
+    from dvi.executor import host_info, local_path
+
+    graphs = {k: local_path(v) for k, v in graphs.items()}
+    path = os.path.abspath(local_path(scenarios))
+    files = [path, *sorted((k, os.path.abspath(p)) for k, p in graphs.items())]
+    stats = [(st.st_ino, st.st_size, st.st_mtime_ns) for st in map(os.stat, [path, *map(str, graphs.values())])]
+    context = [files, stats, settings]
+    if _CONTEXT != context:  # a process reused by another evaluation must not keep the last one's tasks and planners
+        _PLANNERS.clear()
+        _scenarios.cache_clear()
+        _CONTEXT[:] = context
+    record = run_one(path, task, spec, graphs, settings, control, do_recheck)
+    info = host_info()
+    record.host, record.cpu, record.cpus = info["host"], info["cpu"], info["cpus"]
+    return record
+
+
 def _worker_init() -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:
@@ -259,8 +296,26 @@ def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> M
     )  # fmt: skip
 
 
-def evaluate(config: EvaluateConfig, progress: Callable[[str, int], None] | None = None) -> dict[str, MethodResult]:
-    """Run every method of `config` over the tasks; `progress(method, episodes_done)` after each episode."""
+def open_store(config: EvaluateConfig, keep: Path, resume: bool):
+    """The `EpisodeStore` of `config`'s run in folder `keep`; a folder left by an interrupted run is refused
+    unless `resume`, and so is one made by another run (`dvi.evaluation.resume`)."""
+    from dvi.evaluation.resume import EpisodeStore, fingerprint
+
+    _, graphs = prepare(config)
+    n_all = len(read_scenarios(config.scenarios))
+    n = n_all if config.tasks == 0 else min(config.tasks, n_all)
+    return EpisodeStore(keep, fingerprint(config, graphs, n), resume)
+
+
+def evaluate(config: EvaluateConfig, progress: Callable[[str, int], None] | None = None,
+             keep=None, resume: bool = False) -> dict[str, MethodResult]:  # fmt: skip
+    """Run every method of `config` over the tasks; `progress(method, episodes_done)` as episodes finish.
+
+    With `keep` (a folder, or an `EpisodeStore` from `open_store`), finished episodes are kept there as they
+    complete; `resume` runs only the episodes it lacks (see `open_store`)."""
+    from dvi.evaluation.machines import episode_hosts
+    from dvi.executor import ExecutorConfig, open_executor
+
     specs, graphs = prepare(config)
     sc = read_scenarios(config.scenarios)  # invalid tasks are refused here, not recorded as crashed episodes
     for path in graphs.values():  # so are invalid graphs (the compiled search must never see one)
@@ -269,30 +324,43 @@ def evaluate(config: EvaluateConfig, progress: Callable[[str, int], None] | None
     settings = PlannerSettings(ompl_budget_s=config.ompl_budget_s, graph_budget_s=config.graph_budget_s or None,
                                seed=config.seed)  # fmt: skip
     control_attrs = {f"control_{k}": v for k, v in dataclasses.asdict(config.control).items()}
-    results: dict[str, MethodResult] = {}
-    pool = None
-    if config.workers > 1:
-        from dvi.pool import process_pool, stop_pool
+    from dvi.evaluation.resume import EpisodeStore
 
-        # spawned workers ignore SIGINT and die with this process (also after SIGKILL of it)
-        pool = process_pool(config.workers, "spawn", initializer=_worker_init)
-    ok = False
+    store = keep if isinstance(keep, EpisodeStore) or keep is None else open_store(config, Path(keep), resume)
+    done: dict[str, dict[int, EpisodeRecord]] = {
+        spec.name: (store.load(spec.name, n) if store is not None else {}) for spec in specs}  # fmt: skip
+    if progress:
+        for spec in specs:  # every bar from the start, in the order of the methods (resumed episodes done)
+            progress(spec.name, len(done[spec.name]))
+    todo = [(spec, i) for spec in specs for i in range(n) if i not in done[spec.name]]
+    workers = config.workers if config.executor == "ray" else max(1, min(config.workers, len(todo)))
     try:
-        for spec in specs:
-            args = [(str(config.scenarios), i, spec, graphs, settings, config.control, config.recheck)
-                    for i in range(n)]  # fmt: skip
-            records = []
-            it = pool.map(_run_one_args, args) if pool is not None else map(_run_one_args, args)
-            for r in it:
-                records.append(r)
-                if progress:
-                    progress(spec.name, len(records))
-            attrs = {**method_attrs(spec, graphs, settings), **control_attrs, "tasks_run": n}
-            results[spec.name] = collect_result(records, len(sc), attrs)
-        ok = True
-    finally:
-        if pool is not None:  # on an error, Ctrl-C or SIGTERM every worker is killed at once
-            stop_pool(pool, kill=not ok)
+        if todo:
+            # spawned pool workers ignore SIGINT and die with this process (also after SIGKILL of it); on an
+            # error, Ctrl-C or SIGTERM every worker is stopped at once, whichever executor
+            with open_executor(ExecutorConfig(config.executor, workers, config.ray_address), "spawn",
+                               initializer=_worker_init) as ex:  # fmt: skip
+                scen = ex.share(config.scenarios)
+                shared = {k: ex.share(p) for k, p in graphs.items()}
+                items = [(scen, i, spec, shared, settings, config.control, config.recheck) for spec, i in todo]
+                for k, record in ex.run(_episode, items):
+                    spec = todo[k][0]
+                    done[spec.name][record.task] = record
+                    if store is not None:
+                        store.add(spec.name, record)
+                    if progress:
+                        progress(spec.name, len(done[spec.name]))
+    except BaseException:
+        if store is not None:
+            store.discard_if_empty()
+        raise
+    results: dict[str, MethodResult] = {}
+    for spec in specs:
+        records = [done[spec.name][i] for i in sorted(done[spec.name])]
+        attrs = {**method_attrs(spec, graphs, settings), **control_attrs, "tasks_run": n}
+        result = collect_result(records, len(sc), attrs)
+        result.extra.update(episode_hosts(records, len(sc)))
+        results[spec.name] = result
     return results
 
 

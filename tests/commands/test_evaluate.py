@@ -99,8 +99,10 @@ def test_a_report_that_fails_takes_the_evaluation_with_it(scen, tmp_path, monkey
     assert r.exit_code == 2
     assert r.output.strip().splitlines()[-1] == (
         f"error: the report could not be built (PermissionError: read-only); neither {out} nor {tmp_path / 'rep'} "
-        "was written")  # fmt: skip
-    assert out.read_bytes() == b"the previous evaluation" and sorted(p.name for p in tmp_path.iterdir()) == ["e.h5"]
+        f"was written; 1 finished episode kept in {out}.partial; the same command with --resume runs the rest")  # fmt: skip
+    # the finished episodes are kept for --resume (never as an output)
+    assert out.read_bytes() == b"the previous evaluation"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["e.h5", "e.h5.partial"]
 
 
 def test_invalid_graphs_are_refused_before_any_episode(scen, tmp_path):

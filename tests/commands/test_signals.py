@@ -105,7 +105,13 @@ def test_sigterm_of_evaluate_with_two_workers_leaves_no_process_and_no_file(tmp_
     assert proc.returncode == 143, err
     assert b"interrupted: nothing was written" in err and b"Traceback" not in err
     assert _all_gone(kids) == []
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["sc.h5"]
+    kept = tmp_path / "out" / "e.h5.partial"  # episodes finished before the signal are kept for --resume
+    if kept.exists():
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "sc.h5"]
+        assert [p.name for p in (tmp_path / "out").iterdir()] == ["e.h5.partial"]
+        assert b"kept in out/e.h5.partial; the same command with --resume runs the rest" in err
+    else:
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["sc.h5"]
 
 
 # --------------------------------------------------------------------------- the message is true

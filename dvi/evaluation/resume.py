@@ -1,0 +1,206 @@
+"""Finished episodes kept beside the output while `dvi evaluate` runs, so that an interrupted run resumes.
+
+    <out>.partial/
+        run.json              what the run is: its config less how it ran (executor, workers, Ray address)
+                              and the input paths, the SHA-256 of the scenarios and of every graph (by
+                              method key), the dvi commit, the task count
+        <method>/<task>.h5    one finished `EpisodeRecord`, written to a temporary name, synced and renamed
+
+The folder is made when the first episode finishes and removed when the output (and its report) is in
+place. After an interruption (Ctrl-C, SIGTERM, SIGKILL, a lost node) the same command with `--resume`
+runs only the episodes that have no record and writes the same output; without `--resume` a folder that
+holds finished episodes is refused, and so is one made by another run (other settings, inputs or code).
+A record that cannot be read (a SIGKILL during its write leaves only a temporary name, never a half
+record; a damaged disk might) is run again. Records are internal to this folder, never an artifact.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from dvi.errors import InputError
+
+SUFFIX = ".partial"
+RUN_FILE = "run.json"
+RECORD_SCHEMA = "dvi.episode-record/1"
+#: Config fields that say how a run was executed, not what it computes: they may change on --resume.
+HOW_IT_RUNS = ("executor", "ray_address", "workers")
+#: Input paths as typed: the run is pinned by the SHA-256 of the files instead (any working folder may resume).
+PATHS = ("scenarios", "graph", "graphs_dir", "extra_graphs")
+
+
+def partial_dir(out: str | Path) -> Path:
+    """Where the finished episodes of an evaluation written to `out` are kept: `<out>.partial`."""
+    out = Path(out)
+    return out.with_name(out.name + SUFFIX)
+
+
+def fingerprint(config: Any, graphs: dict[str, Path], tasks: int) -> dict[str, Any]:
+    """What the episodes of a run depend on (and so what a resumed run must share)."""
+    from dvi.data.artifact import config_json, git_commit, sha256_file
+
+    cfg = json.loads(config_json(config))
+    for key in HOW_IT_RUNS + PATHS:
+        cfg.pop(key, None)
+    return {
+        "config": cfg,
+        "scenarios_sha256": sha256_file(config.scenarios),
+        "graphs_sha256": {k: sha256_file(p) for k, p in sorted(graphs.items())},
+        "tasks": int(tasks),
+        "dvi_commit": git_commit(),
+    }
+
+
+def _first_difference(old: Any, new: Any, where: str = "") -> str:
+    if isinstance(old, dict) and isinstance(new, dict):
+        for key in sorted(set(old) | set(new)):
+            if old.get(key) != new.get(key):
+                return _first_difference(old.get(key), new.get(key), f"{where}.{key}" if where else str(key))
+    return f"{where}: {old!r} then, {new!r} now"
+
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "+-._" else "_" for c in name)
+
+
+class EpisodeStore:
+    """The finished episodes of one evaluation run in `folder` (see the module doc)."""
+
+    def __init__(self, folder: str | Path, run: dict[str, Any], resume: bool) -> None:
+        self.folder = Path(folder)
+        self.run = run
+        self.created: list[Path] = []  # parent folders this store made (removed again if it keeps nothing)
+        if os.path.lexists(self.folder):
+            if not self.folder.is_dir():
+                raise InputError(f"{self.folder} exists and is not a folder; dvi evaluate keeps finished episodes "
+                                 "there: remove it")  # fmt: skip
+            found = self.count()
+            if found == 0:  # nothing finished: nothing to resume or to lose
+                shutil.rmtree(self.folder, ignore_errors=True)
+            elif not resume:
+                raise InputError(f"{self.folder} holds {found} finished episodes of an interrupted run; pass "
+                                 "--resume to run only the rest, or remove the folder to start over")  # fmt: skip
+            else:
+                try:
+                    old = json.loads((self.folder / RUN_FILE).read_text())
+                except (OSError, ValueError):
+                    raise InputError(f"--resume: {self.folder / RUN_FILE} is missing or damaged; remove "
+                                     f"{self.folder} to start over") from None  # fmt: skip
+                if old != json.loads(json.dumps(run)):
+                    raise InputError(f"--resume: {self.folder} was made by another run "
+                                     f"({_first_difference(old, run)}); run the command that made it, "
+                                     "or remove the folder to start over")  # fmt: skip
+
+    # ------------------------------------------------------------------ reading
+
+    def count(self) -> int:
+        """Finished episode records in the folder (0 if there is none)."""
+        if not self.folder.is_dir():
+            return 0
+        return sum(1 for d in self.folder.iterdir() if d.is_dir() for p in d.glob("[0-9]*.h5"))
+
+    def load(self, method: str, tasks: int) -> dict:
+        """{task: EpisodeRecord} of `method` kept so far, for tasks < `tasks`; unreadable records are dropped
+        (their episodes run again), so are temporary files left by a SIGKILL."""
+        folder = self.folder / _safe(method)
+        out = {}
+        if not folder.is_dir():
+            return out
+        for p in folder.iterdir():
+            if p.name.startswith("."):  # a write cut short by SIGKILL
+                with contextlib.suppress(OSError):
+                    p.unlink()
+                continue
+            stem = p.name.removesuffix(".h5")
+            if not (p.name.endswith(".h5") and stem.isdigit() and int(stem) < tasks):
+                continue
+            try:
+                rec = read_record(p)
+            except Exception:  # noqa: BLE001 - a damaged record is run again, never trusted
+                with contextlib.suppress(OSError):
+                    p.unlink()
+                continue
+            if rec.task == int(stem):
+                out[rec.task] = rec
+        return out
+
+    # ------------------------------------------------------------------ writing
+
+    def add(self, method: str, record) -> None:
+        """Keep one finished episode (atomically: a record is complete or absent)."""
+        if not self.folder.is_dir():
+            from dvi.data.artifact import make_parents
+
+            self.created = make_parents(self.folder)
+            self.folder.mkdir()
+            _write_atomic(self.folder / RUN_FILE, lambda p: p.write_text(json.dumps(self.run, sort_keys=True)))
+        folder = self.folder / _safe(method)
+        folder.mkdir(exist_ok=True)
+        _write_atomic(folder / f"{int(record.task)}.h5", lambda p: write_record(p, method, record))
+
+    def discard_if_empty(self) -> None:
+        """Remove the folder (and parents it made) when it keeps no finished episode."""
+        if os.path.lexists(self.folder) and self.count() == 0:
+            shutil.rmtree(self.folder, ignore_errors=True)
+            from dvi.data.artifact import remove_folders
+
+            remove_folders(self.created)
+
+    def remove(self) -> None:
+        """The run is complete (its output is in place): the kept episodes go."""
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+def _write_atomic(path: Path, write) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        write(tmp)
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+
+
+def write_record(path: str | Path, method: str, record) -> None:
+    """One `EpisodeRecord` as a small HDF5 file: scalars as attributes, arrays and string lists as datasets."""
+    with h5py.File(path, "w") as f:
+        f.attrs["schema"] = RECORD_SCHEMA
+        f.attrs["method"] = method
+        for fld in fields(record):
+            value = getattr(record, fld.name)
+            if isinstance(value, np.ndarray):
+                kwargs = {"fletcher32": True} if value.size and value.dtype.kind in "fiub" else {}
+                f.create_dataset(fld.name, data=value, **kwargs)
+            elif isinstance(value, list):
+                f.create_dataset(fld.name, data=np.array([str(v) for v in value], dtype=h5py.string_dtype()))
+            else:
+                f.attrs[fld.name] = value
+
+
+def read_record(path: str | Path):
+    """The `EpisodeRecord` of a file written by `write_record` (raises on anything else)."""
+    from dvi.evaluation.run import EpisodeRecord
+
+    with h5py.File(path, "r") as f:
+        if f.attrs.get("schema") != RECORD_SCHEMA:
+            raise ValueError(f"{path} is not an episode record")
+        kwargs = {}
+        for fld in fields(EpisodeRecord):
+            if fld.name in f:
+                d = f[fld.name]
+                kwargs[fld.name] = list(d.asstr()[()]) if d.dtype.kind == "O" else d[()]
+            elif fld.name in f.attrs:
+                v = f.attrs[fld.name]
+                kwargs[fld.name] = v.item() if isinstance(v, np.generic) else v
+    return EpisodeRecord(**kwargs)
