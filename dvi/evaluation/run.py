@@ -214,7 +214,7 @@ def _run_one_args(args) -> EpisodeRecord:
     return run_one(*args)
 
 
-_CONTEXT: list = []  # the (graphs, settings) this process's cached planners were built for
+_CONTEXT: list = []  # the files (paths, stats) and settings this process's cached tasks and planners are for
 
 
 def _episode(scenarios, task: int, spec: MethodSpec, graphs: dict, settings: PlannerSettings,
