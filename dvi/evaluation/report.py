@@ -507,6 +507,9 @@ def build_report(evaluation_path, out_dir, gif: bool = True, beside=None, label:
         judged = np.asarray(r.extra.get("judge_success", r.success), bool)
         rc = np.asarray(r.extra.get("recheck_success", r.success), bool)
         rows.append([name, int(judged.sum()), int(rc[judged].sum()), int(r.success.sum())])
+    from dvi.evaluation.machines import machines_lines
+
+    lines += ["## Where the episodes ran", "", *machines_lines(results), ""]
     lines += ["## Independent re-check", "", "Every success of the loop's judge re-checked from the stored t, q and "
               "the scenario alone (`dvi.evaluation.recheck`); only confirmed ones count as successes.", "",
               _table(["method", "successes (judge)", "confirmed by re-check", "recorded successes"], rows), ""]  # fmt: skip
