@@ -111,6 +111,11 @@ class SampledPath:
         return ((6 * s2 - 6 * s) * (self.q[j] - self.q[j + 1]) / h + (3 * s2 - 4 * s + 1) * self.v[j]
                 + (3 * s2 - 2 * s) * self.v[j + 1])  # fmt: skip
 
+    def initial_wait(self) -> float:
+        """How long (s) the path stays at its first configuration before it moves."""
+        moved = np.flatnonzero(np.abs(self.q - self.q[0]).max(axis=1) > 1e-9)
+        return float(self.t[moved[0] - 1] - self.t0) if len(moved) else self.end - self.t0
+
     def first_stop_after(self, t: float) -> float:
         """Time (s) of the first sample after t where the path is at rest (a corner or its end)."""
         rest = np.flatnonzero((np.abs(self.v).max(axis=1) == 0.0) & (self.t > t))
@@ -309,8 +314,9 @@ class Motion:
         """
         at_rest = np.abs(arm.v).max() < 1e-9 and np.abs(arm.a).max() < 1e-9
         if at_rest and np.abs(path.at(path.t0) - arm.q).max() < 1e-6:
-            if t > path.t0:
+            if t > path.t0 and not (path.timed and path.initial_wait() >= t - path.t0):
                 path.shift(t - path.t0)  # planning took longer than expected: start from rest now
+            # (a timed path that begins with a wait absorbs the delay in it and departs as planned)
             self.path, self.blend = path, None
             return True  # starts here from rest: the plan itself is feasible
         if np.abs(path.at(t) - arm.q).max() < 1e-4 and np.abs(path.velocity(t) - arm.v).max() < 1e-3:

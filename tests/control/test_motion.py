@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from dvi.control.motion import DT, Arm, Motion, SampledPath
 from dvi.control.truth import limit_violation
@@ -111,3 +112,18 @@ def test_brake_stops_within_limits():
     q = np.array(qs)
     assert limit_violation(np.arange(len(q)) * DT, q) == ""
     assert np.abs(arm.v).max() < 1e-6 and np.abs(arm.q - stop).max() < 1e-6
+
+
+def test_a_timed_path_that_begins_with_a_wait_departs_as_planned():
+    from dvi.control.motion import Arm, Motion, SampledPath
+    from dvi.world.limits import Q_READY
+
+    q1 = Q_READY + 0.3
+    q = np.vstack([Q_READY, Q_READY, Q_READY, Q_READY + 0.1, q1])
+    t = np.array([0.0, 0.1, 0.3, 0.45, 0.6])
+    for timed, expected_t0 in ((True, 1.0), (False, 1.05)):
+        path = SampledPath(q, t, 1.0, timed=timed)
+        assert path.initial_wait() == pytest.approx(0.3)
+        motion = Motion(Q_READY)
+        assert motion.follow(path, Arm(Q_READY), 1.05)  # the arm at rest, 50 ms after the path's start
+        assert motion.path.t0 == pytest.approx(expected_t0)  # timed: the wait absorbs the delay
