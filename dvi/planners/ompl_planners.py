@@ -134,6 +134,19 @@ def motion_free(checker: CollisionChecker, q0: np.ndarray, q1: np.ndarray, resol
     return True
 
 
+def joint_space():
+    """OMPL's state space of the 7 joints within the datasheet limits."""
+    from ompl import base as ob
+
+    space = ob.RealVectorStateSpace(7)
+    bounds = ob.RealVectorBounds(7)
+    for i in range(7):
+        bounds.setLow(i, float(Q_MIN[i]))
+        bounds.setHigh(i, float(Q_MAX[i]))
+    space.setBounds(bounds)
+    return space
+
+
 def _set(state, q: np.ndarray):
     for i in range(7):
         state[i] = float(q[i])
@@ -255,12 +268,7 @@ class OmplPlanner:
         if not len(goals):
             return fail("no collision-free IK solution for the goal")
 
-        space = ob.RealVectorStateSpace(7)
-        bounds = ob.RealVectorBounds(7)
-        for i in range(7):
-            bounds.setLow(i, float(Q_MIN[i]))
-            bounds.setHigh(i, float(Q_MAX[i]))
-        space.setBounds(bounds)
+        space = joint_space()
         si = ob.SpaceInformation(space)
         si.setStateValidityChecker(lambda s: bool(checker.config_free(_get(s))))
         resolution = o.resolution

@@ -23,11 +23,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from dvi.planners.base import Goal, Obstacles, PlanResult, Route
-from dvi.planners.ompl_planners import OmplOptions, OmplPlanner, _seed_ompl_once
+from dvi.planners.ompl_planners import OmplOptions, OmplPlanner, _seed_ompl_once, joint_space
 from dvi.planners.spacetime import SpaceTimeBase, SpaceTimeOptions, TimedRoute, _as_moving, departures_clear
 from dvi.planners.timing import straight_samples, trajectory_duration
 from dvi.world.fast import sphere_world
-from dvi.world.limits import Q_MAX, Q_MIN, V_MAX
+from dvi.world.limits import V_MAX
 from dvi.world.panda import PandaWorld
 
 #: Arrival times tried for a goal without a ball, as multiples of the straight move's duration.
@@ -90,12 +90,7 @@ class OmplSpaceTimePlanner(SpaceTimeBase):
         mov = Obstacles(c[moving], r[moving], v[moving])
         still = self._checker(c[~moving], r[~moving], margin=o.static_margin, world=self.world, exact=False)
         horizon = o.timing.horizon
-        space = ob.RealVectorStateSpace(7)
-        bounds = ob.RealVectorBounds(7)
-        for i in range(7):
-            bounds.setLow(i, float(Q_MIN[i]))
-            bounds.setHigh(i, float(Q_MAX[i]))
-        space.setBounds(bounds)
+        space = joint_space()
         # vMax bounds the Euclidean joint speed: the fastest straight motion has |dq|/dt <= |V_MAX|.
         st = ob.SpaceTimeStateSpace(space, float(np.linalg.norm(V_MAX)), 0.5)
         st.setTimeBounds(0.0, horizon)

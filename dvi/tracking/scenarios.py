@@ -492,21 +492,29 @@ class _Motion:
         return bool(robot_clearance(self.q, self.times, p0[None], v[None], np.array([r]), need, self.centres) >= need)
 
 
+def _throw_task(rng, cfg: ScenarioConfig, task: _Task):
+    """Give `task` a throw and its time limit: (witness candidates, ball path up to the limit (T, 3)), or None."""
+    throw = _throw(rng, cfg)
+    if throw is None:
+        return None
+    task.ball_p0, task.ball_v0, ftimes, path, t_in, t_out = throw
+    task.time_limit = t_out
+    sel = (ftimes >= t_in) & (ftimes <= t_out) & (ftimes >= cfg.reaction_time)
+    sel &= (np.arange(len(ftimes)) % 2 == 0) | (ftimes == t_out)  # every 20 ms
+    cands = _witness_candidates(rng, cfg, task, path[sel], ftimes[sel], cfg.reaction_time)
+    return cands, path[ftimes <= t_out]
+
+
 def _generate_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
     n_obs = int(rng.integers(cfg.obstacles[0], cfg.obstacles[1] + 1))
     for _ in range(cfg.max_tries):
         task = _Task(kind=kind, start_q=_start_q(rng, cfg))
         ball_path = None
         if kind == 1:
-            throw = _throw(rng, cfg)
-            if throw is None:
+            thrown = _throw_task(rng, cfg, task)
+            if thrown is None:
                 continue
-            task.ball_p0, task.ball_v0, ftimes, path, t_in, t_out = throw
-            task.time_limit = t_out
-            sel = (ftimes >= t_in) & (ftimes <= t_out) & (ftimes >= cfg.reaction_time)
-            sel &= (np.arange(len(ftimes)) % 2 == 0) | (ftimes == t_out)  # every 20 ms
-            cands = _witness_candidates(rng, cfg, task, path[sel], ftimes[sel], cfg.reaction_time)
-            ball_path = path[ftimes <= t_out]
+            cands, ball_path = thrown
         else:
             task.target = _sample_point(rng)
             task.time_limit = cfg.static_time_limit
@@ -588,16 +596,11 @@ def _generate_blocking_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
         task = _Task(kind=kind, start_q=_start_q(rng, cfg))
         ball_path = None
         if kind == 1:
-            throw = _throw(rng, cfg)
-            if throw is None:
+            thrown = _throw_task(rng, cfg, task)
+            if thrown is None:
                 continue
-            task.ball_p0, task.ball_v0, ftimes, path, t_in, t_out = throw
-            task.time_limit = t_out
-            sel = (ftimes >= t_in) & (ftimes <= t_out) & (ftimes >= cfg.reaction_time)
-            sel &= (np.arange(len(ftimes)) % 2 == 0) | (ftimes == t_out)
+            cands, ball_path = thrown
             depart = cfg.reaction_time
-            cands = _witness_candidates(rng, cfg, task, path[sel], ftimes[sel], depart)
-            ball_path = path[ftimes <= t_out]
         else:
             task.target = _sample_point(rng)
             task.time_limit = cfg.static_time_limit
