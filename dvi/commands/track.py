@@ -18,9 +18,14 @@ def main(
         help="ekf | ols | poly | bspline | oracle, a comma list of them, or all (= ekf,ols,poly,bspline).",
     ),
     lookahead: str = typer.Option("0.1,0.2,0.3,0.5", "--lookahead", help="Prediction horizons, s (comma list)."),
-    window: int = typer.Option(20, "--window", help="Frames the regression baselines fit (0 = all so far)."),
-    process_noise: float = typer.Option(
-        0.01, "--process-noise", help="EKF white-acceleration spectral density, (m/s^2)^2 s."
+    window: int | None = typer.Option(
+        None, "--window",
+        help="Frames every regression baseline fits (0 = all so far). Default: each one's own tuned window "
+             "(`estimator_parameters`, docs/tracking.md).",
+    ),
+    process_noise: float | None = typer.Option(
+        None, "--process-noise",
+        help="EKF white-acceleration spectral density, (m/s^2)^2 s. Default: the tuned value (docs/tracking.md).",
     ),
     outlier_rate: float = typer.Option(0.0, "--outlier-rate", help="Fraction (0-1) of camera frames corrupted."),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
@@ -32,6 +37,7 @@ def main(
     from dvi.data.artifact import atomic_path, check_writable, together
     from dvi.data.schema import read_scenarios, write_tracks
     from dvi.errors import InputError
+    from dvi.tracking.estimators import describe_parameters
     from dvi.tracking.track import COMPARED, TrackConfig, plot_tracking, run_tracking
 
     names = COMPARED if estimator.strip() == "all" else tuple(n.strip() for n in estimator.split(",") if n.strip())
@@ -49,8 +55,11 @@ def main(
     with progress_bar() as bar:
         task = bar.add_task("track", total=n_flying, info="")
         result = run_tracking(sc, config, progress=lambda k: bar.advance(task, k))
+    import json
+
     extra = {"p_est_time": "t: the estimate carried forward over the camera latency"}
     for n in names:
+        extra[f"params_{n}"] = json.dumps(result.params.get(n, {}))
         extra[f"err_{n}"] = result.err[n]
         extra[f"D_{n}"] = result.D[n]
         extra[f"err_now_{n}"] = result.err_now[n]
@@ -77,4 +86,7 @@ def main(
             row.append(f"{result.err[n][h_ref] / ref[h_ref]:.1f}")
         table.add_row(*row)
     console.print(table)
+    for n in names:
+        if result.params.get(n):
+            console.print(f"{n}: {describe_parameters(result.params[n])}")
     console.print(f"wrote {out} and {figure}")

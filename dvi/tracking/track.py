@@ -9,7 +9,11 @@ Scores (against the true flight), over the frames where every estimator being co
 ready and t + h <= time limit (later predictions cannot be used for a catch):
 - `err[h]`: mean Euclidean prediction error (m) over frames and throws;
 - `D[h]`: the paper's D = ||tau_oracle - tau_pred||_2 per throw, i.e. the L2 norm (m) of the
-  stacked prediction errors of one throw, averaged over throws.
+  stacked prediction errors of one throw, averaged over throws (`D_task` keeps each throw's).
+
+Every estimator but the oracle answers from its 6th valid frame on (`RELEASE_FRAMES`), so the
+scored frames are the same whichever estimators are compared, and `dvi.tracking.tuning` scores
+one estimator alone with the same numbers.
 """
 
 from __future__ import annotations
@@ -21,8 +25,8 @@ import numpy as np
 
 from dvi.data.schema import Scenarios, Track
 from dvi.errors import InputError
-from dvi.tracking.camera import Camera, camera_frames
-from dvi.tracking.estimators import ESTIMATORS, make_estimator
+from dvi.tracking.camera import Camera, Frame, camera_frames
+from dvi.tracking.estimators import ESTIMATORS, Estimator, make_estimator
 from dvi.tracking.flight import flight_of
 
 DEFAULT_LOOKAHEAD = (0.1, 0.2, 0.3, 0.5)
@@ -33,8 +37,8 @@ COMPARED = ("ekf", "ols", "poly", "bspline")  # what `all` runs (the oracle is e
 class TrackConfig:
     estimators: tuple[str, ...] = COMPARED
     lookahead: tuple[float, ...] = DEFAULT_LOOKAHEAD  # s
-    window: int = 20  # frames the regression baselines fit (0 = all)
-    q: float = 0.01  # EKF process noise, (m/s^2)^2 s
+    window: int | None = None  # frames the regression baselines fit (0 = all; None = each one's tuned default)
+    q: float | None = None  # EKF process noise, (m/s^2)^2 s (None = the tuned default)
     outlier_rate: float = 0.0  # fraction of frames the camera corrupts
 
     def __post_init__(self) -> None:
@@ -46,9 +50,9 @@ class TrackConfig:
         la = np.asarray(self.lookahead, dtype=float)
         if la.size == 0 or not np.all(np.isfinite(la)) or (la < 0).any() or (la > 5).any():
             raise InputError(f"lookahead times must be in [0, 5] s, got {self.lookahead}")
-        if self.window < 0 or (0 < self.window < 6):
-            raise InputError(f"--window must be 0 (all frames) or >= 6 frames, got {self.window}")
-        if not (np.isfinite(self.q) and self.q > 0):
+        if self.window is not None and not 0 <= self.window <= 100_000:
+            raise InputError(f"--window must be 0 (all frames) or a number of frames, got {self.window}")
+        if self.q is not None and not (np.isfinite(self.q) and self.q > 0):
             raise InputError(f"--process-noise must be > 0, got {self.q}")
         if not 0.0 <= self.outlier_rate < 1.0:
             raise InputError(f"--outlier-rate must be in [0, 1), got {self.outlier_rate}")
@@ -61,6 +65,8 @@ class TrackResult:
     err: dict[str, np.ndarray] = field(default_factory=dict)  # name -> (H,) mean error, m
     err_now: dict[str, float] = field(default_factory=dict)  # name -> mean error of p_est, m
     D: dict[str, np.ndarray] = field(default_factory=dict)  # name -> (H,) mean per-throw D, m
+    D_task: dict[str, dict[int, np.ndarray]] = field(default_factory=dict)  # name -> task -> (H,) D, m (NaN: none)
+    params: dict[str, dict] = field(default_factory=dict)  # name -> the estimator's parameters
     frames_scored: int = 0
     tasks: list[int] = field(default_factory=list)
 
@@ -109,29 +115,36 @@ def run_tracking(sc: Scenarios, cfg: TrackConfig, progress: Callable[[int], None
         raise InputError("the scenarios file has no flying task to track")
     lookahead = np.asarray(cfg.lookahead, dtype=float)
     tracks: dict[str, dict[int, Track]] = {name: {} for name in cfg.estimators}
+    params: dict[str, dict] = {}
     for i in flying:
         frames = camera_frames(sc, i, outlier_rate=cfg.outlier_rate)
         for name in cfg.estimators:
             est = make_estimator(name, sc, i, window=cfg.window, q=cfg.q)
-            t, p_est, p_pred = [], [], []
-            for f in frames:
-                if not f.valid:
-                    continue
-                est.update(f)
-                if not est.ready():
-                    continue
-                now = f.t_available
-                pts = est.predict(np.concatenate([[now], now + lookahead]))
-                t.append(now)
-                p_est.append(pts[0])
-                p_pred.append(pts[1:])
-            tracks[name][i] = Track(np.asarray(t), np.asarray(p_est).reshape(-1, 3),
-                                    np.asarray(p_pred).reshape(-1, len(lookahead), 3))  # fmt: skip
+            params.setdefault(name, est.params)
+            tracks[name][i] = track_frames(est, frames, lookahead)
         if progress:
             progress(1)
-    result = TrackResult(lookahead, tracks, tasks=flying)
+    result = TrackResult(lookahead, tracks, tasks=flying, params=params)
     score(sc, result)
     return result
+
+
+def track_frames(est: Estimator, frames: Sequence[Frame], lookahead: np.ndarray) -> Track:
+    """Feed `frames` to `est`; at each valid frame it is ready for, its estimate at the time the frame
+    becomes available (t = capture + latency) and its predictions at t + lookahead."""
+    t, p_est, p_pred = [], [], []
+    for f in frames:
+        if not f.valid:
+            continue
+        est.update(f)
+        if not est.ready():
+            continue
+        now = f.t_available
+        pts = est.predict(np.concatenate([[now], now + lookahead]))
+        t.append(now)
+        p_est.append(pts[0])
+        p_pred.append(pts[1:])
+    return Track(np.asarray(t), np.asarray(p_est).reshape(-1, 3), np.asarray(p_pred).reshape(-1, len(lookahead), 3))
 
 
 def score(sc: Scenarios, result: TrackResult) -> None:
@@ -141,6 +154,7 @@ def score(sc: Scenarios, result: TrackResult) -> None:
     sq = {n: [[] for _ in la] for n in names}
     now_err = {n: [] for n in names}
     d_throw = {n: [[] for _ in la] for n in names}
+    d_task = {n: {} for n in names}
     frames = 0
     for i in result.tasks:
         per = [result.tracks[n][i] for n in names]
@@ -155,6 +169,7 @@ def score(sc: Scenarios, result: TrackResult) -> None:
             if n == names[0]:
                 frames += len(t)
             now_err[n].extend(np.linalg.norm(tr.p_est[sel] - flight.state(t)[0], axis=1))
+            d_task[n][i] = np.full(len(la), np.nan)
             for h, dh in enumerate(la):
                 ok = t + dh <= limit + 1e-9
                 if not ok.any():
@@ -162,7 +177,9 @@ def score(sc: Scenarios, result: TrackResult) -> None:
                 e = np.linalg.norm(tr.p_pred[sel][ok, h] - flight.state(t[ok] + dh)[0], axis=1)
                 sq[n][h].extend(e)
                 d_throw[n][h].append(float(np.sqrt(np.sum(e**2))))
+                d_task[n][i][h] = d_throw[n][h][-1]
     result.frames_scored = frames
+    result.D_task = d_task
     for n in names:
         result.err[n] = np.array([np.mean(x) if x else np.nan for x in sq[n]])
         result.D[n] = np.array([np.mean(x) if x else np.nan for x in d_throw[n]])

@@ -102,3 +102,175 @@ def test_predicted_crossing_of_the_catch_region(throws):
     t_in, p_in, t_out = crossing
     assert est.t <= t_in <= t_out
     assert np.linalg.norm(p_in - ball_state(throws, 0, t_in)[0]) < 0.05
+
+
+def _parabola_frames(cam, n, p0, v0, g=9.81, rng=None, rate=60.0):
+    """Frames of a drag-free parabola p0 + v0 t - g t^2 / 2 z, exact or with the camera's noise."""
+    frames = []
+    for j in range(n):
+        t = j / rate
+        p = p0 + v0 * t + 0.5 * np.array([0.0, 0.0, -g]) * t**2
+        z = cam.project(p)
+        if rng is not None:
+            z = z + np.array([cam.pixel_noise, cam.pixel_noise, cam.depth_std(z[2])]) * rng.normal(size=3)
+        frames.append(Frame(t, t + 0.02, *z, True))
+    return frames
+
+
+@pytest.mark.parametrize(("degree", "spacing"), [(2, 0.8), (2, 0.1), (3, 0.4), (3, 0.05), (1, 0.1)])
+def test_bspline_extrapolation_of_a_parabola_is_exact_and_at_most_quadratic(throws, degree, spacing):
+    """Noise-free, a parabola is extrapolated exactly (degree >= 2); noisy, every prediction past the
+    latest frame is a quadratic in the look-ahead (no cubic term is ever extrapolated)."""
+    cam = Camera.of(throws)
+    p0, v0 = np.array([2.5, 0.3, 1.4]), np.array([-4.0, -0.5, 2.0])
+    est = make_estimator("bspline", throws, 0, degree=degree, knot_spacing=spacing)
+    for f in _parabola_frames(cam, 40, p0, v0):
+        est.update(f)
+    t = est.t + np.array([0.0, 0.1, 0.3, 0.5])
+    truth = p0 + v0 * t[:, None] + 0.5 * np.array([0.0, 0.0, -9.81]) * t[:, None] ** 2
+    if degree >= 2:
+        np.testing.assert_allclose(est.predict(t), truth, atol=1e-6)
+    est.reset()
+    dt = np.linspace(0.0, 2.0, 9)
+    for f in _parabola_frames(cam, 40, p0, v0, rng=np.random.default_rng(7)):
+        est.update(f)
+        if est.ready():
+            pred = est.predict(est.t + dt)
+            scale = 1.0 + np.abs(pred).max()
+            assert np.abs(np.diff(pred, n=3, axis=0)).max() < 1e-9 * scale  # third differences vanish
+
+
+def test_bspline_stays_as_close_as_the_parabola_fit_where_the_cubic_spline_diverged(throws):
+    """Noisy parabola, 20 runs, every frame from the 6th: the tuned B-spline's error 0.3 s ahead is the
+    quadratic poly's (about 0.29 m, 16 cm at most after 40 frames), where the cubic smoothing spline it
+    replaces (make_splrep, weights from the noise, s = n, 20-frame window, extrapolated) averaged
+    6.9 m and reached 362 m."""
+    import warnings
+
+    from scipy.interpolate import make_splrep
+
+    from dvi.tracking.estimators import back_projection_cov
+
+    cam = Camera.of(throws)
+    p0, v0, g = np.array([2.5, 0.3, 1.4]), np.array([-4.0, -0.5, 2.0]), np.array([0.0, 0.0, -9.81])
+    rng = np.random.default_rng(7)
+    errs = {"bspline": [], "poly": [], "cubic": []}
+    last = []
+    for _ in range(20):
+        frames = _parabola_frames(cam, 40, p0, v0, rng=rng)
+        ests = {n: make_estimator(n, throws, 0) for n in ("bspline", "poly")}
+        pts = np.array([cam.back_project(f.z) for f in frames])
+        sd = np.array([np.sqrt(np.diag(back_projection_cov(cam, p, f.depth))) for p, f in zip(pts, frames)])
+        tt = np.array([f.t_capture for f in frames])
+        for j, f in enumerate(frames):
+            for e in ests.values():
+                e.update(f)
+            if j < 5:
+                continue
+            t = f.t_capture + 0.3
+            truth = p0 + v0 * t + 0.5 * g * t * t
+            for n, e in ests.items():
+                errs[n].append(np.linalg.norm(e.predict(np.array([t]))[0] - truth))
+            w = slice(max(0, j + 1 - 20), j + 1)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                cubic = [make_splrep(tt[w], pts[w, a], w=1 / sd[w, a], k=3, s=float(len(tt[w])))(t) for a in range(3)]
+            errs["cubic"].append(np.linalg.norm(np.array(cubic) - truth))
+        last.append(errs["bspline"][-1])
+    mean = {n: float(np.mean(e)) for n, e in errs.items()}
+    assert mean["bspline"] < 0.35 and mean["bspline"] <= 1.02 * mean["poly"]
+    assert max(last) < 0.25  # m, 0.3 s ahead after 40 frames
+    assert mean["cubic"] > 10 * mean["bspline"]
+
+
+def test_bspline_basis_and_end_derivatives_are_scipys():
+    from scipy.interpolate import BSpline
+
+    from dvi.tracking.estimators import bspline_basis, end_anchored_knots, end_derivatives
+
+    rng = np.random.default_rng(3)
+    for degree in (1, 2, 3):
+        for spacing in (0.05, 0.1, 0.4, 2.0):
+            knots = end_anchored_knots(0.1, 0.9, spacing, degree)
+            inner = knots[degree + 1: -degree - 1]
+            assert np.all(np.diff(inner) > 0) and (inner.size == 0 or (inner[0] >= 0.1 + spacing / 2 - 1e-12))
+            np.testing.assert_allclose(0.9 - inner, spacing * np.arange(len(inner), 0, -1), atol=1e-12)
+            x = np.concatenate([[0.1, 0.9], rng.uniform(0.1, 0.9, 30)])
+            np.testing.assert_allclose(bspline_basis(x, knots, degree), BSpline.design_matrix(x, knots, degree).toarray(),
+                                       atol=1e-14)  # fmt: skip
+            coef = rng.normal(size=(len(knots) - degree - 1, 3))
+            spline = BSpline(knots, coef, degree)
+            ref = [spline(0.9), spline(0.9, 1), spline(0.9, 2) if degree >= 2 else np.zeros(3)]
+            np.testing.assert_allclose(end_derivatives(knots, coef, degree), ref, atol=1e-9)
+            outside = np.array([0.0, 0.05, 0.95])
+            np.testing.assert_allclose(bspline_basis(outside, knots, degree) @ coef, spline(outside), atol=1e-9)
+
+
+def test_estimator_parameters_are_the_defaults_and_storable():
+    import json
+
+    from dvi.tracking.estimators import DEFAULTS, PARAMETER_SOURCE, RELEASE_FRAMES, describe_parameters, estimator_parameters
+
+    assert estimator_parameters("ekf") == {"n_init": DEFAULTS["ekf"]["n_init"], "q": DEFAULTS["ekf"]["q"],
+                                           "release_frames": RELEASE_FRAMES}  # fmt: skip
+    assert set(estimator_parameters("ols")) == {"degree", "window", "release_frames"}
+    assert set(estimator_parameters("poly")) == {"degree", "window", "release_frames"}
+    assert set(estimator_parameters("bspline")) == {"degree", "knot_spacing", "window", "release_frames"}
+    assert estimator_parameters("ols")["degree"] == 1 and estimator_parameters("poly")["degree"] >= 2
+    assert estimator_parameters("oracle") == {}
+    for name in ESTIMATORS:
+        params = estimator_parameters(name)
+        assert all(isinstance(v, (int, float, str)) for v in params.values())  # HDF5 attribute values
+        json.dumps(params)
+        params["extra"] = 1  # a copy: the defaults do not change
+        assert "extra" not in estimator_parameters(name)
+        assert describe_parameters(estimator_parameters(name)) == describe_parameters(DEFAULTS[name] | (
+            {"release_frames": RELEASE_FRAMES} if name != "oracle" else {}))  # fmt: skip
+    assert "dev" in PARAMETER_SOURCE and "4242" not in PARAMETER_SOURCE
+    assert describe_parameters({"degree": 2, "window": 0, "knot_spacing": 0.4, "q": 0.01}) == (
+        "degree=2, window=all, knot_spacing=0.4 s, q=0.01")  # fmt: skip
+    with pytest.raises(InputError, match="unknown estimator 'lstm'"):
+        estimator_parameters("lstm")
+
+
+@pytest.mark.parametrize("name", ESTIMATORS)
+def test_made_estimators_use_the_recorded_parameters(throws, name):
+    from dvi.tracking.estimators import estimator_parameters
+
+    assert make_estimator(name, throws, 0).params == estimator_parameters(name)
+    assert make_estimator(name, throws, 0, **estimator_parameters(name)).params == estimator_parameters(name)
+
+
+@pytest.mark.parametrize("name", ["ekf", "ols", "poly", "bspline"])
+def test_every_estimator_answers_from_the_sixth_valid_frame(throws, name):
+    from dvi.tracking.estimators import RELEASE_FRAMES
+
+    est = make_estimator(name, throws, 2)
+    valid = [f for f in camera_frames(throws, 2) if f.valid]
+    for j, f in enumerate(valid[:10]):
+        est.update(f)
+        assert est.ready() == (j + 1 >= RELEASE_FRAMES), (name, j)
+    with pytest.raises(InputError, match="not ready"):
+        make_estimator(name, throws, 2).position()
+
+
+def test_estimator_parameters_are_checked(throws):
+    est = make_estimator("poly", throws, 0, degree=3, window=12)
+    assert est.params["degree"] == 3 and est.params["window"] == 12
+    assert make_estimator("ols", throws, 0, window=7).params["window"] == 7  # the window argument
+    assert make_estimator("ekf", throws, 0, q=0.5).params["q"] == 0.5
+    assert make_estimator("ekf", throws, 0, window=7).params == make_estimator("ekf", throws, 0).params
+    with pytest.raises(InputError, match=r"estimator 'poly' has no parameter 'n_init'; valid: degree, release_frames, window"):
+        make_estimator("poly", throws, 0, n_init=4)
+    with pytest.raises(InputError, match="ols is the straight line"):
+        make_estimator("ols", throws, 0, degree=2)
+    with pytest.raises(InputError, match="poly needs degree >= 2"):
+        make_estimator("poly", throws, 0, degree=1)
+    with pytest.raises(InputError, match="window must be 0"):
+        make_estimator("poly", throws, 0, window=2)
+    with pytest.raises(InputError, match="knot_spacing must be > 0"):
+        make_estimator("bspline", throws, 0, knot_spacing=0.0)
+    with pytest.raises(InputError, match="process noise q must be > 0"):
+        make_estimator("ekf", throws, 0, q=-1.0)
+    with pytest.raises(InputError, match="start frames n_init must be in 3..100"):
+        make_estimator("ekf", throws, 0, n_init=2)
