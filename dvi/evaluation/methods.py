@@ -220,4 +220,9 @@ def method_attrs(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSet
     if spec.kind in ("ompl", "ompl-st"):
         attrs["time_budget_s"] = settings.ompl_budget_s
         attrs["seed"] = settings.seed
+    from dvi.tracking.estimators import PARAMETER_SOURCE, estimator_parameters
+
+    for key, value in estimator_parameters(spec.estimator).items():
+        attrs[f"estimator_{key}"] = value
+    attrs["estimator_source"] = PARAMETER_SOURCE
     return attrs

@@ -26,6 +26,7 @@ import numpy as np
 
 from dvi.data.schema import MethodResult, read_evaluation, read_scenarios
 from dvi.planners.base import Route
+from dvi.tracking.estimators import describe_parameters
 
 #: The paper's numbers (paper.md), by our method names.
 PAPER_SUCCESS = {
@@ -461,9 +462,14 @@ def build_report(evaluation_path, out_dir, gif: bool = True, beside=None, label:
             continue
         for est, r in per.items():
             rate, n = _rate(r, kind == 1)
-            rows.append([b, est, f"{_pct(rate)} (n={n})", PAPER_ESTIMATOR.get(est, "-")])
+            params = {k[len("estimator_"):]: v for k, v in r.attrs.items()
+                      if k.startswith("estimator_") and k != "estimator_source"}  # fmt: skip
+            rows.append([b, est, f"{_pct(rate)} (n={n})", PAPER_ESTIMATOR.get(est, "-"),
+                         describe_parameters(params) if params else "-"])  # fmt: skip
     lines += ["## Estimator ablation (flying tasks)", ""]
-    lines += [_table(["planner", "estimator", "success (ours)", "success (paper)"], rows), ""] if rows else [
+    lines += ["Each estimator's parameters as run (defaults from `benchmarks/tune.py` on dev throws; "
+              "docs/tracking.md).", "",
+              _table(["planner", "estimator", "success (ours)", "success (paper)", "parameters"], rows), ""] if rows else [
         "(no method was run with more than one estimator)", ""]  # fmt: skip
 
     # Embedding.
