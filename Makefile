@@ -106,8 +106,8 @@ $(A)/ceiling-blocking.json: $(A)/graph.h5 $(D)/scenarios-blocking.h5
 	$(PY) benchmarks/ceiling.py --scenarios $(D)/scenarios-blocking.h5 --graph $(A)/graph.h5 --out $@
 
 # the blocking tasks, with the easy tasks' success beside them in the report
-$(A)/evaluation-blocking.h5 $(A)/report-blocking/report.md &: $(A)/graph.h5 $(D)/scenarios-blocking.h5 $(A)/evaluation.h5 $(A)/ceiling-blocking.json
-	$(DVI) evaluate --graph $(A)/graph.h5 --scenarios $(D)/scenarios-blocking.h5 --methods $(BLOCK_METHODS) \
+$(A)/evaluation-blocking.h5 $(A)/report-blocking/report.md &: $(A)/graph.h5 $(A)/graph-ambient.h5 $(D)/scenarios-blocking.h5 $(A)/evaluation.h5 $(A)/ceiling-blocking.json
+	$(DVI) evaluate --graph $(A)/graph.h5 --graphs $(A) --scenarios $(D)/scenarios-blocking.h5 --methods $(BLOCK_METHODS) \
 		--workers $(WORKERS) --ompl-budget $(OMPL_BUDGET) --graph-budget $(GRAPH_BUDGET) --seed $(SEED) \
 		--out $(A)/evaluation-blocking.h5 --report $(A)/report-blocking --beside $(A)/evaluation.h5 \
 		--label blocking --beside-label easy --ceiling $(A)/ceiling-blocking.json --executor $(EXECUTOR) $(RESUME) --force

@@ -24,7 +24,8 @@ import numpy as np
 
 from dvi.planners.base import Goal, Obstacles, PlanResult, Route
 from dvi.planners.ompl_planners import OmplOptions, OmplPlanner, _seed_ompl_once, joint_space
-from dvi.planners.spacetime import SpaceTimeBase, SpaceTimeOptions, TimedRoute, _as_moving, departures_clear
+from dvi.planners.spacetime import (SpaceTimeBase, SpaceTimeOptions, TimedRoute, _as_moving, departures_clear,
+                                    start_caps)
 from dvi.planners.timing import straight_samples, trajectory_duration
 from dvi.world.fast import sphere_world
 from dvi.world.limits import V_MAX
@@ -100,7 +101,14 @@ class OmplSpaceTimePlanner(SpaceTimeBase):
         def q_of(s) -> np.ndarray:
             return np.array(s[0][0:7], dtype=float)
 
+        cap = start_caps(q_start, mov, timing)  # a start inside the margin may leave, not come closer
+
+        def is_start(q: np.ndarray, t: float) -> bool:
+            return t <= 1e-9 and bool(np.abs(q - q_start).max() < 1e-9)
+
         def config_ok(q: np.ndarray, t: float) -> bool:
+            if is_start(q, t):
+                return True  # checked on the meshes above
             if not still.config_free(q):
                 return False
             return bool(departures_clear(sphere_world(q[None]), np.zeros(1), np.array([t]), mov, timing)[0])
@@ -110,6 +118,8 @@ class OmplSpaceTimePlanner(SpaceTimeBase):
         class TimedMotion(ob.MotionValidator):
             def checkMotion(self, a, b) -> bool:
                 qa, qb, ta, tb = q_of(a), q_of(b), float(a[1].position), float(b[1].position)
+                if is_start(qa, ta):  # leaving the start: the meshes for the static obstacles, the start's caps
+                    return timed_motion_free(qa, qb, ta, tb, checker, mov, timing, cap)
                 return timed_motion_free(qa, qb, ta, tb, still, mov, timing)
 
         si.setMotionValidator(TimedMotion(si))
@@ -158,7 +168,7 @@ class OmplSpaceTimePlanner(SpaceTimeBase):
 
 
 def timed_motion_free(qa: np.ndarray, qb: np.ndarray, ta: float, tb: float, still, moving: Obstacles,
-                      timing: SpaceTimeOptions) -> bool:  # fmt: skip
+                      timing: SpaceTimeOptions, cap: np.ndarray | None = None) -> bool:  # fmt: skip
     """The straight rest-to-rest move qa -> qb from time ta, then a wait at qb until tb: fits (tb - ta >= its
     duration), clear of the static obstacles (`still`, a CollisionChecker) and of the moving ones in time."""
     if not tb > ta:
@@ -171,4 +181,4 @@ def timed_motion_free(qa: np.ndarray, qb: np.ndarray, ta: float, tb: float, stil
     wait = np.arange(ta + u[-1], tb + 1e-9, timing.rest_dt)
     qs = np.vstack([q, np.repeat(qb[None], len(wait), axis=0)])
     ts = np.concatenate([ta + u, wait])
-    return bool(departures_clear(sphere_world(qs), ts, np.zeros(1), moving, timing)[0])
+    return bool(departures_clear(sphere_world(qs), ts, np.zeros(1), moving, timing, cap)[0])

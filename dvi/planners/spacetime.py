@@ -285,9 +285,9 @@ class SpaceTimePlannerOptions:
     timing: how timed motions are checked. static_margin: clearance (exact meshes) from obstacles that do
     not move. route_sweeps: the graph is asked for a route around the moving obstacles swept over each of
     these horizons (0 = as they are now), after the straight segment; each route is then timed with waits.
-    exact_budget_s: when every route above failed and no ball is to be met, one more graph route with exact
+    exact_fallback: when every route above failed and no ball is to be met, one more graph route with exact
     mesh checks (the sphere model is conservative in narrow passages) around the obstacles as they are,
-    within this budget (0 = never).
+    within the graph planner's own time budget (`LatentGraphOptions.time_budget_s`; none by default).
     time_budget_s: no further route is tried once a call has taken this long (s); the best so far is returned.
     via_nodes: graph nodes near the straight segment tried as single via points of a two-segment detour.
     route_budget_s: wall time each route search may take (its checks use the conservative sphere model).
@@ -303,7 +303,7 @@ class SpaceTimePlannerOptions:
     route_budget_s: float = 0.05
     via_nodes: int = 8
     time_budget_s: float = 0.06
-    exact_budget_s: float = 0.2
+    exact_fallback: bool = True
 
 
 class SpaceTimeBase:
@@ -395,9 +395,10 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         self.router = copy.copy(graph_planner)
         self.router.options = dataclasses.replace(graph_planner.options, sweep_s=0.0, margin=0.0, exact_checks=False,
                                                   time_budget_s=options.route_budget_s)  # fmt: skip
+        # The last resort keeps the graph planner's own budget (None: none), as the plain planner had: a
+        # 0.5 s budget starved 200k-node static searches (make paper, docs/evaluation.md).
         self.exact_router = copy.copy(graph_planner)
-        self.exact_router.options = dataclasses.replace(graph_planner.options, sweep_s=0.0, margin=0.0,
-                                                        time_budget_s=max(options.exact_budget_s, 1e-3))  # fmt: skip
+        self.exact_router.options = dataclasses.replace(graph_planner.options, sweep_s=0.0, margin=0.0)
         self._warm_up()
 
     def _warm_up(self) -> None:
@@ -515,7 +516,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
                 best = (timed, Route.SPACETIME_SEARCH)
             if good_enough(best[0]):
                 break
-        if best is None and o.exact_budget_s > 0 and goal.hold_s <= 0:  # no ball to meet: time to be thorough
+        if best is None and o.exact_fallback and goal.hold_s <= 0:  # no ball to meet: time to be thorough
             t0 = time.perf_counter()
             found = self.exact_router.route(q_start, type(goal)(point, goal.tolerance, q_goal, goal.hold_s),
                                             self.route_obstacles(q_start, obstacles, 0.0))  # fmt: skip
