@@ -20,7 +20,7 @@ EXECUTOR ?= local
 # an interrupted evaluation keeps its finished episodes in <out>.partial; the next make runs only the rest
 # (RESUME= refuses a leftover partial run instead)
 RESUME   ?= --resume
-OMPL_BUDGET ?= 0.5
+OMPL_BUDGET ?=  # s per OMPL call; empty = each planner's tuned budget (benchmarks/tune.py)
 GRAPH_BUDGET ?= 0  # s per graph planning call, 0 = none (0.5 s starved 200k-node static searches)
 SEED     ?= 11
 EVAL_SEED ?= 4242  # never used while developing: the evaluation tasks are unseen
@@ -94,7 +94,7 @@ $(A)/graph-dvae-%.h5: $(A)/embedding-dvae-%.h5
 # evaluate writes the evaluation and its report in one run
 $(A)/evaluation.h5 $(A)/report/report.md &: $(A)/graph.h5 $(EXTRA_GRAPHS) $(D)/scenarios-eval.h5
 	$(DVI) evaluate --graph $(A)/graph.h5 --graphs $(A) --scenarios $(D)/scenarios-eval.h5 --methods $(METHODS) \
-		--workers $(WORKERS) --ompl-budget $(OMPL_BUDGET) --graph-budget $(GRAPH_BUDGET) --seed $(SEED) --out $(A)/evaluation.h5 \
+		--workers $(WORKERS) $(if $(strip $(OMPL_BUDGET)),--ompl-budget $(OMPL_BUDGET)) --graph-budget $(GRAPH_BUDGET) --seed $(SEED) --out $(A)/evaluation.h5 \
 		--report $(A)/report --executor $(EXECUTOR) $(RESUME) --force
 
 $(D)/scenarios-blocking.h5: $(VENV)/.ready
@@ -108,7 +108,7 @@ $(A)/ceiling-blocking.json: $(A)/graph.h5 $(D)/scenarios-blocking.h5
 # the blocking tasks, with the easy tasks' success beside them in the report
 $(A)/evaluation-blocking.h5 $(A)/report-blocking/report.md &: $(A)/graph.h5 $(A)/graph-ambient.h5 $(D)/scenarios-blocking.h5 $(A)/evaluation.h5 $(A)/ceiling-blocking.json
 	$(DVI) evaluate --graph $(A)/graph.h5 --graphs $(A) --scenarios $(D)/scenarios-blocking.h5 --methods $(BLOCK_METHODS) \
-		--workers $(WORKERS) --ompl-budget $(OMPL_BUDGET) --graph-budget $(GRAPH_BUDGET) --seed $(SEED) \
+		--workers $(WORKERS) $(if $(strip $(OMPL_BUDGET)),--ompl-budget $(OMPL_BUDGET)) --graph-budget $(GRAPH_BUDGET) --seed $(SEED) \
 		--out $(A)/evaluation-blocking.h5 --report $(A)/report-blocking --beside $(A)/evaluation.h5 \
 		--label blocking --beside-label easy --ceiling $(A)/ceiling-blocking.json --executor $(EXECUTOR) $(RESUME) --force
 

@@ -11,7 +11,10 @@ default in the code; it exits 1 if any choice differs from the code's defaults. 
 (`dvi.tuning`): the first candidate in the grid's order (simplest first) within one standard
 error, or 1%, of the best. About 4 minutes on one core for the four estimators.
 
-To add a tuner (e.g. an OMPL planner's per-call budget, scored by catches per dev task):
+The OMPL baselines' per-call budgets are tuned by closed-loop catches of dev throws (seeds 5, 6, 20
+throws each by default; about 6 minutes on 2 cores for the four planners): `--tuners rrt,rrtstar,...`.
+
+To add a tuner:
 write a function `tune_<x>(args) -> Tuned` like `tune_estimators` below (a `dvi.tuning.Grid`
 with `higher_is_better=True`, `run_grid` with a score that returns one number per task, and
 the defaults it must reproduce) and register it in `TUNERS`.
@@ -91,9 +94,56 @@ def tune_estimators(args) -> list[Tuned]:
     return out
 
 
-#: name -> (tuner function, the names it handles). Add planners' budgets here.
+#: Per-call budgets (s) tried for each OMPL planner in the closed loop, smallest first (a tie keeps the faster).
+OMPL_GRID = (0.05, 0.1, 0.2, 0.5)
+
+
+def tune_ompl(args) -> list[Tuned]:
+    """Each OMPL baseline's per-call budget: the one that maximises catches of dev throws in the closed loop
+    (its own planner + the EKF, as in `dvi evaluate`), not the largest."""
+    import tempfile
+    from pathlib import Path
+
+    from dvi.data.schema import write_scenarios
+    from dvi.evaluation.methods import OMPL_BUDGETS
+    from dvi.evaluation.run import EvaluateConfig, evaluate
+    from dvi.tracking.tuning import dev_throws
+    from dvi.tuning import Grid, run_grid
+
+    names = [n for n in args.tuners if n in OMPL_BUDGETS and n != "rrtconnect-st"]
+    if not names:
+        return []
+    tmp = Path(tempfile.mkdtemp(prefix="dvi-tune-"))
+    files = []
+    for s, sc in zip(args.ompl_seeds, dev_throws(args.ompl_seeds, args.ompl_count)):
+        files.append(tmp / f"throws-{s}.h5")
+        write_scenarios(files[-1], sc)
+    out = []
+    for name in names:
+        t0 = time.perf_counter()
+
+        def catches(params: dict, name=name) -> np.ndarray:
+            got = []
+            for f in files:
+                cfg = EvaluateConfig(scenarios=f, methods=(name,), workers=args.workers, seed=0,
+                                     ompl_budget_s=float(params["budget_s"]), recheck=False)  # fmt: skip
+                got.append(evaluate(cfg)[name].success.astype(float))
+            return np.concatenate(got)
+
+        grid = Grid(f"{name} budget", tuple({"budget_s": b} for b in OMPL_GRID), "smallest budget first",
+                    higher_is_better=True, rel_tol=0.0)  # fmt: skip
+        result = run_grid(grid, catches)
+        crit = (f"catches per throw, closed loop with the EKF, {len(result.scores[0])} dev throws "
+                f"(seeds {_seeds(args.ompl_seeds)}); {time.perf_counter() - t0:.0f} s")  # fmt: skip
+        out.append(Tuned(result, crit, {"budget_s": OMPL_BUDGETS[name]}))
+        print_grid(out[-1])
+    return out
+
+
+#: name -> (tuner function, the names it handles).
 TUNERS: dict[str, tuple[Callable, tuple[str, ...]]] = {
     "estimators": (tune_estimators, ("ekf", "ols", "poly", "bspline")),
+    "ompl": (tune_ompl, ("rrt", "rrtstar", "rrtconnect", "bitstar")),
 }
 
 
@@ -112,6 +162,9 @@ def main() -> None:
     ap.add_argument("--count", type=int, default=40, help="flying tasks per dev seed")
     ap.add_argument("--seeds", type=_ints, default=(5, 6, 7, 8, 9), help="dev seeds that choose")
     ap.add_argument("--check-seeds", type=_ints, default=(10, 11, 12, 13, 14), help="dev seeds that check")
+    ap.add_argument("--ompl-seeds", type=_ints, default=(5, 6), help="dev seeds of the OMPL budget tuning")
+    ap.add_argument("--ompl-count", type=int, default=20, help="flying tasks per dev seed for the OMPL tuning")
+    ap.add_argument("--workers", type=int, default=2, help="episode workers of the OMPL tuning")
     args = ap.parse_args()
     args.tuners = [n.strip() for n in args.tuners.split(",") if n.strip()]
     unknown = sorted(set(args.tuners) - set(known))

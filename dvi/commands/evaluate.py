@@ -28,7 +28,10 @@ def main(
     out: Path = typer.Option(Path("artifacts/evaluation.h5"), "--out", "-o", help="Output dvi.evaluation/1 file."),
     workers: int = typer.Option(1, "--workers", "-w", help="Episode worker processes (>= 1; they share the cores)."),
     tasks: int = typer.Option(0, "--tasks", help="Evaluate only the first N tasks (0 = all)."),
-    ompl_budget: float = typer.Option(0.5, "--ompl-budget", help="Wall-clock budget per OMPL planning call, s."),
+    ompl_budget: float = typer.Option(
+        None, "--ompl-budget",
+        help="Wall-clock budget per OMPL planning call, s (default: each planner's tuned budget, benchmarks/tune.py).",
+    ),  # fmt: skip
     graph_budget: float = typer.Option(
         0.0, "--graph-budget",
         help="Wall-clock budget per graph planning call (dvae, vae, ambient, dvae-D), s; 0 = none.",

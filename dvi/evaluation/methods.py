@@ -24,6 +24,10 @@ from dvi.errors import ArtifactError, InputError
 GRAPH_METHODS = ("dvae", "vae", "ambient")
 OMPL_METHODS = ("rrt", "rrtstar", "rrtconnect", "bitstar")
 SPACETIME_OMPL_METHODS = ("rrtconnect-st",)
+#: Per-call wall-clock budget (s) of each OMPL method when `--ompl-budget` is not given: the budget that
+#: maximises closed-loop catches of dev throws (`benchmarks/tune.py --tuners rrt,rrtstar,rrtconnect,bitstar`);
+#: rrtconnect-st is not tuned (0.5 s).
+OMPL_BUDGETS = {"rrt": 0.5, "rrtstar": 0.5, "rrtconnect": 0.5, "bitstar": 0.5, "rrtconnect-st": 0.5}
 OTHER_METHODS = ("direct",)
 ESTIMATORS = ("ekf", "ols", "poly", "bspline", "oracle")
 DEFAULT_ESTIMATOR = "ekf"
@@ -96,7 +100,7 @@ def parse_methods(text: str) -> list[MethodSpec]:
 class PlannerSettings:
     """Options of the planners that `evaluate` builds (units s, m)."""
 
-    ompl_budget_s: float = 0.5  # wall-clock budget per OMPL call
+    ompl_budget_s: float | None = None  # wall-clock budget per OMPL call (None: OMPL_BUDGETS per planner)
     graph_budget_s: float | None = None  # wall-clock budget per graph planner call (None: none)
     seed: int = 0
     graph_edge_cost: str = "graph"
@@ -180,6 +184,11 @@ def check_graph_model(path: Path) -> None:
         raise ArtifactError(f"the model of graph {path} is missing: {model}")
 
 
+def ompl_budget(spec: MethodSpec, settings: PlannerSettings) -> float:
+    """The per-call budget (s) of an OMPL method: --ompl-budget when given, else its tuned default."""
+    return float(settings.ompl_budget_s) if settings.ompl_budget_s is not None else OMPL_BUDGETS[spec.base]
+
+
 def build_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
     """The `Planner` of a method (built in the process that will use it)."""
     if spec.kind == "graph":
@@ -194,14 +203,14 @@ def build_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSe
     elif spec.kind == "ompl":
         from dvi.planners.ompl_planners import OmplOptions, OmplPlanner
 
-        planner = OmplPlanner(OmplOptions(algorithm=spec.base, time_budget_s=settings.ompl_budget_s, margin=0.0,
+        planner = OmplPlanner(OmplOptions(algorithm=spec.base, time_budget_s=ompl_budget(spec, settings), margin=0.0,
                                           seed=settings.seed))  # fmt: skip
     elif spec.kind == "ompl-st":
         from dvi.planners.ompl_planners import OmplOptions
         from dvi.planners.ompl_spacetime import OmplSpaceTimeOptions, OmplSpaceTimePlanner
 
         planner = OmplSpaceTimePlanner(OmplSpaceTimeOptions(ompl=OmplOptions(
-            algorithm="rrtconnect", time_budget_s=settings.ompl_budget_s, margin=0.0, seed=settings.seed)))  # fmt: skip
+            algorithm="rrtconnect", time_budget_s=ompl_budget(spec, settings), margin=0.0, seed=settings.seed)))  # fmt: skip
     else:
         from dvi.control.direct import DirectPlanner
 
@@ -218,7 +227,8 @@ def method_attrs(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSet
         attrs["edge_cost"] = settings.graph_edge_cost
         attrs["time_budget_s"] = float("nan") if settings.graph_budget_s is None else settings.graph_budget_s
     if spec.kind in ("ompl", "ompl-st"):
-        attrs["time_budget_s"] = settings.ompl_budget_s
+        attrs["time_budget_s"] = ompl_budget(spec, settings)
+        attrs["time_budget_source"] = "--ompl-budget" if settings.ompl_budget_s is not None else "benchmarks/tune.py"
         attrs["seed"] = settings.seed
     from dvi.tracking.estimators import PARAMETER_SOURCE, estimator_parameters
 

@@ -54,7 +54,7 @@ class EvaluateConfig:
     extra_graphs: tuple[tuple[str, str], ...] = ()
     workers: int = 1
     tasks: int = 0  # evaluate the first `tasks` tasks only (0 = all)
-    ompl_budget_s: float = 0.5
+    ompl_budget_s: float | None = None  # None: each OMPL method's tuned budget (methods.OMPL_BUDGETS)
     graph_budget_s: float = 0.0  # 0 = no budget
     seed: int = 0
     recheck: bool = True
@@ -73,7 +73,7 @@ class EvaluateConfig:
         check_seed(self.seed)
         if self.tasks < 0:
             raise InputError(f"--tasks must be >= 0, got {self.tasks}")
-        if not self.ompl_budget_s > 0:
+        if self.ompl_budget_s is not None and not self.ompl_budget_s > 0:
             raise InputError(f"--ompl-budget must be > 0 s, got {self.ompl_budget_s}")
         if not self.graph_budget_s >= 0:
             raise InputError(f"--graph-budget must be >= 0 s (0 = none), got {self.graph_budget_s}")
