@@ -59,7 +59,9 @@ def stop_pool(pool: ProcessPoolExecutor, kill: bool) -> None:
     for p in procs:
         with contextlib.suppress(Exception):
             p.kill()
-    pool.shutdown(wait=False, cancel_futures=True)
     for p in procs:
         with contextlib.suppress(Exception):
             p.join(timeout=10)
+    # With its workers dead the pool's manager thread sees a broken pool and ends; waiting for it here
+    # keeps it from writing to its closed wake-up pipe at interpreter exit (a stray traceback on stderr).
+    pool.shutdown(wait=True, cancel_futures=True)

@@ -27,7 +27,7 @@ SPACETIME_OMPL_METHODS = ("rrtconnect-st",)
 #: Per-call wall-clock budget (s) of each OMPL method when `--ompl-budget` is not given: the budget that
 #: maximises closed-loop catches of dev throws (`benchmarks/tune.py --tuners rrt,rrtstar,rrtconnect,bitstar`);
 #: rrtconnect-st is not tuned (0.5 s).
-OMPL_BUDGETS = {"rrt": 0.5, "rrtstar": 0.5, "rrtconnect": 0.5, "bitstar": 0.5, "rrtconnect-st": 0.5}
+OMPL_BUDGETS = {"rrt": 0.1, "rrtstar": 0.05, "rrtconnect": 0.05, "bitstar": 0.05, "rrtconnect-st": 0.5}
 OTHER_METHODS = ("direct",)
 ESTIMATORS = ("ekf", "ols", "poly", "bspline", "oracle")
 DEFAULT_ESTIMATOR = "ekf"

@@ -83,7 +83,7 @@ def test_ctrl_c_keeps_finished_episodes_and_resume_runs_only_the_rest(tmp_path, 
         "error: out/e.h5.partial holds 3 finished episodes of an interrupted run; pass --resume to run only the "
         "rest, or remove the folder to start over")  # fmt: skip
     r = runner.invoke(app, [*args, "--resume", "--ompl-budget", "0.7"])
-    assert r.exit_code == 2 and "was made by another run (config.ompl_budget_s: 0.5 then, 0.7 now)" in r.output
+    assert r.exit_code == 2 and "was made by another run (config.ompl_budget_s: None then, 0.7 now)" in r.output
 
     del counted[:]
     r = runner.invoke(app, [*args, "--resume", "--workers", "1"])

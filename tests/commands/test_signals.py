@@ -94,12 +94,13 @@ def test_sigterm_of_evaluate_with_two_workers_leaves_no_process_and_no_file(tmp_
     from tests.control.helpers import static_task
 
     one = static_task()
-    many = Scenarios(**{k: (np.repeat(v, 8, axis=0) if isinstance(v, np.ndarray) and k in (
+    many = Scenarios(**{k: (np.repeat(v, 40, axis=0) if isinstance(v, np.ndarray) and k in (
         "kind", "start_q", "target", "ball_p0", "ball_v0", "obstacle_p0", "obstacle_v", "obstacle_radius",
         "time_limit", "seed") else v) for k, v in one.__dict__.items()})  # fmt: skip
     write_scenarios(tmp_path / "sc.h5", many)
+    # Enough slow episodes (0.5 s OMPL calls) that the run cannot end before the signal.
     proc, kids = _start(["evaluate", "--scenarios", "sc.h5", "--methods", "direct,rrtconnect", "--workers", "2",
-                         "--out", "out/e.h5", "--report", "rep"], 2, tmp_path)  # fmt: skip
+                         "--ompl-budget", "0.5", "--out", "out/e.h5", "--report", "rep"], 2, tmp_path)  # fmt: skip
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 143, err
