@@ -21,7 +21,7 @@ import numpy as np
 from dvi.data.collect import CollectConfig, collect
 from dvi.data.schema import Embedding, read_embedding, read_samples
 from dvi.graph.build import GraphConfig, build_graph
-from dvi.graph.queries import random_static_tasks
+from dvi.planners.queries import random_static_tasks
 from dvi.planners.base import Goal, Obstacles
 from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
 from dvi.world.panda import PandaWorld

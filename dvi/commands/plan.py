@@ -33,7 +33,7 @@ def main(
     from dvi.data.artifact import check_writable
     from dvi.data.schema import PlanRecord, read_scenarios, write_plan, write_plan_batch
     from dvi.errors import InputError, PlanningError
-    from dvi.graph.queries import Query, plan_query, plan_static_tasks
+    from dvi.planners.queries import Query, plan_query, plan_static_tasks
     from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
 
     single = start_q is not None or target is not None or bool(obstacle)

@@ -27,6 +27,7 @@ import h5py
 import numpy as np
 
 from dvi import __version__
+from dvi.data.layouts import validate
 from dvi.errors import ArtifactError, InputError, OutputExistsError
 
 PROVENANCE_ATTRS = ("schema", "dvi_version", "git_commit", "command_line", "config", "created", "inputs")
@@ -358,8 +359,6 @@ def write_h5(
     Input paths are recorded absolute, with their SHA-256, so staleness is checked from any
     folder. The schema's required datasets and attributes are checked before the rename.
     """
-    from dvi.data.schema import validate  # schema imports this module
-
     inputs = dict(inputs or {})
     check_writable(path, force, inputs)
     records = {}
@@ -459,8 +458,6 @@ def open_h5(path: str | Path, schema: str | tuple[str, ...], check_stale: bool =
     artifact still exists at its path but no longer has the recorded SHA-256 (paths are
     recorded absolute; a relative one, from older files, is taken from the working folder).
     """
-    from dvi.data.schema import validate
-
     path = Path(path)
     accepted = (schema,) if isinstance(schema, str) else tuple(schema)
     with open_any(path) as f:

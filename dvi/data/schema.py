@@ -1,7 +1,7 @@
 """Every HDF5 layout dvi reads or writes, in one place.
 
-`SCHEMAS` names each schema's required root attributes and datasets; `validate`
-checks an open file against it. Typed readers and writers for the contract formats
+`SCHEMAS` and `validate` (in `dvi.data.layouts`, re-exported here) name each schema's required root
+attributes and datasets and check an open file against them. Typed readers and writers for the contract formats
 of `DESIGN.md` (samples, embedding, scenarios, plan, tracks, evaluation) live here
 too, so a layout is written down exactly once.
 """
@@ -17,20 +17,14 @@ import h5py
 import numpy as np
 
 from dvi.data.artifact import open_any, open_h5, put, write_h5
+from dvi.data.layouts import (  # noqa: F401 - re-exported: the one schema module's names
+    EMBEDDING, EVALUATION, GRAPH, MODEL, PLAN, SAMPLES, SCENARIO_ATTRS, SCENARIO_DATASETS, SCENARIOS, SCHEMAS,
+    TRACKS, Schema, validate,
+)
 from dvi.data.validate import MAX_EDGES, MAX_ROWS, MAX_SLOTS, MAX_TASKS, MAX_TIME_LIMIT, FileCheck
 from dvi.errors import ArtifactError
 
 _ROW_LIMIT = {"N": (MAX_ROWS, "the documented limit of rows a dvi file may hold")}
-
-
-@dataclass(frozen=True)
-class Schema:
-    """Required root attributes and datasets (paths from the root) of one artifact kind."""
-
-    name: str
-    attrs: tuple[str, ...] = ()
-    datasets: tuple[str, ...] = ()
-    description: str = ""
 
 
 SAMPLE_COLUMNS = (
@@ -46,51 +40,7 @@ QUAT_COLS = slice(10, 14)
 OBS_COLS = slice(14, 17)
 FLAG_COL = 17
 
-SAMPLES = "dvi.samples/1"
-MODEL = "dvi.model/1"
-EMBEDDING = "dvi.embedding/1"
-GRAPH = "dvi.graph/1"
-SCENARIOS = "dvi.scenarios/1"
-TRACKS = "dvi.tracks/1"
-PLAN = "dvi.plan/1"
-EVALUATION = "dvi.evaluation/1"
 
-SCENARIO_ATTRS = (
-    "gravity", "ball_radius", "ball_drag", "catch_radius", "camera_pose", "camera_intrinsics",
-    "camera_resolution", "camera_rate", "camera_latency", "pixel_noise", "depth_noise",
-)  # fmt: skip
-SCENARIO_DATASETS = (
-    "kind", "start_q", "target", "ball_p0", "ball_v0", "obstacle_p0", "obstacle_v", "obstacle_radius",
-    "time_limit", "seed",
-)  # fmt: skip
-
-SCHEMAS: dict[str, Schema] = {
-    s.name: s
-    for s in (
-        Schema(SAMPLES, ("columns", "obstacle_radius", "seed"), ("samples",), "18-D PyBullet samples"),
-        Schema(MODEL, ("model_config",), ("weights",), "D-VAE / VAE weights and config"),
-        Schema(EMBEDDING, ("latent_dim",), ("z", "collision"), "latent codes of every sample"),
-        Schema(GRAPH, (), ("indptr", "indices", "weights"), "latent graph (CSR) + node data"),
-        Schema(SCENARIOS, SCENARIO_ATTRS, SCENARIO_DATASETS, "benchmark tasks"),
-        Schema(TRACKS, ("lookahead",), ("estimators",), "ball estimates per estimator"),
-        Schema(PLAN, ("success", "plan_ms"), (), "planned joint-space paths"),
-        Schema(EVALUATION, ("scenarios", "scenarios_sha256"), ("methods",), "closed-loop episodes"),
-    )
-}
-
-
-def validate(f: h5py.File, schema: str, where: str = "") -> None:
-    """Raise `ArtifactError` naming the first required attribute or dataset `f` lacks."""
-    spec = SCHEMAS.get(schema)
-    where = where or f.filename
-    if spec is None:
-        raise ArtifactError(f"{where}: unknown schema {schema!r}; known: {', '.join(sorted(SCHEMAS))}")
-    for a in spec.attrs:
-        if a not in f.attrs:
-            raise ArtifactError(f"{where} ({schema}) lacks the attribute {a!r}")
-    for d in spec.datasets:
-        if d not in f:
-            raise ArtifactError(f"{where} ({schema}) lacks the dataset {d!r}")
 
 
 # --------------------------------------------------------------------------- samples

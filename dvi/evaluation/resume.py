@@ -190,7 +190,7 @@ def write_record(path: str | Path, method: str, record) -> None:
 
 def read_record(path: str | Path):
     """The `EpisodeRecord` of a file written by `write_record` (raises on anything else)."""
-    from dvi.evaluation.run import EpisodeRecord
+    from dvi.evaluation.records import EpisodeRecord
 
     with h5py.File(path, "r") as f:
         if f.attrs.get("schema") != RECORD_SCHEMA:

@@ -25,13 +25,14 @@ import functools
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from dvi.control.loop import ControlOptions
 from dvi.data.schema import MethodResult, read_graph, read_scenarios
+from dvi.evaluation.records import EpisodeRecord  # noqa: F401 - part of this module's interface
 from dvi.evaluation.methods import (
     MethodSpec,
     PlannerSettings,
@@ -77,36 +78,6 @@ class EvaluateConfig:
             raise InputError(f"--ompl-budget must be > 0 s, got {self.ompl_budget_s}")
         if not self.graph_budget_s >= 0:
             raise InputError(f"--graph-budget must be >= 0 s (0 = none), got {self.graph_budget_s}")
-
-
-@dataclass
-class EpisodeRecord:
-    """Everything one episode contributes to its method's arrays."""
-
-    task: int
-    success: bool
-    collided: bool
-    catch_time: float
-    min_clearance: float
-    closest: float
-    t: np.ndarray
-    q: np.ndarray
-    plan_ms: np.ndarray
-    plan_t: np.ndarray
-    plan_reason: list[str]
-    plan_success: np.ndarray
-    failure_reason: str
-    recheck_success: bool
-    recheck_reason: str
-    wall_s: float
-    crashed: bool = False
-    judge_success: bool = False
-    plan_route: list[str] = field(default_factory=list)
-    failure_class: str = ""
-    plan_goal: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (R, 3) m, what each call aimed at
-    host: str = ""  # where the episode ran: host name,
-    cpu: str = ""  # CPU model,
-    cpus: int = 0  # and the CPUs its worker could use (dvi.executor.host_info)
 
 
 FAILURE_CLASSES = ("too slow", "no path", "goal occupied", "hit while moving", "hit while standing",

@@ -198,19 +198,21 @@ class LatentGraphPlanner:
     def plan(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles) -> PlanResult:
         """A timed collision-free path to `goal` among `obstacles` as they are (see the module docstring)."""
         t_all = time.perf_counter()
-        found = self.route(q_start, goal, obstacles)
+        checker = self.checker(obstacles)
+        found = self.route(q_start, goal, obstacles, checker)
         if not found.success or len(found.q) < 2:
             found.plan_ms = _ms(t_all)
             return found
         t0 = time.perf_counter()
-        checker = self.checker(obstacles)
         q, t = time_parameterize(found.q, V_MAX, A_MAX, self.options.dt, checker=checker,
                                  resolution=self.options.resolution)  # fmt: skip
         found.timings["timing"] = _ms(t0)
         return PlanResult(True, q, t, _ms(t_all), found.expansions, found.reason, found.timings)
 
-    def route(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles) -> PlanResult:
-        """The validated waypoints (K, 7) of a route to `goal` (steps 1-6 above; `t` left zero), or a failure."""
+    def route(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles, checker: CollisionChecker | None = None,
+              ) -> PlanResult:  # fmt: skip
+        """The validated waypoints (K, 7) of a route to `goal` (steps 1-6 above; `t` left zero), or a failure.
+        `checker`: `self.checker(obstacles)` when the caller has built it already."""
         t_all = time.perf_counter()
         o = self.options
         timings = {k: 0.0 for k in ("mask", "search", "edges", "exact", "goal", "validate", "timing")}
@@ -223,7 +225,7 @@ class LatentGraphPlanner:
             return PlanResult.failure(q_start, _ms(t_all), reason, expansions=expansions, timings=timings)
 
         t0 = time.perf_counter()
-        checker = self.checker(obstacles)
+        checker = checker if checker is not None else self.checker(obstacles)
         if not checker.config_free(q_start):
             timings["mask"] = _ms(t0)
             return fail("the start configuration is outside the joint limits or in collision")

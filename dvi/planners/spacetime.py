@@ -347,9 +347,11 @@ class SpaceTimeBase:
         return best
 
     def straight(self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles,
-                 hold_s: float = 0.0) -> TimedRoute | None:  # fmt: skip
-        """The straight segment q_start -> q_goal, timed with a wait where needed; None when blocked."""
-        checker, _ = self._static_checker(obstacles)
+                 hold_s: float = 0.0, checker=None) -> TimedRoute | None:  # fmt: skip
+        """The straight segment q_start -> q_goal, timed with a wait where needed; None when blocked.
+        `checker`: the static obstacles' checker when the caller has built it already."""
+        if checker is None:
+            checker, _ = self._static_checker(obstacles)
         if not checker.segment_free(q_start, q_goal, 0.01):
             return None
         return self.timed(q_start, np.vstack([q_start, q_goal]), obstacles, hold_s)
@@ -395,8 +397,8 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         self.router = copy.copy(graph_planner)
         self.router.options = dataclasses.replace(graph_planner.options, sweep_s=0.0, margin=0.0, exact_checks=False,
                                                   time_budget_s=options.route_budget_s)  # fmt: skip
-        # The last resort keeps the graph planner's own budget (None: none), as the plain planner had: a
-        # 0.5 s budget starved 200k-node static searches (make paper, docs/evaluation.md).
+        # The last resort keeps the graph planner's own budget (none by default, as for the plain planner:
+        # static searches on large graphs need it; docs/evaluation.md, "Graph budget").
         self.exact_router = copy.copy(graph_planner)
         self.exact_router.options = dataclasses.replace(graph_planner.options, sweep_s=0.0, margin=0.0)
         self._warm_up()
@@ -472,69 +474,75 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         if q_goal is not None:
             t0 = time.perf_counter()
             floor = trajectory_duration(np.vstack([q_start, q_goal]))
-            timed = self.straight(q_start, q_goal, obstacles, goal.hold_s)
+            timed = self.straight(q_start, q_goal, obstacles, goal.hold_s, checker)
             timings["straight"] = ms(t0)
             if timed is not None:
                 best = (timed, Route.DIRECT if timed.waited == 0 else Route.WAIT_DIRECT)
-                if timed.arrival <= floor + o.enough_s:
-                    return self.result(*best, t_all, timings)
+
         def good_enough(timed: TimedRoute) -> bool:
             # Soon enough: near the straight motion's own time, or (with a ball to meet) before it arrives.
             return timed.arrival <= max(floor + o.enough_s, goal.hold_s - 0.05)
 
+        def keep(timed) -> None:
+            nonlocal best
+            if timed is not None and (best is None or timed.arrival < best[0].arrival - 1e-9):
+                best = (timed, Route.SPACETIME_SEARCH)
+
         if best is not None and good_enough(best[0]):
             return self.result(*best, t_all, timings)
-        reasons = []
+        reasons: list[str] = []
         if q_goal is not None and o.via_nodes > 0:
             t0 = time.perf_counter()
             for timed in self._via_routes(q_start, q_goal, obstacles, goal.hold_s):
-                if timed is not None and (best is None or timed.arrival < best[0].arrival - 1e-9):
-                    best = (timed, Route.SPACETIME_SEARCH)
+                keep(timed)
                 if (best is not None and good_enough(best[0])) or time.perf_counter() - t_all > o.time_budget_s:
                     break
             timings["via"] = ms(t0)
+        # Graph routes around the obstacles swept over each horizon; then, with no ball to meet, one with exact
+        # checks (the sphere model is conservative in narrow passages).
+        routers = [(self.router, sweep) for sweep in o.route_sweeps]
+        if o.exact_fallback and goal.hold_s <= 0:
+            routers.append((self.exact_router, 0.0))
+        sub_goal = type(goal)(point, goal.tolerance, q_goal, goal.hold_s)
+        for router, sweep in routers:
             if best is not None and good_enough(best[0]):
-                return self.result(*best, t_all, timings)
-        for sweep in o.route_sweeps:
-            if time.perf_counter() - t_all > o.time_budget_s:
+                break
+            last_resort = router is self.exact_router
+            if last_resort and best is not None:
+                break
+            if not last_resort and time.perf_counter() - t_all > o.time_budget_s:
                 reasons.append(f"time budget of {o.time_budget_s:g} s spent")
-                break
-            t0 = time.perf_counter()
-            found = self.router.route(q_start, type(goal)(point, goal.tolerance, q_goal, goal.hold_s),
-                                      self.route_obstacles(q_start, obstacles, sweep))  # fmt: skip
-            timings["routes"] += ms(t0)
-            if not found.success or len(found.q) < 2:
-                reasons.append(found.reason)
                 continue
             t0 = time.perf_counter()
-            timed = self.timed(q_start, found.q, obstacles, goal.hold_s)
-            timings["timing"] += ms(t0)
-            if timed is None:
-                reasons.append(f"the route around the obstacles swept {sweep:g} s meets them when timed")
-                continue
-            if best is None or timed.arrival < best[0].arrival - 1e-9:
-                best = (timed, Route.SPACETIME_SEARCH)
-            if good_enough(best[0]):
-                break
-        if best is None and o.exact_fallback and goal.hold_s <= 0:  # no ball to meet: time to be thorough
-            t0 = time.perf_counter()
-            found = self.exact_router.route(q_start, type(goal)(point, goal.tolerance, q_goal, goal.hold_s),
-                                            self.route_obstacles(q_start, obstacles, 0.0))  # fmt: skip
-            if found.success and len(found.q) >= 2:
-                timed = self.timed(q_start, found.q, obstacles, goal.hold_s)
-                if timed is not None:
-                    best = (timed, Route.SPACETIME_SEARCH)
-                else:
-                    reasons.append("the exactly checked route meets the moving obstacles when timed")
-            else:
-                reasons.append(found.reason)
-            timings["exact"] = ms(t0)
+            keep(self._timed_route(router, q_start, sub_goal, obstacles, sweep, reasons))
+            key = "exact" if last_resort else "routes"
+            timings[key] = timings.get(key, 0.0) + ms(t0)
         if best is None and q_goal is not None and self.occupied(q_goal, obstacles, floor, goal.hold_s):
             return fail("the goal configuration is occupied by a moving obstacle whenever the arm could be there")
         if best is None:
             why = "IK missed the goal; " if q_goal is None else "the straight segment is blocked at every wait; "
             return fail(why + "; ".join(dict.fromkeys(reasons)) if reasons else why.rstrip("; "))
         return self.result(*best, t_all, timings)
+
+    def _timed_route(self, router, q_start: np.ndarray, goal, obstacles: Obstacles, sweep: float,
+                     reasons: list[str]) -> TimedRoute | None:  # fmt: skip
+        """A graph route (`router`, among `route_obstacles` of `sweep` s), re-checked on the meshes against the
+        obstacles that do not move (the route search may have seen them shrunk near the start) and timed
+        among the moving ones; None, with the reason appended, when there is none."""
+        found = router.route(q_start, goal, self.route_obstacles(q_start, obstacles, sweep))
+        what = "the exactly checked route" if router is self.exact_router else f"the route around the obstacles swept {sweep:g} s"
+        if not found.success or len(found.q) < 2:
+            reasons.append(found.reason)
+            return None
+        c, v, r = _as_moving(obstacles)
+        still = np.linalg.norm(v, axis=1) <= 1e-9
+        if not self._checker(c[still], r[still], world=self.world).path_free(found.q, 0.01):
+            reasons.append(f"{what} touches an obstacle that does not move")
+            return None
+        timed = self.timed(q_start, found.q, obstacles, goal.hold_s)
+        if timed is None:
+            reasons.append(f"{what} meets the moving obstacles when timed")
+        return timed
 
     def _via_routes(self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles, hold_s: float):
         """Timed two-segment detours through the graph nodes nearest the straight segment's midpoint (shortest

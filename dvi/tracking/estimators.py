@@ -37,24 +37,13 @@ from dvi.tracking.workspace import crossing
 
 ESTIMATORS = ("ekf", "ols", "poly", "bspline", "oracle")
 INIT_FLOOR = 1e-4  # m, std floor of a back-projected point in the EKF's initial fit
-#: Valid frames every estimator but the oracle waits for before its first answer (0.1 s at 60 Hz).
-#: Not tuned by D: it sets which frames D scores. 6 is the EKF start measured closed loop on the dev
-#: throws of seeds 5-7 (a 4-frame start gave early predictions 10-30 cm off and caught fewer balls).
+#: Valid frames every estimator but the oracle waits for before its first answer (0.1 s at 60 Hz): it
+#: sets which frames D scores, so it is not tuned by D (how it was chosen: docs/tracking.md).
 RELEASE_FRAMES = 6
 
-#: The defaults of every estimator's free parameters. Each value is what `benchmarks/tune.py` picks
-#: (grids and criterion in `dvi.tracking.tuning`: the mean per-throw D at 0.3 s ahead over the 200
-#: dev throws of `dvi scenarios --kind flying --count 40 --seed 5..9`; the first candidate in the
-#: grid's order, simplest first, within one paired standard error or 1% of the best). Units: q
-#: (m/s^2)^2 s, window frames (0 = all so far), knot_spacing s. docs/tracking.md has the grids:
-#: - ekf: a 4-frame start (D 0.3685) beats the earlier 6 (0.3747) by 1.7%, 1.9 paired standard errors
-#:   (on the check seeds 10-14: 3.7%, 4.7 standard errors); q 0.01 is within 1% of the best q (1e-4:
-#:   0.3652; the simulated flight follows the filter's model exactly, so less noise is always better);
-#: - ols: window 5 (3.51; 20 frames: 5.33): a short line follows the curving flight best;
-#: - poly: degree 2, all frames (3.69; 20 frames: 3.73; degree 3: 49.9);
-#: - bspline: degree 2, knots every 0.8 s, all frames (3.68): no interior knot on any dev throw (they
-#:   are tracked for < 1.2 s), i.e. one quadratic piece; 0.4 s gives 3.68 too, 0.1 s 5.99, degree 3
-#:   17.5 at best.
+#: The defaults of every estimator's free parameters: what `benchmarks/tune.py` picks on dev throws
+#: (criterion and rule in `dvi.tracking.tuning`; the grids and their figures in docs/tracking.md).
+#: Units: q (m/s^2)^2 s, window frames (0 = all so far), knot_spacing s.
 DEFAULTS: dict[str, dict] = {
     "ekf": {"n_init": 4, "q": 0.01},
     "ols": {"degree": 1, "window": 5},

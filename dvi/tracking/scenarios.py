@@ -505,22 +505,25 @@ def _throw_task(rng, cfg: ScenarioConfig, task: _Task):
     return cands, path[ftimes <= t_out]
 
 
+def _task_goal(rng, cfg: ScenarioConfig, task: _Task):
+    """Give `task` its throw or static target and time limit: (witness candidates, ball path (T, 3) or None)."""
+    if task.kind == 1:
+        return _throw_task(rng, cfg, task)
+    task.target = _sample_point(rng)
+    task.time_limit = cfg.static_time_limit
+    cands = _witness_candidates(rng, cfg, task, task.target[None], np.array([cfg.static_time_limit]), 0.0)
+    # a static catch happens on arrival
+    return [(Witness(w.q, w.t, w.arrival()), qi) for w, qi in cands], None
+
+
 def _generate_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
     n_obs = int(rng.integers(cfg.obstacles[0], cfg.obstacles[1] + 1))
     for _ in range(cfg.max_tries):
         task = _Task(kind=kind, start_q=_start_q(rng, cfg))
-        ball_path = None
-        if kind == 1:
-            thrown = _throw_task(rng, cfg, task)
-            if thrown is None:
-                continue
-            cands, ball_path = thrown
-        else:
-            task.target = _sample_point(rng)
-            task.time_limit = cfg.static_time_limit
-            cands = _witness_candidates(rng, cfg, task, task.target[None], np.array([cfg.static_time_limit]), 0.0)
-            # a static catch happens on arrival
-            cands = [(Witness(w.q, w.t, w.arrival()), qi) for w, qi in cands]
+        goal = _task_goal(rng, cfg, task)
+        if goal is None:
+            continue
+        cands, ball_path = goal
         times = np.arange(0.0, task.time_limit + 1e-9, CHECK_DT)
         active = [_Motion(w, times) for w, _ in cands[:12] if _self_free(_dense(w.q[1:]))][:6]
         if not active:
@@ -594,19 +597,11 @@ def _generate_blocking_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
     n_obs = int(rng.integers(max(1, cfg.obstacles[0]), cfg.obstacles[1] + 1))
     for _ in range(cfg.max_tries):
         task = _Task(kind=kind, start_q=_start_q(rng, cfg))
-        ball_path = None
-        if kind == 1:
-            thrown = _throw_task(rng, cfg, task)
-            if thrown is None:
-                continue
-            cands, ball_path = thrown
-            depart = cfg.reaction_time
-        else:
-            task.target = _sample_point(rng)
-            task.time_limit = cfg.static_time_limit
-            depart = 0.0
-            cands = _witness_candidates(rng, cfg, task, task.target[None], np.array([cfg.static_time_limit]), 0.0)
-            cands = [(Witness(w.q, w.t, w.arrival()), qi) for w, qi in cands]
+        goal = _task_goal(rng, cfg, task)
+        if goal is None:
+            continue
+        cands, ball_path = goal
+        depart = cfg.reaction_time if kind == 1 else 0.0
         cands = [c for c in cands[:12] if _self_free(_dense(c[0].q[1:]))]
         if not cands:
             continue

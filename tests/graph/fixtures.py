@@ -9,7 +9,7 @@ import numpy as np
 from dvi.data.collect import CollectConfig, collect
 from dvi.data.schema import Embedding, Samples, Scenarios
 from dvi.graph.build import GraphConfig, build_graph
-from dvi.graph.queries import random_static_tasks
+from dvi.planners.queries import random_static_tasks
 from dvi.world.limits import Q_READY
 
 

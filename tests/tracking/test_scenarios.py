@@ -164,7 +164,8 @@ def test_blocking_tasks_block_the_straight_motion_and_stay_feasible():
         assert w.arrival() <= w.t_catch + 1e-9 <= float(sc.time_limit[i]) + 1e-9
         assert check_witness(sc, i, w, obstacles=False) == []
     azimuth = np.degrees(np.abs(np.arctan2(sc.ball_p0[sc.kind == 1, 1], sc.ball_p0[sc.kind == 1, 0])))
-    assert len(azimuth) == 3
+    assert len(azimuth) == 3 and ((azimuth <= 25) | ((azimuth >= 60) & (azimuth <= 100))).all()
+    assert (azimuth >= 60).any()  # side throws are there (seeded)
 
 
 def test_blocking_needs_an_obstacle():
