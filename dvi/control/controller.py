@@ -38,13 +38,11 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
         self.last_attempt = -math.inf
         self.last_obstacle_replan = -math.inf
         self.have_plan = False
-        self.candidates: list[Candidate] = []
         self.last_candidate: Candidate | None = None
         self.last_need = math.inf  # s, time to reach the last selected candidate that the selection assumed
         # A space-time planner gets the obstacles as they are, with their velocities, and times its own plans.
         self.spacetime = bool(getattr(planner, "spacetime", False))
         self.rng = np.random.default_rng(int(scenarios.seed[task]) if scenarios.seed is not None else 0)
-        self.last_threat_check = -math.inf
 
 
     def planner_obstacles(self, t_start: float, q_start: np.ndarray) -> Obstacles:

@@ -107,7 +107,7 @@ class InterceptionChoice:
             need = np.full(len(good), float(duration))
         else:
             need = self.reach_times(t_start, np.array([c.q for c in good]))
-        order, slack, cls = rank(good, need, t_start, o, self.goal.point if self.goal is not None else None)
+        order, _, cls = rank(good, need, t_start, o, self.goal.point if self.goal is not None else None)
 
         def take(j: int, plan=None, route: str = Route.SPACETIME_SEGMENT) -> Candidate:
             self.last_need = float(need[j])
@@ -198,8 +198,8 @@ class InterceptionChoice:
 
             def select(q_start, t_start, obstacles, duration=duration):
                 cands = interception_candidates(self.est, t_start, self.t_limit, q_start, o)
-                self.candidates = [c for c in cands if c.time not in tried]
-                return self.select_candidate(self.candidates, q_start, t_start, obstacles, duration)
+                untried = [c for c in cands if c.time not in tried]
+                return self.select_candidate(untried, q_start, t_start, obstacles, duration)
 
             self.last_candidate = None
             result = self.plan_once(None, reason, blocked_at, select=select)
