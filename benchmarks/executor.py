@@ -36,7 +36,7 @@ def main() -> None:
     from dvi.executor import cpu_model
 
     if a.scenarios is None:
-        from dvi.tracking.scenarios import ScenarioConfig, generate
+        from dvi.tasks.scenarios import ScenarioConfig, generate
 
         a.scenarios = Path(tempfile.mkdtemp()) / "sc.h5"
         write_scenarios(a.scenarios, generate(ScenarioConfig(kind="mixed", count=a.tasks, seed=0)))

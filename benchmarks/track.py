@@ -13,7 +13,7 @@ import numpy as np
 
 from dvi.tracking.camera import Camera, camera_frames
 from dvi.tracking.estimators import ESTIMATORS, make_estimator
-from dvi.tracking.scenarios import ScenarioConfig, generate
+from dvi.tasks.scenarios import ScenarioConfig, generate
 
 
 def _best_of(fn, repeats: int = 5, number: int = 2000) -> float:

@@ -63,7 +63,7 @@ def main(
     from dvi.data.artifact import check_writable
     from dvi.data.schema import write_scenarios
     from dvi.errors import InputError
-    from dvi.tracking.scenarios import ScenarioConfig, generate_with_witnesses
+    from dvi.tasks.scenarios import ScenarioConfig, generate_with_witnesses
 
     lo, hi = _range(obstacles, "--obstacles")
     if lo != int(lo) or hi != int(hi):

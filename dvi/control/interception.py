@@ -42,7 +42,7 @@ class Candidate:
 def interception_candidates(estimator, t_from: float, t_limit: float, q_from: np.ndarray,
                             options: ControlOptions) -> list[Candidate]:  # fmt: skip
     """Predicted ball positions inside the catch region at grid times in [t_from, t_limit), with IK."""
-    from dvi.tracking.workspace import in_reach
+    from dvi.world.workspace import in_reach
 
     step = options.candidate_step_s
     taus = np.arange(math.ceil(t_from / step) * step, t_limit - 1e-9, step)

@@ -11,10 +11,8 @@ from dvi.errors import InputError, PlanningError
 from dvi.planners.base import Goal, Obstacles, PlanResult
 from dvi.planners.latent import LatentGraphPlanner
 from dvi.world.limits import Q_MAX, Q_MIN, within_limits
+from dvi.world.workspace import MAX_REACH, SHOULDER
 
-#: No Panda catch point lies farther than this from the shoulder (joint 2 at z = 0.333 m).
-REACH_M = 1.0
-SHOULDER = np.array([0.0, 0.0, 0.333])
 
 
 @dataclass(frozen=True)
@@ -38,7 +36,7 @@ def check_query(planner: LatentGraphPlanner, query: Query) -> tuple[Goal, Obstac
     if np.any(obs[:, 3] <= 0):
         raise InputError("--obstacle radius must be > 0 m")
     target = np.asarray(query.target, float)
-    if np.linalg.norm(target - SHOULDER) > REACH_M or not len(planner.goal_nodes(target)[0]):
+    if np.linalg.norm(target - SHOULDER) > MAX_REACH or not len(planner.goal_nodes(target)[0]):
         raise PlanningError(
             f"--target {','.join(f'{v:g}' for v in target)} is out of reach: no graph node's catch point lies "
             f"within {planner.options.goal_radius_max:g} m of it"

@@ -33,7 +33,7 @@ from dvi.errors import InputError
 from dvi.tracking.camera import Camera, Frame
 from dvi.tracking.ekf import GATE, BallEKF
 from dvi.tracking.flight import Flight, flight_of, propagate
-from dvi.tracking.workspace import crossing
+from dvi.world.workspace import crossing
 
 ESTIMATORS = ("ekf", "ols", "poly", "bspline", "oracle")
 INIT_FLOOR = 1e-4  # m, std floor of a back-projected point in the EKF's initial fit

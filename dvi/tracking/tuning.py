@@ -77,7 +77,7 @@ GRIDS: dict[str, Grid] = {
 def dev_throws(seeds: Sequence[int], count: int = DEV_COUNT, progress: Callable[[int], None] | None = None,
                ) -> list[Scenarios]:  # fmt: skip
     """The tasks of `dvi scenarios --kind flying --count {count} --seed S` for each S (generated, not read)."""
-    from dvi.tracking.scenarios import ScenarioConfig, generate
+    from dvi.tasks.scenarios import ScenarioConfig, generate
 
     bad = sorted(set(seeds) & set(EVALUATION_SEEDS))
     if bad:

@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 from dvi.cli import app
 from dvi.data.schema import read_scenarios, read_tracks, write_scenarios
 from dvi.tracking.camera import look_at
-from dvi.tracking.scenarios import ScenarioConfig, generate
+from dvi.tasks.scenarios import ScenarioConfig, generate
 
 runner = CliRunner()
 

@@ -53,7 +53,7 @@ def valid(tmp_path_factory) -> dict[str, Path]:
     from dvi.graph.build import GraphConfig, build_graph
     from dvi.model.io import save_model
     from dvi.model.train import TrainConfig, train
-    from dvi.tracking.scenarios import ScenarioConfig, generate
+    from dvi.tasks.scenarios import ScenarioConfig, generate
     from tests.data.test_schema import valid_samples
 
     torch.set_num_threads(1)

@@ -14,7 +14,7 @@ from dvi.data.schema import write_evaluation
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
-    from dvi.tracking.scenarios import ScenarioConfig, generate
+    from dvi.tasks.scenarios import ScenarioConfig, generate
 
     d = tmp_path_factory.mktemp("eval")
     sc = generate(ScenarioConfig(kind="mixed", count=2, seed=4))

@@ -5,7 +5,7 @@ import pytest
 
 from dvi.errors import InputError
 from dvi.tracking.camera import look_at
-from dvi.tracking.scenarios import ScenarioConfig, generate
+from dvi.tasks.scenarios import ScenarioConfig, generate
 from dvi.tracking.track import TrackConfig, run_tracking, validate_scenarios
 
 

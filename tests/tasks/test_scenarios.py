@@ -3,10 +3,10 @@ import pytest
 
 from dvi.errors import InputError
 from dvi.tracking.flight import flight_of
-from dvi.tracking.scenarios import (
+from dvi.tasks.scenarios import (
     ScenarioConfig, Witness, check_witness, generate, generate_with_witnesses, move_time,
 )  # fmt: skip
-from dvi.tracking.workspace import in_reach
+from dvi.world.workspace import in_reach
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import A_MAX, Q_READY, V_MAX
 from dvi.world.panda import PandaWorld
@@ -146,7 +146,7 @@ def test_throws_that_cannot_exist_and_absurd_sizes_are_refused_up_front(kw, mess
 
 
 def test_blocking_tasks_block_the_straight_motion_and_stay_feasible():
-    from dvi.tracking.scenarios import robot_clearance
+    from dvi.tasks.scenarios import robot_clearance
 
     cfg = ScenarioConfig(kind="mixed", count=6, seed=3, blocking=True, static_time_limit=3.0, side_fraction=0.5)
     sc, witnesses = generate_with_witnesses(cfg)

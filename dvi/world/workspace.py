@@ -1,7 +1,9 @@
 """The region where the Panda can catch: a shell around the shoulder, above the floor.
 
-The catch point reaches ~0.855 m from the shoulder (joint 2, at z = 0.333 m); we keep 5 cm
-back from that edge, 0.25 m clear of the base column's axis, and above z = 0.05 m.
+The catch point reaches at most ~0.95 m from the shoulder (joint 2, at z = 0.333 m), and that
+only with the arm stretched; the region keeps within 0.80 m, where the arm still has room to
+turn the hand, 0.25 m clear of the base column's axis, and above z = 0.05 m. `MAX_REACH` is the
+bound past which no configuration reaches at all (`dvi plan` refuses such targets).
 """
 
 from __future__ import annotations
@@ -9,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 SHOULDER = np.array([0.0, 0.0, 0.333])
-REACH = 0.80  # m from the shoulder
+MAX_REACH = 0.96  # m from the shoulder: no catch point lies farther (0.949 m over 200k uniform configurations)
+REACH = 0.80  # m from the shoulder, the edge of the catch region
 COLUMN = 0.25  # m from the z axis the catch point keeps
 FLOOR = 0.05  # m, lowest ball centre that counts
 

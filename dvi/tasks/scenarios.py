@@ -33,7 +33,7 @@ from dvi.data.schema import Scenarios
 from dvi.errors import InputError
 from dvi.tracking.camera import DEFAULT_EYE, DEFAULT_INTRINSICS, DEFAULT_LOOK_AT, DEFAULT_RESOLUTION, look_at
 from dvi.tracking.flight import Flight, shoot
-from dvi.tracking.workspace import crossing, in_reach
+from dvi.world.workspace import crossing, in_reach
 from dvi.world.kinematics import catch_point, solve_ik
 from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, Q_READY, V_MAX, within_limits
 from dvi.world.spheres import panda_spheres
