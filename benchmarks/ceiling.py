@@ -29,11 +29,12 @@ import numpy as np
 
 from dvi.control.loop import ControlOptions, interception_candidates
 from dvi.data.schema import read_scenarios
-from dvi.planners.base import Goal, Obstacles
+from dvi.planners.base import Goal
 from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
 from dvi.planners.spacetime import SpaceTimeGraphPlanner, SpaceTimePlannerOptions
 from dvi.tracking.flight import ball_state
 from dvi.world.kinematics import solve_ik
+from dvi.world.obstacles import Obstacles
 
 
 class TrueBall:

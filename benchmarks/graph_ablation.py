@@ -18,8 +18,9 @@ import argparse
 import numpy as np
 
 from dvi.data.schema import read_scenarios
-from dvi.planners.base import Goal, Obstacles
+from dvi.planners.base import Goal
 from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
+from dvi.world.obstacles import Obstacles
 from dvi.world.panda import PandaWorld
 
 PAPER = {"dvae": "97.23%, 5.36 s", "ambient": "32.38%, 47.61 s"}
@@ -41,8 +42,7 @@ def main() -> None:
             planner.plan(sc.start_q[tasks[0]], Goal(sc.target[tasks[0]], 0.01), Obstacles.none())  # compile kernels
             res = []
             for i in tasks:
-                c, r, v = sc.obstacles_at(i, 0.0)
-                res.append(planner.plan(sc.start_q[i], Goal(sc.target[i], 0.01), Obstacles(c, r, v)))
+                res.append(planner.plan(sc.start_q[i], Goal(sc.target[i], 0.01), sc.obstacles(i)))
             ok = [x for x in res if x.success]
             ms = [x.plan_ms for x in res]
             motion = np.median([x.t[-1] for x in ok]) if ok else float("nan")

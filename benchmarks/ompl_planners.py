@@ -20,12 +20,14 @@ import time
 
 import numpy as np
 
-from dvi.planners.base import Goal, Obstacles
+from dvi.planners.base import Goal
 from dvi.planners.ompl_planners import ALGORITHMS, OmplOptions, OmplPlanner
-from dvi.world.checker import CollisionChecker, interpolate
+from dvi.world.checker import CollisionChecker
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import sample_uniform
+from dvi.world.obstacles import Obstacles
 from dvi.world.panda import PandaWorld
+from dvi.world.paths import interpolate
 
 
 def make_queries(n: int, seed: int, world: PandaWorld) -> list[tuple[np.ndarray, Goal, Obstacles]]:

@@ -21,9 +21,9 @@ import numpy as np
 from dvi.data.collect import CollectConfig, collect
 from dvi.data.schema import Embedding, read_embedding, read_samples
 from dvi.graph.build import GraphConfig, build_graph
-from dvi.planners.queries import random_static_tasks
-from dvi.planners.base import Goal, Obstacles
+from dvi.planners.base import Goal
 from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
+from dvi.planners.queries import random_static_tasks
 from dvi.world.panda import PandaWorld
 
 
@@ -37,8 +37,7 @@ def pca_embedding(data: np.ndarray) -> Embedding:
 def run_tasks(planner, sc):
     out = []
     for i in range(len(sc)):
-        c, r, v = sc.obstacles_at(i, 0.0)
-        out.append(planner.plan(sc.start_q[i], Goal(sc.target[i]), Obstacles(c, r, v)))
+        out.append(planner.plan(sc.start_q[i], Goal(sc.target[i]), sc.obstacles(i)))
     return out
 
 

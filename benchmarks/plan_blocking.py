@@ -20,8 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from dvi.data.schema import read_scenarios
-from dvi.planners.base import Goal, Obstacles
+from dvi.planners.base import Goal
 from dvi.world.kinematics import solve_ik
+from dvi.world.obstacles import Obstacles
 
 
 def frozen_swept(c: np.ndarray, r: np.ndarray, v: np.ndarray, margin: float = 0.02, sweep_s: float = 0.25,

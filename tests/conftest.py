@@ -20,11 +20,9 @@ except ImportError:  # pragma: no cover
 
 @pytest.fixture(scope="session")
 def world():
-    from dvi.world.panda import PandaWorld
+    from dvi.world.panda import shared_world
 
-    w = PandaWorld()
-    yield w
-    w.close()
+    return shared_world()  # the process's one world, as the library uses it
 
 
 @pytest.fixture

@@ -90,7 +90,7 @@ def main(
     import numpy as np
 
     flying = sc.kind == 1
-    used = ~np.isnan(sc.obstacle_radius)
+    used = sc.occupied
     moving = used & (np.linalg.norm(sc.obstacle_v, axis=-1) > 0)
     slack = np.array([w.t_catch - w.arrival() for w in witnesses])
     line = (

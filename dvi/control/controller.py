@@ -18,9 +18,10 @@ from dvi.control.motion import SampledPath
 from dvi.control.options import ControlOptions
 from dvi.control.simulation import Episode, PlanCall, Simulation
 from dvi.control.triggers import Reason, decide
-from dvi.planners.base import Goal, Obstacles, PlanResult, Route
+from dvi.planners.base import Goal, PlanResult, Route
 from dvi.world.kinematics import catch_point, solve_ik
 from dvi.world.limits import Q_MAX, Q_MIN
+from dvi.world.obstacles import Obstacles
 
 
 class Controller(Simulation, InterceptionChoice, EvasionMixin):
@@ -49,18 +50,19 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
         """The obstacles as the planner sees them: at t_start (constant velocity), inflated, swept ahead;
         inflation and sweep spheres that would swallow the start configuration are trimmed."""
         o = self.o
-        c0, r0 = self.obstacles_now(t_start)
-        if not len(r0):
+        now = self.obstacles_now(t_start)
+        if not len(now):
             return Obstacles.none()
         if self.spacetime:
-            return Obstacles(c0, r0, self.obs_v.copy())
+            return now
+        c0, r0, v0 = now.centres, now.radii, now.velocities
         centres, radii, vels = [], [], []
         self.world.set_q(q_start)
         for m in range(len(r0)):
-            speed = float(np.linalg.norm(self.obs_v[m]))
+            speed = float(np.linalg.norm(v0[m]))
             n = 1 + (int(math.ceil(speed * o.sweep_s / o.sweep_step)) if o.sweep_s > 0 else 0)
             for j, s in enumerate(np.linspace(0.0, o.sweep_s, n) if n > 1 else [0.0]):
-                c = c0[m] + s * self.obs_v[m]
+                c = c0[m] + s * v0[m]
                 d = self.world.point_distance(c, max_distance=r0[m] + o.plan_margin + 0.01)
                 r = min(r0[m] + o.plan_margin, d - 0.005)
                 if r < r0[m]:
@@ -69,7 +71,7 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
                     r = r0[m]  # the start is (nearly) touching now; the planner must say so
                 centres.append(c)
                 radii.append(r)
-                vels.append(self.obs_v[m])
+                vels.append(v0[m])
         return Obstacles(np.array(centres), np.array(radii), np.array(vels))
 
     def plan_once(self, goal: Goal | None, reason: str, blocked_at: float | None = None,
@@ -114,7 +116,7 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
             q, t = np.asarray(result.q, float).reshape(-1, 7), np.asarray(result.t, float).reshape(-1)
             keep = np.concatenate([[True], np.diff(t) > 1e-9])  # tolerate repeated time stamps
             path = SampledPath(q[keep], t[keep], t_start, timed=self.spacetime or route == Route.SPACETIME_SEGMENT)
-            checks = len(self.obs_r) > 0
+            checks = len(self.obstacles) > 0
             if self.motion.follow(path, self.arm, self.t, self.blend_free if checks else None,
                                   self.early_free if checks else (lambda p, s: True)):  # fmt: skip
                 arrival = path.end
@@ -138,7 +140,7 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
             if result is not None and self.flying:
                 self.arrival = self.ep.calls[-1].arrival
         planned = any(c.success for c in self.ep.calls[n_calls:])
-        if self.o.evasion and len(self.obs_r) and not planned and not (self.caught or self.k >= self.n_max):
+        if self.o.evasion and len(self.obstacles) and not planned and not (self.caught or self.k >= self.n_max):
             if self.future_contact(self.o.threat_horizon_s) is not None:
                 self.evade(reason)
 

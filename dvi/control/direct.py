@@ -10,9 +10,10 @@ import time
 
 import numpy as np
 
-from dvi.planners.base import Goal, Obstacles, PlanResult
-from dvi.planners.timing import time_parameterize
+from dvi.planners.base import Goal, PlanResult
 from dvi.world.kinematics import solve_ik
+from dvi.world.obstacles import Obstacles
+from dvi.world.timing import time_parameterize
 
 
 class DirectPlanner:

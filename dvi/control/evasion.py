@@ -18,11 +18,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from dvi.control.simulation import PlanCall
-from dvi.planners.base import Obstacles, Route
-from dvi.world.kinematics import catch_point
+from dvi.planners.base import Route
 from dvi.planners.spacetime import SpaceTimeOptions, departures_clear, start_caps
+from dvi.world.clearance import sphere_bound
 from dvi.world.fast import sphere_world
+from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_MAX, Q_MIN
+from dvi.world.obstacles import Obstacles
 from dvi.world.spheres import panda_spheres
 
 
@@ -120,12 +122,7 @@ def moving_gap(qs: np.ndarray, ts: np.ndarray, obstacles: Obstacles, dense: floa
     if dense is not None:
         ts = np.arange(ts[0], ts[-1] + 1e-9, dense)
         qs = np.repeat(qs[:1], len(ts), axis=0)
-    c, r = np.asarray(obstacles.centres, float), np.asarray(obstacles.radii, float)
-    v = np.zeros_like(c) if obstacles.velocities is None else np.asarray(obstacles.velocities, float)
-    centres = c[None] + ts[:, None, None] * v[None]  # (N, M, 3)
-    w = sphere_world(qs)
-    d = np.linalg.norm(w[:, :, None] - centres[:, None], axis=-1) - panda_spheres().radius[None, :, None] - r[None, None]
-    return float(d.min())
+    return float(sphere_bound(qs, obstacles.centres_at(ts), obstacles.radii).min())
 
 
 class EvasionMixin:
@@ -149,9 +146,7 @@ class EvasionMixin:
     def threat_margins(self) -> np.ndarray:
         """Per obstacle, the margin (m) a threat is judged by: threat_margin, or less when the arm is already
         closer now (an obstacle that stays where it is beside the arm is no threat)."""
-        c, r = self.obstacles_now(self.t)
-        gap = (np.linalg.norm(self.spheres.world_centres(self.arm.q[None])[0][:, None] - c[None], axis=-1)
-               - self.spheres.radius[:, None]).min(axis=0) - r  # fmt: skip
+        gap = sphere_bound(self.arm.q[None], self.obstacles_now(self.t).centres, self.obstacles.radii)[0]
         return np.clip(gap - 0.002, 0.0, self.o.threat_margin)
 
     def evade(self, reason: str) -> bool:
@@ -162,8 +157,7 @@ class EvasionMixin:
         o = self.o
         t_call = self.t
         w0 = self.clock()
-        c, r = self.obstacles_now(t_call)
-        escape = find_escape(self.arm.q, self.arm.v, self.arm.a, t_call, Obstacles(c, r, self.obs_v), self.motion._ruckig,
+        escape = find_escape(self.arm.q, self.arm.v, self.arm.a, t_call, self.obstacles_now(t_call), self.motion._ruckig,
                              self.itself, self.rng, EvasionOptions(horizon_s=o.threat_horizon_s))  # fmt: skip
         wall = max(0.0, self.clock() - w0)
         self.walls.append(wall)

@@ -16,17 +16,11 @@ import numpy as np
 
 from dvi.control.options import ControlOptions
 from dvi.control.triggers import Reason
-from dvi.planners.base import Goal, Obstacles, Route
+from dvi.planners.base import Goal, Route
 from dvi.world.kinematics import solve_ik
-from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, V_MAX
-
-
-def rest_to_rest_time(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
-    """Shortest time (s) of a straight joint-space move from rest to rest, q0 (7,) to each of q1 (N, 7)."""
-    d = np.abs(np.atleast_2d(q1) - np.asarray(q0)[None])
-    tri = d < V_MAX**2 / A_MAX
-    per_joint = np.where(tri, 2.0 * np.sqrt(d / A_MAX), d / V_MAX + V_MAX / A_MAX)
-    return per_joint.max(axis=1)
+from dvi.world.limits import Q_MAX, Q_MIN, V_MAX
+from dvi.world.obstacles import Obstacles
+from dvi.world.timing import reach_time_bound
 
 
 @dataclass(frozen=True)
@@ -54,7 +48,7 @@ def interception_candidates(estimator, t_from: float, t_limit: float, q_from: np
         return []
     idx = np.flatnonzero(ok)
     q_ik, err = solve_ik(np.repeat(q_from[None], len(idx), axis=0), points[idx], iterations=40)
-    lb = rest_to_rest_time(q_from, q_ik)
+    lb = reach_time_bound(q_from, q_ik)
     return [
         Candidate(float(taus[j]), points[j], q_ik[n] if err[n] <= options.ik_tolerance else None, float(lb[n]))
         for n, j in enumerate(idx)
@@ -125,7 +119,7 @@ class InterceptionChoice:
         for j in order[: o.screen_max]:
             if checker.segment_free(q_start, good[j].q, 0.01):
                 return take(j)
-        if o.spacetime_screen and len(self.obs_r):
+        if o.spacetime_screen and len(self.obstacles):
             # Blocked against the obstacles frozen (and swept) at t_start, but a moving obstacle may be
             # gone by the time the arm passes: check the timed segment against where they will be.
             for j in order[: o.screen_max]:
@@ -181,7 +175,7 @@ class InterceptionChoice:
         rest-to-rest line time x lower_bound_factor where ruckig refuses."""
         q = np.clip(self.motion.reference(t_start), Q_MIN, Q_MAX)
         v = np.clip(self.motion.reference_velocity(t_start), -V_MAX, V_MAX)
-        lb = rest_to_rest_time(q, targets) * self.o.lower_bound_factor
+        lb = reach_time_bound(q, targets) * self.o.lower_bound_factor
         out = lb.copy()
         for n, target in enumerate(targets):
             traj = self.motion._ruckig.to_state(q, v, np.zeros(7), target, np.zeros(7), None)

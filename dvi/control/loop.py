@@ -45,9 +45,9 @@ reason), `evasion` (escapes), `controller` (Algorithm 1: decide, plan, select, e
 from __future__ import annotations
 
 from dvi.control.controller import Controller, run_episode
-from dvi.control.interception import Candidate, interception_candidates, rest_to_rest_time
+from dvi.control.interception import Candidate, interception_candidates
 from dvi.control.options import ControlOptions
 from dvi.control.simulation import Episode, PlanCall, _world_tools
 
 __all__ = ["Candidate", "ControlOptions", "Controller", "Episode", "PlanCall", "interception_candidates",
-           "rest_to_rest_time", "run_episode", "_world_tools"]  # fmt: skip
+           "run_episode", "_world_tools"]  # fmt: skip

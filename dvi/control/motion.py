@@ -19,11 +19,11 @@ import math
 
 import numpy as np
 
-from dvi.world.limits import A_MAX, J_MAX, Q_MAX, Q_MIN, V_MAX
+from dvi.world.limits import A_MAX, A_SAFE, Q_MAX, Q_MIN, V_MAX, V_SAFE
+from dvi.world.paths import densify
+from dvi.world.timing import make_ruckig, ruckig_trajectory
 
 DT = 1.0 / 240.0
-#: Fraction of the datasheet limits the arm uses, so rounding never shows as a violation.
-LIMIT_SAFETY = 0.9995
 #: Join times (s after the switch) always tried for a blend onto a new path.
 BLEND_HORIZONS = (0.03, 0.06, 0.1, 0.15, 0.2, 0.3)
 #: Extra join points spread along the new path's first segment.
@@ -127,15 +127,7 @@ class SampledPath:
         keep = self.t > t
         ts = np.concatenate([[t], self.t[keep]])
         qs = np.vstack([self.at(t)[None], self.q[keep]])
-        if len(ts) == 1:
-            return ts, qs
-        steps = np.maximum(1, np.ceil(np.abs(np.diff(qs, axis=0)).max(axis=1) / resolution).astype(int))
-        out_t, out_q = [ts[:1]], [qs[:1]]
-        for k, n in enumerate(steps):
-            s = (np.arange(1, n + 1) / n)[:, None]
-            out_q.append(qs[k] + s * (qs[k + 1] - qs[k]))
-            out_t.append(ts[k] + s[:, 0] * (ts[k + 1] - ts[k]))
-        return np.concatenate(out_t), np.vstack(out_q)
+        return densify(qs, resolution, ts)
 
 
 class Blend:
@@ -159,21 +151,16 @@ class Blend:
 
 
 class _Ruckig:
-    """One reusable ruckig instance (7 DoF) with the arm's limits."""
+    """One reusable ruckig instance (7 DoF) with the planned-motion limits (`V_SAFE`, `A_SAFE`)."""
 
     def __init__(self) -> None:
-        from ruckig import InputParameter, Ruckig
-
-        self.otg = Ruckig(7)
-        self.inp = InputParameter(7)
-        self.inp.max_velocity = (V_MAX * LIMIT_SAFETY).tolist()
-        self.inp.max_acceleration = (A_MAX * LIMIT_SAFETY).tolist()
-        self.inp.max_jerk = J_MAX.tolist()
+        self.otg, self.inp = make_ruckig(position_limits=False)
 
     def _current(self, q, v, a) -> None:
+        # The arm may run up to the datasheet limits, a hair past ruckig's: such a state is clipped to them.
         self.inp.current_position = np.asarray(q, float).tolist()
-        self.inp.current_velocity = np.clip(v, -V_MAX * 0.998, V_MAX * 0.998).tolist()
-        self.inp.current_acceleration = np.clip(a, -A_MAX * 0.998, A_MAX * 0.998).tolist()
+        self.inp.current_velocity = np.clip(v, -V_SAFE, V_SAFE).tolist()
+        self.inp.current_acceleration = np.clip(a, -A_SAFE, A_SAFE).tolist()
 
     def to_state(self, q, v, a, target_q, target_v, minimum_duration: float | None):
         """Trajectory (or None when ruckig refuses) from (q, v, a) to (target_q, target_v, 0)."""
@@ -182,21 +169,14 @@ class _Ruckig:
         self._current(q, v, a)
         self.inp.control_interface = ControlInterface.Position
         self.inp.target_position = np.asarray(target_q, float).tolist()
-        self.inp.target_velocity = np.clip(target_v, -V_MAX * 0.99, V_MAX * 0.99).tolist()
+        self.inp.target_velocity = np.clip(target_v, -V_SAFE, V_SAFE).tolist()
         self.inp.target_acceleration = [0.0] * 7
         self.inp.minimum_duration = minimum_duration
         return self._calculate()
 
     def _calculate(self):
         """Ruckig's trajectory for the current input, or None when it refuses."""
-        from ruckig import RuckigError, Trajectory
-
-        traj = Trajectory(7)
-        try:
-            self.otg.calculate(self.inp, traj)
-        except RuckigError:
-            return None
-        return traj
+        return ruckig_trajectory(self.otg, self.inp)
 
     def stop(self, q, v, a):
         """Time-optimal jerk-limited stop from (q, v, a) (velocity interface): trajectory or None."""
@@ -221,9 +201,11 @@ class Arm:
         self.v = np.zeros(7)
         self.a = np.zeros(7)
         self.dt = float(dt)
-        self._v_max = V_MAX * LIMIT_SAFETY
-        self._dv = A_MAX * LIMIT_SAFETY * self.dt
-        self._a_brake = A_MAX * LIMIT_SAFETY
+        # The simulated hardware enforces the datasheet limits themselves; what it is told to follow was
+        # planned within LIMIT_SAFETY of them, so the filter only acts on infeasible references.
+        self._v_max = V_MAX
+        self._dv = A_MAX * self.dt
+        self._a_brake = A_MAX
         self.clipped_steps = 0  # steps where the filter changed the command (for diagnostics)
 
     def step(self, q_des: np.ndarray) -> np.ndarray:

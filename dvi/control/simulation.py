@@ -19,7 +19,9 @@ import numpy as np
 
 from dvi.control.motion import Arm, Motion, SampledPath
 from dvi.control.options import ControlOptions
+from dvi.world.clearance import first_contact
 from dvi.world.kinematics import catch_point
+from dvi.world.obstacles import Obstacles
 
 
 @dataclass
@@ -88,10 +90,7 @@ class Simulation:
         # The simulator's truth, used only to end the episode at the catch.
         self._truth = target_positions(scenarios, task, self.times)
         self._catch_radius = float(scenarios.catch_radius)
-        used = ~np.isnan(scenarios.obstacle_radius[task])
-        self.obs_p0 = np.asarray(scenarios.obstacle_p0[task][used], float).reshape(-1, 3)
-        self.obs_v = np.asarray(scenarios.obstacle_v[task][used], float).reshape(-1, 3)
-        self.obs_r = np.asarray(scenarios.obstacle_radius[task][used], float).reshape(-1)
+        self.obstacles = scenarios.obstacles(task)  # the truth at t = 0; the loop knows them (DESIGN.md)
         self.world, self.fcl, self.spheres, self.itself = _world_tools()
 
         q0 = np.asarray(scenarios.start_q[task], float)
@@ -112,8 +111,8 @@ class Simulation:
     def t(self) -> float:
         return self.k * self.dt
 
-    def obstacles_now(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        return self.obs_p0 + t * self.obs_v, self.obs_r
+    def obstacles_now(self, t: float) -> Obstacles:
+        return self.obstacles.at(t)
 
     def latency(self) -> float:
         if not self.walls:
@@ -145,24 +144,14 @@ class Simulation:
         """Index of the first configuration of qs (N, 7) at absolute times ts (N,) s that comes within
         `margin` m of an obstacle where it is then (constant velocity, extrapolated at most `horizon` s past
         now); the conservative sphere bound first, the mesh where it is unsure. None when clear."""
-        c0, r = self.obstacles_now(self.t)
+        now = self.obstacles_now(self.t)
         ahead = np.minimum(np.asarray(ts, float) - self.t, horizon)
-        centres = c0[None] + ahead[:, None, None] * self.obs_v[None]  # (N, M, 3)
-        radii = r + margin
-        sph = self.spheres.world_centres(qs)
-        gap = np.linalg.norm(sph[:, :, None, :] - centres[:, None], axis=-1) - self.spheres.radius[None, :, None]
-        unsure = gap.min(axis=1) - radii[None] < 0  # (N, M)
-        for n in np.flatnonzero(unsure.any(axis=1)):
-            self.world.set_q(qs[n])
-            for m in np.flatnonzero(unsure[n]):
-                if self.world.sphere_collides(centres[n, m], radii[m]):
-                    return int(n)
-        return None
+        return first_contact(qs, now.centres_at(ahead), now.radii + margin, self.world)
 
     def path_blocked(self) -> float | None:
         """Time (s) of the first configuration on the rest of the path that hits an obstacle extrapolated to
         when the arm gets there (capped at block_horizon_s ahead); None when clear."""
-        if self.motion.path is None or not len(self.obs_r) or self.motion.end <= self.t:
+        if self.motion.path is None or not len(self.obstacles) or self.motion.end <= self.t:
             return None
         # The blend onto the path too: it leaves the planned (checked) line between the arm and the path.
         ts, qs = self.motion.remaining(self.t, self.o.block_resolution)
@@ -195,7 +184,7 @@ class Simulation:
         t_start), when it is free of self-collision and stays `plan_margin` clear of every obstacle where
         that obstacle IS at each instant (constant velocity, as the arm sees it), holding q_goal until
         `hold_until` (s); else None."""
-        from dvi.planners.timing import time_parameterize
+        from dvi.world.timing import time_parameterize
 
         if not self.itself.segment_free(q_start, q_goal, 0.01):
             return None

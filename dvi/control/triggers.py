@@ -47,7 +47,7 @@ class ObstacleApproaching:
 
     def __call__(self, c):
         o = c.o
-        if not (len(c.obs_r) and o.evasion and c.k % o.block_check_every == 0 and _retry_ok(c)):
+        if not (len(c.obstacles) and o.evasion and c.k % o.block_check_every == 0 and _retry_ok(c)):
             return None
         if c.motion.end <= c.t + o.threat_horizon_s and c.future_contact(o.threat_horizon_s) is not None:
             return Fired(Reason.OBSTACLE_APPROACHING)
@@ -120,10 +120,10 @@ class ObstacleNear:
 
     def __call__(self, c):
         o = c.o
-        if not len(c.obs_r) or c.t - c.last_obstacle_replan < o.obstacle_cooldown_s:
+        if not len(c.obstacles) or c.t - c.last_obstacle_replan < o.obstacle_cooldown_s:
             return None
-        centres, radii = c.obstacles_now(c.t)
-        if c.fcl.distance(c.arm.q, centres, radii) < o.lambda_obs:
+        now = c.obstacles_now(c.t)
+        if c.fcl.distance(c.arm.q, now.centres, now.radii) < o.lambda_obs:
             c.last_obstacle_replan = c.t
             return Fired(Reason.OBSTACLE_NEAR)
         return None
@@ -136,7 +136,7 @@ class PathBlocked:
 
     def __call__(self, c):
         o = c.o
-        if not len(c.obs_r) or c.k % o.block_check_every != 0:
+        if not len(c.obstacles) or c.k % o.block_check_every != 0:
             return None
         blocked = c.path_blocked()
         if blocked is not None and c.t - c.last_attempt >= min(o.retry_s, 0.05):

@@ -7,7 +7,7 @@ position), no self-collision, the joints inside the datasheet limits and no join
 than its limit (and none accelerating past its limit), by finite differences of q.
 
 The conservative sphere model decides most steps at once; only steps it cannot clear go to
-the exact mesh check, so `min_clearance` is the exact smallest mesh distance.
+the exact mesh check (`dvi.world.clearance`), so `min_clearance` is the exact smallest mesh distance.
 """
 
 from __future__ import annotations
@@ -16,10 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dvi.world.clearance import clearance
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, V_MAX
 from dvi.world.panda import PandaWorld, shared_world
-from dvi.world.spheres import panda_spheres
 
 #: Relative tolerance on the speed and acceleration limits (rounding of the stored q).
 LIMIT_TOLERANCE = 1e-3
@@ -51,14 +51,6 @@ def target_positions(scenarios, task: int, t: np.ndarray) -> np.ndarray:
     from dvi.tracking.flight import ball_state
 
     return ball_state(scenarios, task, t)[0]
-
-
-def obstacle_tracks(scenarios, task: int, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """True obstacle centres (T, M', 3) m at times t and radii (M',) m of the task's occupied slots."""
-    used = ~np.isnan(scenarios.obstacle_radius[task])
-    p0, v = scenarios.obstacle_p0[task][used], scenarios.obstacle_v[task][used]
-    centres = p0[None] + np.asarray(t, float)[:, None, None] * v[None]
-    return centres, scenarios.obstacle_radius[task][used]
 
 
 def limit_violation(t: np.ndarray, q: np.ndarray, tolerance: float = LIMIT_TOLERANCE) -> str:
@@ -101,23 +93,10 @@ def judge(scenarios, task: int, t: np.ndarray, q: np.ndarray, world: PandaWorld 
     tt, qq = t[: k_end + 1], q[: k_end + 1]
 
     world = world or shared_world()  # one client per process, not one per judged episode
-    centres, radii = obstacle_tracks(scenarios, task, tt)
-    min_clear, collided, first_hit = float("inf"), False, None
-    if len(radii):
-        model = panda_spheres()
-        sph = model.world_centres(qq)  # (T, S, 3)
-        gap = np.linalg.norm(sph[:, :, None, :] - centres[:, None, :, :], axis=-1) - model.radius[None, :, None]
-        bound = gap.min(axis=1) - radii[None, :]  # (T, M) lower bound of the mesh distance
-        order = np.argsort(bound, axis=None)
-        for flat in order:
-            k, m = np.unravel_index(flat, bound.shape)
-            if bound[k, m] >= max(min_clear, 0.0):
-                break  # no later pair can be closer, nor touch
-            world.set_q(qq[k])
-            dist = world.sphere_distance(centres[k, m], radii[m])
-            min_clear = min(min_clear, dist)
-            if dist < 0 and (first_hit is None or k < first_hit[0]):
-                collided, first_hit = True, (int(k), int(m))
+    obstacles = scenarios.obstacles(task)
+    judged = clearance(qq, obstacles.centres_at(tt), obstacles.radii, world=world)
+    min_clear, first_hit = judged.distance, judged.hit
+    collided = first_hit is not None
     self_hit = None
     for k, pairs in enumerate(self_collision_candidates(qq)):
         if pairs:

@@ -23,6 +23,7 @@ from dvi.data.layouts import (  # noqa: F401 - re-exported: the one schema modul
 )
 from dvi.data.validate import MAX_EDGES, MAX_ROWS, MAX_SLOTS, MAX_TASKS, MAX_TIME_LIMIT, FileCheck
 from dvi.errors import ArtifactError
+from dvi.world.obstacles import Obstacles
 
 _ROW_LIMIT = {"N": (MAX_ROWS, "the documented limit of rows a dvi file may hold")}
 
@@ -142,11 +143,15 @@ class Scenarios:
     def __len__(self) -> int:
         return len(self.kind)
 
-    def obstacles_at(self, i: int, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Task i's occupied obstacle slots at time t (s): centres (M', 3) m, radii (M',), velocities (M', 3)."""
-        used = ~np.isnan(self.obstacle_radius[i])
-        p0, v = self.obstacle_p0[i][used], self.obstacle_v[i][used]
-        return p0 + t * v, self.obstacle_radius[i][used], v
+    @property
+    def occupied(self) -> np.ndarray:
+        """(N, M) bool: the obstacle slots in use (the file pads unused ones with NaN radii)."""
+        return ~np.isnan(self.obstacle_radius)
+
+    def obstacles(self, i: int) -> Obstacles:
+        """Task i's obstacles at t = 0 (its occupied slots)."""
+        used = self.occupied[i]
+        return Obstacles(self.obstacle_p0[i][used], self.obstacle_radius[i][used], self.obstacle_v[i][used])
 
 
 _DATASET_FIELDS = SCENARIO_DATASETS

@@ -32,7 +32,7 @@ class DifficultyPanel:
 
 def task_measures(sc: Scenarios) -> dict[str, np.ndarray]:
     """Per task (S,): throw speed (m/s, NaN for static tasks), fastest obstacle speed (m/s), obstacle count."""
-    used = ~np.isnan(sc.obstacle_radius)
+    used = sc.occupied
     speed = np.linalg.norm(np.nan_to_num(sc.obstacle_v), axis=-1)
     return {
         "throw": np.where(np.asarray(sc.kind) == 1, np.linalg.norm(sc.ball_v0, axis=1), np.nan),

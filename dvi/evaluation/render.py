@@ -163,7 +163,7 @@ def arm_points(q: np.ndarray) -> np.ndarray:
 
 def interest_points(ep: EpisodeView, n: int = 40) -> np.ndarray:
     """World points (K, 3) that the picture must contain: arm, reachable ball and obstacles, target."""
-    from dvi.control.truth import obstacle_tracks, target_positions
+    from dvi.control.truth import target_positions
     from dvi.world.kinematics import catch_point
 
     sc, i = ep.scenarios, ep.task
@@ -175,7 +175,9 @@ def interest_points(ep: EpisodeView, n: int = 40) -> np.ndarray:
     meet = catch_point(ep.q_at(np.array([default_still_time(ep)])))
     near = np.linalg.norm(ball - meet, axis=1) < BALL_FRAME
     pts += [meet, ball[near] if near.any() else ball[-1:]]
-    centres, radii = obstacle_tracks(sc, i, ts)
+    obstacles = sc.obstacles(i)
+    centres = obstacles.centres_at(ts)
+    radii = obstacles.radii
     for m, rad in enumerate(radii):
         c = centres[:, m]
         keep = np.linalg.norm(c[:, :2], axis=1) < FRAME_REACH
@@ -240,7 +242,6 @@ class EpisodeScene:
     """The arm, the ground, the ball (or target) and the obstacles of one episode in a pybullet client."""
 
     def __init__(self, ep: EpisodeView, gui: bool = False) -> None:
-        from dvi.control.truth import obstacle_tracks
         from dvi.world._quiet import quiet_stdout
 
         with quiet_stdout():
@@ -267,9 +268,9 @@ class EpisodeScene:
         if not ep.flying:
             self.target = self._sphere(0.015, TARGET_RGBA)
             c.resetBasePositionAndOrientation(self.target, [float(x) for x in sc.target[i]], [0, 0, 0, 1])
-        _, radii = obstacle_tracks(sc, i, np.zeros(1))
-        used = ~np.isnan(sc.obstacle_radius[i])
-        speeds = np.linalg.norm(sc.obstacle_v[i][used], axis=1)
+        obstacles = sc.obstacles(i)
+        radii = obstacles.radii
+        speeds = np.linalg.norm(obstacles.velocities, axis=1)
         self.obstacles = [self._sphere(r, MOVING_RGBA if s > 1e-9 else OBSTACLE_RGBA) for r, s in zip(radii, speeds)]
 
     def _sphere(self, radius: float, rgba) -> int:
@@ -278,7 +279,7 @@ class EpisodeScene:
 
     def pose(self, time: float, show_arm: bool = True) -> None:
         """Place everything where it was at `time` (s)."""
-        from dvi.control.truth import obstacle_tracks, target_positions
+        from dvi.control.truth import target_positions
         from dvi.world.limits import FINGER_OPENING
 
         c, ep = self.client, self.ep
@@ -289,7 +290,8 @@ class EpisodeScene:
         if self.ball is not None:
             b = target_positions(ep.scenarios, ep.task, np.array([time]))[0]
             c.resetBasePositionAndOrientation(self.ball, [float(x) for x in b], [0, 0, 0, 1])
-        centres, _ = obstacle_tracks(ep.scenarios, ep.task, np.array([time]))
+        obstacles = ep.scenarios.obstacles(ep.task)
+        centres = obstacles.centres_at(np.array([time]))
         for m, oid in enumerate(self.obstacles):
             c.resetBasePositionAndOrientation(oid, [float(x) for x in centres[0, m]], [0, 0, 0, 1])
 
@@ -341,7 +343,7 @@ class _Track:
 
 
 def _track(ep: EpisodeView, cam: Camera) -> _Track:
-    from dvi.control.truth import obstacle_tracks, target_positions
+    from dvi.control.truth import target_positions
     from dvi.world.kinematics import catch_point
 
     sc, i = ep.scenarios, ep.task
@@ -351,9 +353,9 @@ def _track(ep: EpisodeView, cam: Camera) -> _Track:
     ee_t = np.linspace(0.0, ep.duration, max(2, min(len(ep.t), 400)))
     ee_px, _ = cam.project(catch_point(ep.q_at(ee_t)))
     to = np.array([0.0, max(ep.duration, 1e-3)])
-    centres, _ = obstacle_tracks(sc, i, to)
-    used = ~np.isnan(sc.obstacle_radius[i])
-    vel = sc.obstacle_v[i][used]
+    obstacles = sc.obstacles(i)
+    centres = obstacles.centres_at(to)
+    vel = obstacles.velocities
     obs_px = [cam.project(centres[:, m])[0] for m in range(centres.shape[1])]
     return _Track(tb, ball_px, ball_ok, ee_t, ee_px, obs_px, [vel[m] for m in range(len(vel))],
                   [bool(np.linalg.norm(v) > 1e-9) for v in vel])  # fmt: skip
@@ -383,11 +385,13 @@ def _ground_marks(img: np.ndarray, ground: np.ndarray, ep: EpisodeView, cam: Cam
     (so the arm and the spheres stay in front of them)."""
     from PIL import Image, ImageDraw
 
-    from dvi.control.truth import obstacle_tracks, target_positions
+    from dvi.control.truth import target_positions
 
     layer = grid.copy()
     draw = ImageDraw.Draw(layer)
-    centres, radii = obstacle_tracks(ep.scenarios, ep.task, np.array([time]))
+    obstacles = ep.scenarios.obstacles(ep.task)
+    centres = obstacles.centres_at(np.array([time]))
+    radii = obstacles.radii
     blobs = [(centres[0, m], float(radii[m])) for m in range(len(radii))]
     if ep.flying:
         blobs.append((target_positions(ep.scenarios, ep.task, np.array([time]))[0], float(ep.scenarios.ball_radius)))
@@ -412,8 +416,6 @@ def _dotted(draw, pts: np.ndarray, fill, width: int = 1, every: int = 2) -> None
 
 def _overlay(img: np.ndarray, ep: EpisodeView, cam: Camera, tr: _Track, time: float) -> np.ndarray:
     from PIL import Image, ImageDraw
-
-    from dvi.control.truth import obstacle_tracks
     from dvi.world.kinematics import catch_point
 
     W, H = cam.width, cam.height
@@ -438,7 +440,9 @@ def _overlay(img: np.ndarray, ep: EpisodeView, cam: Camera, tr: _Track, time: fl
     # Obstacles' motion: a ring where each moving one started, its path over the episode, and an arrow
     # from its surface along its velocity (0.5 s of motion, at least 16 px).
     if tr.obs_px:
-        centres, radii = obstacle_tracks(ep.scenarios, ep.task, np.array([0.0, time]))
+        obstacles = ep.scenarios.obstacles(ep.task)
+        centres = obstacles.centres_at(np.array([0.0, time]))
+        radii = obstacles.radii
         for m, pxs in enumerate(tr.obs_px):
             if not tr.moving[m]:
                 continue
@@ -643,7 +647,7 @@ def play_gui(ep: EpisodeView, opts: RenderOptions = RenderOptions(), loops: int 
     (or `loops` times); returns the number of plays. `NoDisplayError` without a display."""
     import time as _time
 
-    from dvi.control.truth import obstacle_tracks, target_positions
+    from dvi.control.truth import target_positions
     from dvi.world.kinematics import catch_point
 
     why = display_problem()
@@ -665,7 +669,8 @@ def play_gui(ep: EpisodeView, opts: RenderOptions = RenderOptions(), loops: int 
             ball = target_positions(sc, i, tb)
             for a, b in zip(ball[:-1], ball[1:]):
                 c.addUserDebugLine(a.tolist(), b.tolist(), [0.8, 0.65, 0.0], 1.5)
-        centres, _ = obstacle_tracks(sc, i, np.array([0.0, max(ep.duration, 1e-3)]))
+        obstacles = sc.obstacles(i)
+        centres = obstacles.centres_at(np.array([0.0, max(ep.duration, 1e-3)]))
         for m in range(centres.shape[1]):
             c.addUserDebugLine(centres[0, m].tolist(), centres[1, m].tolist(), [0.9, 0.4, 0.1], 1.5)
         ee = catch_point(ep.q_at(np.linspace(0, ep.duration, 120)))

@@ -194,7 +194,7 @@ def _pick_episode(results: dict[str, MethodResult], kind: np.ndarray) -> tuple[s
 def interception_figure(sc, name: str, r: MethodResult, i: int, path: Path) -> None:
     """3-D view of episode i: the arm at the catch (or the closest approach) and, faded, at each planning
     call; the catch point's path, the ball's true path (or the target) and the obstacles with their paths."""
-    from dvi.control.truth import obstacle_tracks, target_positions
+    from dvi.control.truth import target_positions
     from dvi.evaluation.episode import episode_from_result
     from dvi.evaluation.render import arm_points, default_still_time, interest_points
     from dvi.world.kinematics import catch_point
@@ -226,7 +226,9 @@ def interception_figure(sc, name: str, r: MethodResult, i: int, path: Path) -> N
                    depthshade=False)  # fmt: skip
     else:
         ax.scatter(*sc.target[i], c="g", s=40, label="target")
-    centres, radii = obstacle_tracks(sc, i, np.array([0.0, t_key, t[-1]]))
+    obstacles = sc.obstacles(i)
+    centres = obstacles.centres_at(np.array([0.0, t_key, t[-1]]))
+    radii = obstacles.radii
     u, v = np.mgrid[0 : 2 * np.pi : 16j, 0 : np.pi : 8j]
     for m, rad in enumerate(radii):
         c = centres[1, m]

@@ -33,14 +33,16 @@ class TimelineSeries:
 
 def timeline_series(ep: EpisodeView, world=None) -> TimelineSeries:
     """Distance, clearance and joint-speed fraction over the episode (exact mesh clearance, ~0.05 ms a pair)."""
-    from dvi.control.truth import obstacle_tracks, target_positions
+    from dvi.control.truth import target_positions
     from dvi.world.kinematics import catch_point
     from dvi.world.limits import V_MAX
     from dvi.world.panda import shared_world
 
     t, q = ep.t, ep.q
     dist = np.linalg.norm(catch_point(q) - target_positions(ep.scenarios, ep.task, t), axis=1)
-    centres, radii = obstacle_tracks(ep.scenarios, ep.task, t)
+    obstacles = ep.scenarios.obstacles(ep.task)
+    centres = obstacles.centres_at(t)
+    radii = obstacles.radii
     clear = np.full(len(t), np.nan)
     if len(radii):
         world = world or shared_world()

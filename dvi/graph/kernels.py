@@ -173,16 +173,6 @@ def astar(
     return path, expansions
 
 
-def capsules(centres: np.ndarray, radii: np.ndarray, velocities: np.ndarray | None, sweep_s: float, margin: float):
-    """Obstacle capsules (a (M, 3), b (M, 3), r (M,)) for the kernels: swept over sweep_s s, inflated by margin m."""
-    a = np.ascontiguousarray(np.asarray(centres, dtype=np.float64).reshape(-1, 3))
-    b = a.copy()
-    if sweep_s > 0 and velocities is not None and len(velocities):
-        b = a + sweep_s * np.asarray(velocities, dtype=np.float64).reshape(-1, 3)
-    r = np.asarray(radii, dtype=np.float64).reshape(-1) + margin
-    return a, np.ascontiguousarray(b), np.ascontiguousarray(r)
-
-
 def states_of(qs: np.ndarray, a: np.ndarray, b: np.ndarray, r: np.ndarray) -> np.ndarray:
     """(N,) int8 node states of configurations qs (N, 7) against capsules (vectorised full mask)."""
     parent, kind, origins, s_link, s_centre, s_radius = robot_tables()

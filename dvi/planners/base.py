@@ -1,4 +1,5 @@
-"""The one shape every planner has: options dataclass + `plan(q_start, goal, obstacles) -> PlanResult`.
+"""The one shape every planner has: options dataclass + `plan(q_start, goal, obstacles) -> PlanResult`
+(obstacles: `dvi.world.obstacles.Obstacles`).
 
 `evaluate` and the control loop loop over planners without special cases, so a new
 planner only has to implement `Planner` (see docs/design.md, "to add a planner").
@@ -12,27 +13,7 @@ from typing import Protocol
 
 import numpy as np
 
-
-@dataclass(frozen=True)
-class Obstacles:
-    """Sphere obstacles as the planner sees them now: centres (M, 3) m, radii (M,) m, velocities (M, 3) m/s."""
-
-    centres: np.ndarray
-    radii: np.ndarray
-    velocities: np.ndarray | None = None
-
-    @staticmethod
-    def none() -> "Obstacles":
-        return Obstacles(np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)))
-
-    def __len__(self) -> int:
-        return len(self.radii)
-
-    def at(self, dt: float) -> "Obstacles":
-        """The obstacles moved on for dt seconds at their constant velocities."""
-        if self.velocities is None or dt == 0:
-            return self
-        return Obstacles(self.centres + dt * self.velocities, self.radii, self.velocities)
+from dvi.world.obstacles import Obstacles
 
 
 @dataclass(frozen=True)

@@ -17,8 +17,8 @@ One query (`LatentGraphPlanner.plan`):
 5. *shortcut* -- done with the lazy edge checks (3): from each kept waypoint the
    farthest free straight jump is taken, so skipped edges are never checked.
 6. *validate* -- the final waypoints are re-checked against the meshes at `resolution`.
-7. *timing* -- `dvi.planners.timing.time_parameterize`: rest-to-rest straight segments
-   within V_MAX and A_MAX, sampled every `dt` s; the dense samples lie on the validated
+7. *timing* -- `dvi.world.timing.time_parameterize`: rest-to-rest straight segments
+   within the datasheet limits (less `LIMIT_SAFETY`), sampled every `dt` s; the dense samples lie on the validated
    segments.
 
 A colliding path is never returned as a success: any failure gives
@@ -36,12 +36,13 @@ from scipy.spatial import cKDTree
 from dvi.data.schema import Graph, read_graph
 from dvi.errors import InputError
 from dvi.graph import kernels as K
-from dvi.planners.base import Goal, Obstacles, PlanResult
-from dvi.planners.timing import time_parameterize
+from dvi.planners.base import Goal, PlanResult
 from dvi.world.checker import CollisionChecker
 from dvi.world.kinematics import catch_point, solve_ik
-from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, V_MAX
-from dvi.world.panda import PandaWorld
+from dvi.world.limits import Q_MAX, Q_MIN
+from dvi.world.obstacles import Obstacles
+from dvi.world.panda import PandaWorld, shared_world
+from dvi.world.timing import time_parameterize
 
 EDGE_COSTS = ("graph", "joint")
 
@@ -142,7 +143,7 @@ class LatentGraphPlanner:
         self.q_tree = cKDTree(self.q)
         self.ee_tree = cKDTree(self.ee)
         self.tables = K.robot_tables()
-        self.world = world or PandaWorld()
+        self.world = world or shared_world()
 
     @classmethod
     def from_file(cls, graph_path, options: LatentGraphOptions = LatentGraphOptions(), world=None, name="latent-graph"):
@@ -153,10 +154,8 @@ class LatentGraphPlanner:
 
     def checker(self, obstacles: Obstacles) -> CollisionChecker:
         """Exact checker for this query: the obstacles now, plus samples of their sweep if `sweep_s` > 0."""
-        c, r = np.asarray(obstacles.centres, float).reshape(-1, 3), np.asarray(obstacles.radii, float).reshape(-1)
-        v = obstacles.velocities
-        if self.options.sweep_s > 0 and v is not None and len(r):
-            v = np.asarray(v, float).reshape(-1, 3)
+        c, r, v = obstacles.centres, obstacles.radii, obstacles.velocities
+        if self.options.sweep_s > 0 and obstacles.moving:
             travel = np.linalg.norm(v, axis=1).max() * self.options.sweep_s
             steps = int(min(20, np.ceil(travel / max(0.5 * r.min(), 1e-3))))
             ts = np.linspace(0.0, self.options.sweep_s, steps + 1)
@@ -176,8 +175,7 @@ class LatentGraphPlanner:
 
     def node_states(self, obstacles: Obstacles) -> np.ndarray:
         """(N,) states of every node against `obstacles` (full, vectorised mask; for tests and benchmarks)."""
-        a, b, r = K.capsules(obstacles.centres, obstacles.radii, obstacles.velocities, self.options.sweep_s,
-                             self.options.margin)
+        a, b, r = obstacles.swept(self.options.sweep_s, self.options.margin)
         return K.states_of(self.q, a, b, r)
 
     def _search(self, state, edge_blocked, sources, source_cost, is_goal, goal_cost, goal_x, caps):
@@ -204,7 +202,7 @@ class LatentGraphPlanner:
             found.plan_ms = _ms(t_all)
             return found
         t0 = time.perf_counter()
-        q, t = time_parameterize(found.q, V_MAX, A_MAX, self.options.dt, checker=checker,
+        q, t = time_parameterize(found.q, dt=self.options.dt, checker=checker,
                                  resolution=self.options.resolution)  # fmt: skip
         found.timings["timing"] = _ms(t0)
         return PlanResult(True, q, t, _ms(t_all), found.expansions, found.reason, found.timings)
@@ -233,7 +231,7 @@ class LatentGraphPlanner:
         if np.linalg.norm(catch_point(q_start[None])[0] - point) <= tol:
             timings["mask"] = _ms(t0)
             return PlanResult(True, q_start[None].copy(), np.zeros(1), _ms(t_all), 0, "already at the goal", timings)
-        caps = K.capsules(obstacles.centres, obstacles.radii, obstacles.velocities, o.sweep_s, o.margin)
+        caps = obstacles.swept(o.sweep_s, o.margin)
         if o.direct_first:
             # The trivial query first: IK from the start and one straight segment, when it is free.
             t1 = time.perf_counter()

@@ -7,7 +7,7 @@ kept when within `Goal.tolerance` and collision-free), handed to OMPL as one `Go
 Motions are validated by a custom `MotionValidator` (`motion_free`): the same configurations as
 `CollisionChecker.segment_free` (no joint moves more than `resolution` rad a step), checked
 vectorised in chunks, coarse to fine, stopping at the first blocked one. Only exact solutions count;
-the final path is re-validated and time-parameterised by `dvi.planners.timing`.
+the final path is re-validated and time-parameterised by `dvi.world.timing`.
 `PlanResult.timings` (ms): ik (checker setup + goal IK), solve (OMPL setup + search),
 simplify, validate, timing. `expansions`: tree vertices (RRT family) or iterations (BIT*).
 
@@ -34,11 +34,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from dvi.errors import InputError
-from dvi.planners.base import Goal, Obstacles, PlanResult
-from dvi.world.checker import CollisionChecker, interpolate
+from dvi.planners.base import Goal, PlanResult
+from dvi.world.checker import CollisionChecker
 from dvi.world.kinematics import catch_point, solve_ik
 from dvi.world.limits import Q_MAX, Q_MIN, sample_uniform
-from dvi.world.panda import PandaWorld
+from dvi.world.obstacles import Obstacles
+from dvi.world.panda import PandaWorld, shared_world
+from dvi.world.paths import interpolate
 
 ALGORITHMS = ("rrt", "rrtstar", "rrtconnect", "bitstar")
 
@@ -164,7 +166,7 @@ class OmplPlanner:
         self.options = options
         self.name = options.algorithm
         # One pybullet client reused by every call's checker, made here so plan_ms excludes loading meshes.
-        self._world = world or PandaWorld()
+        self._world = world or shared_world()
         _seed_ompl_once(options.seed)
 
     def goal_configurations(
@@ -218,7 +220,7 @@ class OmplPlanner:
         simplify() adds B-spline vertices, and every waypoint is a stop for the rest-to-rest
         time-parameterisation, so extra vertices slow the trajectory down.
         """
-        from dvi.planners.timing import segment_profiles
+        from dvi.world.timing import segment_profiles
 
         deadline = time.perf_counter() + budget_s
         best = np.array([_get(s) for s in path.getStates()])
@@ -240,7 +242,7 @@ class OmplPlanner:
         from ompl import base as ob
         from ompl import geometric as og
 
-        from dvi.planners.timing import time_parameterize
+        from dvi.world.timing import time_parameterize
 
         o = self.options
         t0 = time.perf_counter()

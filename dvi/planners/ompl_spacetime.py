@@ -22,14 +22,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dvi.planners.base import Goal, Obstacles, PlanResult, Route
+from dvi.planners.base import Goal, PlanResult, Route
 from dvi.planners.ompl_planners import OmplOptions, OmplPlanner, _seed_ompl_once, joint_space
-from dvi.planners.spacetime import (SpaceTimeBase, SpaceTimeOptions, TimedRoute, _as_moving, departures_clear,
+from dvi.planners.spacetime import (SpaceTimeBase, SpaceTimeOptions, TimedRoute, departures_clear,
                                     start_caps)
-from dvi.planners.timing import straight_samples, trajectory_duration
 from dvi.world.fast import sphere_world
 from dvi.world.limits import V_MAX
-from dvi.world.panda import PandaWorld
+from dvi.world.obstacles import Obstacles
+from dvi.world.panda import PandaWorld, shared_world
+from dvi.world.timing import straight_samples, trajectory_duration
 
 #: Arrival times tried for a goal without a ball, as multiples of the straight move's duration.
 ARRIVAL_FACTORS = (1.0, 1.3, 1.7, 2.2, 3.0, 4.0)
@@ -53,7 +54,7 @@ class OmplSpaceTimePlanner(SpaceTimeBase):
     def __init__(self, options: OmplSpaceTimeOptions = OmplSpaceTimeOptions(), world: PandaWorld | None = None):
         self.options = options
         self.name = "rrtconnect-st"
-        self.world = world or PandaWorld()
+        self.world = world or shared_world()
         self._ik = OmplPlanner(options.ompl, self.world)  # its goal_configurations(); seeds OMPL once
         _seed_ompl_once(options.ompl.seed)
         super().__init__(options.timing, options.static_margin, self.world)
@@ -86,9 +87,9 @@ class OmplSpaceTimePlanner(SpaceTimeBase):
         if straight is not None and straight.arrival <= max(floor + 0.05, goal.hold_s - 0.05):
             return self.result(straight, Route.DIRECT if straight.waited == 0 else Route.WAIT_DIRECT, t0, timings)
 
-        c, v, r = _as_moving(obstacles)
+        c, v, r = obstacles.centres, obstacles.velocities, obstacles.radii
         moving = np.linalg.norm(v, axis=1) > 1e-9
-        mov = Obstacles(c[moving], r[moving], v[moving])
+        mov = obstacles.subset(moving)
         still = self._checker(c[~moving], r[~moving], margin=o.static_margin, world=self.world, exact=False)
         horizon = o.timing.horizon
         space = joint_space()

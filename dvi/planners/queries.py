@@ -8,9 +8,10 @@ import numpy as np
 
 from dvi.data.schema import PlanRecord, Scenarios
 from dvi.errors import InputError, PlanningError
-from dvi.planners.base import Goal, Obstacles, PlanResult
+from dvi.planners.base import Goal, PlanResult
 from dvi.planners.latent import LatentGraphPlanner
 from dvi.world.limits import Q_MAX, Q_MIN, within_limits
+from dvi.world.obstacles import Obstacles
 from dvi.world.workspace import MAX_REACH, SHOULDER
 
 
@@ -59,9 +60,8 @@ def plan_static_tasks(planner: LatentGraphPlanner, sc: Scenarios, progress=None)
     plans, reasons = {}, {}
     for i in np.flatnonzero(sc.kind == 0):
         i = int(i)
-        c, r, v = sc.obstacles_at(i, 0.0)
         goal = Goal(np.asarray(sc.target[i], float), tolerance=min(0.01, float(sc.catch_radius)))
-        res = planner.plan(np.asarray(sc.start_q[i], float), goal, Obstacles(c, r, v))
+        res = planner.plan(np.asarray(sc.start_q[i], float), goal, sc.obstacles(i))
         plans[i] = PlanRecord(res.q, res.t, bool(res.success), float(res.plan_ms))
         if not res.success:
             reasons[i] = res.reason

@@ -1,7 +1,7 @@
 """Timing joint-space routes among moving spheres: when to wait, when to go.
 
 A route (K waypoints joined by straight joint-space segments) is run rest-to-rest, segment by
-segment, each with the synchronised trapezoid of `dvi.planners.timing` (within the datasheet
+segment, each with the synchronised trapezoid of `dvi.world.timing` (within the datasheet
 speed and acceleration limits); before each segment the arm may wait at rest at its waypoint.
 `time_route` finds the departure times that bring the arm to the last waypoint soonest while
 every sample of the motion, and every wait, stays clear of where each obstacle will be at that
@@ -22,10 +22,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from dvi.errors import InputError
-from dvi.planners.base import Obstacles, PlanResult, Route
-from dvi.planners.timing import straight_samples
+from dvi.planners.base import PlanResult, Route
 from dvi.world.fast import sphere_world
+from dvi.world.obstacles import Obstacles
 from dvi.world.spheres import panda_spheres
+from dvi.world.timing import straight_samples
 
 
 @dataclass(frozen=True)
@@ -60,13 +61,6 @@ class SpaceTimeOptions:
         return np.minimum(self.margin + self.margin_rate * np.maximum(t, 0.0), self.margin_max)
 
 
-def _as_moving(obstacles: Obstacles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    c = np.asarray(obstacles.centres, float).reshape(-1, 3)
-    r = np.asarray(obstacles.radii, float).reshape(-1)
-    v = np.zeros_like(c) if obstacles.velocities is None else np.asarray(obstacles.velocities, float).reshape(-1, 3)
-    return c, v, r
-
-
 def _seg_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distance from points p (..., 3) to segments a -> b (broadcast), m."""
     d = b - a
@@ -81,7 +75,7 @@ def departures_clear(world: np.ndarray, u: np.ndarray, taus: np.ndarray, obstacl
     constant velocity from its position at time 0)? `cap` (M,) m bounds each obstacle's margin (a start
     that is already closer than the margin). Returns (J,) bool."""
     taus = np.asarray(taus, float).reshape(-1)
-    c, v, r = _as_moving(obstacles)
+    c, v, r = obstacles.centres, obstacles.velocities, obstacles.radii
     if not len(r) or not len(taus):
         return np.ones(len(taus), bool)
     radius = panda_spheres().radius
@@ -106,7 +100,7 @@ def start_caps(q_start: np.ndarray, obstacles: Obstacles, options: SpaceTimeOpti
     5 mm less than the start's sphere gap when that is smaller, negative where the conservative spheres of a
     start that is clear on the meshes already overlap (a start inside the margin may still leave, but not
     come closer)."""
-    c, _, r = _as_moving(obstacles)
+    c, r = obstacles.centres, obstacles.radii
     if not len(r):
         return np.zeros(0)
     world = sphere_world(np.asarray(q_start, float).reshape(1, 7))[0]
@@ -321,7 +315,7 @@ class SpaceTimeBase:
         self._checker = CollisionChecker
 
     def _static_checker(self, obstacles: Obstacles):
-        c, v, r = _as_moving(obstacles)
+        c, v, r = obstacles.centres, obstacles.velocities, obstacles.radii
         still = np.linalg.norm(v, axis=1) <= 1e-9
         return self._checker(c[still], r[still], margin=self._static_margin, world=self.world), ~still
 
@@ -329,11 +323,11 @@ class SpaceTimeBase:
         """The sooner of `time_route` (rest at every waypoint, waits anywhere) and, for routes with corners,
         the corner-blended jerk-limited trajectory with a wait at the start (`time_samples`), for a route
         already checked against the static obstacles; among the moving ones. None if neither keeps clear."""
-        from dvi.planners.timing import blend_waypoints
+        from dvi.world.timing import blend_waypoints
 
-        c, v, r = _as_moving(obstacles)
+        c, v, r = obstacles.centres, obstacles.velocities, obstacles.radii
         moving = np.linalg.norm(v, axis=1) > 1e-9
-        mov = Obstacles(c[moving], r[moving], v[moving])
+        mov = obstacles.subset(moving)
         best = time_route(route, mov, self._timing, hold_s)
         if len(route) >= 3:
             blended = blend_waypoints(route)
@@ -361,10 +355,9 @@ class SpaceTimeBase:
         to the horizon."""
         o = self._timing
         times = np.arange(earliest, max(o.horizon, hold_s) + 1e-9, o.rest_dt)
-        c, v, r = _as_moving(obstacles)
-        moving = np.linalg.norm(v, axis=1) > 1e-9
+        moving = np.linalg.norm(obstacles.velocities, axis=1) > 1e-9
         clear = departures_clear(sphere_world(q_goal[None]), np.zeros(1), times,
-                                 Obstacles(c[moving], r[moving], v[moving]), o)  # fmt: skip
+                                 obstacles.subset(moving), o)  # fmt: skip
         return bool(len(times)) and not clear.any()
 
     def result(self, timed, route: str, t_all: float, timings: dict) -> PlanResult:
@@ -419,7 +412,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         radius along its motion over `sweep` s; all inflated by `static_margin`, less where that would swallow
         the start configuration (a sample that reaches the start is left out; one there now is kept at its
         radius, and the route search then says the start is blocked)."""
-        c, v, r = _as_moving(obstacles)
+        c, v, r = obstacles.centres, obstacles.velocities, obstacles.radii
         m = self.options.static_margin
         world = sphere_world(np.asarray(q_start, float).reshape(1, 7))[0]
         radius = panda_spheres().radius
@@ -444,7 +437,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
     def plan(self, q_start: np.ndarray, goal, obstacles: Obstacles) -> PlanResult:
         import time
 
-        from dvi.planners.timing import trajectory_duration
+        from dvi.world.timing import trajectory_duration
         from dvi.world.kinematics import catch_point, solve_ik
 
         t_all = time.perf_counter()
@@ -534,7 +527,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         if not found.success or len(found.q) < 2:
             reasons.append(found.reason)
             return None
-        c, v, r = _as_moving(obstacles)
+        c, v, r = obstacles.centres, obstacles.velocities, obstacles.radii
         still = np.linalg.norm(v, axis=1) <= 1e-9
         if not self._checker(c[still], r[still], world=self.world).path_free(found.q, 0.01):
             reasons.append(f"{what} touches an obstacle that does not move")
@@ -553,7 +546,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         _, idx = g.q_tree.query(mid, k)
         nodes = g.q[np.atleast_1d(idx)]
         length = np.linalg.norm(nodes - q_start, axis=1) + np.linalg.norm(q_goal - nodes, axis=1)
-        c, v, r = _as_moving(obstacles)
+        c, v, r = obstacles.centres, obstacles.velocities, obstacles.radii
         still = np.linalg.norm(v, axis=1) <= 1e-9
         checker = self._checker(c[still], r[still], margin=self.options.static_margin, world=self.world, exact=False)
         tried = 0

@@ -24,7 +24,6 @@ exact=True)` re-checks a witness with meshes every 5 ms, for the tests.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,16 +32,22 @@ from dvi.data.schema import Scenarios
 from dvi.errors import InputError
 from dvi.tracking.camera import DEFAULT_EYE, DEFAULT_INTRINSICS, DEFAULT_LOOK_AT, DEFAULT_RESOLUTION, look_at
 from dvi.tracking.flight import Flight, shoot
-from dvi.world.workspace import crossing, in_reach
+from dvi.world import timing
+from dvi.world.clearance import clearance as mesh_clearance, sphere_bound
 from dvi.world.kinematics import catch_point, solve_ik
 from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, Q_READY, V_MAX, within_limits
+from dvi.world.obstacles import Obstacles
+from dvi.world.panda import shared_world
+from dvi.world.paths import densify
 from dvi.world.spheres import panda_spheres
+from dvi.world.workspace import crossing, in_reach
 
 KINDS = ("static", "flying", "mixed")
 #: Box (m) from which catch points and static targets are drawn (then kept if `in_reach`).
 TARGET_LO = np.array([0.30, -0.45, 0.25])
 TARGET_HI = np.array([0.75, 0.45, 0.95])
 CHECK_DT = 0.01  # s between the instants at which a witness is checked
+DENSE_STEP = 0.05  # rad between the configurations of a witness checked for self-collision
 FLIGHT_HORIZON = 2.5  # s of flight simulated to find the catch window
 
 
@@ -178,41 +183,14 @@ def _throw_speed_bounds(cfg: ScenarioConfig) -> tuple[float, float]:
 
 
 def move_time(q_a: np.ndarray, q_b: np.ndarray) -> float:
-    """Shortest time (s) of a straight joint-space move q_a -> q_b, rest to rest, under V_MAX and A_MAX.
-
-    All joints follow one trapezoidal profile s(t) in [0, 1], scaled so the most limited
-    joint meets its limit.
-    """
-    d = np.abs(np.asarray(q_b, float) - np.asarray(q_a, float))
-    if not d.any():
-        return 0.0
-    with np.errstate(divide="ignore"):
-        vs = float(np.min(np.where(d > 0, V_MAX / d, np.inf)))
-        acc = float(np.min(np.where(d > 0, A_MAX / d, np.inf)))
-    if vs * vs / acc < 1.0:  # reaches cruise speed
-        return 1.0 / vs + vs / acc
-    return 2.0 * np.sqrt(1.0 / acc)
+    """Shortest time (s) of a straight joint-space move q_a -> q_b, rest to rest, under V_MAX and A_MAX
+    themselves (feasibility is defined by the datasheet; the arm's plans keep `LIMIT_SAFETY` below it)."""
+    return timing.move_time(q_a, q_b, V_MAX, A_MAX)
 
 
 def _profile(tau: np.ndarray, q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
     """Positions (T, 7) of the timed straight move at times tau (T,) since its start (clipped to [0, T])."""
-    d = np.abs(q_b - q_a)
-    total = move_time(q_a, q_b)
-    if total == 0.0:
-        return np.broadcast_to(q_a, (len(tau), 7)).copy()
-    vs = float(np.min(np.where(d > 0, V_MAX / np.maximum(d, 1e-300), np.inf)))
-    acc = float(np.min(np.where(d > 0, A_MAX / np.maximum(d, 1e-300), np.inf)))
-    t = np.clip(tau, 0.0, total)
-    if vs * vs / acc < 1.0:
-        ta = vs / acc
-        s = np.where(
-            t < ta, 0.5 * acc * t**2,
-            np.where(t < total - ta, 0.5 * acc * ta**2 + vs * (t - ta), 1.0 - 0.5 * acc * (total - t) ** 2),
-        )  # fmt: skip
-    else:
-        half = total / 2
-        s = np.where(t < half, 0.5 * acc * t**2, 1.0 - 0.5 * acc * (total - t) ** 2)
-    return q_a + np.clip(s, 0.0, 1.0)[:, None] * (q_b - q_a)
+    return timing.straight_at(tau, q_a, q_b, V_MAX, A_MAX)
 
 
 @dataclass(frozen=True)
@@ -250,30 +228,13 @@ class Witness:
 # --------------------------------------------------------------------------- checks
 
 
-@functools.cache
-def _world():
-    from dvi.world.panda import PandaWorld
-
-    return PandaWorld()
-
-
 def _self_free(qs: np.ndarray) -> bool:
-    world = _world()
+    world = shared_world()
     for q in np.atleast_2d(qs):
         world.set_q(q)
         if world.self_collides():
             return False
     return True
-
-
-def _dense(qs: np.ndarray, step: float = 0.05) -> np.ndarray:
-    """Configurations along a sampled path at most `step` rad apart (for self-collision checks)."""
-    out = [qs[0]]
-    for a, b in zip(qs[:-1], qs[1:]):
-        n = int(np.ceil(np.abs(b - a).max() / step))
-        for s in np.linspace(0, 1, n + 1)[1:]:
-            out.append(a + s * (b - a))
-    return np.asarray(out)
 
 
 def obstacle_clearance(q: np.ndarray, times: np.ndarray, p0: np.ndarray, v: np.ndarray, r: np.ndarray,
@@ -284,36 +245,17 @@ def obstacle_clearance(q: np.ndarray, times: np.ndarray, p0: np.ndarray, v: np.n
     """
     if len(r) == 0:
         return np.full(len(times), np.inf)
-    model = panda_spheres()
-    world = model.world_centres(q) if sphere_centres is None else sphere_centres  # (T, S, 3)
-    centres = p0[None] + times[:, None, None] * v[None]  # (T, M, 3)
-    d = np.linalg.norm(world[:, :, None, :] - centres[:, None, :, :], axis=-1)  # (T, S, M)
-    return (d - model.radius[None, :, None] - r[None, None, :]).min(axis=(1, 2))
+    return sphere_bound(q, Obstacles(p0, r, v).centres_at(times), r, sphere_centres).min(axis=1)
 
 
 def robot_clearance(q: np.ndarray, times: np.ndarray, p0: np.ndarray, v: np.ndarray, r: np.ndarray,
                     need: float, sphere_centres: np.ndarray | None = None) -> float:
-    """Smallest robot-obstacle distance (m) over times (T,) with the robot at q (T, 7), as far as `need`.
-
-    The sphere-model bound settles every instant where it is >= need; the others get pybullet's
-    exact mesh distance (so the answer is exact wherever it is below `need`).
-    """
+    """Smallest robot-obstacle distance (m) over times (T,) with the robot at q (T, 7), as far as `need`:
+    exact on the meshes wherever it is below `need` (`dvi.world.clearance`)."""
     if len(r) == 0:
         return np.inf
-    bound = obstacle_clearance(q, times, p0, v, r, sphere_centres)
-    worst = float(bound.min())
-    if worst >= need:
-        return worst
-    world = _world()
-    worst = np.inf
-    for j in np.flatnonzero(bound < need):
-        world.set_q(q[j])
-        for m in range(len(r)):
-            d = world.sphere_distance(p0[m] + times[j] * v[m], float(r[m]), max_distance=need + 0.01)
-            worst = min(worst, d)
-            if worst < need:
-                return worst
-    return min(worst, float(bound[bound >= need].min()) if (bound >= need).any() else np.inf)
+    return mesh_clearance(q, Obstacles(p0, r, v).centres_at(times), r, need, sphere_centres=sphere_centres,
+                          stop_below_need=True).distance  # fmt: skip
 
 
 def check_witness(sc: Scenarios, i: int, w: Witness, exact: bool = False, clearance: float = 0.0,
@@ -346,22 +288,16 @@ def check_witness(sc: Scenarios, i: int, w: Witness, exact: bool = False, cleara
     miss = float(np.linalg.norm(catch_point(q_catch)[0] - goal))
     if miss > 0.5 * float(sc.catch_radius):
         problems.append(f"catch point misses the goal by {miss * 1000:.1f} mm")
-    if not _self_free(_dense(w.at(np.append(times[::10], times[-1])))):
+    if not _self_free(densify(w.at(np.append(times[::10], times[-1])), DENSE_STEP)):
         problems.append("the motion self-collides")
-    used = ~np.isnan(sc.obstacle_radius[i])
-    p0, v, r = sc.obstacle_p0[i][used], sc.obstacle_v[i][used], sc.obstacle_radius[i][used]
-    if len(r) and obstacles:
+    spheres = sc.obstacles(i)
+    if len(spheres) and obstacles:
         if exact:
-            world = _world()
-            worst = np.inf
-            for tk, qk in zip(times, q):
-                world.set_q(qk)
-                for m in range(len(r)):
-                    worst = min(worst, world.sphere_distance(p0[m] + tk * v[m], float(r[m]), max_distance=0.05))
+            worst = mesh_clearance(q, spheres.centres_at(times), spheres.radii).distance
             if worst <= 0:
                 problems.append(f"the robot touches an obstacle (mesh distance {worst * 1000:.1f} mm)")
         else:
-            worst = robot_clearance(q, times, p0, v, r, clearance)
+            worst = robot_clearance(q, times, spheres.centres, spheres.velocities, spheres.radii, clearance)
             if worst < clearance:
                 problems.append(f"robot-obstacle clearance {worst * 1000:.1f} mm < {clearance * 1000:.0f} mm")
     return problems
@@ -525,7 +461,7 @@ def _generate_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
             continue
         cands, ball_path = goal
         times = np.arange(0.0, task.time_limit + 1e-9, CHECK_DT)
-        active = [_Motion(w, times) for w, _ in cands[:12] if _self_free(_dense(w.q[1:]))][:6]
+        active = [_Motion(w, times) for w, _ in cands[:12] if _self_free(densify(w.q[1:], DENSE_STEP))][:6]
         if not active:
             continue
         a = catch_point(task.start_q[None])[0]
@@ -602,7 +538,7 @@ def _generate_blocking_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
             continue
         cands, ball_path = goal
         depart = cfg.reaction_time if kind == 1 else 0.0
-        cands = [c for c in cands[:12] if _self_free(_dense(c[0].q[1:]))]
+        cands = [c for c in cands[:12] if _self_free(densify(c[0].q[1:], DENSE_STEP))]
         if not cands:
             continue
         witness, q_goal = cands[int(rng.integers(len(cands)))]

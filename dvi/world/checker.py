@@ -1,7 +1,7 @@
 """Collision checking of configurations, segments and paths against sphere obstacles.
 
 The sphere model gives a compiled lower bound on every robot-obstacle distance; only
-configurations it cannot clear go to pybullet's exact mesh check. Self-collision is
+configurations it cannot clear go to pybullet's exact mesh check (`dvi.world.clearance`). Self-collision is
 checked the same way on the link pairs that can collide (the wrist pairs through the
 certified table of `dvi.world.wrist`). Results are exact on the
 meshes (up to the discretisation `resolution` of segments).
@@ -13,9 +13,11 @@ import functools
 
 import numpy as np
 
-from dvi.world.fast import obstacle_bound, pair_overlap, sphere_world
+from dvi.world.clearance import sphere_bound, touches
+from dvi.world.fast import pair_overlap, sphere_world
 from dvi.world.limits import within_limits
-from dvi.world.panda import SELF_COLLISION_PAIRS, PandaWorld
+from dvi.world.panda import SELF_COLLISION_PAIRS, PandaWorld, shared_world
+from dvi.world.paths import interpolate
 from dvi.world.spheres import panda_spheres
 from dvi.world.wrist import WRIST_BASE, WRIST_LINKS, wrist_clear
 
@@ -57,14 +59,6 @@ def self_collision_candidates(q: np.ndarray, world: np.ndarray | None = None) ->
     return out
 
 
-def interpolate(q0: np.ndarray, q1: np.ndarray, resolution: float) -> np.ndarray:
-    """(K, 7) configurations from q0 to q1 inclusive, no joint moving more than `resolution` rad a step."""
-    q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
-    steps = max(1, int(np.ceil(np.abs(q1 - q0).max() / resolution)))
-    s = np.linspace(0.0, 1.0, steps + 1)[:, None]
-    return q0 + s * (q1 - q0)
-
-
 class CollisionChecker:
     """Exact checks against a fixed set of sphere obstacles (a snapshot of the world).
 
@@ -89,8 +83,7 @@ class CollisionChecker:
         self.margin = float(margin)
         self.radii = np.asarray(radii, dtype=float).reshape(-1) + margin
         self.self_collision = self_collision
-        self.world = world or PandaWorld()
-        self.model = panda_spheres()
+        self.world = world or shared_world()
         self.exact_checks = 0  # configurations sent to pybullet, for benchmarks
 
     def configs_free(self, q: np.ndarray) -> np.ndarray:
@@ -98,23 +91,19 @@ class CollisionChecker:
         q = np.atleast_2d(np.asarray(q, dtype=float))
         free = within_limits(q)
         world = sphere_world(q)
-        if len(self.radii):
-            unsure = obstacle_bound(world, self.model.radius, self.centres, self.radii) < 0  # (N, M)
-        else:
-            unsure = np.zeros((len(q), 0), dtype=bool)
+        unsure = sphere_bound(q, self.centres, self.radii, world) < 0  # (N, M)
         if not self.exact and unsure.shape[1]:
             free &= ~unsure.any(axis=1)
             unsure = np.zeros_like(unsure)
         pairs = self_collision_candidates(q, world) if self.self_collision else [[] for _ in q]
         has_pairs = np.array([bool(p) for p in pairs], dtype=bool)
         for i in np.flatnonzero(free & (unsure.any(axis=1) | has_pairs)):
-            self.world.set_q(q[i])
             self.exact_checks += 1
-            for m in np.flatnonzero(unsure[i]):
-                if self.world.sphere_collides(self.centres[m], self.radii[m]):
-                    free[i] = False
-                    break
-            if free[i] and pairs[i] and self.world.self_collision_pairs(pairs[i]):
+            m = np.flatnonzero(unsure[i])
+            self.world.set_q(q[i])
+            if len(m) and touches(self.world, q[i], self.centres[m], self.radii[m]):
+                free[i] = False
+            elif pairs[i] and self.world.self_collision_pairs(pairs[i]):
                 free[i] = False
         return free
 

@@ -16,6 +16,12 @@ A_MAX = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
 J_MAX = np.array([7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0])
 EE_SPEED_MAX = 1.7  # m/s, catch-point Cartesian speed
 
+#: Fraction of the speed and acceleration limits that planned and executed motions use, so that
+#: rounding never shows as a violation by finite differences.
+LIMIT_SAFETY = 0.999
+V_SAFE = LIMIT_SAFETY * V_MAX
+A_SAFE = LIMIT_SAFETY * A_MAX
+
 #: The usual "ready" pose of the Panda: collision-free, well inside the limits.
 Q_READY = np.array([0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398])
 

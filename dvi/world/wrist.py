@@ -55,9 +55,9 @@ def _grid() -> tuple[np.ndarray, np.ndarray]:
 
 
 def _compute_table() -> np.ndarray:
-    from dvi.world.panda import PandaWorld
+    from dvi.world.panda import shared_world
 
-    world = PandaWorld()
+    world = shared_world()
     g6, g7 = _grid()
     table = np.empty((len(g6), len(g7)), dtype=np.float32)
     q = Q_READY.copy()
@@ -71,7 +71,6 @@ def _compute_table() -> np.ndarray:
                                                        linkIndexB=link):
                     best = min(best, c[8])
             table[i, j] = best
-    world.close()
     return table
 
 

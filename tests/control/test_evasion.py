@@ -7,10 +7,10 @@ import numpy as np
 from dvi.control.evasion import EvasionOptions, find_escape
 from dvi.control.loop import _world_tools
 from dvi.control.motion import _Ruckig
-from dvi.planners.base import Obstacles
 from dvi.planners.spacetime import SpaceTimeOptions, departures_clear, start_caps
 from dvi.world.fast import sphere_world
 from dvi.world.limits import Q_READY, within_limits
+from dvi.world.obstacles import Obstacles
 
 
 def _approaching(q: np.ndarray, speed: float = 0.3, arrive: float = 0.45):

@@ -132,7 +132,7 @@ def test_closest_approach_is_the_distance_to_the_predicted_path():
 
 def test_selection_takes_a_candidate_whose_straight_segment_is_free():
     from dvi.control.loop import Candidate, Controller
-    from dvi.planners.base import Obstacles
+    from dvi.world.obstacles import Obstacles
     from dvi.world.checker import CollisionChecker
 
     goal = catch_point(Q_GOAL[None])[0]
@@ -164,7 +164,7 @@ def _flying_task_with(obstacles, p0, v, limit=1.5):
 
 def test_spacetime_screen_takes_a_line_a_moving_obstacle_leaves_and_refuses_one_it_enters():
     from dvi.control.loop import Candidate, Controller
-    from dvi.planners.base import Obstacles
+    from dvi.world.obstacles import Obstacles
 
     goal = catch_point(Q_GOAL[None])[0]
     v = np.array([-0.4, 0.0, 0.0])

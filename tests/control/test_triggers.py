@@ -12,6 +12,7 @@ from dvi.control.triggers import (HOLD, TRIGGERS, FirstGoal, Fired, Interception
                                   ObstacleNear, PathBlocked, PlanLate, Reason, ResumeAfterStop, TargetMoved,
                                   decide)  # fmt: skip
 from dvi.planners.base import Goal
+from dvi.world.obstacles import Obstacles
 
 
 class Est:
@@ -28,7 +29,7 @@ class Est:
 def state(**kw):
     base = dict(o=ControlOptions(), t=0.5, k=0, last_attempt=-math.inf, last_obstacle_replan=-math.inf, flying=True,
                 est=Est(), goal=Goal(np.array([0.5, 0.0, 0.5])), goal_time=0.9, arrival=0.7, have_plan=True,
-                new_frame=False, obs_r=np.zeros(0), motion=SimpleNamespace(end=2.0, path=object()),
+                new_frame=False, obstacles=Obstacles.none(), motion=SimpleNamespace(end=2.0, path=object()),
                 future_contact=lambda h: None, closest_approach=lambda p: (0.0, 0.9), path_blocked=lambda: None)  # fmt: skip
     base.update(kw)
     return SimpleNamespace(**base)
@@ -74,7 +75,8 @@ def test_obstacle_triggers():
         def distance(self, q, c, r):
             return self.d
 
-    obs = dict(obs_r=np.array([0.05]), obstacles_now=lambda t: (np.zeros((1, 3)), np.array([0.05])), arm=SimpleNamespace(q=np.zeros(7)))
+    one = Obstacles(np.zeros((1, 3)), np.array([0.05]))
+    obs = dict(obstacles=one, obstacles_now=lambda t: one, arm=SimpleNamespace(q=np.zeros(7)))
     near = state(fcl=Fcl(0.01), **obs)
     assert ObstacleNear()(near) == Fired(Reason.OBSTACLE_NEAR) and near.last_obstacle_replan == 0.5
     assert ObstacleNear()(near) is None  # cooldown

@@ -51,7 +51,7 @@ def test_scenarios_round_trip(tmp_path):
     back = S.read_scenarios(tmp_path / "sc.h5")
     for name in S.SCENARIO_DATASETS + S.SCENARIO_ATTRS:
         assert np.array_equal(np.asarray(getattr(back, name)), np.asarray(getattr(sc, name)), equal_nan=True), name
-    centres, radii, _ = back.obstacles_at(0, 2.0)
+    centres = back.obstacles(0).at(2.0).centres
     assert centres.shape == (1, 3) and np.allclose(centres[0], sc.obstacle_p0[0, 0] + 2 * sc.obstacle_v[0, 0])
 
 

@@ -5,13 +5,15 @@ import pytest
 
 from dvi.errors import InputError
 from dvi.graph import kernels as K
-from dvi.planners.base import Goal, Obstacles
+from dvi.planners.base import Goal
 from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
-from dvi.planners.timing import finite_difference_limits
-from dvi.world.checker import CollisionChecker, interpolate
+from dvi.world.checker import CollisionChecker
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import A_MAX, Q_READY, V_MAX
+from dvi.world.obstacles import Obstacles
+from dvi.world.paths import interpolate
 from dvi.world.spheres import panda_spheres
+from dvi.world.timing import finite_difference_limits
 from tests.graph.fixtures import graph_q, static_scenarios
 
 
@@ -112,9 +114,9 @@ def test_swept_obstacles_mask_their_path(planner):
     still = Obstacles(hand[None] + [0, 0.6, 0], np.array([0.05]), np.array([[0.0, -1.0, 0.0]]))
     sweeping = LatentGraphPlanner(planner.graph, LatentGraphOptions(sweep_s=1.0), world=planner.world)
     q = Q_READY[None]
-    a, b, r = K.capsules(still.centres, still.radii, still.velocities, 0.0, 0.01)
+    a, b, r = still.swept(0.0, 0.01)
     assert K.states_of(q, a, b, r)[0] == K.FREE
-    a, b, r = K.capsules(still.centres, still.radii, still.velocities, 1.0, 0.01)
+    a, b, r = still.swept(1.0, 0.01)
     assert K.states_of(q, a, b, r)[0] == K.UNSURE  # the ball sweeps through the hand within 1 s
     assert not sweeping.checker(still).config_free(Q_READY)
 
@@ -123,11 +125,10 @@ def test_unseen_static_tasks_claimed_plans_are_valid(planner):
     sc = static_scenarios(8, seed=21)
     solved = 0
     for i in range(len(sc)):
-        c, r, v = sc.obstacles_at(i, 0.0)
         goal = Goal(sc.target[i])
-        res = planner.plan(sc.start_q[i], goal, Obstacles(c, r, v))
+        res = planner.plan(sc.start_q[i], goal, sc.obstacles(i))
         if res.success:
             solved += 1
-            _assert_valid(res, goal, Obstacles(c, r), margin=0.0)
+            _assert_valid(res, goal, sc.obstacles(i), margin=0.0)
             assert np.linalg.norm(catch_point(res.q[-1:])[0] - sc.target[i]) <= sc.catch_radius
     assert solved >= 5  # 4000 nodes only; the >= 95% figure is measured on the make-all graph

@@ -11,11 +11,12 @@ import numpy as np
 import pytest
 
 from dvi.errors import InputError
-from dvi.planners.base import Goal, Obstacles, PlanResult
+from dvi.planners.base import Goal, PlanResult
 from dvi.planners.ompl_planners import ALGORITHMS, OmplOptions, OmplPlanner, _bisection_order, motion_free
 from dvi.world.checker import CollisionChecker
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import A_MAX, Q_READY, V_MAX
+from dvi.world.obstacles import Obstacles
 
 Q_GOAL = Q_READY + np.array([1.2, 0, 0, 0, 0, 0, 0])  # base turned 1.2 rad
 P_START = catch_point(Q_READY[None])[0]
@@ -93,7 +94,8 @@ def test_start_in_collision_fails_with_reason(rrtconnect):
 _DETERMINISM = textwrap.dedent(
     """
     import numpy as np
-    from dvi.planners.base import Goal, Obstacles
+    from dvi.planners.base import Goal
+    from dvi.world.obstacles import Obstacles
     from dvi.planners.ompl_planners import OmplOptions, OmplPlanner
     from tests.planners.test_ompl_planners import P_GOAL, Q_READY, WALL
     # simplify=False and a loose budget: a binding time limit would make the result load-dependent.

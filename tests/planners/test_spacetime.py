@@ -5,13 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dvi.planners.base import Goal, Obstacles, Route
+from dvi.planners.base import Goal, Route
 from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
 from dvi.planners.spacetime import SpaceTimeGraphPlanner, SpaceTimeOptions, departures_clear, motion_clear, time_route
-from dvi.planners.timing import straight_samples, trajectory_duration
 from dvi.world.fast import sphere_world
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_READY
+from dvi.world.obstacles import Obstacles
+from dvi.world.timing import straight_samples, trajectory_duration
 
 #: A long straight move (0.7 s), so the hand sweeps well away from where it starts.
 Q_GOAL = Q_READY + np.array([1.2, 0.3, 0.0, 0.4, 0.0, -0.2, 0.0])

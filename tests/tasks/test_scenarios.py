@@ -67,7 +67,8 @@ def test_obstacles_clear_the_start_and_the_ball_and_sit_near_the_direct_path(mix
     world = PandaWorld()
     near = []
     for i, w in enumerate(witnesses):
-        centres, radii, _ = sc.obstacles_at(i, 0.0)
+        obstacles = sc.obstacles(i)
+        centres, radii = obstacles.centres, obstacles.radii
         world.set_q(sc.start_q[i])
         for c, r in zip(centres, radii):
             assert world.sphere_distance(c, r) > 0
@@ -76,11 +77,11 @@ def test_obstacles_clear_the_start_and_the_ball_and_sit_near_the_direct_path(mix
             tt = np.arange(0, sc.time_limit[i], 0.01)
             path = flight_of(sc, i).state(tt)[0]
             for t in tt[::5]:
-                c, r, _ = sc.obstacles_at(i, t)
+                c, r = obstacles.at(t).centres, radii
                 d = np.linalg.norm(c[:, None] - path[None], axis=-1).min(axis=1)
                 assert (d >= sc.ball_radius + r).all()
         # distance from the start-goal segment at the time it was aimed
-        for c, r, v in zip(*sc.obstacles_at(i, 0.5 * (w.t[-1] + w.arrival()))):
+        for c in obstacles.at(0.5 * (w.t[-1] + w.arrival())).centres:
             s = np.clip((c - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
             near.append(np.linalg.norm(a + s * (b - a) - c))
     world.close()

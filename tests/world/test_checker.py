@@ -1,6 +1,7 @@
 import numpy as np
 
-from dvi.world.checker import CollisionChecker, interpolate
+from dvi.world.checker import CollisionChecker
+from dvi.world.paths import interpolate
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_READY, sample_uniform
 

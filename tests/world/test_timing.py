@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from dvi.planners.timing import finite_difference_limits, time_parameterize, trajectory_duration
+from dvi.world.timing import finite_difference_limits, time_parameterize, trajectory_duration
 from dvi.world.limits import A_MAX, Q_READY, V_MAX
 
 
@@ -61,3 +61,22 @@ def test_single_waypoint_and_duplicates():
     assert np.all(v <= V_MAX) and np.all(a <= A_MAX + 1e-6)
     with pytest.raises(ValueError, match="path must be"):
         time_parameterize(np.zeros((3, 6)))
+
+
+def test_straight_move_helpers_share_the_trapezoid():
+    from dvi.world.timing import move_time, reach_time_bound, straight_at
+
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        q_b = Q_READY + rng.normal(scale=0.5, size=7)
+        total = move_time(Q_READY, q_b, V_MAX, A_MAX)
+        assert total == pytest.approx(trajectory_duration(np.vstack([Q_READY, q_b]), V_MAX, A_MAX))
+        tau = np.linspace(0.0, total, 2001)
+        q = straight_at(tau, Q_READY, q_b, V_MAX, A_MAX)
+        np.testing.assert_allclose(q[[0, -1]], [Q_READY, q_b], atol=1e-12)
+        v, a = finite_difference_limits(q, tau)
+        assert np.all(v <= V_MAX * (1 + 1e-6)) and np.all(a <= A_MAX * (1 + 1e-2))
+        # each joint alone is never slower than all of them on one straight line
+        assert reach_time_bound(Q_READY, q_b[None])[0] <= total + 1e-12
+        assert move_time(Q_READY, q_b) > total  # the planned limits keep LIMIT_SAFETY below the datasheet
+    assert move_time(Q_READY, Q_READY) == 0.0

@@ -1,5 +1,13 @@
 """Time-parameterisation of joint-space paths within the datasheet speed and acceleration limits.
 
+The one home of motion timing: the synchronised rest-to-rest trapezoid of a straight move
+(`segment_profiles`, `trapezoid_s`, `move_time`, `straight_at`), the per-joint lower bound of any
+rest-to-rest move (`reach_time_bound`), dense sampling of a timed path, and the one ruckig set-up
+(`make_ruckig`, `ruckig_trajectory`) that the via-point blends here and the arm's blends use.
+Every function takes the speed and acceleration limits it must keep; the defaults are the
+datasheet limits less `LIMIT_SAFETY` (what planned motions use). The task generator defines
+feasibility with the datasheet limits themselves, and the lower bound uses them too.
+
 A path (K, 7) of waypoints joined by straight joint-space segments becomes a densely
 sampled trajectory that starts and ends at rest. Each segment is run rest-to-rest with a
 synchronised trapezoidal profile in its path parameter s in [0, 1]: every joint moves on
@@ -24,10 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dvi.world.limits import A_MAX, J_MAX, Q_MAX, Q_MIN, V_MAX
-
-#: Fraction of the limits used, so rounding never pushes a finite difference over them.
-SAFETY = 0.999
+from dvi.world.limits import A_MAX, A_SAFE, J_MAX, Q_MAX, Q_MIN, V_MAX, V_SAFE
 
 
 def _dedupe(path: np.ndarray, eps: float = 1e-9) -> np.ndarray:
@@ -38,24 +43,25 @@ def _dedupe(path: np.ndarray, eps: float = 1e-9) -> np.ndarray:
 
 
 def segment_profiles(
-    path: np.ndarray, v_max: np.ndarray = V_MAX, a_max: np.ndarray = A_MAX
+    path: np.ndarray, v_max: np.ndarray = V_SAFE, a_max: np.ndarray = A_SAFE
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per segment of a (K, 7) path: peak path speed vs (1/s), path acceleration as (1/s^2), duration (s).
 
-    Path speed/acceleration are in units of the segment's parameter s in [0, 1].
+    Path speed/acceleration are in units of the segment's parameter s in [0, 1]: all joints follow one
+    trapezoid, scaled so that the most limited joint meets its limit.
     """
     d = np.abs(np.diff(path, axis=0))  # (K-1, 7) rad
-    with np.errstate(divide="ignore"):
-        vs = np.min(np.where(d > 0, SAFETY * v_max / d, np.inf), axis=1)
-        acc = np.min(np.where(d > 0, SAFETY * a_max / d, np.inf), axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vs = np.min(np.where(d > 0, v_max / d, np.inf), axis=1)
+        acc = np.min(np.where(d > 0, a_max / d, np.inf), axis=1)
     tri = np.sqrt(acc) < vs  # peak speed of a triangle profile sqrt(acc) (reached at s = 1/2) is below vs
     vs = np.where(tri, np.sqrt(acc), vs)
     duration = np.where(tri, 2.0 / np.sqrt(acc), 1.0 / vs + vs / acc)
     return vs, acc, duration
 
 
-def _s_of_t(tau: np.ndarray, vs: np.ndarray, acc: np.ndarray, duration: np.ndarray) -> np.ndarray:
-    """Trapezoid position s(tau) in [0, 1] for per-sample profile parameters."""
+def trapezoid_s(tau: np.ndarray, vs: np.ndarray, acc: np.ndarray, duration: np.ndarray) -> np.ndarray:
+    """Trapezoid position s(tau) in [0, 1] at local times tau (s) for per-sample profile parameters."""
     ta = vs / acc  # acceleration phase length
     s_acc = 0.5 * acc * tau**2
     s_cruise = 0.5 * vs * ta + vs * (tau - ta)
@@ -65,10 +71,66 @@ def _s_of_t(tau: np.ndarray, vs: np.ndarray, acc: np.ndarray, duration: np.ndarr
     return np.clip(s, 0.0, 1.0)
 
 
+def move_time(q_a: np.ndarray, q_b: np.ndarray, v_max: np.ndarray = V_SAFE, a_max: np.ndarray = A_SAFE) -> float:
+    """Duration (s) of the straight rest-to-rest move q_a -> q_b (7,) rad on the synchronised trapezoid."""
+    path = np.vstack([np.asarray(q_a, float).reshape(7), np.asarray(q_b, float).reshape(7)])
+    if not np.abs(path[1] - path[0]).any():
+        return 0.0
+    return float(segment_profiles(path, v_max, a_max)[2][0])
+
+
+def straight_at(tau: np.ndarray, q_a: np.ndarray, q_b: np.ndarray, v_max: np.ndarray = V_SAFE,
+                a_max: np.ndarray = A_SAFE) -> np.ndarray:  # fmt: skip
+    """Positions (T, 7) rad of the straight rest-to-rest move q_a -> q_b at local times tau (T,) s
+    (clipped to the move: before it the arm is at q_a, after it at q_b)."""
+    q_a, q_b = np.asarray(q_a, float).reshape(7), np.asarray(q_b, float).reshape(7)
+    tau = np.asarray(tau, float).reshape(-1)
+    if not np.abs(q_b - q_a).any():
+        return np.broadcast_to(q_a, (len(tau), 7)).copy()
+    vs, acc, duration = (np.full_like(tau, x[0]) for x in segment_profiles(np.vstack([q_a, q_b]), v_max, a_max))
+    s = trapezoid_s(np.clip(tau, 0.0, duration), vs, acc, duration)
+    return q_a + s[:, None] * (q_b - q_a)
+
+
+def reach_time_bound(q0: np.ndarray, q1: np.ndarray, v_max: np.ndarray = V_MAX, a_max: np.ndarray = A_MAX) -> np.ndarray:
+    """Lower bound (N,) s of any rest-to-rest motion from q0 (7,) to each of q1 (N, 7): the slowest joint
+    moving alone on its own time-optimal trapezoid (the straight move is never faster)."""
+    d = np.abs(np.atleast_2d(q1) - np.asarray(q0)[None])
+    tri = d < v_max**2 / a_max
+    per_joint = np.where(tri, 2.0 * np.sqrt(d / a_max), d / v_max + v_max / a_max)
+    return per_joint.max(axis=1)
+
+
+def make_ruckig(v_max: np.ndarray = V_SAFE, a_max: np.ndarray = A_SAFE, position_limits: bool = True):
+    """A 7-DoF ruckig generator and its input, set to the speed, acceleration and jerk limits, and to the joint
+    position limits unless `position_limits` is False (the arm's own blends: the arm brakes at them itself)."""
+    from ruckig import InputParameter, Ruckig
+
+    otg, inp = Ruckig(7), InputParameter(7)
+    inp.max_velocity = np.asarray(v_max, float).tolist()
+    inp.max_acceleration = np.asarray(a_max, float).tolist()
+    inp.max_jerk = J_MAX.tolist()
+    if position_limits:
+        inp.min_position, inp.max_position = Q_MIN.tolist(), Q_MAX.tolist()
+    return otg, inp
+
+
+def ruckig_trajectory(otg, inp):
+    """Ruckig's trajectory for `inp`, or None when it refuses (an error or no solution)."""
+    from ruckig import Result, RuckigError, Trajectory
+
+    traj = Trajectory(7)
+    try:
+        result = otg.calculate(inp, traj)
+    except (RuckigError, RuntimeError):  # input errors raise RuckigError, some internal failures RuntimeError
+        return None
+    return traj if result in (Result.Working, Result.Finished) else None
+
+
 def time_parameterize(
     path: np.ndarray,
-    v_max: np.ndarray = V_MAX,
-    a_max: np.ndarray = A_MAX,
+    v_max: np.ndarray = V_SAFE,
+    a_max: np.ndarray = A_SAFE,
     dt: float = 0.01,
     checker=None,
     resolution: float = 0.01,
@@ -88,10 +150,10 @@ def time_parameterize(
     return _stop_at_corners(path, v_max, a_max, dt)
 
 
-def via_velocities(path: np.ndarray, v_max: np.ndarray = V_MAX) -> np.ndarray:
+def via_velocities(path: np.ndarray, v_max: np.ndarray = V_SAFE) -> np.ndarray:
     """(K, 7) waypoints -> (K, 7) rad/s velocities to pass each waypoint at (zero at both ends)."""
     d = np.diff(path, axis=0)
-    t_min = np.maximum(np.abs(d) / (SAFETY * v_max), 1e-9).max(axis=1)  # straight line at full speed
+    t_min = np.maximum(np.abs(d) / v_max, 1e-9).max(axis=1)  # straight line at full speed
     cruise = d / t_min[:, None]
     v = np.zeros_like(path)
     a, b = cruise[:-1], cruise[1:]
@@ -101,31 +163,21 @@ def via_velocities(path: np.ndarray, v_max: np.ndarray = V_MAX) -> np.ndarray:
 
 
 def blend_waypoints(
-    path: np.ndarray, v_max: np.ndarray = V_MAX, a_max: np.ndarray = A_MAX, dt: float = 0.01
+    path: np.ndarray, v_max: np.ndarray = V_SAFE, a_max: np.ndarray = A_SAFE, dt: float = 0.01
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """Jerk-limited ruckig profiles through the waypoints at `via_velocities`; None if ruckig refuses."""
-    from ruckig import InputParameter, Result, Ruckig, Trajectory
-
     path = _dedupe(np.atleast_2d(np.asarray(path, dtype=float)))
     if len(path) < 3:
         return None
     vel = via_velocities(path, v_max)
-    otg, inp = Ruckig(7), InputParameter(7)
-    inp.max_velocity = (SAFETY * np.asarray(v_max)).tolist()
-    inp.max_acceleration = (SAFETY * np.asarray(a_max)).tolist()
-    inp.max_jerk = J_MAX.tolist()
-    inp.min_position, inp.max_position = Q_MIN.tolist(), Q_MAX.tolist()
+    otg, inp = make_ruckig(v_max, a_max)
     qs, ts, t0, acc = [path[:1]], [np.zeros(1)], 0.0, np.zeros(7)
     for k in range(len(path) - 1):
         inp.current_position, inp.current_velocity = path[k].tolist(), vel[k].tolist()
         inp.current_acceleration = acc.tolist()
         inp.target_position, inp.target_velocity = path[k + 1].tolist(), vel[k + 1].tolist()
         inp.target_acceleration = [0.0] * 7
-        traj = Trajectory(7)
-        try:
-            if otg.calculate(inp, traj) not in (Result.Working, Result.Finished):
-                return None
-        except RuntimeError:
+        if (traj := ruckig_trajectory(otg, inp)) is None:
             return None
         steps = max(1, int(np.ceil(traj.duration / dt - 1e-9)))
         local = np.arange(1, steps + 1) * (traj.duration / steps)
@@ -136,7 +188,7 @@ def blend_waypoints(
 
 
 def _stop_at_corners(
-    path: np.ndarray, v_max: np.ndarray = V_MAX, a_max: np.ndarray = A_MAX, dt: float = 0.01
+    path: np.ndarray, v_max: np.ndarray = V_SAFE, a_max: np.ndarray = A_SAFE, dt: float = 0.01
 ) -> tuple[np.ndarray, np.ndarray]:
     """The corner-stopping parameterisation (every waypoint is a sample where the arm is at rest)."""
     path = np.atleast_2d(np.asarray(path, dtype=float))
@@ -155,7 +207,7 @@ def _stop_at_corners(
     first = np.concatenate([[0], np.cumsum(steps)[:-1]])
     k = np.arange(len(seg)) - first[seg]
     tau = k * (duration / steps)[seg]  # local time, uniform grid in each segment
-    s = _s_of_t(tau, vs[seg], acc[seg], duration[seg])
+    s = trapezoid_s(tau, vs[seg], acc[seg], duration[seg])
     q = path[seg] + s[:, None] * (path[seg + 1] - path[seg])
     start = np.concatenate([[0.0], np.cumsum(duration)[:-1]])
     t = start[seg] + tau
@@ -164,7 +216,7 @@ def _stop_at_corners(
     return q, t
 
 
-def trajectory_duration(path: np.ndarray, v_max: np.ndarray = V_MAX, a_max: np.ndarray = A_MAX) -> float:
+def trajectory_duration(path: np.ndarray, v_max: np.ndarray = V_SAFE, a_max: np.ndarray = A_SAFE) -> float:
     """Total time (s) `time_parameterize` takes for a (K, 7) path, without sampling it."""
     path = _dedupe(np.atleast_2d(np.asarray(path, dtype=float)))
     if len(path) < 2:
@@ -190,7 +242,7 @@ def finite_difference_limits(q: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, 
 
 
 def straight_samples(q0: np.ndarray, q1: np.ndarray, resolution: float = 0.02, max_dt: float = 0.01,
-                     v_max: np.ndarray = V_MAX, a_max: np.ndarray = A_MAX) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+                     v_max: np.ndarray = V_SAFE, a_max: np.ndarray = A_SAFE) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """The straight rest-to-rest move q0 -> q1 (the synchronised trapezoid of `time_parameterize`), sampled so
     no joint moves more than `resolution` rad and no more than `max_dt` s pass between samples.
 
@@ -204,7 +256,7 @@ def straight_samples(q0: np.ndarray, q1: np.ndarray, resolution: float = 0.02, m
     n = max(1, int(np.ceil(span / resolution)), int(np.ceil(duration / max_dt)))
     # Dense in time first, then in path parameter where the joints move fastest.
     u = np.linspace(0.0, duration, 4 * n + 1)
-    s = _s_of_t(u, np.full_like(u, vs), np.full_like(u, acc), np.full_like(u, duration))
+    s = trapezoid_s(u, np.full_like(u, vs), np.full_like(u, acc), np.full_like(u, duration))
     keep = [0]
     for k in range(1, len(u)):
         if (s[k] - s[keep[-1]]) * span > resolution or u[k] - u[keep[-1]] > max_dt - 1e-12:

@@ -1,0 +1,112 @@
+"""Robot-obstacle clearance: the conservative sphere bound first, pybullet's exact mesh where it is unsure.
+
+The one home of that rule. The sphere model's distance is a lower bound of the mesh distance
+by construction (`dvi.world.spheres`), so an instant the bound clears needs no mesh query;
+`CollisionChecker`, the control loop's contact checks, the judge and the task generator all
+ask here. (`dvi.evaluation.recheck` keeps an independent model on purpose.)
+
+Obstacle centres come either as (M, 3), the same for every configuration, or as (N, M, 3), one
+set per configuration (moving obstacles at the instants of a timed path:
+`Obstacles.centres_at(times)`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dvi.world.fast import obstacle_bound, sphere_world
+from dvi.world.panda import PandaWorld, shared_world
+from dvi.world.spheres import panda_spheres
+
+
+def sphere_bound(qs: np.ndarray, centres: np.ndarray, radii: np.ndarray,
+                 sphere_centres: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    """(N, M) m: lower bound of the mesh distance from the arm at each of qs (N, 7) to each obstacle sphere.
+
+    `sphere_centres` (N, S, 3), the model's world centres at qs, may be passed to save recomputing them.
+    """
+    qs = np.atleast_2d(np.asarray(qs, dtype=float))
+    centres, radii = np.asarray(centres, dtype=float), np.asarray(radii, dtype=float).reshape(-1)
+    if not len(radii):
+        return np.zeros((len(qs), 0))
+    s_radius = panda_spheres().radius
+    world = sphere_world(qs) if sphere_centres is None else sphere_centres
+    if centres.ndim == 2:
+        return obstacle_bound(world, s_radius, np.ascontiguousarray(centres), np.ascontiguousarray(radii))
+    gap = np.linalg.norm(world[:, :, None, :] - centres[:, None, :, :], axis=-1) - s_radius[None, :, None]
+    return gap.min(axis=1) - radii[None, :]
+
+
+def _centres_of(centres: np.ndarray, n: int) -> np.ndarray:
+    return centres[n] if centres.ndim == 3 else centres
+
+
+def touches(world: PandaWorld, q: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> bool:
+    """Exact mesh check: the arm at q (7,) comes within radii (M,) of any of centres (M, 3)."""
+    world.set_q(q)
+    return any(world.sphere_collides(c, float(r)) for c, r in zip(centres, radii))
+
+
+def first_contact(qs: np.ndarray, centres: np.ndarray, radii: np.ndarray, world: PandaWorld | None = None,
+                  sphere_centres: np.ndarray | None = None) -> int | None:  # fmt: skip
+    """Index of the first of qs (N, 7) whose meshes come within radii (M,) m of the obstacle centres
+    ((M, 3) or (N, M, 3) m); None when every configuration is clear."""
+    qs = np.atleast_2d(np.asarray(qs, dtype=float))
+    centres = np.asarray(centres, dtype=float)
+    unsure = sphere_bound(qs, centres, radii, sphere_centres) < 0  # (N, M)
+    if not unsure.any():
+        return None
+    world = world or shared_world()
+    for n in np.flatnonzero(unsure.any(axis=1)):
+        m = np.flatnonzero(unsure[n])
+        if touches(world, qs[n], _centres_of(centres, n)[m], np.asarray(radii)[m]):
+            return int(n)
+    return None
+
+
+@dataclass(frozen=True)
+class Clearance:
+    """`distance` (m): the smallest robot-obstacle distance, exact on the meshes wherever it is below the
+    `need` it was asked with (else a lower bound >= need); `hit` (config index, obstacle index) of the
+    first configuration in penetration, None if none."""
+
+    distance: float
+    hit: tuple[int, int] | None = None
+
+
+def clearance(qs: np.ndarray, centres: np.ndarray, radii: np.ndarray, need: float = np.inf,
+              world: PandaWorld | None = None, sphere_centres: np.ndarray | None = None,
+              stop_below_need: bool = False) -> Clearance:  # fmt: skip
+    """Smallest mesh distance from the arm at qs (N, 7) to the obstacle spheres (centres (M, 3) or (N, M, 3) m,
+    radii (M,) m), and the first penetration.
+
+    Pairs are checked on the meshes in the order of their sphere bound, until the bound shows no later
+    pair can be closer (nor, below `need`, touch); with `stop_below_need` the search ends at the first
+    exact distance below `need` (enough to reject).
+    """
+    qs = np.atleast_2d(np.asarray(qs, dtype=float))
+    centres, radii = np.asarray(centres, dtype=float), np.asarray(radii, dtype=float).reshape(-1)
+    if not len(radii) or not len(qs):
+        return Clearance(float("inf"))
+    bound = sphere_bound(qs, centres, radii, sphere_centres)
+    world = world or shared_world()
+    best, hit = np.inf, None
+    order = np.argsort(bound, axis=None)
+    checked = 0
+    for flat in order:
+        k, m = np.unravel_index(flat, bound.shape)
+        if bound[k, m] >= min(need, max(best, 0.0)):
+            break  # no later pair can be closer, nor touch
+        world.set_q(qs[k])
+        d = world.sphere_distance(_centres_of(centres, k)[m], float(radii[m]),
+                                  max_distance=10.0 if np.isinf(need) else need + 0.01)  # fmt: skip
+        checked += 1
+        best = min(best, d)
+        if d < 0 and (hit is None or k < hit[0]):
+            hit = (int(k), int(m))
+        if stop_below_need and best < need:
+            return Clearance(float(best), hit)
+    rest = bound.reshape(-1)[order[checked:]]
+    return Clearance(float(min(best, rest.min() if len(rest) else np.inf)), hit)
