@@ -96,9 +96,11 @@ def test_target_move_triggers_a_replan_and_the_ball_is_caught():
     assert "target moved" in reasons
     moved = ep.calls[reasons.index("target moved")]
     assert 0.5 <= moved.t <= 0.55
-    # the jumped estimate is wrong by 8 cm: this is judged on the truth, so it is most likely a miss
+    # the jumped estimate is wrong by 8 cm: the loop follows it (every later goal lies 8 cm above the true
+    # line), and the truth judges a miss
+    assert all(abs(c.goal[2] - (goal[2] + 0.08)) < 1e-6 for c in ep.calls if c.reason == "target moved")
     v_ = judge(sc, 0, ep.t, ep.q)
-    assert v_.closest >= 0.0
+    assert not v_.caught and v_.closest > sc.catch_radius
     # without the jump the same ball is caught
     ep2 = run_episode(sc, 0, DirectPlanner(), ScriptedEstimator(p0, v), _frames())
     v2 = judge(sc, 0, ep2.t, ep2.q)
