@@ -5,6 +5,8 @@ A feature is the ball centre's pixel (u, v) and the depth Z (m) of the centre al
 optical axis (a detector reports the surface depth; adding the known ball radius along
 the ray gives the centre's depth, so the model works with the centre throughout).
 Noise: u and v get N(0, pixel_noise^2) px, Z gets N(0, (a + b Z^2)^2) m.
+This is the EKF's measurement model, defined once: h = `Camera.measurement`, H =
+`Camera.measurement_jacobian`, R = `Camera.noise_cov`.
 """
 
 from __future__ import annotations
@@ -119,6 +121,17 @@ class Camera:
         x, y, z = self.to_camera(p)
         d = np.array([[self.fx / z, 0.0, -self.fx * x / z**2], [0.0, self.fy / z, -self.fy * y / z**2], [0, 0, 1.0]])
         return d @ self.rot.T
+
+    def measurement(self, x: np.ndarray) -> np.ndarray:
+        """h(x) (3,): features (u, v px, Z m) of a state x (n,) whose first 3 entries are the ball centre (m)."""
+        return self.project(np.asarray(x, dtype=float)[:3])
+
+    def measurement_jacobian(self, x: np.ndarray) -> np.ndarray:
+        """H = dh/dx (3, n) of `measurement`: `jacobian` in the position columns, 0 in the others."""
+        x = np.asarray(x, dtype=float)
+        h = np.zeros((3, len(x)))
+        h[:, :3] = self.jacobian(x[:3])
+        return h
 
     def back_project(self, features: np.ndarray) -> np.ndarray:
         """Features (..., 3) (u px, v px, Z m) -> world points (..., 3) m."""

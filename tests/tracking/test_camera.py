@@ -32,12 +32,25 @@ def test_project_and_back_project_are_inverse():
     np.testing.assert_allclose(cam.back_project(cam.project(p)), p, atol=1e-12)
 
 
+def _fd(fun, x, eps=1e-6):
+    return np.stack([(fun(x + eps * e) - fun(x - eps * e)) / (2 * eps) for e in np.eye(len(x))], axis=1)
+
+
 def test_measurement_jacobian_matches_finite_differences():
     cam = _camera()
     p = np.array([1.2, 0.3, 0.9])
-    eps = 1e-6
-    fd = np.stack([(cam.project(p + eps * e) - cam.project(p - eps * e)) / (2 * eps) for e in np.eye(3)], axis=1)
-    np.testing.assert_allclose(cam.jacobian(p), fd, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(cam.jacobian(p), _fd(cam.project, p), rtol=1e-6, atol=1e-6)
+    x = np.array([1.1, 0.3, 0.9, -4.0, 0.2, 1.0])  # the EKF's state (p, v): h sees only p
+    np.testing.assert_array_equal(cam.measurement(x), cam.project(x[:3]))
+    np.testing.assert_allclose(cam.measurement_jacobian(x), _fd(cam.measurement, x), rtol=1e-6, atol=1e-6)
+    assert not cam.measurement_jacobian(x)[:, 3:].any()
+
+
+def test_noise_cov_is_the_depth_model_with_floors():
+    cam = _camera()
+    np.testing.assert_allclose(cam.noise_cov(2.0), np.diag([1.0, 1.0, (0.001 + 0.0025 * 4.0) ** 2]), rtol=1e-12)
+    quiet = _camera(pixel_noise=0.0, depth_noise=[0.0, 0.0])  # still invertible for the filters
+    np.testing.assert_allclose(np.diag(quiet.noise_cov(2.0)), [1e-6, 1e-6, 1e-10], rtol=1e-12)
 
 
 def test_bad_camera_is_refused():
