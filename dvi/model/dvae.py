@@ -146,14 +146,11 @@ def reparameterise(mu: torch.Tensor, logvar: torch.Tensor, generator: torch.Gene
 
 
 def diffusion_map_loss(z_i: torch.Tensor, z_j: torch.Tensor, k_ij: torch.Tensor) -> torch.Tensor:
-    """L_dm = sum k_ij ||z_i - z_j||^2 / sum k_ij for pairs (B, D), (B, D) with kernel weights (B,)."""
+    """L_dm = sum k_ij ||z_i - z_j||^2 / sum k_ij for pairs (B, D), (B, D) with kernel weights (B,).
+
+    Constrained when z_i, z_j are the codes of one `DVAE.encode` call in training mode (whitened together).
+    """
     return (k_ij * (z_i - z_j).pow(2).sum(dim=1)).sum() / k_ij.sum().clamp_min(1e-12)
-
-
-def constrained_diffusion_map_loss(y_i: torch.Tensor, y_j: torch.Tensor, k_ij: torch.Tensor) -> torch.Tensor:
-    """L_dm after the orthonormalisation constraint: raw codes of both pair ends are whitened together first."""
-    z, _, _ = whiten(torch.cat([y_i, y_j]))
-    return diffusion_map_loss(z[: len(y_i)], z[len(y_i) :], k_ij)
 
 
 def reconstruction_loss(x_hat: torch.Tensor, x: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:

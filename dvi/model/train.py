@@ -188,9 +188,7 @@ def train(
     import torch
 
     from dvi.model.affinity import knn_affinity
-    from dvi.model.dvae import (
-        DVAE, LOGVAR_MAX, LOGVAR_MIN, diffusion_map_loss, kl_loss, reconstruction_loss, reparameterise,
-    )
+    from dvi.model.dvae import DVAE, diffusion_map_loss, kl_loss, reconstruction_loss, reparameterise
 
     data = np.asarray(samples.data)
     if data.ndim != 2 or data.shape[1] != INPUT_DIM:
@@ -256,12 +254,10 @@ def train(
             xi = x[b]
             if config.model == "dvae":
                 pick = torch.multinomial(nbr_prob[b], 1, generator=gen).squeeze(1)
-                j = nbr_index[b, pick]
-                t = net.trunk(torch.cat([xi, x[j]]))
-                z = net.whiten(net.psi(t))
-                mu, z_j = z[:bs], z[bs:]
-                logvar = net.logvar(t[:bs]).clamp(LOGVAR_MIN, LOGVAR_MAX)
-                dm = diffusion_map_loss(mu, z_j, nbr_degree[b])
+                # one encode of anchors and neighbours: the orthonormalisation constraint holds over the pairs
+                mu, logvar = net.encode(torch.cat([xi, x[nbr_index[b, pick]]]))
+                dm = diffusion_map_loss(mu[:bs], mu[bs:], nbr_degree[b])
+                mu, logvar = mu[:bs], logvar[:bs]
             else:
                 mu, logvar = net.encode(xi)
                 dm = torch.zeros((), device=device)

@@ -1,3 +1,4 @@
+import h5py
 import numpy as np
 import pytest
 
@@ -99,8 +100,31 @@ def test_evaluation_round_trip(tmp_path):
     assert got.episodes[0][1].shape == (3, 7)
 
 
-def test_every_schema_is_known():
-    assert set(S.SCHEMAS) == {
-        "dvi.samples/1", "dvi.model/1", "dvi.embedding/1", "dvi.graph/1", "dvi.scenarios/1",
-        "dvi.tracks/1", "dvi.plan/1", "dvi.evaluation/1",
-    }
+def test_validate_names_each_schemas_missing_attribute_or_dataset(tmp_path):
+    for name, spec in S.SCHEMAS.items():
+        required = [("attribute", a) for a in spec.attrs] + [("dataset", d) for d in spec.datasets]
+        assert required, name  # a schema that requires nothing would accept any file
+        for skip in [None, *required]:
+            path = tmp_path / "f.h5"
+            with h5py.File(path, "w") as f:
+                for what, key in required:
+                    if (what, key) == skip:
+                        continue
+                    if what == "attribute":
+                        f.attrs[key] = 0
+                    else:
+                        f.create_dataset(key, data=[0])
+            with h5py.File(path, "r") as f:
+                if skip is None:
+                    S.validate(f, name)  # everything there: accepted
+                else:
+                    with pytest.raises(ArtifactError, match=rf"\({name}\) lacks the {skip[0]} '{skip[1]}'$"):
+                        S.validate(f, name)
+    with h5py.File(tmp_path / "f.h5", "r") as f, pytest.raises(ArtifactError, match="unknown schema 'dvi.x/1'; known: "):
+        S.validate(f, "dvi.x/1")
+
+
+def test_a_reader_refuses_another_kind_of_artifact(tmp_path):
+    S.write_scenarios(tmp_path / "sc.h5", _scenarios())
+    with pytest.raises(ArtifactError, match="has schema 'dvi.scenarios/1'; expected dvi.samples/1$"):
+        S.read_samples(tmp_path / "sc.h5")

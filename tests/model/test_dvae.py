@@ -3,8 +3,8 @@ import pytest
 import torch
 
 from dvi.model.dvae import (
-    DVAE, Architecture, Whiten, constrained_diffusion_map_loss, diffusion_map_loss, kl_loss,
-    reconstruction_loss, reparameterise, whiten,
+    DVAE, WHITEN_EPS, Architecture, Whiten, diffusion_map_loss, kl_loss, reconstruction_loss, reparameterise,
+    whiten,
 )
 
 
@@ -38,12 +38,41 @@ def test_whiten_gives_zero_mean_identity_covariance():
     assert torch.allclose(z.T @ z / (len(z) - 1), torch.eye(3, dtype=torch.double), atol=2e-3)
 
 
+def constrained_loss(y_i, y_j, k):
+    """L_dm as training computes it: both pair ends through the orthonormalisation layer at once."""
+    z = Whiten(y_i.shape[1]).to(y_i.dtype).train()(torch.cat([y_i, y_j]))
+    return diffusion_map_loss(z[: len(y_i)], z[len(y_i) :], k)
+
+
+def test_constrained_loss_by_hand():
+    # 1-D codes 0, 2 (anchors) and 1, 5 (neighbours): mean 2, unbiased variance 14/3; squared pair
+    # distances 1 and 9 with kernel weights 1 and 3 give (1 + 27) / 4 = 7 raw, 7 / (14/3) = 1.5 whitened
+    y_i, y_j = torch.tensor([[0.0], [2.0]], dtype=torch.double), torch.tensor([[1.0], [5.0]], dtype=torch.double)
+    k = torch.tensor([1.0, 3.0], dtype=torch.double)
+    assert diffusion_map_loss(y_i, y_j, k).item() == pytest.approx(7.0, rel=1e-12)
+    assert constrained_loss(y_i, y_j, k).item() == pytest.approx(1.5 / (1 + WHITEN_EPS), rel=1e-12)
+    # scaling or shifting every code changes nothing: the constraint fixes the scale
+    assert constrained_loss(10 * y_i + 3, 10 * y_j + 3, k).item() == pytest.approx(1.5 / (1 + WHITEN_EPS), rel=1e-12)
+
+
+def test_training_encode_whitens_anchors_and_neighbours_together():
+    torch.manual_seed(0)
+    net = DVAE(Architecture(kind="dvae", latent_dim=2, hidden=(16, 16))).double().train()
+    x_i, x_j = torch.randn(40, 18, dtype=torch.double), torch.randn(40, 18, dtype=torch.double)
+    mu, _ = net.encode(torch.cat([x_i, x_j]))
+    y = net.psi(net.trunk(torch.cat([x_i, x_j]))).detach().numpy()
+    yc = y - y.mean(0)
+    cov = yc.T @ yc / (len(y) - 1)
+    z = yc @ np.linalg.inv(np.linalg.cholesky(cov + WHITEN_EPS * np.trace(cov) / 2 * np.eye(2))).T
+    np.testing.assert_allclose(mu.detach().numpy(), z, rtol=1e-9, atol=1e-12)
+
+
 def test_constrained_loss_gradient_matches_finite_differences():
     g = torch.Generator().manual_seed(1)
     yi = torch.randn(12, 2, generator=g, dtype=torch.double, requires_grad=True)
     yj = torch.randn(12, 2, generator=g, dtype=torch.double)
     k = torch.rand(12, generator=g, dtype=torch.double)
-    assert torch.autograd.gradcheck(lambda a: constrained_diffusion_map_loss(a, yj, k), (yi,))
+    assert torch.autograd.gradcheck(lambda a: constrained_loss(a, yj, k), (yi,))
 
 
 def two_cluster_pairs():
@@ -64,8 +93,8 @@ def test_collapsed_code_scores_worse_than_spread_under_the_constraint():
     coll_j = 1e-3 * torch.randn(200, 2, generator=g)
     # without the constraint collapse wins: this is why the constraint exists
     assert diffusion_map_loss(coll_i, coll_j, k) < diffusion_map_loss(spread_i, spread_j, k)
-    collapsed = constrained_diffusion_map_loss(coll_i, coll_j, k).item()
-    spread = constrained_diffusion_map_loss(spread_i, spread_j, k).item()
+    collapsed = constrained_loss(coll_i, coll_j, k).item()
+    spread = constrained_loss(spread_i, spread_j, k).item()
     assert spread < 0.05 < 1.0 < collapsed  # whitened noise: E||zi - zj||^2 ~ 2 D = 4 for unrelated codes
     assert collapsed == pytest.approx(4.0, rel=0.25)
 
