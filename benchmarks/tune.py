@@ -69,7 +69,7 @@ def print_grid(t: Tuned) -> None:
 
 def tune_estimators(args) -> list[Tuned]:
     from dvi.tracking.estimators import DEFAULTS
-    from dvi.tracking.tuning import GRIDS, ThrowSet, dev_throws, per_throw_d, tune_estimator
+    from dvi.tuning.estimators import GRIDS, ThrowSet, dev_throws, per_throw_d, tune_estimator
 
     names = [n for n in args.tuners if n in GRIDS]
     if not names:
@@ -107,7 +107,7 @@ def tune_ompl(args) -> list[Tuned]:
     from dvi.data.schema import write_scenarios
     from dvi.evaluation.methods import OMPL_BUDGETS
     from dvi.evaluation.run import EvaluateConfig, evaluate
-    from dvi.tracking.tuning import dev_throws
+    from dvi.tuning.estimators import dev_throws
     from dvi.tuning import Grid, run_grid
 
     names = [n for n in args.tuners if n in OMPL_BUDGETS and n != "rrtconnect-st"]

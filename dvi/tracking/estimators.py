@@ -16,7 +16,7 @@ frame so far):
   ballistic flight (a cubic term extrapolated 0.3 s ahead amplifies the noise without bound).
 
 Every free parameter's default is in `DEFAULTS`, chosen by `benchmarks/tune.py` on dev throws
-(`dvi.tracking.tuning`; docs/tracking.md has the grids); `estimator_parameters(name)` returns
+(`dvi.tuning.estimators`; docs/tracking.md has the grids); `estimator_parameters(name)` returns
 them for the records.
 
 `oracle` knows the true flight but still waits for the camera: it is ready from the first
@@ -42,7 +42,7 @@ INIT_FLOOR = 1e-4  # m, std floor of a back-projected point in the EKF's initial
 RELEASE_FRAMES = 6
 
 #: The defaults of every estimator's free parameters: what `benchmarks/tune.py` picks on dev throws
-#: (criterion and rule in `dvi.tracking.tuning`; the grids and their figures in docs/tracking.md).
+#: (criterion and rule in `dvi.tuning.estimators`; the grids and their figures in docs/tracking.md).
 #: Units: q (m/s^2)^2 s, window frames (0 = all so far), knot_spacing s.
 DEFAULTS: dict[str, dict] = {
     "ekf": {"n_init": 4, "q": 0.01},

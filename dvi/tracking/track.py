@@ -12,7 +12,7 @@ ready and t + h <= time limit (later predictions cannot be used for a catch):
   stacked prediction errors of one throw, averaged over throws (`D_task` keeps each throw's).
 
 Every estimator but the oracle answers from its 6th valid frame on (`RELEASE_FRAMES`), so the
-scored frames are the same whichever estimators are compared, and `dvi.tracking.tuning` scores
+scored frames are the same whichever estimators are compared, and `dvi.tuning.estimators` scores
 one estimator alone with the same numbers.
 """
 

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dvi.data.schema import Scenarios
+from dvi.tasks.scenarios import ScenarioConfig, generate
 from dvi.errors import InputError
 from dvi.tracking.camera import Frame, camera_frames
 from dvi.tracking.estimators import DEFAULTS, make_estimator
@@ -77,8 +78,6 @@ GRIDS: dict[str, Grid] = {
 def dev_throws(seeds: Sequence[int], count: int = DEV_COUNT, progress: Callable[[int], None] | None = None,
                ) -> list[Scenarios]:  # fmt: skip
     """The tasks of `dvi scenarios --kind flying --count {count} --seed S` for each S (generated, not read)."""
-    from dvi.tasks.scenarios import ScenarioConfig, generate
-
     bad = sorted(set(seeds) & set(EVALUATION_SEEDS))
     if bad:
         raise InputError(f"seed {bad[0]} is an evaluation seed; tune on dev seeds only")

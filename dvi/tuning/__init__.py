@@ -13,8 +13,9 @@ candidate's D differs by 2.5-4% between two sets of 200 dev throws). So a parame
 simplest value only when the data say so beyond their noise and by a margin that matters, and the
 same code and seeds give the same choice.
 
-Used by `dvi.tracking.tuning` (estimators, lower D is better) and meant for any other grid, e.g.
-a planner's per-call budget scored by catches per task (`higher_is_better=True`).
+`dvi.tuning.estimators` tunes the estimators with it (on generated dev throws, lower D is better);
+`benchmarks/tune.py` uses it for the planners' per-call budgets too (catches per task,
+`higher_is_better=True`). The package sits above tracking and tasks.
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ import pytest
 from dvi.errors import InputError
 from dvi.tracking.estimators import DEFAULTS, make_estimator
 from dvi.tracking.track import COMPARED, TrackConfig, run_tracking
-from dvi.tracking.tuning import CHECK_SEEDS, GRIDS, TUNE_SEEDS, ThrowSet, dev_throws, per_throw_d, tune_estimator
+from dvi.tuning.estimators import CHECK_SEEDS, GRIDS, TUNE_SEEDS, ThrowSet, dev_throws, per_throw_d, tune_estimator
 from dvi.tuning import Grid, one_se_choice, run_grid
 
 
