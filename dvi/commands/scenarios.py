@@ -7,6 +7,9 @@ from pathlib import Path
 import typer
 
 from dvi.commands._common import console, parse_floats, progress_bar, stage
+from dvi.tasks.config import KINDS, ScenarioConfig
+
+D = ScenarioConfig()  # the defaults, defined once
 
 
 def _range(text: str, what: str) -> tuple[float, float]:
@@ -14,48 +17,54 @@ def _range(text: str, what: str) -> tuple[float, float]:
     return float(a), float(b)
 
 
+def _text(values) -> str:
+    """A default tuple as the CLI writes it: '0.05,0.3'."""
+    return ",".join(f"{v:g}" for v in values)
+
+
 @stage
 def main(
     count: int = typer.Option(..., "--count", "-n", help="Number of tasks (> 0)."),
     out: Path = typer.Option(Path("data/scenarios.h5"), "--out", "-o", help="Output dvi.scenarios/1 file."),
-    kind: str = typer.Option("mixed", "--kind", help="Task kind: static | flying | mixed (half each)."),
-    seed: int = typer.Option(0, "--seed", help="Random seed; task i depends only on (seed, i)."),
-    obstacles: str = typer.Option("1,3", "--obstacles", help="Obstacle count range per task, 'min,max'."),
-    moving_fraction: float = typer.Option(0.5, "--moving-fraction", help="Chance (0-1) that an obstacle moves."),
-    obstacle_speed: str = typer.Option("0.05,0.3", "--obstacle-speed", help="Moving obstacle speed range, m/s."),
-    obstacle_radius: str = typer.Option("0.04,0.10", "--obstacle-radius", help="Obstacle radius range, m."),
+    kind: str = typer.Option(D.kind, "--kind", help=f"Task kind: {' | '.join(KINDS)} (mixed: half each)."),
+    seed: int = typer.Option(D.seed, "--seed", help="Random seed; task i depends only on (seed, i)."),
+    obstacles: str = typer.Option(_text(D.obstacles), "--obstacles", help="Obstacle count range per task, 'min,max'."),
+    moving_fraction: float = typer.Option(D.moving_fraction, "--moving-fraction", help="Chance (0-1) that an obstacle moves."),
+    obstacle_speed: str = typer.Option(_text(D.obstacle_speed), "--obstacle-speed", help="Moving obstacle speed range, m/s."),
+    obstacle_radius: str = typer.Option(_text(D.obstacle_radius), "--obstacle-radius", help="Obstacle radius range, m."),
     obstacle_offset: float = typer.Option(
-        0.15, "--obstacle-offset", help="Largest distance (m) of an obstacle centre from the direct start-goal line."
+        D.obstacle_offset, "--obstacle-offset", help="Largest distance (m) of an obstacle centre from the direct start-goal line."
     ),
-    ball_speed: str = typer.Option("3,6", "--ball-speed", help="Throw speed range at release, m/s."),
-    throw_distance: str = typer.Option("2,4", "--throw-distance", help="Release distance range from the base, m."),
+    ball_speed: str = typer.Option(_text(D.ball_speed), "--ball-speed", help="Throw speed range at release, m/s."),
+    throw_distance: str = typer.Option(_text(D.throw_distance), "--throw-distance", help="Release distance range from the base, m."),
     throw_azimuth: float = typer.Option(
-        25.0, "--throw-azimuth", help="Release direction within +- this angle of the +x axis, degrees."
+        D.throw_azimuth_deg, "--throw-azimuth", help="Release direction within +- this angle of the +x axis, degrees."
     ),
-    release_height: str = typer.Option("1.0,1.8", "--release-height", help="Release height range, m."),
+    release_height: str = typer.Option(_text(D.release_height), "--release-height", help="Release height range, m."),
     flight_time: str = typer.Option(
-        "0.6,1.0", "--flight-time", help="Time range from release to the aimed catch point, s."
+        _text(D.flight_time), "--flight-time", help="Time range from release to the aimed catch point, s."
     ),
     reaction_time: float = typer.Option(
-        0.15, "--reaction-time", help="Time (s) the solvability witness waits before moving (the camera sees first)."
+        D.reaction_time, "--reaction-time", help="Time (s) the solvability witness waits before moving (the camera sees first)."
     ),
-    static_time_limit: float = typer.Option(5.0, "--static-time-limit", help="Time limit of static tasks, s."),
-    catch_radius: float = typer.Option(0.05, "--catch-radius", help="Catch / reach tolerance, m."),
-    clearance: float = typer.Option(0.02, "--clearance", help="Robot-obstacle margin of the witness motion, m."),
-    camera_position: str = typer.Option("1.5,-3.2,1.3", "--camera-position", help="Camera centre 'x,y,z', m."),
-    camera_look_at: str = typer.Option("1.7,0,0.8", "--camera-look-at", help="Point the camera faces 'x,y,z', m."),
-    camera_rate: float = typer.Option(60.0, "--camera-rate", help="Camera frame rate, Hz."),
-    camera_latency: float = typer.Option(0.02, "--camera-latency", help="Delay from capture to availability, s."),
-    pixel_noise: float = typer.Option(1.0, "--pixel-noise", help="Pixel noise std of the ball centre, px."),
-    depth_noise: str = typer.Option("0.001,0.0025", "--depth-noise", help="Depth std a + b*Z^2: 'a,b' (m, 1/m)."),
+    static_time_limit: float = typer.Option(D.static_time_limit, "--static-time-limit", help="Time limit of static tasks, s."),
+    catch_radius: float = typer.Option(D.catch_radius, "--catch-radius", help="Catch / reach tolerance, m."),
+    clearance: float = typer.Option(D.clearance, "--clearance", help="Robot-obstacle margin of the witness motion, m."),
+    camera_position: str = typer.Option(_text(D.camera_eye), "--camera-position", help="Camera centre 'x,y,z', m."),
+    camera_look_at: str = typer.Option(_text(D.camera_look_at), "--camera-look-at", help="Point the camera faces 'x,y,z', m."),
+    camera_rate: float = typer.Option(D.camera_rate, "--camera-rate", help="Camera frame rate, Hz."),
+    camera_latency: float = typer.Option(D.camera_latency, "--camera-latency", help="Delay from capture to availability, s."),
+    pixel_noise: float = typer.Option(D.pixel_noise, "--pixel-noise", help="Pixel noise std of the ball centre, px."),
+    depth_noise: str = typer.Option(_text(D.depth_noise), "--depth-noise", help="Depth std a + b*Z^2: 'a,b' (m, 1/m)."),
     blocking: bool = typer.Option(
-        False, "--blocking",
+        D.blocking, "--blocking",
         help="Blocking tasks: the first obstacle crosses the straight joint-space motion to the goal when the arm "
-             "would pass there (a fraction 0.3-0.7 of the way, aimed at link 4..hand); tasks stay feasible and "
-             "every throw catchable by that motion with no obstacles.",
+             f"would pass there (a fraction {D.blocked_fraction[0]:g}-{D.blocked_fraction[1]:g} of the way, aimed at "
+             "link 4..hand); tasks stay feasible and every throw catchable by that motion with no obstacles.",
     ),  # fmt: skip
     side_throws: float = typer.Option(
-        0.0, "--side-throws", help="Chance (0-1) that a throw comes from the side (azimuth 60-100 degrees)."
+        D.side_fraction, "--side-throws",
+        help=f"Chance (0-1) that a throw comes from the side (azimuth {D.side_azimuth_deg[0]:g}-{D.side_azimuth_deg[1]:g} degrees)."
     ),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
 ) -> None:
@@ -63,7 +72,7 @@ def main(
     from dvi.data.artifact import check_writable
     from dvi.data.schema import write_scenarios
     from dvi.errors import InputError
-    from dvi.tasks.scenarios import ScenarioConfig, generate_with_witnesses
+    from dvi.tasks.scenarios import generate_with_witnesses
 
     lo, hi = _range(obstacles, "--obstacles")
     if lo != int(lo) or hi != int(hi):

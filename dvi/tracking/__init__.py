@@ -1,15 +1,25 @@
-"""Ball tracking: flight model, RGB-D camera, EKF and baseline estimators, benchmark scenarios.
+"""Ball tracking: flight model, RGB-D camera, EKF and baseline estimators.
 
 The control loop uses one interface: `make_estimator(name, scenarios, task)` -> `Estimator`
 (reset / update(frame) / ready / position / predict(t)), fed by `camera_frames(scenarios, task)`;
 `ball_state(scenarios, task, t)` is the true flight.
+
+The names below load on first use, so that `dvi.tracking.camera` (the camera defaults the task options
+need) does not pull in the estimators and filterpy.
 """
 
-from dvi.tracking.camera import Camera, Frame, camera_frames
-from dvi.tracking.estimators import ESTIMATORS, Estimator, make_estimator, predicted_crossing
-from dvi.tracking.flight import ball_state
+import importlib
 
-__all__ = [
-    "ESTIMATORS", "Camera", "Estimator", "Frame", "ball_state", "camera_frames", "make_estimator",
-    "predicted_crossing",
-]  # fmt: skip
+_HOME = {
+    "Camera": "camera", "Frame": "camera", "camera_frames": "camera", "ESTIMATORS": "estimators",
+    "Estimator": "estimators", "make_estimator": "estimators", "predicted_crossing": "estimators",
+    "ball_state": "flight",
+}  # fmt: skip
+
+__all__ = sorted(_HOME)
+
+
+def __getattr__(name: str):
+    if name not in _HOME:
+        raise AttributeError(f"module 'dvi.tracking' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"dvi.tracking.{_HOME[name]}"), name)
