@@ -8,6 +8,7 @@ from pathlib import Path
 import typer
 
 from dvi.commands._common import console, keep_note, progress_bar, stage
+from dvi.evaluation.methods import methods_help, names
 
 
 @stage
@@ -15,8 +16,7 @@ def main(
     scenarios: Path = typer.Option(..., "--scenarios", "-s", help="Input dvi.scenarios/1 file (the tasks)."),
     methods: str = typer.Option(
         "dvae", "--methods", "-m",
-        help="Comma-separated methods: dvae, vae, ambient, dvae-<D>, rrt, rrtstar, rrtconnect, bitstar, direct; "
-        "each optionally +ekf|+ols|+poly|+bspline|+oracle (estimator, default +ekf).",
+        help=methods_help(),
     ),  # fmt: skip
     graph: Path = typer.Option(None, "--graph", "-g", help="The D-VAE graph (dvi.graph/1) for method 'dvae'."),
     graphs: Path = typer.Option(
@@ -34,7 +34,7 @@ def main(
     ),  # fmt: skip
     graph_budget: float = typer.Option(
         0.0, "--graph-budget",
-        help="Wall-clock budget per graph planning call (dvae, vae, ambient, dvae-D), s; 0 = none.",
+        help=f"Wall-clock budget per graph planning call ({', '.join(names('graph'))}), s; 0 = none.",
     ),
     lambda_obs: float = typer.Option(0.05, "--lambda-obs", help="GJK robot-obstacle distance that triggers a replan, m."),
     lambda_obj: float = typer.Option(0.03, "--lambda-obj", help="Interception-point move that triggers a replan, m."),

@@ -477,3 +477,12 @@ def open_h5(path: str | Path, schema: str | tuple[str, ...], check_stale: bool =
                         f"{path} is stale: its input {name} ({p}) changed since it was made; rebuild it"
                     )
         yield f
+
+
+def read_header(path: str | Path, schema: str | tuple[str, ...],
+                check_stale: bool = False) -> tuple[dict[str, Any], dict[str, dict[str, str]]]:  # fmt: skip
+    """(root attributes, input records) of an artifact, through `open_h5` (schema and layout checked; no
+    dataset is read). Staleness is not checked unless asked: the readers of the datasets check it."""
+    with open_h5(path, schema, check_stale=check_stale) as f:
+        attrs = {k: (v.decode(errors="replace") if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+        return attrs, read_inputs(f)

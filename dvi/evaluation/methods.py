@@ -1,12 +1,12 @@
 """The methods `dvi evaluate` compares: a planner and an estimator under one name.
 
-Names: `dvae` (ours: the D-VAE latent graph), `vae` (a plain-VAE latent graph, DAMON-like),
-`ambient` (the same graph built in the 18-D sample space), `dvae-<D>` (D-VAE graphs of other
-latent dimensions), the OMPL baselines `rrt`, `rrtstar`, `rrtconnect`, `bitstar` (replanning with
-the same collision checker and a wall-clock budget per call), `rrtconnect-st` (OMPL's RRTConnect in
-space-time, the peer of the graph methods, which plan in space-time too), and `direct` (IK + one straight
-joint-space line, blind to obstacles: a sanity floor). Any of them takes an estimator suffix
-`+ekf` (the default), `+ols`, `+poly`, `+bspline` or `+oracle`.
+`METHODS` is the one registry of method names: each entry says which planner a name builds, which graph
+file it needs and how the CLI's help and error messages describe it; `parse_method` reads a name against
+it, and `evaluate`, the report and `dvi evaluate --help` all ask the registry, never the name's spelling.
+
+Grammar: `<base>` or, for a base that takes a dimension (`dvae`), `<base>-<D>`; then optionally
+`+<estimator>` (one of `dvi.tracking.estimators.ESTIMATORS`, default `+ekf`). Case and surrounding blanks
+are ignored.
 
 Graph files: `dvae` uses `--graph`; the others come from `--graphs DIR` (`graph-vae.h5`,
 `graph-ambient.h5`, `graph-dvae-<D>.h5`) or `--extra-graph NAME=PATH`. A graph whose recorded
@@ -15,72 +15,155 @@ model file is missing is refused.
 
 from __future__ import annotations
 
-import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from dvi.errors import ArtifactError, InputError
+from dvi.tracking.estimators import ESTIMATORS
 
-GRAPH_METHODS = ("dvae", "vae", "ambient")
-OMPL_METHODS = ("rrt", "rrtstar", "rrtconnect", "bitstar")
-SPACETIME_OMPL_METHODS = ("rrtconnect-st",)
-#: Per-call wall-clock budget (s) of each OMPL method when `--ompl-budget` is not given: the budget that
-#: maximises closed-loop catches of dev throws (`benchmarks/tune.py --tuners rrt,rrtstar,rrtconnect,bitstar`);
-#: rrtconnect-st is not tuned (0.5 s).
-OMPL_BUDGETS = {"rrt": 0.1, "rrtstar": 0.05, "rrtconnect": 0.05, "bitstar": 0.05, "rrtconnect-st": 0.5}
-OTHER_METHODS = ("direct",)
-ESTIMATORS = ("ekf", "ols", "poly", "bspline", "oracle")
 DEFAULT_ESTIMATOR = "ekf"
 
-_NAME = re.compile(r"^(?P<base>[a-z]+(?:-st)?)(?:-(?P<dim>\d+))?(?:\+(?P<est>[a-z]+))?$")
 
+@dataclass(frozen=True)
+class Method:
+    """One registry entry: a base name and the planner it builds."""
 
-def valid_names() -> str:
-    """The list shown when a name is unknown."""
-    bases = ", ".join((*GRAPH_METHODS, "dvae-<D>", *OMPL_METHODS, *SPACETIME_OMPL_METHODS, *OTHER_METHODS))
-    return f"{bases}; each optionally +{'|+'.join(ESTIMATORS)} (default +{DEFAULT_ESTIMATOR})"
+    base: str  # "dvae", "rrt", ...
+    kind: str  # "graph" | "ompl" | "ompl-st" | "direct"
+    label: str  # what it is, for docs and --help
+    build: Callable[..., object]  # (spec, graphs, settings) -> Planner
+    takes_dim: bool = False  # "<base>-<D>" names a graph of latent dimension D
+    dim: int | None = None  # the graph's dimension when fixed by the method (ambient: R^18)
+    budget_s: float | None = None  # default wall-clock budget per call (OMPL), s
 
 
 @dataclass(frozen=True)
 class MethodSpec:
-    """A parsed method name: planner family, graph key (for graph methods), estimator."""
+    """A parsed method name: its registry entry, latent dimension (for `<base>-<D>`), estimator."""
 
-    name: str  # as given, e.g. "dvae-3+oracle"
-    base: str  # "dvae", "vae", "ambient", "rrt", ..., "direct"
-    latent_dim: int | None  # for dvae-<D>
+    name: str  # as given, normalised, e.g. "dvae-3+oracle"
+    base: str  # a key of METHODS
+    latent_dim: int | None  # D of "dvae-<D>"
     estimator: str
 
     @property
+    def method(self) -> Method:
+        return METHODS[self.base]
+
+    @property
     def kind(self) -> str:
-        if self.base in GRAPH_METHODS:
-            return "graph"
-        if self.base in SPACETIME_OMPL_METHODS:
-            return "ompl-st"
-        return "ompl" if self.base in OMPL_METHODS else self.base
+        return self.method.kind
+
+    @property
+    def stem(self) -> str:
+        """The planner's name without the estimator: 'dvae-3+oracle' -> 'dvae-3'."""
+        return self.base if self.latent_dim is None else f"{self.base}-{self.latent_dim}"
+
+    @property
+    def dim(self) -> int | None:
+        """Dimension of the space the planner's graph lives in, when the name fixes it (dvae-3: 3,
+        ambient: 18); None otherwise (dvae: the graph file says; non-graph methods)."""
+        return self.latent_dim if self.latent_dim is not None else self.method.dim
 
     @property
     def graph_key(self) -> str | None:
         """Name of the graph this method needs ("dvae", "vae", "ambient", "dvae-3"), None for non-graph methods."""
-        if self.kind != "graph":
-            return None
-        return f"dvae-{self.latent_dim}" if self.latent_dim is not None else self.base
+        return self.stem if self.kind == "graph" else None
+
+
+def _graph_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
+    from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
+    from dvi.planners.spacetime import SpaceTimeGraphPlanner
+
+    # The space-time planner sets the routes' margins and sweeps; it times them among the moving obstacles.
+    opts = LatentGraphOptions(margin=0.0, sweep_s=0.0, edge_cost=settings.graph_edge_cost,
+                              time_budget_s=settings.graph_budget_s)  # fmt: skip
+    return SpaceTimeGraphPlanner(LatentGraphPlanner.from_file(graphs[spec.graph_key], opts, name=spec.base))
+
+
+def _ompl_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
+    from dvi.planners.ompl_planners import OmplOptions, OmplPlanner
+
+    return OmplPlanner(OmplOptions(algorithm=spec.base, time_budget_s=ompl_budget(spec, settings), margin=0.0,
+                                   seed=settings.seed))  # fmt: skip
+
+
+def _ompl_spacetime_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
+    from dvi.planners.ompl_planners import OmplOptions
+    from dvi.planners.ompl_spacetime import OmplSpaceTimeOptions, OmplSpaceTimePlanner
+
+    return OmplSpaceTimePlanner(OmplSpaceTimeOptions(ompl=OmplOptions(
+        algorithm="rrtconnect", time_budget_s=ompl_budget(spec, settings), margin=0.0, seed=settings.seed)))  # fmt: skip
+
+
+def _direct_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
+    from dvi.control.direct import DirectPlanner
+
+    return DirectPlanner()
+
+
+#: Every method name `dvi evaluate` accepts, in the order help and errors list them. The OMPL budgets
+#: (`budget_s`, s per call) maximise closed-loop catches of dev throws (`benchmarks/tune.py --tuners
+#: rrt,rrtstar,rrtconnect,bitstar`); rrtconnect-st is not tuned (0.5 s).
+METHODS: dict[str, Method] = {m.base: m for m in (
+    Method("dvae", "graph", "D-VAE latent graph (ours)", _graph_planner, takes_dim=True),
+    Method("vae", "graph", "plain-VAE latent graph (DAMON-like)", _graph_planner),
+    Method("ambient", "graph", "graph in the 18-D sample space", _graph_planner, dim=18),
+    Method("rrt", "ompl", "OMPL RRT, replanning", _ompl_planner, budget_s=0.1),
+    Method("rrtstar", "ompl", "OMPL RRT*, replanning", _ompl_planner, budget_s=0.05),
+    Method("rrtconnect", "ompl", "OMPL RRTConnect, replanning", _ompl_planner, budget_s=0.05),
+    Method("bitstar", "ompl", "OMPL BIT*, replanning", _ompl_planner, budget_s=0.05),
+    Method("rrtconnect-st", "ompl-st", "OMPL RRTConnect in space-time", _ompl_spacetime_planner, budget_s=0.5),
+    Method("direct", "direct", "IK + one straight joint-space line, blind to obstacles", _direct_planner),
+)}  # fmt: skip
+#: Per-call wall-clock budget (s) of each OMPL method when `--ompl-budget` is not given (from METHODS).
+OMPL_BUDGETS = {b: m.budget_s for b, m in METHODS.items() if m.budget_s is not None}
+
+
+def names(kind: str | None = None) -> list[str]:
+    """The method names of the registry (of one planner kind), '<base>-<D>' standing for a dimension."""
+    return [n for b, m in METHODS.items() if kind in (None, m.kind)
+            for n in ((b, f"{b}-<D>") if m.takes_dim else (b,))]  # fmt: skip
+
+
+def valid_names() -> str:
+    """The list shown when a name is unknown."""
+    return f"{', '.join(names())}; each optionally +{'|+'.join(ESTIMATORS)} (default +{DEFAULT_ESTIMATOR})"
+
+
+def methods_help() -> str:
+    """The `--methods` help text of `dvi evaluate`."""
+    return f"Comma-separated methods: {valid_names()}."
 
 
 def parse_method(name: str) -> MethodSpec:
     """'dvae-3+oracle' -> MethodSpec; an unknown name raises InputError listing the valid ones."""
     text = name.strip().lower()
-    m = _NAME.match(text)
-    if not m:
-        raise InputError(f"unknown method {name!r}; valid: {valid_names()}")
-    base, dim, est = m["base"], m["dim"], m["est"] or DEFAULT_ESTIMATOR
-    if base not in (*GRAPH_METHODS, *OMPL_METHODS, *SPACETIME_OMPL_METHODS, *OTHER_METHODS) or (
-            dim is not None and base != "dvae"):  # fmt: skip
-        raise InputError(f"unknown method {name!r}; valid: {valid_names()}")
+    stem, plus, est = text.partition("+")
+    unknown = InputError(f"unknown method {name!r}; valid: {valid_names()}")
+    if plus and not est:
+        raise unknown
+    base, dim = stem, None
+    if base not in METHODS:
+        head, _, tail = stem.rpartition("-")
+        if not (tail.isascii() and tail.isdigit() and head in METHODS and METHODS[head].takes_dim):
+            raise unknown
+        base, dim = head, int(tail)
+    est = est or DEFAULT_ESTIMATOR
     if est not in ESTIMATORS:
         raise InputError(f"unknown estimator {est!r} in method {name!r}; valid: {', '.join(ESTIMATORS)}")
-    if dim is not None and int(dim) < 1:
+    if dim is not None and dim < 1:
         raise InputError(f"latent dimension must be >= 1 in {name!r}")
-    return MethodSpec(text, base, int(dim) if dim is not None else None, est)
+    return MethodSpec(text, base, dim, est)
+
+
+def spec_of(name: str) -> MethodSpec | None:
+    """The spec of a stored method name, None for a name this registry does not know (older files)."""
+    try:
+        return parse_method(name)
+    except InputError:
+        return None
 
 
 def parse_methods(text: str) -> list[MethodSpec]:
@@ -133,34 +216,17 @@ def resolve_graphs(specs: list[MethodSpec], graph: Path | None, graphs_dir: Path
     return out
 
 
-def _inputs(f) -> dict:
-    import json
-
-    try:
-        return json.loads(str(f.attrs.get("inputs", "{}")))
-    except ValueError:
-        return {}
-
-
 def graph_model_path(path: Path) -> Path | None:
     """The model file a graph was built from: its `model` attribute when that is a path, else the `model`
     input recorded in the provenance of the graph or of its embedding; None for an ambient graph."""
-    import h5py
+    from dvi.data.artifact import read_header
+    from dvi.data.schema import EMBEDDING, GRAPH
 
-    from dvi.data.schema import GRAPH
-
-    try:
-        f = h5py.File(path, "r")
-    except OSError:
-        raise ArtifactError(f"{path} is not an HDF5 file") from None
-    with f:
-        schema = str(f.attrs.get("schema", ""))
-        if schema != GRAPH:
-            raise ArtifactError(f"{path} is not a {GRAPH} file (schema {schema or 'missing'!r})")
-        space = str(f.attrs.get("space", "latent"))
-        model = str(f.attrs.get("model", ""))
-        embedding = str(f.attrs.get("embedding", "")) or _inputs(f).get("embedding", {}).get("path", "")
-        recorded = _inputs(f).get("model", {}).get("path", "")
+    attrs, inputs = read_header(path, GRAPH)
+    space = str(attrs.get("space", "latent"))
+    model = str(attrs.get("model", ""))
+    embedding = str(attrs.get("embedding", "")) or inputs.get("embedding", {}).get("path", "")
+    recorded = inputs.get("model", {}).get("path", "")
     if space == "ambient":
         return None
     if model.endswith(".h5") or "/" in model:
@@ -168,8 +234,7 @@ def graph_model_path(path: Path) -> Path | None:
     if recorded:
         return Path(recorded)
     if embedding and Path(embedding).is_file():
-        with h5py.File(embedding, "r") as e:
-            recorded = _inputs(e).get("model", {}).get("path", "")
+        recorded = read_header(embedding, EMBEDDING)[1].get("model", {}).get("path", "")
         if recorded:
             return Path(recorded)
     if embedding:
@@ -186,36 +251,12 @@ def check_graph_model(path: Path) -> None:
 
 def ompl_budget(spec: MethodSpec, settings: PlannerSettings) -> float:
     """The per-call budget (s) of an OMPL method: --ompl-budget when given, else its tuned default."""
-    return float(settings.ompl_budget_s) if settings.ompl_budget_s is not None else OMPL_BUDGETS[spec.base]
+    return float(settings.ompl_budget_s) if settings.ompl_budget_s is not None else float(spec.method.budget_s)
 
 
 def build_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
     """The `Planner` of a method (built in the process that will use it)."""
-    if spec.kind == "graph":
-        from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
-
-        from dvi.planners.spacetime import SpaceTimeGraphPlanner
-
-        # The space-time planner sets the routes' margins and sweeps; it times them among the moving obstacles.
-        opts = LatentGraphOptions(margin=0.0, sweep_s=0.0, edge_cost=settings.graph_edge_cost,
-                                  time_budget_s=settings.graph_budget_s)  # fmt: skip
-        planner = SpaceTimeGraphPlanner(LatentGraphPlanner.from_file(graphs[spec.graph_key], opts, name=spec.base))
-    elif spec.kind == "ompl":
-        from dvi.planners.ompl_planners import OmplOptions, OmplPlanner
-
-        planner = OmplPlanner(OmplOptions(algorithm=spec.base, time_budget_s=ompl_budget(spec, settings), margin=0.0,
-                                          seed=settings.seed))  # fmt: skip
-    elif spec.kind == "ompl-st":
-        from dvi.planners.ompl_planners import OmplOptions
-        from dvi.planners.ompl_spacetime import OmplSpaceTimeOptions, OmplSpaceTimePlanner
-
-        planner = OmplSpaceTimePlanner(OmplSpaceTimeOptions(ompl=OmplOptions(
-            algorithm="rrtconnect", time_budget_s=ompl_budget(spec, settings), margin=0.0, seed=settings.seed)))  # fmt: skip
-    else:
-        from dvi.control.direct import DirectPlanner
-
-        planner = DirectPlanner()
-    return planner
+    return spec.method.build(spec, graphs, settings)
 
 
 def method_attrs(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings) -> dict:
@@ -226,7 +267,7 @@ def method_attrs(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSet
         attrs["graph"] = str(graphs[spec.graph_key])
         attrs["edge_cost"] = settings.graph_edge_cost
         attrs["time_budget_s"] = float("nan") if settings.graph_budget_s is None else settings.graph_budget_s
-    if spec.kind in ("ompl", "ompl-st"):
+    if spec.method.budget_s is not None:
         attrs["time_budget_s"] = ompl_budget(spec, settings)
         attrs["time_budget_source"] = "--ompl-budget" if settings.ompl_budget_s is not None else "benchmarks/tune.py"
         attrs["seed"] = settings.seed

@@ -134,9 +134,9 @@ _PLANNERS: dict[str, object] = {}
 
 
 def _planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
-    if spec.base + str(spec.latent_dim) not in _PLANNERS:
-        _PLANNERS[spec.base + str(spec.latent_dim)] = build_planner(spec, graphs, settings)
-    return _PLANNERS[spec.base + str(spec.latent_dim)]
+    if spec.stem not in _PLANNERS:
+        _PLANNERS[spec.stem] = build_planner(spec, graphs, settings)
+    return _PLANNERS[spec.stem]
 
 
 def run_one(scenarios_path: str, task: int, spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings,

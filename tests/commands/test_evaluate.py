@@ -46,6 +46,8 @@ def test_graph_whose_model_is_missing(scen):
     with h5py.File(g, "w") as f:
         f.attrs["schema"] = "dvi.graph/1"
         f.attrs["model"] = str(scen / "gone.h5")
+        for name in ("indptr", "indices", "weights"):  # the layout every graph reader checks
+            f[name] = [0]
     out = scen / "e3.h5"
     r = _run("--scenarios", scen / "sc.h5", "--graph", g, "--methods", "dvae", "--out", out)
     assert r.exit_code == 2 and "model of graph" in r.output and "gone.h5" in r.output and not out.exists()

@@ -227,3 +227,18 @@ def test_a_directory_given_as_input_is_named_as_such(tmp_path):
         with open_h5(tmp_path, SAMPLES):
             pass
     assert str(exc.value) == f"{tmp_path} is a directory, not a dvi artifact"
+
+
+def test_read_header_gives_what_was_written_and_checks_the_schema(tmp_path):
+    from dvi.data.artifact import read_header
+    from dvi.data.schema import GRAPH, EMBEDDING, Embedding, write_embedding
+
+    src = tmp_path / "in.txt"
+    src.write_text("x")
+    emb = Embedding(z=np.zeros((3, 2), np.float32), collision=np.array([0.0, 1.0, 0.0]))
+    write_embedding(tmp_path / "e.h5", emb, inputs={"model": src})
+    attrs, inputs = read_header(tmp_path / "e.h5", EMBEDDING)
+    assert attrs["schema"] == EMBEDDING and int(attrs["latent_dim"]) == 2
+    assert inputs["model"]["path"] == str(src.resolve()) and len(inputs["model"]["sha256"]) == 64
+    with pytest.raises(ArtifactError, match="expected dvi.graph/1"):
+        read_header(tmp_path / "e.h5", GRAPH)

@@ -36,11 +36,24 @@ def test_missing_graphs_and_models(tmp_path):
         f.attrs["schema"] = "dvi.graph/1"
         f.attrs["space"] = "latent"
         f.attrs["model"] = str(tmp_path / "vae.h5")
+        for name in ("indptr", "indices", "weights"):  # the layout every graph reader checks
+            f[name] = [0]
     with pytest.raises(ArtifactError, match="the model of graph .* is missing"):
         resolve_graphs(specs, None, tmp_path, {})
     (tmp_path / "vae.h5").write_bytes(b"x")
     assert resolve_graphs(specs, None, tmp_path, {}) == {"vae": g}
     with h5py.File(tmp_path / "other.h5", "w") as f:
         f.attrs["schema"] = "dvi.samples/1"
-    with pytest.raises(ArtifactError, match="is not a dvi.graph/1 file"):
+    with pytest.raises(ArtifactError, match="has schema 'dvi.samples/1'; expected dvi.graph/1"):
         check_graph_model(tmp_path / "other.h5")
+
+
+def test_every_registry_name_parses_to_its_entry_and_is_in_the_help():
+    from dvi.evaluation.methods import METHODS, methods_help
+
+    for base, m in METHODS.items():
+        name = f"{base}-4+ols" if m.takes_dim else f"{base}+ols"
+        s = parse_method(name)
+        assert (s.base, s.kind, s.estimator) == (base, m.kind, "ols") and base in methods_help()
+        assert s.dim == (4 if m.takes_dim else m.dim)
+    assert parse_method("dvae-3+oracle").stem == "dvae-3" and parse_method("ambient").dim == 18
