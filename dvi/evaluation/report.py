@@ -11,7 +11,8 @@ and graph files it names) and writes:
 - success against task difficulty (throw speed, obstacle speed, number of obstacles),
 - one interception in 3-D (the arm at the catch and at each planning call, ball, obstacles),
 - the timeline and an animated GIF (`dvi show`'s renderer) of that episode and of a failure of `dvae`,
-- the independent re-check agreement and the failure reasons.
+- the independent re-check agreement and the failure reasons,
+- `episodes.csv` and `calls.csv`: the tables every number above is grouped from (`dvi.evaluation.tables`).
 """
 
 from __future__ import annotations
@@ -23,8 +24,13 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
-from dvi.data.schema import MethodResult, read_evaluation, read_scenarios
+from dvi.data.schema import GRAPH, MethodResult, read_evaluation, read_scenarios
+from dvi.evaluation.methods import DEFAULT_ESTIMATOR, spec_of
+from dvi.evaluation.tables import (
+    KINDS, calls_frame, episodes_frame, markdown, method_summary, success_rates, write_frames,
+)  # fmt: skip
 from dvi.planners.base import Route
 from dvi.tracking.estimators import describe_parameters
 
@@ -41,40 +47,31 @@ PAPER_ESTIMATOR = {"ekf": "98.6%", "ols": "15.6%", "poly": "52.3%", "bspline": "
 PAPER_DIMENSION = {2: ("97.23%", "5.36 s"), 18: ("32.38%", "47.61 s")}
 
 
-def _base(name: str) -> tuple[str, str]:
-    """'dvae-3+oracle' -> ('dvae-3', 'oracle'); estimator defaults to ekf."""
-    base, _, est = name.partition("+")
-    return base, est or "ekf"
-
-
 def _pct(x: float) -> str:
     return "-" if not np.isfinite(x) else f"{100 * x:.1f}%"
 
 
-def _run_mask(r: MethodResult) -> np.ndarray:
-    reasons = np.asarray(r.extra.get("failure_reason", np.array([""] * len(r.success))), dtype=str)
-    return reasons != "not run"
-
-
-def _rate(r: MethodResult, mask: np.ndarray) -> tuple[float, int]:
-    m = mask & _run_mask(r)
-    return (float(r.success[m].mean()) if m.any() else float("nan")), int(m.sum())
-
-
 def _table(header: list[str], rows: list[list[str]]) -> str:
-    out = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
-    out += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(out)
+    return markdown(pd.DataFrame(rows, columns=header))
+
+
+def _is_paper_method(name: str, base: str) -> bool:
+    """`name` is the paper's `base` method as the paper ran it (with the default estimator)."""
+    spec = spec_of(name)
+    return spec is not None and spec.stem == base and spec.estimator == DEFAULT_ESTIMATOR
+
+
+def _graph_header(r: MethodResult) -> dict:
+    """Root attributes of the graph a method used, {} when it used none or the file is gone."""
+    from dvi.data.artifact import read_header
+
+    g = r.attrs.get("graph")
+    return read_header(str(g), GRAPH)[0] if g and Path(str(g)).is_file() else {}
 
 
 def _graph_dim(r: MethodResult) -> int | None:
-    g = r.attrs.get("graph")
-    if not g or not Path(str(g)).is_file():
-        return None
-    import h5py
-
-    with h5py.File(str(g), "r") as f:
-        return int(f.attrs["latent_dim"]) if "latent_dim" in f.attrs else None
+    d = _graph_header(r).get("latent_dim")
+    return None if d is None else int(d)
 
 
 def _plt():
@@ -86,14 +83,15 @@ def _plt():
     return plt
 
 
-def success_figure(results: dict[str, MethodResult], kind: np.ndarray, path: Path) -> None:
+def success_figure(episodes: pd.DataFrame, path: Path) -> None:
+    """Bars of success per method and kind, from `tables.episodes_frame`."""
     plt = _plt()
-    names = list(results)
+    rates = success_rates(episodes)["rate"].unstack("kind")
+    names = list(rates.index)
     x = np.arange(len(names))
     fig, ax = plt.subplots(figsize=(max(5, 1.1 * len(names)), 3.6))
-    for off, (label, k) in zip((-0.2, 0.2), (("static", 0), ("flying", 1))):
-        vals = [100 * np.nan_to_num(_rate(results[n], kind == k)[0]) for n in names]
-        ax.bar(x + off, vals, 0.4, label=label)
+    for off, label in zip((-0.2, 0.2), KINDS):
+        ax.bar(x + off, 100 * np.nan_to_num(rates[label].to_numpy(float)), 0.4, label=label)
     ax.set_xticks(x, names, rotation=30, ha="right")
     ax.set_ylabel("success ratio R_s (%)")
     ax.set_ylim(0, 105)
@@ -104,12 +102,14 @@ def success_figure(results: dict[str, MethodResult], kind: np.ndarray, path: Pat
     plt.close(fig)
 
 
-def timing_figure(results: dict[str, MethodResult], path: Path) -> None:
+def timing_figure(calls: pd.DataFrame, path: Path) -> None:
+    """Box plot of the wall time per planning call per method, from `tables.calls_frame`."""
     plt = _plt()
-    names = [n for n in results if len(results[n].plan_ms)]
+    per = {n: g["plan_ms"].to_numpy(float) for n, g in calls.groupby("method", observed=True)}
+    names = list(per)
     fig, ax = plt.subplots(figsize=(max(5, 1.1 * len(names)), 3.6))
     if names:
-        ax.boxplot([np.maximum(results[n].plan_ms, 1e-3) for n in names], showfliers=False)
+        ax.boxplot([np.maximum(per[n], 1e-3) for n in names], showfliers=False)
         ax.set_xticks(np.arange(1, len(names) + 1), names, rotation=30, ha="right")
         ax.set_yscale("log")
     ax.set_ylabel("wall time per planning call (ms)")
@@ -143,10 +143,7 @@ def embedding_figure(results: dict[str, MethodResult], out: Path) -> str:
         g = r.attrs.get("graph")
         if not g or not Path(str(g)).is_file():
             continue
-        import h5py
-
-        with h5py.File(str(g), "r") as f:
-            emb = str(f.attrs.get("embedding", ""))
+        emb = str(_graph_header(r).get("embedding", ""))
         candidates = [Path(str(g)).parent / "figures" / "embedding.png"]
         if emb:
             candidates += [Path(emb).parent / "figures" / "embedding.png", Path(emb).with_suffix(".png")]
@@ -175,7 +172,9 @@ def embedding_figure(results: dict[str, MethodResult], out: Path) -> str:
 
 def _pick_episode(results: dict[str, MethodResult], kind: np.ndarray) -> tuple[str, int] | None:
     """A successful flying episode (with replans, if any) of the first graph method, else of any method."""
-    order = sorted(results, key=lambda n: (not n.startswith("dvae"), "+" in n, n))
+    specs = {n: spec_of(n) for n in results}
+    order = sorted(results, key=lambda n: (specs[n] is None or specs[n].base != "dvae",
+                                           specs[n] is not None and specs[n].estimator != DEFAULT_ESTIMATOR, n))  # fmt: skip
     for name in order:
         r = results[name]
         ok = np.flatnonzero(r.success & (kind == 1))
@@ -269,49 +268,60 @@ ROUTES = (Route.DIRECT, Route.WAIT_DIRECT, Route.SPACETIME_SEGMENT, Route.SPACET
           Route.EVASION, Route.ALREADY)  # fmt: skip
 
 
-def failure_class_section(results: dict[str, MethodResult], kind: np.ndarray) -> list[str]:
+def _cell(rate: float, n: int, more: str = "") -> str:
+    """'75.0% (n=4)', '-' for no task run."""
+    return f"{_pct(rate)} (n={n}{more})" if n else "-"
+
+
+def failure_class_section(episodes: pd.DataFrame) -> list[str]:
     """Markdown lines: per method and task kind, the failed episodes by `dvi.evaluation.run.FAILURE_CLASSES`."""
     from dvi.evaluation.run import FAILURE_CLASSES
 
-    rows = []
-    for name, r in results.items():
-        classes = np.asarray(r.extra.get("failure_class", []), dtype=str)
-        if not len(classes):
-            continue
-        run = _run_mask(r)
-        for label, k in (("static", 0), ("flying", 1)):
-            m = run & (kind == k) & ~r.success
-            if not (run & (kind == k)).any():
-                continue
-            counts = Counter(classes[m])
-            rows.append([name, label, str(int(m.sum())), *[str(counts.get(c, 0)) for c in FAILURE_CLASSES],
-                         str(sum(v for c, v in counts.items() if c not in FAILURE_CLASSES))])  # fmt: skip
-    if not rows:
+    e = episodes[episodes["run"] & episodes["failure_class"].notna()]
+    failed = e[~e["success"]]
+    counts = pd.crosstab([failed["method"], failed["kind"]], failed["failure_class"].astype(str))
+    counts = counts.reindex(columns=list(FAILURE_CLASSES) + [c for c in counts.columns if c not in FAILURE_CLASSES],
+                            fill_value=0)  # fmt: skip
+    keys = e.groupby(["method", "kind"], observed=True).size().index  # the (method, kind) pairs that were run
+    counts = counts.reindex(keys, fill_value=0)
+    if counts.empty:
         return []
+    table = pd.DataFrame({"method": keys.get_level_values(0), "kind": keys.get_level_values(1),
+                          "failed": counts.sum(axis=1).to_numpy()})  # fmt: skip
+    for c in FAILURE_CLASSES:
+        table[c] = counts[c].to_numpy()
+    table["other"] = counts.drop(columns=list(FAILURE_CLASSES)).sum(axis=1).to_numpy(int)
     return ["## Why episodes failed", "",
             "Failed episodes by class (`dvi.evaluation.run.failure_class`): a hit is 'standing' when no joint "
             "moved faster than 0.05 rad/s at the contact and 'evading' during an escape; a miss is 'goal occupied' "
             "when the last failed planning call found the goal configuration occupied, 'no path' when no call to "
             "the goal ever succeeded, else 'too slow'.", "",
-            _table(["method", "kind", "failed", *FAILURE_CLASSES, "other"], rows), ""]  # fmt: skip
+            markdown(table), ""]  # fmt: skip
 
 
-def beside_section(results: dict[str, MethodResult], kind: np.ndarray, other_path, label: str,
-                   other_label: str) -> list[str]:  # fmt: skip
+def _rates_with_hits(episodes: pd.DataFrame) -> pd.DataFrame:
+    """Per (method, kind) of the tasks run: `rate`, `n` and `hit` (episodes with a robot-obstacle contact)."""
+    rates = success_rates(episodes)
+    run = episodes[episodes["run"]]
+    rates["hit"] = run.groupby(["method", "kind"], observed=False)["collided"].sum().astype(int)
+    return rates
+
+
+def beside_section(episodes: pd.DataFrame, other_path, label: str, other_label: str) -> list[str]:
     """Markdown lines: success per method on these tasks and on another evaluation's, side by side."""
     other_attrs, other = read_evaluation(other_path, with_episodes=False)
     other_kind = np.asarray(read_scenarios(str(other_attrs["scenarios"])).kind)
+    ours, theirs = _rates_with_hits(episodes), _rates_with_hits(episodes_frame(other, other_kind))
     rows = []
-    for name, r in results.items():
+    for name in episodes["method"].cat.categories:
         cells = [name]
-        for res, knd in ((r, kind), (other.get(name), other_kind)):
-            for k in (0, 1):
-                if res is None:
+        for table in (ours, theirs):
+            for k in KINDS:
+                if (name, k) not in table.index:
                     cells.append("-")
                     continue
-                rate, n = _rate(res, knd == k)
-                coll = int((res.collided & _run_mask(res) & (knd == k)).sum())
-                cells.append(f"{_pct(rate)} (n={n}, {coll} hit)" if n else "-")
+                row = table.loc[(name, k)]
+                cells.append(_cell(row["rate"], int(row["n"]), f", {int(row['hit'])} hit"))
         rows.append(cells)
     return [f"## {label.capitalize()} and {other_label} tasks side by side", "",
             f"This evaluation ({label}) and `{other_path}` ({other_label}); success, task count and episodes with a "
@@ -320,7 +330,7 @@ def beside_section(results: dict[str, MethodResult], kind: np.ndarray, other_pat
                     f"flying ({other_label})"], rows), ""]  # fmt: skip
 
 
-def ceiling_section(results: dict[str, MethodResult], kind: np.ndarray, ceiling_path, scenarios_sha256: str) -> list[str]:
+def ceiling_section(episodes: pd.DataFrame, kind: np.ndarray, ceiling_path, scenarios_sha256: str) -> list[str]:
     """Markdown lines: success per method over all tasks and over those `benchmarks/ceiling.py` solves."""
     from dvi.errors import ArtifactError
 
@@ -333,14 +343,9 @@ def ceiling_section(results: dict[str, MethodResult], kind: np.ndarray, ceiling_
         raise ArtifactError(f"{ceiling_path} labels other tasks than this evaluation's (scenario hash differs)")
     full = np.zeros(len(kind), bool)
     full[: len(solved)] = solved
-    rows = []
-    for name, r in results.items():
-        cells = [name]
-        for k in (0, 1):
-            for mask in (kind == k, (kind == k) & full):
-                rate, n = _rate(r, mask)
-                cells.append(f"{_pct(rate)} (n={n})" if n else "-")
-        rows.append(cells)
+    every, within = success_rates(episodes), success_rates(episodes, pd.Series(full[episodes["task"]], episodes.index))
+    rows = [[name, *[_cell(t.at[(name, k), "rate"], int(t.at[(name, k), "n"])) for k in KINDS
+                     for t in (every, within)]] for name in episodes["method"].cat.categories]  # fmt: skip
     return ["## Against what is possible", "",
             f"`{ceiling_path}` (`benchmarks/ceiling.py`: the true ball, unlimited planning time, every route the "
             "space-time planner knows, from rest when the arm can first act; a lower bound of what is possible) "
@@ -351,14 +356,31 @@ def ceiling_section(results: dict[str, MethodResult], kind: np.ndarray, ceiling_
                    rows), ""]  # fmt: skip
 
 
+def routes_table(calls: pd.DataFrame) -> pd.DataFrame:
+    """Per method with recorded routes: calls, successful calls per `ROUTES` entry, other successes, failures."""
+    c = calls[calls["route"].notna()]
+    ok = c["success"].fillna(False).astype(bool)
+    by = c.groupby("method", observed=True)
+    out = pd.DataFrame({"calls": by.size()})
+    answered = pd.crosstab(c.loc[ok, "method"], c.loc[ok, "route"]).reindex(out.index, fill_value=0)
+    for how in ROUTES:
+        out[str(how)] = answered[str(how)] if str(how) in answered else 0
+    out["other"] = answered.sum(axis=1) - out[[str(h) for h in ROUTES]].sum(axis=1)
+    out["failed"] = (~ok).groupby(c["method"], observed=True).sum()
+    return out.astype(int).reset_index()
+
+
 def build_report(evaluation_path, out_dir, gif: bool = True, beside=None, label: str = "these",
                  beside_label: str = "other", ceiling=None) -> Path:  # fmt: skip
-    """Write report.md and its figures into out_dir; returns the report's path."""
+    """Write report.md, its figures, episodes.csv and calls.csv into out_dir; returns the report's path."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     attrs, results = read_evaluation(evaluation_path)
     sc = read_scenarios(str(attrs["scenarios"]))
     kind = np.asarray(sc.kind)
+    episodes, calls = episodes_frame(results, kind), calls_frame(results)
+    write_frames(results, kind, out_dir)
+    summary = method_summary(episodes, calls)
     lines = ["# dvi evaluation report", "", f"Evaluation `{evaluation_path}`; scenarios `{attrs['scenarios']}` "
              f"({int((kind == 0).sum())} static, {int((kind == 1).sum())} flying tasks)."]  # fmt: skip
     cfg = json.loads(str(attrs.get("config", "{}")) or "{}")
@@ -369,19 +391,20 @@ def build_report(evaluation_path, out_dir, gif: bool = True, beside=None, label:
                      f"(workers: {cfg.get('workers', 1)}).")  # fmt: skip
     lines.append("")
     if beside is not None:
-        lines += beside_section(results, kind, beside, label, beside_label)
+        lines += beside_section(episodes, beside, label, beside_label)
     if ceiling is not None:
-        lines += ceiling_section(results, kind, ceiling, str(attrs.get("scenarios_sha256", "")))
+        lines += ceiling_section(episodes, kind, ceiling, str(attrs.get("scenarios_sha256", "")))
 
     # Success per method.
-    success_figure(results, kind, out_dir / "success.png")
+    success_figure(episodes, out_dir / "success.png")
     rows = []
-    for name, r in results.items():
-        b, _ = _base(name)
-        paper = PAPER_SUCCESS.get(b, ("-", "-")) if "+" not in name else ("-", "-")
-        s_rate, s_n = _rate(r, kind == 0)
-        f_rate, f_n = _rate(r, kind == 1)
-        rows.append([name, f"{_pct(s_rate)} (n={s_n})", paper[0], f"{_pct(f_rate)} (n={f_n})", paper[1]])
+    for name, row in summary.iterrows():
+        spec = spec_of(name)
+        paper = ("-", "-")
+        if spec is not None and spec.estimator == DEFAULT_ESTIMATOR:
+            paper = PAPER_SUCCESS.get(spec.stem, paper)
+        rows.append([name, f"{_pct(row['static_success'])} (n={int(row['static_n'])})", paper[0],
+                     f"{_pct(row['flying_success'])} (n={int(row['flying_n'])})", paper[1]])  # fmt: skip
     lines += ["## Success ratio per method", "", _table(["method", "static (ours)", "static (paper)",
               "flying (ours)", "flying (paper)"], rows), "", "![success](success.png)", ""]  # fmt: skip
     from dvi.evaluation.difficulty import difficulty_figure
@@ -392,53 +415,38 @@ def build_report(evaluation_path, out_dir, gif: bool = True, beside=None, label:
               "![difficulty](difficulty.png)", ""]  # fmt: skip
 
     # Planning time.
-    timing_figure(results, out_dir / "planning_time.png")
-    rows = []
-    for name, r in results.items():
-        ms = r.plan_ms
-        run = _run_mask(r)
-        ok = r.success & run
-        ct = r.catch_time[ok]
-        rows.append([name, len(ms), f"{np.median(ms):.2f}" if len(ms) else "-",
-                     f"{np.percentile(ms, 95):.2f}" if len(ms) else "-",
-                     f"{r.replans[run].mean():.1f}" if run.any() else "-",
-                     f"{np.median(ct):.2f}" if len(ct) else "-",
-                     "lowest of all (no number)" if _base(name)[0] == "dvae" and "+" not in name else "-"])  # fmt: skip
+    timing_figure(calls, out_dir / "planning_time.png")
+    fmt = lambda v, spec=".2f": "-" if pd.isna(v) else f"{v:{spec}}"  # noqa: E731
+    rows = [[name, int(row["calls"]), fmt(row["plan_ms_median"]), fmt(row["plan_ms_p95"]),
+             fmt(row["replans_mean"], ".1f"), fmt(row["catch_time_median_s"]),
+             "lowest of all (no number)" if _is_paper_method(name, "dvae") else "-"]
+            for name, row in summary.iterrows()]  # fmt: skip
     lines += ["## Planning time", "", "Wall time of every planning call (ms); the arm kept moving meanwhile.", "",
               _table(["method", "calls", "median ms", "p95 ms", "calls/episode", "median task time s (successes)",
                       "paper"], rows), "", "![planning time](planning_time.png)", ""]  # fmt: skip
 
     # What answered the planning calls: the graph methods try one straight segment first.
-    rows = []
-    for name, r in results.items():
-        route = np.asarray(r.extra.get("plan_route", []), dtype=str)
-        ok = np.asarray(r.extra.get("plan_success", np.zeros(len(route), bool)), dtype=bool)[: len(route)]
-        if not len(route):
-            continue
-        counts = [int(np.sum(ok & (route == str(how)))) for how in ROUTES]
-        other = int(np.sum(ok)) - sum(counts)
-        rows.append([name, str(len(route)), *map(str, counts), str(other), str(int(np.sum(~ok)))])
-    if rows:
+    routes = routes_table(calls)
+    if len(routes):
         lines += ["## How the plans were found", "",
                   "Successful planning calls by what answered them (`dvi.planners.base.Route`): the straight "
                   "joint-space segment free as it is; the straight segment after a wait for the moving obstacles "
                   "to pass; the control loop's own timed straight segment (OMPL methods); a graph route timed "
                   "among the moving obstacles (space-time search); the planner's own search among the obstacles "
                   "as handed over (OMPL, frozen and swept); an escape from an approaching obstacle (evasion).", "",
-                  _table(["method", "calls", *[str(r) for r in ROUTES], "other", "failed"], rows), ""]  # fmt: skip
+                  markdown(routes), ""]  # fmt: skip
 
-    # Dimension ablation.
+    # Dimension ablation: the graph's dimension from the name (dvae-3, ambient), else from the graph file.
+    every = episodes[episodes["run"]].groupby("method", observed=False)["success"].mean().astype(float)
     points = []
-    for name, r in results.items():
-        b, est = _base(name)
-        if est != "ekf":
+    for name, row in summary.iterrows():
+        spec = spec_of(name)
+        if spec is None or spec.estimator != DEFAULT_ESTIMATOR:
             continue
-        m = re.fullmatch(r"dvae-(\d+)", b)
-        d = int(m[1]) if m else (_graph_dim(r) or 2) if b == "dvae" else 18 if b == "ambient" else None
+        d = spec.dim if spec.dim is not None else (_graph_dim(results[name]) or 2) if spec.method.takes_dim else None
         if d is None:
             continue
-        rate, n = _rate(r, np.ones(len(kind), bool))
-        points.append((d, name, rate, float(np.median(r.plan_ms)) if len(r.plan_ms) else float("nan")))
+        points.append((d, name, float(every[name]), float(row["plan_ms_median"])))
     lines += ["## Embedding dimension ablation", ""]
     if points:
         dimension_figure(points, out_dir / "dimension.png")
@@ -451,21 +459,19 @@ def build_report(evaluation_path, out_dir, gif: bool = True, beside=None, label:
     else:
         lines += ["(no dvae-<D> / ambient methods in this evaluation)", ""]
 
-    # Estimator ablation.
-    groups: dict[str, dict[str, MethodResult]] = {}
-    for name, r in results.items():
-        b, est = _base(name)
-        groups.setdefault(b, {})[est] = r
+    # Estimator ablation: planners run with more than one estimator.
+    per = summary.assign(planner=episodes.groupby("method", observed=False)["planner"].first(),
+                         estimator=[(s.estimator if s else DEFAULT_ESTIMATOR) for s in map(spec_of, summary.index)])
+    per = per.reset_index().drop_duplicates(["planner", "estimator"], keep="last")
+    per = per[per.groupby("planner")["estimator"].transform("size") >= 2]
     rows = []
-    for b, per in groups.items():
-        if len(per) < 2:
-            continue
-        for est, r in per.items():
-            rate, n = _rate(r, kind == 1)
+    for planner in dict.fromkeys(per["planner"]):  # in the evaluation's order
+        for _, row in per[per["planner"] == planner].iterrows():
+            r = results[row["method"]]
             params = {k[len("estimator_"):]: v for k, v in r.attrs.items()
                       if k.startswith("estimator_") and k != "estimator_source"}  # fmt: skip
-            rows.append([b, est, f"{_pct(rate)} (n={n})", PAPER_ESTIMATOR.get(est, "-"),
-                         describe_parameters(params) if params else "-"])  # fmt: skip
+            rows.append([planner, row["estimator"], f"{_pct(row['flying_success'])} (n={int(row['flying_n'])})",
+                         PAPER_ESTIMATOR.get(row["estimator"], "-"), describe_parameters(params) if params else "-"])
     lines += ["## Estimator ablation (flying tasks)", ""]
     lines += ["Each estimator's parameters as run (defaults from `benchmarks/tune.py` on dev throws; "
               "docs/tracking.md).", "",
@@ -508,25 +514,19 @@ def build_report(evaluation_path, out_dir, gif: bool = True, beside=None, label:
         lines += ["(no episode recorded)", ""]
 
     # Re-check and failures.
-    rows = []
-    for name, r in results.items():
-        judged = np.asarray(r.extra.get("judge_success", r.success), bool)
-        rc = np.asarray(r.extra.get("recheck_success", r.success), bool)
-        rows.append([name, int(judged.sum()), int(rc[judged].sum()), int(r.success.sum())])
+    rows = [[name, int(row["judged_successes"]), int(row["recheck_agree"]), int(row["successes"])]
+            for name, row in summary.iterrows()]  # fmt: skip
     from dvi.evaluation.machines import machines_lines
 
     lines += ["## Where the episodes ran", "", *machines_lines(results), ""]
     lines += ["## Independent re-check", "", "Every success of the loop's judge re-checked from the stored t, q and "
               "the scenario alone (`dvi.evaluation.recheck`); only confirmed ones count as successes.", "",
               _table(["method", "successes (judge)", "confirmed by re-check", "recorded successes"], rows), ""]  # fmt: skip
-    lines += failure_class_section(results, kind)
+    lines += failure_class_section(episodes)
     lines += ["## Failure reasons", ""]
-    for name, r in results.items():
-        reasons = np.asarray(r.extra.get("failure_reason", []), dtype=str)
-        if len(reasons) != len(r.success):
-            continue
-        run = _run_mask(r)
-        fails = Counter(re.sub(r"[-\d.]+", "#", s) for s in reasons[run & ~r.success])
+    failed = episodes[episodes["run"] & ~episodes["success"] & episodes["failure_reason"].notna()]
+    for name, g in failed.groupby("method", observed=True):
+        fails = Counter(re.sub(r"[-\d.]+", "#", s) for s in g["failure_reason"].astype(str))  # numbers vary
         if fails:
             lines.append(f"- `{name}`: " + "; ".join(f"{k} x{v}" for k, v in fails.most_common(5)))
     lines.append("")

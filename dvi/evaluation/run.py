@@ -336,23 +336,9 @@ def evaluate(config: EvaluateConfig, progress: Callable[[str, int], None] | None
 
 
 def summary_rows(results: dict[str, MethodResult], kind: np.ndarray) -> list[dict]:
-    """Per method: success on static / flying tasks run, planning time median / p95 (ms), re-check agreement."""
-    rows = []
-    for name, r in results.items():
-        run = np.asarray(r.extra.get("failure_reason", np.array([""] * len(r.success)))) != "not run"
-        row = {"method": name}
-        for label, k in (("static", 0), ("flying", 1)):
-            m = run & (kind == k)
-            row[f"{label}_n"] = int(m.sum())
-            row[f"{label}_success"] = float(r.success[m].mean()) if m.any() else float("nan")
-        row["plan_ms_median"] = float(np.median(r.plan_ms)) if len(r.plan_ms) else float("nan")
-        row["plan_ms_p95"] = float(np.percentile(r.plan_ms, 95)) if len(r.plan_ms) else float("nan")
-        row["replans_mean"] = float(r.replans[run].mean()) if run.any() else float("nan")
-        judged = np.asarray(r.extra.get("judge_success", r.success), bool)
-        rc = np.asarray(r.extra.get("recheck_success", r.success), bool)
-        row["recheck_agree"] = int(rc[judged].sum())  # successes by the loop's judge the re-check confirms
-        row["judged_successes"] = int(judged.sum())
-        row["successes"] = int(r.success.sum())
-        row["collided"] = int(r.collided[run].sum())
-        rows.append(row)
-    return rows
+    """Per method: success on static / flying tasks run, planning time median / p95 (ms), re-check agreement
+    (`dvi.evaluation.tables.method_summary`, as rows)."""
+    from dvi.evaluation.tables import calls_frame, episodes_frame, method_summary
+
+    summary = method_summary(episodes_frame(results, kind), calls_frame(results))
+    return summary.reset_index().to_dict("records")
