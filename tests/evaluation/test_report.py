@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from dvi.data.schema import read_evaluation, write_scenarios
@@ -10,6 +11,10 @@ from dvi.evaluation.recheck import recheck
 from dvi.evaluation.report import ROUTES, build_report
 from dvi.evaluation.run import EvaluateConfig, evaluate
 from dvi.data.schema import write_evaluation
+
+
+def _row(section: str, name: str) -> str:
+    return next(line for line in section.splitlines() if line.startswith(f"| {name} |"))
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +52,17 @@ def test_report_built_from_tiny_evaluation(tiny):
     for heading in ("Success ratio per method", "Planning time", "Embedding dimension ablation",
                     "Estimator ablation", "Independent re-check", "Why episodes failed"):
         assert heading in text
-    assert "98.6%" in text  # the paper's EKF number beside ours
+    # The measured figures are those of episodes.csv / calls.csv, which a reader can load in one line each.
+    episodes = pd.read_csv(d / "report" / "episodes.csv")
+    calls = pd.read_csv(d / "report" / "calls.csv")
+    success = text.split("## Success ratio per method")[1].split("\n## ")[0]
+    timing = text.split("## Planning time")[1].split("\n## ")[0]
+    for (name, kind), g in episodes[episodes["run"]].groupby(["method", "kind"]):
+        cells = [c.strip() for c in _row(success, name).strip("|").split("|")]
+        assert cells[1 if kind == "static" else 3] == f"{100 * g['success'].mean():.1f}% (n={len(g)})"
+    for name, g in calls.groupby("method"):
+        cells = [c.strip() for c in _row(timing, name).strip("|").split("|")]
+        assert cells[1:3] == [str(len(g)), f"{g['plan_ms'].median():.2f}"]
     # Every planning call is counted once in "How the plans were found": the columns add up to the calls.
     _, res = read_evaluation(d / "ev.h5")
     header = "| method | calls | " + " | ".join(str(r) for r in ROUTES) + " | other | failed |"
