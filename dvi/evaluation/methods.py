@@ -98,7 +98,7 @@ def _ompl_spacetime_planner(spec: MethodSpec, graphs: dict[str, Path], settings:
 
 
 def _direct_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
-    from dvi.control.direct import DirectPlanner
+    from dvi.planners.direct import DirectPlanner
 
     return DirectPlanner()
 

@@ -20,13 +20,10 @@ import contextlib
 import json
 import os
 import shutil
-from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
-import h5py
-import numpy as np
-
+from dvi.data.records import read_dataclass, write_dataclass
 from dvi.errors import InputError
 
 SUFFIX = ".partial"
@@ -173,34 +170,12 @@ def _write_atomic(path: Path, write) -> None:
 
 
 def write_record(path: str | Path, method: str, record) -> None:
-    """One `EpisodeRecord` as a small HDF5 file: scalars as attributes, arrays and string lists as datasets."""
-    with h5py.File(path, "w") as f:
-        f.attrs["schema"] = RECORD_SCHEMA
-        f.attrs["method"] = method
-        for fld in fields(record):
-            value = getattr(record, fld.name)
-            if isinstance(value, np.ndarray):
-                kwargs = {"fletcher32": True} if value.size and value.dtype.kind in "fiub" else {}
-                f.create_dataset(fld.name, data=value, **kwargs)
-            elif isinstance(value, list):
-                f.create_dataset(fld.name, data=np.array([str(v) for v in value], dtype=h5py.string_dtype()))
-            else:
-                f.attrs[fld.name] = value
+    """One `EpisodeRecord` as a small HDF5 file (`dvi.data.records`)."""
+    write_dataclass(path, RECORD_SCHEMA, record, method=method)
 
 
 def read_record(path: str | Path):
     """The `EpisodeRecord` of a file written by `write_record` (raises on anything else)."""
     from dvi.evaluation.records import EpisodeRecord
 
-    with h5py.File(path, "r") as f:
-        if f.attrs.get("schema") != RECORD_SCHEMA:
-            raise ValueError(f"{path} is not an episode record")
-        kwargs = {}
-        for fld in fields(EpisodeRecord):
-            if fld.name in f:
-                d = f[fld.name]
-                kwargs[fld.name] = list(d.asstr()[()]) if d.dtype.kind == "O" else d[()]
-            elif fld.name in f.attrs:
-                v = f.attrs[fld.name]
-                kwargs[fld.name] = v.item() if isinstance(v, np.generic) else v
-    return EpisodeRecord(**kwargs)
+    return read_dataclass(path, RECORD_SCHEMA, EpisodeRecord)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dvi.control.direct import DirectPlanner
+from dvi.planners.direct import DirectPlanner
 from dvi.control.loop import ControlOptions, run_episode
 from dvi.control.truth import judge, limit_violation
 from dvi.evaluation.recheck import recheck

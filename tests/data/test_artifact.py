@@ -242,3 +242,24 @@ def test_read_header_gives_what_was_written_and_checks_the_schema(tmp_path):
     assert inputs["model"]["path"] == str(src.resolve()) and len(inputs["model"]["sha256"]) == 64
     with pytest.raises(ArtifactError, match="expected dvi.graph/1"):
         read_header(tmp_path / "e.h5", GRAPH)
+
+
+def test_dataclass_record_round_trip(tmp_path):
+    from dataclasses import dataclass
+
+    from dvi.data.records import read_dataclass, write_dataclass
+
+    @dataclass
+    class Rec:
+        task: int
+        name: str
+        q: np.ndarray
+        reasons: list
+
+    rec = Rec(3, "dvae", np.arange(6.0).reshape(2, 3), ["first estimate", "plan late"])
+    write_dataclass(tmp_path / "r.h5", "test/1", rec, method="dvae+ols")
+    back = read_dataclass(tmp_path / "r.h5", "test/1", Rec)
+    assert back.task == 3 and back.name == "dvae" and back.reasons == rec.reasons
+    np.testing.assert_array_equal(back.q, rec.q)
+    with pytest.raises(ValueError, match="is not a other/1 file"):
+        read_dataclass(tmp_path / "r.h5", "other/1", Rec)
