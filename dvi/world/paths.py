@@ -34,5 +34,8 @@ def densify(qs: np.ndarray, resolution: float, ts: np.ndarray | None = None):
 
 
 def interpolate(q0: np.ndarray, q1: np.ndarray, resolution: float) -> np.ndarray:
-    """(K, 7) configurations from q0 to q1 inclusive, no joint moving more than `resolution` rad a step."""
-    return densify(np.vstack([np.asarray(q0, float).reshape(7), np.asarray(q1, float).reshape(7)]), resolution)
+    """(K, 7) configurations from q0 to q1 inclusive, no joint moving more than `resolution` rad a step:
+    `densify` of one segment, written out because every segment check of every planner runs it."""
+    q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
+    steps = max(1, int(np.ceil(np.abs(q1 - q0).max() / resolution)))
+    return q0 + np.linspace(0.0, 1.0, steps + 1)[:, None] * (q1 - q0)
