@@ -37,6 +37,7 @@ class Route(StrEnum):
     DIRECT = "direct segment"  # one straight joint-space segment, free as it is
     WAIT_DIRECT = "wait, then straight"  # the straight segment after a wait for the obstacles to pass
     SPACETIME_SEGMENT = "space-time segment"  # the control loop's own timed straight segment
+    SPACETIME_DETOUR = "space-time detour"  # two straight segments through one graph node, timed among them
     SPACETIME_SEARCH = "space-time search"  # a graph route timed among the moving obstacles
     SEARCH = "search"  # the planner's own search among the obstacles as handed over
     EVASION = "evasion"  # the control loop's escape from an approaching obstacle

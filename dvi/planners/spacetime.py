@@ -23,7 +23,7 @@ import numpy as np
 
 from dvi.errors import InputError
 from dvi.planners.base import PlanResult, Route
-from dvi.world.fast import sphere_world
+from dvi.world.fast import moving_clear, sphere_world
 from dvi.world.obstacles import Obstacles
 from dvi.world.spheres import panda_spheres
 from dvi.world.timing import straight_samples
@@ -61,38 +61,20 @@ class SpaceTimeOptions:
         return np.minimum(self.margin + self.margin_rate * np.maximum(t, 0.0), self.margin_max)
 
 
-def _seg_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance from points p (..., 3) to segments a -> b (broadcast), m."""
-    d = b - a
-    s = np.clip(np.einsum("...i,...i->...", p - a, d) / np.maximum(np.einsum("...i,...i->...", d, d), 1e-18), 0, 1)
-    return np.linalg.norm(p - (a + s[..., None] * d), axis=-1)
-
-
 def departures_clear(world: np.ndarray, u: np.ndarray, taus: np.ndarray, obstacles: Obstacles,
                      options: SpaceTimeOptions, cap: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
     """For each departure time taus[j] (J,) s: does the motion whose sample i has its robot spheres at
     world[i] (n, S, 3) at time taus[j] + u[i] keep `options.margin_at` clear of every obstacle (moving at
     constant velocity from its position at time 0)? `cap` (M,) m bounds each obstacle's margin (a start
-    that is already closer than the margin). Returns (J,) bool."""
-    taus = np.asarray(taus, float).reshape(-1)
-    c, v, r = obstacles.centres, obstacles.velocities, obstacles.radii
-    if not len(r) or not len(taus):
+    that is already closer than the margin). Returns (J,) bool (compiled: `dvi.world.fast.moving_clear`)."""
+    taus = np.ascontiguousarray(np.asarray(taus, float).reshape(-1))
+    if not len(obstacles) or not len(taus):
         return np.ones(len(taus), bool)
-    radius = panda_spheres().radius
-    t_lo, t_hi = taus.min() + u.min(), taus.max() + u.max()
-    a, b = c + t_lo * v, c + t_hi * v  # each obstacle's swept segment over every instant asked
-    d = _seg_distance(world[:, :, None, :], a[None, None], b[None, None])  # (n, S, M)
-    need = radius[None, :, None] + r[None, None, :] + options.margin_max
-    i, s, m = np.nonzero(d < need)
-    if not len(i):
-        return np.ones(len(taus), bool)
-    times = taus[:, None] + u[i][None, :]  # (J, P)
-    centres = c[m][None] + times[..., None] * v[m][None]  # (J, P, 3)
-    margin = options.margin_at(times)
-    if cap is not None:
-        margin = np.minimum(margin, np.asarray(cap, float)[m][None])
-    gap = np.linalg.norm(world[i, s][None] - centres, axis=-1) - radius[s][None] - r[m][None] - margin
-    return (gap >= 0.0).all(axis=1)
+    caps = np.full(len(obstacles), np.inf) if cap is None else np.asarray(cap, float).reshape(-1)
+    return moving_clear(np.ascontiguousarray(world, dtype=np.float64), panda_spheres().radius,
+                        np.ascontiguousarray(np.asarray(u, float).reshape(-1)), taus, obstacles.centres,
+                        obstacles.velocities, obstacles.radii, float(options.margin), float(options.margin_rate),
+                        float(options.margin_max), np.ascontiguousarray(caps))  # fmt: skip
 
 
 def start_caps(q_start: np.ndarray, obstacles: Obstacles, options: SpaceTimeOptions) -> np.ndarray:
@@ -476,10 +458,10 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
             # Soon enough: near the straight motion's own time, or (with a ball to meet) before it arrives.
             return timed.arrival <= max(floor + o.enough_s, goal.hold_s - 0.05)
 
-        def keep(timed) -> None:
+        def keep(timed, route: str = Route.SPACETIME_SEARCH) -> None:
             nonlocal best
             if timed is not None and (best is None or timed.arrival < best[0].arrival - 1e-9):
-                best = (timed, Route.SPACETIME_SEARCH)
+                best = (timed, route)
 
         if best is not None and good_enough(best[0]):
             return self.result(*best, t_all, timings)
@@ -487,7 +469,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         if q_goal is not None and o.via_nodes > 0:
             t0 = time.perf_counter()
             for timed in self._via_routes(q_start, q_goal, obstacles, goal.hold_s):
-                keep(timed)
+                keep(timed, Route.SPACETIME_DETOUR)
                 if (best is not None and good_enough(best[0])) or time.perf_counter() - t_all > o.time_budget_s:
                     break
             timings["via"] = ms(t0)

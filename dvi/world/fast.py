@@ -115,3 +115,46 @@ def pair_overlap(world, s_radius, sa, sb, starts, ends):
                     out[i, p] = True
                     break
     return out
+
+
+@numba.njit(cache=True)
+def moving_clear(world, s_radius, u, taus, c, v, r, margin, margin_rate, margin_max, cap):
+    """(J,) bool: the robot spheres at world[i] (n, S, 3), each at time taus[j] + u[i] (s), keep clear of every
+    obstacle m (centre c[m] + t v[m], radius r[m]) by min(margin + margin_rate t, margin_max, cap[m]) m.
+
+    Pairs (i, s, m) that stay farther than margin_max from the obstacle's segment over all asked times are
+    left out first; each departure then stops at its first violation."""
+    n, s_count, m_count, j_count = world.shape[0], world.shape[1], c.shape[0], taus.shape[0]
+    out = np.ones(j_count, dtype=np.bool_)
+    if m_count == 0 or j_count == 0 or n == 0:
+        return out
+    t_lo, t_hi = taus.min() + u.min(), taus.max() + u.max()
+    near_i = np.empty(n * s_count * m_count, dtype=np.int64)
+    near_s = np.empty_like(near_i)
+    near_m = np.empty_like(near_i)
+    count = 0
+    for m in range(m_count):
+        ax, ay, az = c[m, 0] + t_lo * v[m, 0], c[m, 1] + t_lo * v[m, 1], c[m, 2] + t_lo * v[m, 2]
+        dx, dy, dz = (t_hi - t_lo) * v[m, 0], (t_hi - t_lo) * v[m, 1], (t_hi - t_lo) * v[m, 2]
+        dd = max(dx * dx + dy * dy + dz * dz, 1e-18)
+        for i in range(n):
+            for s in range(s_count):
+                px, py, pz = world[i, s, 0] - ax, world[i, s, 1] - ay, world[i, s, 2] - az
+                f = min(max((px * dx + py * dy + pz * dz) / dd, 0.0), 1.0)
+                ex, ey, ez = px - f * dx, py - f * dy, pz - f * dz
+                need = s_radius[s] + r[m] + margin_max
+                if ex * ex + ey * ey + ez * ez < need * need:
+                    near_i[count], near_s[count], near_m[count] = i, s, m
+                    count += 1
+    for j in range(j_count):
+        for k in range(count):
+            i, s, m = near_i[k], near_s[k], near_m[k]
+            t = taus[j] + u[i]
+            mg = min(margin + margin_rate * max(t, 0.0), margin_max, cap[m])
+            qx = world[i, s, 0] - (c[m, 0] + t * v[m, 0])
+            qy = world[i, s, 1] - (c[m, 1] + t * v[m, 1])
+            qz = world[i, s, 2] - (c[m, 2] + t * v[m, 2])
+            if np.sqrt(qx * qx + qy * qy + qz * qz) - s_radius[s] - r[m] - mg < 0.0:
+                out[j] = False
+                break
+    return out

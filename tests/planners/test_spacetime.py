@@ -93,3 +93,40 @@ def test_planner_waits_for_a_crossing_obstacle_and_stays_clear(planner):
     result = planner.plan(Q_READY, goal, obs)
     assert result.success and result.reason in (Route.WAIT_DIRECT, Route.SPACETIME_SEARCH)
     assert motion_clear(result.t, result.q, obs, OPTS)
+
+
+def _departures_clear_numpy(world, u, taus, obstacles, options, cap=None):
+    """The reference: every (departure, sample, sphere, obstacle) gap in numpy, no pruning."""
+    from dvi.world.spheres import panda_spheres
+
+    times = taus[:, None] + u[None, :]  # (J, n)
+    centres = obstacles.centres[None, None] + times[..., None, None] * obstacles.velocities[None, None]  # (J, n, M, 3)
+    margin = options.margin_at(times)[..., None]  # (J, n, 1)
+    if cap is not None:
+        margin = np.minimum(margin, cap[None, None])
+    d = np.linalg.norm(world[None, :, :, None, :] - centres[:, :, None], axis=-1)  # (J, n, S, M)
+    gap = d - panda_spheres().radius[None, None, :, None] - obstacles.radii - margin[:, :, None]
+    return (gap >= 0).all(axis=(1, 2, 3))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_compiled_departure_check_matches_the_plain_one(seed):
+    from dvi.planners.spacetime import departures_clear
+    from dvi.world.fast import sphere_world
+
+    rng = np.random.default_rng(seed)
+    u, q = straight_samples(Q_READY, Q_GOAL)
+    hand = catch_point(q[len(q) // 2][None])[0]
+    m = int(rng.integers(1, 3))
+    # spheres that start 0.8 m away and cross the hand's path at 1 m/s: some departures are clear
+    direction = rng.normal(size=(m, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    obstacles = Obstacles(hand + 0.8 * direction, rng.uniform(0.03, 0.06, m), -1.0 * direction)
+    taus = np.arange(0.0, 1.5, 0.05)
+    options = SpaceTimeOptions()
+    world = sphere_world(q)
+    cap = rng.uniform(-0.005, 0.02, m) if seed % 2 else None
+    got = departures_clear(world, u, taus, obstacles, options, cap)
+    want = _departures_clear_numpy(world, u, taus, obstacles, options, cap)
+    np.testing.assert_array_equal(got, want)
+    assert 0 < want.sum() < len(want)  # the case mixes clear and blocked departures
