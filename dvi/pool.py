@@ -64,4 +64,8 @@ def stop_pool(pool: ProcessPoolExecutor, kill: bool) -> None:
             p.join(timeout=10)
     # With its workers dead the pool's manager thread sees a broken pool and ends; waiting for it here
     # keeps it from writing to its closed wake-up pipe at interpreter exit (a stray traceback on stderr).
-    pool.shutdown(wait=True, cancel_futures=True)
+    # The wait is bounded: on a signal the process must end even if the thread never notices.
+    pool.shutdown(wait=False, cancel_futures=True)
+    manager = getattr(pool, "_executor_manager_thread", None)
+    if manager is not None:
+        manager.join(timeout=10)
