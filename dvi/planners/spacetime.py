@@ -263,7 +263,8 @@ class SpaceTimePlannerOptions:
     these horizons (0 = as they are now), after the straight segment; each route is then timed with waits.
     exact_fallback: when every route above failed and no ball is to be met, one more graph route with exact
     mesh checks (the sphere model is conservative in narrow passages) around the obstacles as they are,
-    within the graph planner's own time budget (`LatentGraphOptions.time_budget_s`; none by default).
+    within `exact_budget_s` (None: the graph planner's own budget, `LatentGraphOptions.time_budget_s`, none by
+    default); a call that finds nothing then ends and the loop asks again as the obstacles move on.
     time_budget_s: no further route is tried once a call has taken this long (s); the best so far is returned.
     via_nodes: graph nodes near the straight segment tried as single via points of a two-segment detour.
     route_budget_s: wall time each route search may take (its checks use the conservative sphere model).
@@ -280,6 +281,7 @@ class SpaceTimePlannerOptions:
     via_nodes: int = 8
     time_budget_s: float = 0.06
     exact_fallback: bool = True
+    exact_budget_s: float | None = 0.1
 
 
 class SpaceTimeBase:
@@ -372,10 +374,13 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         self.router = copy.copy(graph_planner)
         self.router.options = dataclasses.replace(graph_planner.options, sweep_s=0.0, margin=0.0, exact_checks=False,
                                                   time_budget_s=options.route_budget_s)  # fmt: skip
-        # The last resort keeps the graph planner's own budget (none by default, as for the plain planner:
-        # static searches on large graphs need it; docs/evaluation.md, "Graph budget").
+        # The last resort gets its own budget: on the dev sets an unbounded one set the p95 of the calls (up to
+        # 2.5 s on 20k nodes while the arm stood) and solved nothing more (docs/evaluation.md).
         self.exact_router = copy.copy(graph_planner)
         self.exact_router.options = dataclasses.replace(graph_planner.options, sweep_s=0.0, margin=0.0)
+        if options.exact_budget_s is not None:
+            self.exact_router.options = dataclasses.replace(self.exact_router.options,
+                                                            time_budget_s=options.exact_budget_s)  # fmt: skip
         self._warm_up()
 
     def _warm_up(self) -> None:
