@@ -321,14 +321,18 @@ def _task_goal(rng, cfg: ScenarioConfig, task: _Task):
     return [(Witness(w.q, w.t, w.arrival()), qi) for w, qi in cands], None
 
 
-def _generate_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
-    n_obs = int(rng.integers(cfg.obstacles[0], cfg.obstacles[1] + 1))
+def _attempts(rng, cfg: ScenarioConfig, kind: int):
+    """Up to `max_tries` fresh attempts at a task: (task with its start, goal candidates, ball path) each."""
     for _ in range(cfg.max_tries):
         task = _Task(kind=kind, start_q=_start_q(rng, cfg))
         goal = _task_goal(rng, cfg, task)
-        if goal is None:
-            continue
-        cands, ball_path = goal
+        if goal is not None:
+            yield task, *goal
+
+
+def _generate_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
+    n_obs = int(rng.integers(cfg.obstacles[0], cfg.obstacles[1] + 1))
+    for task, cands, ball_path in _attempts(rng, cfg, kind):
         times = np.arange(0.0, task.time_limit + 1e-9, CHECK_DT)
         active = [_Motion(w, times) for w, _ in cands[:12] if _self_free(densify(w.q[1:], DENSE_STEP))][:6]
         if not active:
@@ -400,12 +404,7 @@ def _generate_blocking_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
     when the obstacles are ignored. The witness is that obstacle-blind motion.
     """
     n_obs = int(rng.integers(max(1, cfg.obstacles[0]), cfg.obstacles[1] + 1))
-    for _ in range(cfg.max_tries):
-        task = _Task(kind=kind, start_q=_start_q(rng, cfg))
-        goal = _task_goal(rng, cfg, task)
-        if goal is None:
-            continue
-        cands, ball_path = goal
+    for task, cands, ball_path in _attempts(rng, cfg, kind):
         depart = cfg.reaction_time if kind == 1 else 0.0
         cands = [c for c in cands[:12] if _self_free(densify(c[0].q[1:], DENSE_STEP))]
         if not cands:
