@@ -1,8 +1,7 @@
 """Speed of ball tracking: EKF predict + update, each estimator per frame, and scenario generation.
 
-The EKF runs on filterpy's `ExtendedKalmanFilter` (issue 12); the hand-written filter before it took
-28-45 us a frame against a 50 us target, filterpy's about 3x that. The bound that matters is the
-60 Hz loop: 16.7 ms between frames (2 ms is the most the EKF may take).
+The EKF runs on filterpy's `ExtendedKalmanFilter`; the bound that matters is the 60 Hz loop:
+16.7 ms between frames, of which the EKF may take at most 2 ms (figures: docs/tracking.md).
 
 Run: .venv/bin/python benchmarks/track.py [--tasks 100]
 """
@@ -63,7 +62,7 @@ def main() -> None:
     update_us = _best_of(lambda: (setattr(ekf, "x", x0), setattr(ekf, "P", p0), ekf.update(z))) * 1e6
     both_us = _best_of(step) * 1e6
     print(f"EKF: predict {predict_us:.1f} us, update {update_us:.1f} us, predict+update {both_us:.1f} us "
-          f"(bound 2000 us of the 16,667 us between 60 Hz frames; the hand-written filter's target was 50 us)")  # fmt: skip
+          f"(bound 2000 us of the 16,667 us between 60 Hz frames)")  # fmt: skip
     del cam
 
     flying = np.flatnonzero(sc.kind == 1)

@@ -62,13 +62,12 @@ def _world_tools():
     from dvi.world.checker import CollisionChecker
     from dvi.world.limits import Q_READY
     from dvi.world.panda import shared_world
-    from dvi.world.spheres import panda_spheres
 
     world = shared_world()
     # Compile the checker's kernels now: a one-time start-up cost, not planning time of an episode.
     CollisionChecker(np.array([[2.0, 2.0, 2.0]]), np.array([0.1]), world=world).segment_free(Q_READY, Q_READY + 0.1)
     itself = CollisionChecker(np.zeros((0, 3)), np.zeros(0), world=world)  # datasheet limits + self-collision
-    return world, FclRobot(), panda_spheres(), itself
+    return world, FclRobot(), itself
 
 
 class Simulation:
@@ -91,7 +90,7 @@ class Simulation:
         self._truth = target_positions(scenarios, task, self.times)
         self._catch_radius = float(scenarios.catch_radius)
         self.obstacles = scenarios.obstacles(task)  # the truth at t = 0; the loop knows them (DESIGN.md)
-        self.world, self.fcl, self.spheres, self.itself = _world_tools()
+        self.world, self.fcl, self.itself = _world_tools()
 
         q0 = np.asarray(scenarios.start_q[task], float)
         self.arm = Arm(q0, self.dt)

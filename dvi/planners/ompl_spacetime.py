@@ -87,10 +87,9 @@ class OmplSpaceTimePlanner(SpaceTimeBase):
         if straight is not None and straight.arrival <= max(floor + 0.05, goal.hold_s - 0.05):
             return self.result(straight, Route.DIRECT if straight.waited == 0 else Route.WAIT_DIRECT, t0, timings)
 
-        c, v, r = obstacles.centres, obstacles.velocities, obstacles.radii
-        moving = np.linalg.norm(v, axis=1) > 1e-9
-        mov = obstacles.subset(moving)
-        still = self._checker(c[~moving], r[~moving], margin=o.static_margin, world=self.world, exact=False)
+        standing, mov = obstacles.split()
+        still = self._checker(standing.centres, standing.radii, margin=o.static_margin, world=self.world,
+                              exact=False)  # fmt: skip
         horizon = o.timing.horizon
         space = joint_space()
         # vMax bounds the Euclidean joint speed: the fastest straight motion has |dq|/dt <= |V_MAX|.

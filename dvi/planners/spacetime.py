@@ -299,9 +299,9 @@ class SpaceTimeBase:
         self._checker = CollisionChecker
 
     def _static_checker(self, obstacles: Obstacles):
-        c, v, r = obstacles.centres, obstacles.velocities, obstacles.radii
-        still = np.linalg.norm(v, axis=1) <= 1e-9
-        return self._checker(c[still], r[still], margin=self._static_margin, world=self.world), ~still
+        still = obstacles.still
+        standing = obstacles.subset(still)
+        return self._checker(standing.centres, standing.radii, margin=self._static_margin, world=self.world), ~still
 
     def timed(self, q_start: np.ndarray, route: np.ndarray, obstacles: Obstacles, hold_s: float):
         """The sooner of `time_route` (rest at every waypoint, waits anywhere) and, for routes with corners,
@@ -309,15 +309,13 @@ class SpaceTimeBase:
         already checked against the static obstacles; among the moving ones. None if neither keeps clear."""
         from dvi.world.timing import blend_waypoints
 
-        c, v, r = obstacles.centres, obstacles.velocities, obstacles.radii
-        moving = np.linalg.norm(v, axis=1) > 1e-9
-        mov = obstacles.subset(moving)
+        standing, mov = obstacles.split()
         best = time_route(route, mov, self._timing, hold_s)
         if len(route) >= 3:
             blended = blend_waypoints(route)
             if blended is not None:
-                checker = self._checker(c[~moving], r[~moving], margin=self._static_margin, world=self.world,
-                                        exact=False)  # fmt: skip
+                checker = self._checker(standing.centres, standing.radii, margin=self._static_margin,
+                                        world=self.world, exact=False)  # fmt: skip
                 if checker.configs_free(blended[0]).all():
                     smooth = time_samples(blended[0], blended[1], mov, self._timing, hold_s)
                     if smooth is not None and (best is None or smooth.arrival < best.arrival):
@@ -339,9 +337,7 @@ class SpaceTimeBase:
         to the horizon."""
         o = self._timing
         times = np.arange(earliest, max(o.horizon, hold_s) + 1e-9, o.rest_dt)
-        moving = np.linalg.norm(obstacles.velocities, axis=1) > 1e-9
-        clear = departures_clear(sphere_world(q_goal[None]), np.zeros(1), times,
-                                 obstacles.subset(moving), o)  # fmt: skip
+        clear = departures_clear(sphere_world(q_goal[None]), np.zeros(1), times, obstacles.split()[1], o)
         return bool(len(times)) and not clear.any()
 
     def result(self, timed, route: str, t_all: float, timings: dict) -> PlanResult:
@@ -374,8 +370,8 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         self.router = copy.copy(graph_planner)
         self.router.options = dataclasses.replace(graph_planner.options, sweep_s=0.0, margin=0.0, exact_checks=False,
                                                   time_budget_s=options.route_budget_s)  # fmt: skip
-        # The last resort gets its own budget: on the dev sets an unbounded one set the p95 of the calls (up to
-        # 2.5 s on 20k nodes while the arm stood) and solved nothing more (docs/evaluation.md).
+        # The last resort gets its own budget: a call that finds nothing should end, so the loop asks again
+        # once the obstacles have moved (how it was chosen: docs/evaluation.md).
         self.exact_router = copy.copy(graph_planner)
         self.exact_router.options = dataclasses.replace(graph_planner.options, sweep_s=0.0, margin=0.0)
         if options.exact_budget_s is not None:
@@ -514,9 +510,8 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         if not found.success or len(found.q) < 2:
             reasons.append(found.reason)
             return None
-        c, v, r = obstacles.centres, obstacles.velocities, obstacles.radii
-        still = np.linalg.norm(v, axis=1) <= 1e-9
-        if not self._checker(c[still], r[still], world=self.world).path_free(found.q, 0.01):
+        standing = obstacles.split()[0]
+        if not self._checker(standing.centres, standing.radii, world=self.world).path_free(found.q, 0.01):
             reasons.append(f"{what} touches an obstacle that does not move")
             return None
         timed = self.timed(q_start, found.q, obstacles, goal.hold_s)
@@ -533,9 +528,9 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         _, idx = g.q_tree.query(mid, k)
         nodes = g.q[np.atleast_1d(idx)]
         length = np.linalg.norm(nodes - q_start, axis=1) + np.linalg.norm(q_goal - nodes, axis=1)
-        c, v, r = obstacles.centres, obstacles.velocities, obstacles.radii
-        still = np.linalg.norm(v, axis=1) <= 1e-9
-        checker = self._checker(c[still], r[still], margin=self.options.static_margin, world=self.world, exact=False)
+        standing = obstacles.split()[0]
+        checker = self._checker(standing.centres, standing.radii, margin=self.options.static_margin,
+                                world=self.world, exact=False)  # fmt: skip
         tried = 0
         for j in np.argsort(length):
             if tried >= self.options.via_nodes:

@@ -100,10 +100,13 @@ class CollisionChecker:
         for i in np.flatnonzero(free & (unsure.any(axis=1) | has_pairs)):
             self.exact_checks += 1
             m = np.flatnonzero(unsure[i])
-            self.world.set_q(q[i])
-            if len(m) and touches(self.world, q[i], self.centres[m], self.radii[m]):
-                free[i] = False
-            elif pairs[i] and self.world.self_collision_pairs(pairs[i]):
+            if len(m):  # `touches` places the arm at q[i]
+                if touches(self.world, q[i], self.centres[m], self.radii[m]):
+                    free[i] = False
+                    continue
+            else:
+                self.world.set_q(q[i])
+            if pairs[i] and self.world.self_collision_pairs(pairs[i]):
                 free[i] = False
         return free
 

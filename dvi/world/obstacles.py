@@ -47,8 +47,18 @@ class Obstacles:
         return len(self.radii)
 
     @property
+    def still(self) -> np.ndarray:
+        """(M,) bool: the spheres that do not move (speed <= 1e-9 m/s)."""
+        return np.linalg.norm(self.velocities, axis=1) <= 1e-9
+
+    @property
     def moving(self) -> bool:
-        return bool(np.any(self.velocities))
+        return not self.still.all()
+
+    def split(self) -> tuple["Obstacles", "Obstacles"]:
+        """(the spheres that stand still, the ones that move)."""
+        still = self.still
+        return self.subset(still), self.subset(~still)
 
     def at(self, dt: float) -> "Obstacles":
         """The obstacles moved on for dt seconds at their constant velocities."""

@@ -21,7 +21,7 @@ def _approaching(q: np.ndarray, speed: float = 0.3, arrive: float = 0.45):
 
 
 def test_standing_still_would_be_hit_and_the_escape_is_clear():
-    world, _, _, itself = _world_tools()
+    world, _, itself = _world_tools()
     obs = _approaching(Q_READY)
     standing = departures_clear(sphere_world(Q_READY[None]), np.zeros(1), np.arange(0, 1.0, 0.01), obs,
                                 SpaceTimeOptions(margin=0.0, margin_rate=0.0, margin_max=0.0))  # fmt: skip

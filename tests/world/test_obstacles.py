@@ -13,8 +13,11 @@ def test_at_and_centres_at_agree_with_constant_velocity():
     track = obs.centres_at(np.array([0.0, 2.0]))
     assert track.shape == (2, 2, 3)
     np.testing.assert_allclose(track[1], obs.at(2.0).centres)
-    assert obs.moving and not obs.frozen().moving and obs.frozen().at(5.0) is not None
+    assert obs.moving and not obs.frozen().moving
     np.testing.assert_allclose(obs.frozen().at(5.0).centres, obs.centres)
+    standing, moving = Obstacles([[0.0, 0, 0], [1.0, 0, 0]], [0.1, 0.2], [[0.0, 0, 0], [0.0, 0.5, 0]]).split()
+    np.testing.assert_array_equal(standing.radii, [0.1])
+    np.testing.assert_array_equal(moving.radii, [0.2])
     np.testing.assert_allclose(obs.inflated(0.01).radii, [0.06, 0.11])
     assert len(obs.subset(np.array([False, True]))) == 1
 
