@@ -65,7 +65,8 @@ def stop_pool(pool: ProcessPoolExecutor, kill: bool) -> None:
     # With its workers dead the pool's manager thread sees a broken pool and ends; waiting for it here
     # keeps it from writing to its closed wake-up pipe at interpreter exit (a stray traceback on stderr).
     # The wait is bounded: on a signal the process must end even if the thread never notices.
-    pool.shutdown(wait=False, cancel_futures=True)
+    # The thread is read before shutdown(), which drops the pool's reference to it.
     manager = getattr(pool, "_executor_manager_thread", None)
+    pool.shutdown(wait=False, cancel_futures=True)
     if manager is not None:
         manager.join(timeout=10)
