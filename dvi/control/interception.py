@@ -133,7 +133,8 @@ class InterceptionChoice:
     def select_spacetime(self, good: list[Candidate], order: np.ndarray, ranked: np.ndarray, q_start: np.ndarray,
                          t_start: float, obstacles: Obstacles, take: Callable) -> Candidate | None:  # fmt: skip
         """Selection for a space-time planner: the best-ranked candidate whose straight segment, timed with
-        a wait where one helps, arrives in time; else the planner's graph routes for the best
+        a wait where one helps, arrives in time; else the soonest straight segment to another IK solution
+        of one of the best `alternative_candidates`; else the planner's graph routes for the best
         `graph_candidates`; else (no plan yet) the best candidate, to plan for late."""
         o = self.o
 
@@ -153,6 +154,15 @@ class InterceptionChoice:
                 lateness = t_start + timed.arrival - c.time
                 if late is None or lateness < late[0]:
                     late = (lateness, j, timed.trajectory(), route)
+        # The catch point is a position: the straight segment to another IK solution may pass the obstacle.
+        near = order[: o.alternative_candidates]
+        for j, configs in zip(near, self.planner.alternatives(q_start, np.array([good[j].point for j in near]))):
+            c = good[j]
+            timed = self.planner.soonest_straight(q_start, configs, obstacles, c.time - t_start,
+                                                  before=c.time - t_start - o.arrival_margin_s)  # fmt: skip
+            if timed is not None:
+                good[j] = dataclasses.replace(c, q=timed.waypoints[-1])
+                return take(j, timed.trajectory(), Route.OTHER_IK)
         for j in order[: o.graph_candidates]:
             c = good[j]
             result = self.planner.plan(q_start, Goal(c.point, o.goal_tolerance, c.q, c.time - t_start), obstacles)

@@ -29,7 +29,8 @@ class ControlOptions:
     out more than retry_slower_s slower than the selection assumed); retry_s: wait before trying again
     after a failure. screen_max: candidates screened per decision; spacetime_screen: check a segment the
     frozen obstacles block in time (for planners that do not plan in space-time). graph_candidates:
-    candidates a space-time planner plans for when no straight one is in time. evasion / threat_horizon_s
+    candidates a space-time planner plans for when no straight one is in time; alternative_candidates: the
+    best candidates whose other IK solutions it times straight before that. evasion / threat_horizon_s
     / threat_margin: an obstacle predicted within threat_margin of the arm's reference over the horizon is
     a threat: plan again, else escape (`dvi.control.evasion`).
     """
@@ -62,6 +63,7 @@ class ControlOptions:
     correction_slack_s: float = 0.08
     path_step_s: float = 0.005
     graph_candidates: int = 1
+    alternative_candidates: int = 4
     evasion: bool = True
     threat_horizon_s: float = 0.5
     threat_margin: float = 0.01

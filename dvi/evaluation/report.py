@@ -266,8 +266,7 @@ def episode_gif(sc, r: MethodResult, i: int, path: Path, frames: int = 40, size=
 
 
 #: Plan routes tabulated, in this order.
-ROUTES = (Route.DIRECT, Route.WAIT_DIRECT, Route.SPACETIME_SEGMENT, Route.SPACETIME_DETOUR, Route.SPACETIME_SEARCH,
-          Route.SEARCH, Route.EVASION, Route.ALREADY)  # fmt: skip
+ROUTES = tuple(Route)
 
 
 def _cell(rate: float, n: int, more: str = "") -> str:
@@ -433,7 +432,8 @@ def build_report(evaluation_path, out_dir, gif: bool = True, beside=None, label:
         lines += ["## How the plans were found", "",
                   "Successful planning calls by what answered them (`dvi.planners.base.Route`): the straight "
                   "joint-space segment free as it is; the straight segment after a wait for the moving obstacles "
-                  "to pass; the control loop's own timed straight segment (OMPL methods); two straight segments "
+                  "to pass; the straight segment (timed, with waits) to another IK solution of the goal point; "
+                  "the control loop's own timed straight segment (OMPL methods); two straight segments "
                   "through one graph node, timed among the moving obstacles (space-time detour); a graph route "
                   "timed among them (space-time search); the planner's own search among the obstacles "
                   "as handed over (OMPL, frozen and swept); an escape from an approaching obstacle (evasion).", "",

@@ -36,6 +36,7 @@ class Route(StrEnum):
 
     DIRECT = "direct segment"  # one straight joint-space segment, free as it is
     WAIT_DIRECT = "wait, then straight"  # the straight segment after a wait for the obstacles to pass
+    OTHER_IK = "straight to another IK solution"  # the straight segment (timed, waits) to another goal configuration
     SPACETIME_SEGMENT = "space-time segment"  # the control loop's own timed straight segment
     SPACETIME_DETOUR = "space-time detour"  # two straight segments through one graph node, timed among them
     SPACETIME_SEARCH = "space-time search"  # a graph route timed among the moving obstacles

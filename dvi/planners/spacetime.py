@@ -270,6 +270,9 @@ class SpaceTimePlannerOptions:
     route_budget_s: wall time each route search may take (its checks use the conservative sphere model).
     enough_s: a route that arrives within this much of the straight segment's rest-to-rest time is taken at
     once (no quicker one can exist by much).
+    goal_alternatives / alternative_spread: when the straight segment to the goal configuration is blocked
+    or slow, the straight segments to up to this many other IK solutions of the goal point (seeded around
+    the start, normal with this spread in rad per joint) are timed too, before any detour.
     """
 
     timing: SpaceTimeOptions = SpaceTimeOptions()
@@ -282,6 +285,8 @@ class SpaceTimePlannerOptions:
     time_budget_s: float = 0.06
     exact_fallback: bool = True
     exact_budget_s: float | None = 0.1
+    goal_alternatives: int = 16
+    alternative_spread: float = 0.5
 
 
 class SpaceTimeBase:
@@ -290,13 +295,47 @@ class SpaceTimeBase:
 
     spacetime = True
 
-    def __init__(self, timing: SpaceTimeOptions, static_margin: float, world) -> None:
+    def __init__(self, timing: SpaceTimeOptions, static_margin: float, world, goal_alternatives: int = 0,
+                 alternative_spread: float = 0.5) -> None:  # fmt: skip
         from dvi.world.checker import CollisionChecker
 
         self._timing = timing
         self._static_margin = float(static_margin)
         self.world = world
         self._checker = CollisionChecker
+        self.goal_alternatives = int(goal_alternatives)
+        self.alternative_spread = float(alternative_spread)
+
+    def alternatives(self, q_start: np.ndarray, points: np.ndarray) -> list[np.ndarray]:
+        """Per point of `points` (P, 3) m, other IK solutions (K, 7) rad near q_start (`ik_alternatives`,
+        `goal_alternatives` seeds); empty when the planner keeps to the goal configuration it is given."""
+        from dvi.world.kinematics import ik_alternatives
+
+        return ik_alternatives(q_start, points, self.goal_alternatives, self.alternative_spread)
+
+    def soonest_straight(self, q_start: np.ndarray, configs: np.ndarray, obstacles: Obstacles, hold_s: float,
+                         before: float = np.inf, checker=None) -> TimedRoute | None:  # fmt: skip
+        """The straight segment (timed with waits, as `straight`) to whichever of `configs` (K, 7) rad it
+        reaches soonest, arriving before `before` s; None when every one is blocked or later. Tried in the
+        order of their rest-to-rest times, so the search ends at the first one that needs no wait."""
+        from dvi.world.timing import trajectory_duration
+
+        configs = np.atleast_2d(np.asarray(configs, float))
+        if not len(configs):
+            return None
+        if checker is None:
+            checker, _ = self._static_checker(obstacles)
+        durations = np.array([trajectory_duration(np.vstack([q_start, q])) for q in configs])
+        best = None
+        for j in np.argsort(durations):
+            if durations[j] >= min(before, best.arrival if best is not None else np.inf):
+                break
+            timed = self.straight(q_start, configs[j], obstacles, hold_s, checker)
+            if timed is not None and timed.arrival < before and (best is None or timed.arrival < best.arrival):
+                best = timed
+                if timed.waited == 0:
+                    break
+        return best
 
     def _static_checker(self, obstacles: Obstacles):
         still = obstacles.still
@@ -361,7 +400,8 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         import copy
         import dataclasses
 
-        super().__init__(options.timing, options.static_margin, graph_planner.world)
+        super().__init__(options.timing, options.static_margin, graph_planner.world, options.goal_alternatives,
+                         options.alternative_spread)  # fmt: skip
         self.graph = graph_planner
         self.name = graph_planner.name
         self.options = options
@@ -466,6 +506,15 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
 
         if best is not None and good_enough(best[0]):
             return self.result(*best, t_all, timings)
+        if q_goal is not None and self.goal_alternatives > 0:
+            # The catch point is a position: another IK solution's straight segment may pass the obstacle.
+            t0 = time.perf_counter()
+            others = self.alternatives(q_start, point[None])[0]
+            keep(self.soonest_straight(q_start, others, obstacles, goal.hold_s,
+                                       best[0].arrival if best is not None else np.inf, checker), Route.OTHER_IK)  # fmt: skip
+            timings["alternatives"] = ms(t0)
+            if best is not None and good_enough(best[0]):
+                return self.result(*best, t_all, timings)
         reasons: list[str] = []
         if q_goal is not None and o.via_nodes > 0:
             t0 = time.perf_counter()

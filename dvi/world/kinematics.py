@@ -141,3 +141,35 @@ def solve_ik(
         dq *= np.minimum(1.0, 0.5 / np.maximum(step, 1e-12))  # at most 0.5 rad a step
         q = np.clip(q + dq, lo, hi)
     return q, np.linalg.norm(target - catch_point(q), axis=1)
+
+
+def ik_alternatives(q_from: np.ndarray, points: np.ndarray, count: int, spread: float, seed: int = 0,
+                    iterations: int = 40, tolerance: float = 5e-3, distinct: float = 0.05) -> list[np.ndarray]:  # fmt: skip
+    """Other configurations that put the catch point on each of `points` (P, 3) m: IK from `count` seeds drawn
+    around q_from (7,) rad (normal, `spread` rad per joint, a fixed `seed`), clamped to the joint limits.
+
+    The catch point is a position, so each point has a 4-D family of solutions; a straight motion to one
+    of them may pass an obstacle that blocks the motion to another. Returns, per point, the solutions
+    within `tolerance` m, at least `distinct` rad (max-norm) apart, ordered by their distance from q_from:
+    a list of P arrays (K_p, 7), K_p <= count.
+    """
+    q_from = np.asarray(q_from, dtype=float).reshape(7)
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    if count <= 0 or not len(points):
+        return [np.zeros((0, 7)) for _ in points]
+    from dvi.world.limits import Q_MAX, Q_MIN
+
+    noise = np.random.default_rng(seed).normal(0.0, spread, (count, 7))
+    seeds = np.clip(q_from[None] + noise, Q_MIN, Q_MAX)
+    q, err = solve_ik(np.tile(seeds, (len(points), 1)), np.repeat(points, count, axis=0), iterations=iterations,
+                      tolerance=tolerance / 10)  # fmt: skip
+    out = []
+    for p in range(len(points)):
+        qs, ok = q[p * count:(p + 1) * count], err[p * count:(p + 1) * count] <= tolerance
+        qs = qs[ok][np.argsort(np.abs(qs[ok] - q_from).max(axis=1))]
+        kept: list[np.ndarray] = []
+        for cand in qs:
+            if all(np.abs(cand - k).max() >= distinct for k in kept):
+                kept.append(cand)
+        out.append(np.array(kept).reshape(-1, 7))
+    return out

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -91,7 +93,7 @@ def test_planner_waits_for_a_crossing_obstacle_and_stays_clear(planner):
     obs = _crossing()
     goal = Goal(catch_point(Q_GOAL[None])[0], 0.01, Q_GOAL)
     result = planner.plan(Q_READY, goal, obs)
-    assert result.success and result.reason in (Route.WAIT_DIRECT, Route.SPACETIME_SEARCH)
+    assert result.success and result.reason in (Route.WAIT_DIRECT, Route.OTHER_IK, Route.SPACETIME_SEARCH)
     assert motion_clear(result.t, result.q, obs, OPTS)
 
 
@@ -130,3 +132,26 @@ def test_compiled_departure_check_matches_the_plain_one(seed):
     want = _departures_clear_numpy(world, u, taus, obstacles, options, cap)
     np.testing.assert_array_equal(got, want)
     assert 0 < want.sum() < len(want)  # the case mixes clear and blocked departures
+
+
+def test_a_blocked_straight_segment_is_passed_by_another_ik_solution():
+    """An obstacle standing on the straight segment's middle: the segment to another configuration with the
+    same catch point passes it (routes through the graph switched off, so nothing else can answer)."""
+    from dvi.planners.spacetime import SpaceTimePlannerOptions
+    from dvi.world.checker import CollisionChecker
+
+    u, q = straight_samples(Q_READY, Q_GOAL)
+    mid = sphere_world(q[len(u) // 2][None])[0]
+    ends = np.vstack([sphere_world(Q_READY[None])[0], sphere_world(Q_GOAL[None])[0]])
+    far = np.linalg.norm(mid[:, None] - ends[None], axis=2).min(axis=1)
+    obs = Obstacles(mid[int(np.argmax(far))][None], np.array([0.05]))
+    goal = Goal(catch_point(Q_GOAL[None])[0], 0.01, Q_GOAL)
+    graph = LatentGraphPlanner(graph_q(), LatentGraphOptions(margin=0.0))
+    only_straight = SpaceTimePlannerOptions(via_nodes=0, route_sweeps=(), exact_fallback=False)
+    kept = SpaceTimeGraphPlanner(graph, dataclasses.replace(only_straight, goal_alternatives=0)).plan(Q_READY, goal, obs)
+    assert not kept.success
+    result = SpaceTimeGraphPlanner(graph, only_straight).plan(Q_READY, goal, obs)
+    assert result.success and result.reason == Route.OTHER_IK
+    assert np.linalg.norm(catch_point(result.q[-1:])[0] - goal.point) <= goal.tolerance
+    assert np.abs(result.q[-1] - Q_GOAL).max() > 0.05  # another configuration
+    assert CollisionChecker(obs.centres, obs.radii).path_free(result.q, 0.01)
