@@ -1,8 +1,8 @@
 """What is possible at all: label each task with whether a timed motion within the limits solves it.
 
 Given the true ball and unlimited planning time (planning takes no simulated time here), the arm starts
-from rest at `start_q` at t = 0 (static) or at the reaction time (flying: when the estimator can first
-act) and every point of the flight inside the catch region is tried as the interception point, with
+from rest at `start_q` at t = 0 (static) or the reaction time after the camera first sees the ball
+(flying: when the estimator can first act) and every point of the flight inside the catch region is tried as the interception point, with
 every route the space-time planner knows and generous budgets: the straight segment with waits,
 two-segment detours through many graph nodes, graph routes around the moving obstacles swept and as
 they are. A task counts as solved when some motion, holding its goal clear until the ball was predicted
@@ -52,7 +52,15 @@ def solve_task(planner: SpaceTimeGraphPlanner, sc, i: int, reaction_s: float, op
     used = ~np.isnan(sc.obstacle_radius[i])
     q0 = np.asarray(sc.start_q[i], float)
     flying = int(sc.kind[i]) == 1
-    t0 = reaction_s if flying else 0.0
+    t0 = 0.0
+    if flying:  # the estimator can first act reaction_s after the camera first sees the ball
+        from dvi.tracking.camera import Camera, frame_times
+
+        times = frame_times(sc, i)
+        seen = Camera.of(sc).first_seen(times, ball_state(sc, i, times)[0])
+        if seen is None:
+            return False, "", float("nan")
+        t0 = seen + reaction_s
     obs = Obstacles(sc.obstacle_p0[i][used] + t0 * sc.obstacle_v[i][used], sc.obstacle_radius[i][used],
                     sc.obstacle_v[i][used])  # fmt: skip
     limit = float(sc.time_limit[i])
@@ -100,11 +108,11 @@ def main() -> None:
     ap.add_argument("--scenarios", required=True, type=Path)
     ap.add_argument("--graph", required=True, type=Path)
     ap.add_argument("--tasks", type=int, default=0, help="first N tasks only (0 = all)")
-    ap.add_argument("--reaction", type=float, default=0.15, help="s after the throw the arm may first move")
+    ap.add_argument("--reaction", type=float, default=0.15, help="s after the camera first sees the ball that the arm may first move")
     ap.add_argument("--out", type=Path, default=None, help="JSON file for the labels (the report can read it)")
     args = ap.parse_args()
     sc = read_scenarios(args.scenarios)
-    generous = SpaceTimePlannerOptions(route_budget_s=1.0, via_nodes=64, time_budget_s=10.0,
+    generous = SpaceTimePlannerOptions(route_budget_s=1.0, via_nodes=64, time_budget_s=10.0, goal_alternatives=64,
                                        route_sweeps=(2.0, 1.0, 0.5, 0.0))  # fmt: skip
     planner = SpaceTimeGraphPlanner(LatentGraphPlanner.from_file(args.graph, LatentGraphOptions(margin=0.0)),
                                     generous)  # fmt: skip

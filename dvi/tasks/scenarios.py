@@ -394,18 +394,40 @@ def _pose_clear(q: np.ndarray, t0: float, t1: float, p0, v, r, need: float) -> b
     return bool(robot_clearance(qs, times, p0[None], v[None], np.array([r]), need) >= need)
 
 
+def _first_seen(cfg: ScenarioConfig, ball_path: np.ndarray) -> float | None:
+    """Capture time (s) of the first camera frame that sees the ball on `ball_path` (T, 3), sampled every
+    CHECK_DT from the throw; None if no frame does."""
+    from dvi.tracking.camera import Camera
+
+    camera = Camera(look_at(cfg.camera_eye, cfg.camera_look_at), cfg.camera_intrinsics, cfg.camera_resolution,
+                    cfg.camera_rate, cfg.camera_latency, cfg.pixel_noise, cfg.depth_noise)  # fmt: skip
+    frames = np.arange(0.0, (len(ball_path) - 1) * CHECK_DT + 1e-9, 1.0 / cfg.camera_rate)
+    idx = np.minimum(np.round(frames / CHECK_DT).astype(int), len(ball_path) - 1)
+    return camera.first_seen(frames, ball_path[idx])
+
+
 def _generate_blocking_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
     """A task whose straight motion is blocked (see `ScenarioConfig.blocking` and docs/scenarios.md).
 
     Feasible by construction: every obstacle stays clear of the start configuration throughout the task (an
     arm that has not moved is never hit), of the goal configuration from the straight motion's arrival to the catch
     (+ GOAL_CLEAR_S for a static target), of the ball's whole path and of the floor; the throw is catchable
-    by that straight motion (timed within the speed and acceleration limits, starting at `reaction_time`)
-    when the obstacles are ignored. The witness is that obstacle-blind motion.
+    by that straight motion (timed within the speed and acceleration limits, starting `reaction_time` after the
+    camera first sees the ball) when the obstacles are ignored. The witness is that obstacle-blind motion.
     """
     n_obs = int(rng.integers(max(1, cfg.obstacles[0]), cfg.obstacles[1] + 1))
     for task, cands, ball_path in _attempts(rng, cfg, kind):
-        depart = cfg.reaction_time if kind == 1 else 0.0
+        depart = 0.0
+        if kind == 1:
+            # The estimator can first act `reaction_time` after the camera first sees the ball (a side throw may
+            # start outside its view): the witness departs then, and only the points it still reaches count.
+            seen = _first_seen(cfg, ball_path)
+            if seen is None:
+                continue
+            depart = cfg.reaction_time + seen
+            if seen > 0:
+                cands = [(Witness(w.q, w.t + np.array([0.0, seen, seen]), w.t_catch), qi) for w, qi in cands
+                         if w.t_catch >= w.arrival() + seen]  # fmt: skip
         cands = [c for c in cands[:12] if _self_free(densify(c[0].q[1:], DENSE_STEP))]
         if not cands:
             continue

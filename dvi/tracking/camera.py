@@ -148,6 +148,11 @@ class Camera:
         px = max(self.pixel_noise, PIXEL_FLOOR) ** 2
         return np.diag([px, px, max(float(self.depth_std(z)), DEPTH_FLOOR) ** 2])
 
+    def first_seen(self, times: np.ndarray, p: np.ndarray) -> float | None:
+        """The first of `times` (T,) s whose point of `p` (T, 3) m the camera sees; None if it sees none."""
+        seen = np.flatnonzero(self.visible(p))
+        return float(np.asarray(times)[seen[0]]) if len(seen) else None
+
     def visible(self, p: np.ndarray) -> np.ndarray:
         """World points (..., 3) -> (...) bool: inside the image and the depth range."""
         f = self.project(p)

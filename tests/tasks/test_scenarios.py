@@ -148,6 +148,8 @@ def test_throws_that_cannot_exist_and_absurd_sizes_are_refused_up_front(kw, mess
 
 def test_blocking_tasks_block_the_straight_motion_and_stay_feasible():
     from dvi.tasks.scenarios import robot_clearance
+    from dvi.tracking.camera import Camera, frame_times
+    from dvi.tracking.flight import flight_of
 
     cfg = ScenarioConfig(kind="mixed", count=6, seed=3, blocking=True, static_time_limit=3.0, side_fraction=0.5)
     sc, witnesses = generate_with_witnesses(cfg)
@@ -164,6 +166,10 @@ def test_blocking_tasks_block_the_straight_motion_and_stay_feasible():
         assert robot_clearance(np.repeat(w.q[:1], len(times), 0), times, p0, v, r, 0.02) >= 0.02
         assert w.arrival() <= w.t_catch + 1e-9 <= float(sc.time_limit[i]) + 1e-9
         assert check_witness(sc, i, w, obstacles=False) == []
+        if sc.kind[i] == 1:  # the witness leaves reaction_time after the camera first sees the ball
+            frames = frame_times(sc, i)
+            seen = Camera.of(sc).first_seen(frames, flight_of(sc, i).state(frames)[0])
+            assert w.t[1] >= seen + cfg.reaction_time - 1e-9
     azimuth = np.degrees(np.abs(np.arctan2(sc.ball_p0[sc.kind == 1, 1], sc.ball_p0[sc.kind == 1, 0])))
     assert len(azimuth) == 3 and ((azimuth <= 25) | ((azimuth >= 60) & (azimuth <= 100))).all()
     assert (azimuth >= 60).any()  # side throws are there (seeded)

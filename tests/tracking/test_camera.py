@@ -95,3 +95,13 @@ def test_ball_behind_the_camera_gives_missing_frames(throws):
     frames = camera_frames(sc, 0)
     assert not any(f.valid for f in frames)
     assert all(np.isnan(f.u) and np.isnan(f.depth) for f in frames)
+
+
+def test_first_seen_is_the_first_point_inside_the_view():
+    cam = _camera(pose=look_at((0, -3, 1), (0, 0, 1)))
+    times = np.array([0.0, 0.1, 0.2, 0.3])
+    behind = [0.0, -4.0, 1.0]  # behind the camera
+    aside = [10.0, 0.0, 1.0]  # in front, far outside the image
+    centre = [0.0, 0.0, 1.0]
+    assert cam.first_seen(times, np.array([behind, aside, centre, centre])) == 0.2
+    assert cam.first_seen(times, np.array([behind, aside, aside, behind])) is None
