@@ -10,8 +10,9 @@ construction.
 - Flying task: a hand-like throw (release 2-4 m away at hand height, 3-6 m/s) aimed through a
   point of the catch region (`workspace.in_reach`) reached `flight_time` after release. The
   time limit is when the ball leaves the catch region. The witness waits `reaction_time` (the
-  camera must see the ball first), then moves to an IK solution of a point of the ball path
-  and arrives before the ball does.
+  camera must see the ball first; in a blocking task, `reaction_time` after the first camera frame
+  that sees it), then moves to an IK solution of a point of the ball path and arrives before the
+  ball does.
 - Obstacles: 1-3 spheres placed near the straight line from the start catch point to the
   target / catch point (where they get in the way), some moving at constant velocity; each is
   kept only if, at every sampled instant of the task, it stays clear of the start pose (while
@@ -407,7 +408,7 @@ def _first_seen(cfg: ScenarioConfig, ball_path: np.ndarray) -> float | None:
 
 
 def _generate_blocking_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
-    """A task whose straight motion is blocked (see `ScenarioConfig.blocking` and docs/scenarios.md).
+    """A task whose straight motion is blocked (see `ScenarioConfig.blocking` and docs/evaluation.md).
 
     Feasible by construction: every obstacle stays clear of the start configuration throughout the task (an
     arm that has not moved is never hit), of the goal configuration from the straight motion's arrival to the catch
