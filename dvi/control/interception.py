@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -105,7 +106,10 @@ class InterceptionChoice:
 
         def take(j: int, plan=None, route: str = Route.SPACETIME_SEGMENT) -> Candidate:
             self.last_need = float(need[j])
-            return good[int(j)] if plan is None else dataclasses.replace(good[int(j)], plan=plan, route=route)
+            if plan is None:
+                return good[int(j)]
+            # The goal configuration is where the plan ends (another IK solution, perhaps).
+            return dataclasses.replace(good[int(j)], q=np.asarray(plan[0][-1], float), plan=plan, route=route)
 
         if self.spacetime:
             # A candidate the arm cannot reach in time even straight and at once is not worth timing.
@@ -155,13 +159,15 @@ class InterceptionChoice:
                 if late is None or lateness < late[0]:
                     late = (lateness, j, timed.trajectory(), route)
         # The catch point is a position: the straight segment to another IK solution may pass the obstacle.
-        near = order[: o.alternative_candidates]
+        # In the ranking's order, not only those in time by their own IK solution: the time to another
+        # solution is another time (and a plan held may make the ranking count every candidate late).
+        near = ranked[: o.alternative_candidates]
+        deadline = time.perf_counter() + o.alternative_budget_s
         for j, configs in zip(near, self.planner.alternatives(q_start, np.array([good[j].point for j in near]))):
             c = good[j]
             timed = self.planner.soonest_straight(q_start, configs, obstacles, c.time - t_start,
-                                                  before=c.time - t_start - o.arrival_margin_s)  # fmt: skip
+                                                  before=c.time - t_start - o.arrival_margin_s, deadline=deadline)  # fmt: skip
             if timed is not None:
-                good[j] = dataclasses.replace(c, q=timed.waypoints[-1])
                 return take(j, timed.trajectory(), Route.OTHER_IK)
         for j in order[: o.graph_candidates]:
             c = good[j]

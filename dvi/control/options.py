@@ -30,7 +30,8 @@ class ControlOptions:
     after a failure. screen_max: candidates screened per decision; spacetime_screen: check a segment the
     frozen obstacles block in time (for planners that do not plan in space-time). graph_candidates:
     candidates a space-time planner plans for when no straight one is in time; alternative_candidates: the
-    best candidates whose other IK solutions it times straight before that. evasion / threat_horizon_s
+    best candidates whose other IK solutions it times straight before that, for at most
+    alternative_budget_s of wall time. evasion / threat_horizon_s
     / threat_margin: an obstacle predicted within threat_margin of the arm's reference over the horizon is
     a threat: plan again, else escape (`dvi.control.evasion`).
     """
@@ -64,6 +65,7 @@ class ControlOptions:
     path_step_s: float = 0.005
     graph_candidates: int = 1
     alternative_candidates: int = 4
+    alternative_budget_s: float = 0.03
     evasion: bool = True
     threat_horizon_s: float = 0.5
     threat_margin: float = 0.01

@@ -314,10 +314,13 @@ class SpaceTimeBase:
         return ik_alternatives(q_start, points, self.goal_alternatives, self.alternative_spread)
 
     def soonest_straight(self, q_start: np.ndarray, configs: np.ndarray, obstacles: Obstacles, hold_s: float,
-                         before: float = np.inf, checker=None) -> TimedRoute | None:  # fmt: skip
+                         before: float = np.inf, checker=None, deadline: float = np.inf) -> TimedRoute | None:  # fmt: skip
         """The straight segment (timed with waits, as `straight`) to whichever of `configs` (K, 7) rad it
         reaches soonest, arriving before `before` s; None when every one is blocked or later. Tried in the
-        order of their rest-to-rest times, so the search ends at the first one that needs no wait."""
+        order of their rest-to-rest times, so the search ends at the first one that needs no wait, or at
+        the `time.perf_counter()` value `deadline`."""
+        import time
+
         from dvi.world.timing import trajectory_duration
 
         configs = np.atleast_2d(np.asarray(configs, float))
@@ -328,7 +331,7 @@ class SpaceTimeBase:
         durations = np.array([trajectory_duration(np.vstack([q_start, q])) for q in configs])
         best = None
         for j in np.argsort(durations):
-            if durations[j] >= min(before, best.arrival if best is not None else np.inf):
+            if durations[j] >= min(before, best.arrival if best is not None else np.inf) or time.perf_counter() > deadline:
                 break
             timed = self.straight(q_start, configs[j], obstacles, hold_s, checker)
             if timed is not None and timed.arrival < before and (best is None or timed.arrival < best.arrival):
@@ -365,11 +368,13 @@ class SpaceTimeBase:
                  hold_s: float = 0.0, checker=None) -> TimedRoute | None:  # fmt: skip
         """The straight segment q_start -> q_goal, timed with a wait where needed; None when blocked.
         `checker`: the static obstacles' checker when the caller has built it already."""
+        # Timed among the moving obstacles first: that check is compiled, the static one asks for meshes.
+        timed = self.timed(q_start, np.vstack([q_start, q_goal]), obstacles, hold_s)
+        if timed is None:
+            return None
         if checker is None:
             checker, _ = self._static_checker(obstacles)
-        if not checker.segment_free(q_start, q_goal, 0.01):
-            return None
-        return self.timed(q_start, np.vstack([q_start, q_goal]), obstacles, hold_s)
+        return timed if checker.segment_free(q_start, q_goal, 0.01) else None
 
     def occupied(self, q_goal: np.ndarray, obstacles: Obstacles, earliest: float, hold_s: float) -> bool:
         """The goal configuration is never clear (at rest) of the moving obstacles from the earliest arrival
@@ -511,7 +516,8 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
             t0 = time.perf_counter()
             others = self.alternatives(q_start, point[None])[0]
             keep(self.soonest_straight(q_start, others, obstacles, goal.hold_s,
-                                       best[0].arrival if best is not None else np.inf, checker), Route.OTHER_IK)  # fmt: skip
+                                       best[0].arrival if best is not None else np.inf, checker,
+                                       deadline=t_all + o.time_budget_s), Route.OTHER_IK)  # fmt: skip
             timings["alternatives"] = ms(t0)
             if best is not None and good_enough(best[0]):
                 return self.result(*best, t_all, timings)

@@ -88,6 +88,11 @@ class CollisionChecker:
 
     def configs_free(self, q: np.ndarray) -> np.ndarray:
         """(N, 7) rad -> (N,) bool: inside the datasheet limits, clear of every obstacle (and of itself)."""
+        return self._free(q, stop_at_blocked=False)
+
+    def _free(self, q: np.ndarray, stop_at_blocked: bool) -> np.ndarray:
+        """`configs_free`; with `stop_at_blocked`, the exact checks end at the first blocked configuration
+        (the rest of the answer is then meaningless: for all-or-nothing questions only)."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
         free = within_limits(q)
         world = sphere_world(q)
@@ -103,19 +108,30 @@ class CollisionChecker:
             if len(m):  # `touches` places the arm at q[i]
                 if touches(self.world, q[i], self.centres[m], self.radii[m]):
                     free[i] = False
+                    if stop_at_blocked:
+                        break
                     continue
             else:
                 self.world.set_q(q[i])
             if pairs[i] and self.world.self_collision_pairs(pairs[i]):
                 free[i] = False
+                if stop_at_blocked:
+                    break
         return free
 
     def config_free(self, q: np.ndarray) -> bool:
         return bool(self.configs_free(np.asarray(q)[None])[0])
 
     def segment_free(self, q0: np.ndarray, q1: np.ndarray, resolution: float = 0.01) -> bool:
-        """True when every configuration on the straight joint-space segment is free (steps <= resolution rad)."""
-        return bool(self.configs_free(interpolate(q0, q1, resolution)).all())
+        """True when every configuration on the straight joint-space segment is free (steps <= resolution rad).
+
+        Every 8th configuration is checked first and the exact checks stop at the first blocked one, so a
+        blocked segment is refused after a few mesh queries; a free one costs what checking all of them does."""
+        q = interpolate(q0, q1, resolution)
+        coarse = np.zeros(len(q), dtype=bool)
+        coarse[::8] = True
+        coarse[-1] = True
+        return bool(self._free(q[coarse], True).all() and self._free(q[~coarse], True).all())
 
     def first_blocked_segment(self, path: np.ndarray, resolution: float = 0.01) -> int:
         """Index k of the first blocked segment path[k] -> path[k+1] of a (K, 7) path; -1 if all are free."""

@@ -167,9 +167,10 @@ def ik_alternatives(q_from: np.ndarray, points: np.ndarray, count: int, spread: 
     for p in range(len(points)):
         qs, ok = q[p * count:(p + 1) * count], err[p * count:(p + 1) * count] <= tolerance
         qs = qs[ok][np.argsort(np.abs(qs[ok] - q_from).max(axis=1))]
-        kept: list[np.ndarray] = []
-        for cand in qs:
-            if all(np.abs(cand - k).max() >= distinct for k in kept):
-                kept.append(cand)
-        out.append(np.array(kept).reshape(-1, 7))
+        near = np.abs(qs[:, None] - qs[None]).max(axis=2) < distinct  # (K, K)
+        keep = np.ones(len(qs), dtype=bool)
+        for k in range(len(qs)):  # greedy, nearest first: drop the later ones a kept solution duplicates
+            if keep[k]:
+                keep[k + 1:] &= ~near[k, k + 1:]
+        out.append(qs[keep].reshape(-1, 7))
     return out

@@ -77,3 +77,18 @@ def test_self_collision_verdicts_match_exact(world, rng):
         world.set_q(q)
         assert f == (not world.self_collides())
     assert 0 < free.sum() < len(qs)
+
+
+def test_segment_free_checked_coarse_to_fine_agrees_with_every_configuration(world, rng):
+    """The early exit of `segment_free` changes its cost, never its answer."""
+    c = catch_point(Q_READY[None])[0]
+    checker = CollisionChecker(np.array([c + [0.05, 0.1, 0.0], c + [-0.2, 0.0, 0.1]]), np.array([0.08, 0.1]),
+                               world=world)  # fmt: skip
+    answers = []
+    for _ in range(30):
+        q0 = Q_READY + rng.normal(0, 0.3, 7)
+        q1 = sample_uniform(rng, 1)[0]
+        every = bool(checker.configs_free(interpolate(q0, q1, 0.01)).all())
+        assert checker.segment_free(q0, q1, 0.01) == every
+        answers.append(every)
+    assert 0 < sum(answers) < len(answers)  # both kinds of segment were asked
