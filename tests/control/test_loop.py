@@ -272,3 +272,38 @@ def test_graph_planner_gets_past_an_obstacle_crossing_the_straight_path():
     v = judge(sc, 0, ep.t, ep.q)
     assert v.success and not v.collided and v.min_clearance > 0.005
     assert {c.route for c in ep.calls if c.success} & {"wait, then straight", "space-time search"}
+
+
+def test_selection_passes_a_blocked_candidate_by_another_ik_solution():
+    """A space-time planner's selection: the one candidate's straight segment is blocked by an obstacle that
+    stands on the way, and the straight segment to another configuration with the same catch point is taken."""
+    from dvi.control.loop import Candidate, Controller
+    from dvi.planners.base import Route
+    from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
+    from dvi.planners.spacetime import SpaceTimeGraphPlanner
+    from dvi.world.checker import CollisionChecker
+    from dvi.world.obstacles import Obstacles
+    from tests.graph.fixtures import graph_q
+
+    from dvi.world.fast import sphere_world
+    from tests.planners.test_spacetime import Q_GOAL as Q_FAR
+
+    goal = catch_point(Q_FAR[None])[0]
+    v = np.array([-0.4, 0.0, 0.0])
+    planner = SpaceTimeGraphPlanner(LatentGraphPlanner(graph_q(), LatentGraphOptions(margin=0.0)))
+    slow_machine = ControlOptions(alternative_budget_s=10.0)  # the answer, not the wall-clock deadline, is tested
+    c = Controller(_flying_task(goal - 2.0 * v, v, 3.0), 0, planner,
+                   ScriptedEstimator(goal - 2.0 * v, v, ready_at=0.0), _frames(), slow_machine)  # fmt: skip
+    # On the arm halfway along the straight motion, where neither end configuration comes near it.
+    mid = sphere_world((0.5 * (Q_READY + Q_FAR))[None])[0]
+    ends = np.vstack([sphere_world(Q_READY[None])[0], sphere_world(Q_FAR[None])[0]])
+    far = np.linalg.norm(mid[:, None] - ends[None], axis=2).min(axis=1)
+    obstacles = Obstacles(mid[int(np.argmax(far))][None], np.array([0.05]), np.zeros((1, 3)))
+    blocked = Candidate(2.0, goal, Q_FAR.copy(), 0.1)
+    assert not CollisionChecker(obstacles.centres, obstacles.radii).segment_free(Q_READY, Q_FAR)
+    chosen = c.select_candidate([blocked], Q_READY, 0.0, obstacles)
+    assert chosen is not None and chosen.route == Route.OTHER_IK
+    assert np.abs(chosen.q - Q_FAR).max() > 0.05 and np.allclose(chosen.plan[0][-1], chosen.q)
+    assert np.linalg.norm(catch_point(chosen.q[None])[0] - goal) <= 0.005
+    assert chosen.plan[1][-1] <= 2.0  # in time for the ball
+    assert CollisionChecker(obstacles.centres, obstacles.radii).path_free(chosen.plan[0], 0.01)
