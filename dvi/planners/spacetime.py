@@ -331,7 +331,9 @@ class SpaceTimeBase:
         durations = np.array([trajectory_duration(np.vstack([q_start, q])) for q in configs])
         best = None
         for j in np.argsort(durations):
-            if durations[j] >= min(before, best.arrival if best is not None else np.inf) or time.perf_counter() > deadline:
+            if durations[j] >= min(before, best.arrival if best is not None else np.inf):
+                break
+            if time.perf_counter() > deadline:
                 break
             timed = self.straight(q_start, configs[j], obstacles, hold_s, checker)
             if timed is not None and timed.arrival < before and (best is None or timed.arrival < best.arrival):

@@ -148,7 +148,8 @@ def test_a_blocked_straight_segment_is_passed_by_another_ik_solution():
     goal = Goal(catch_point(Q_GOAL[None])[0], 0.01, Q_GOAL)
     graph = LatentGraphPlanner(graph_q(), LatentGraphOptions(margin=0.0))
     # (a generous budget: the answer is tested, not the wall-clock deadline)
-    only_straight = SpaceTimePlannerOptions(via_nodes=0, route_sweeps=(), exact_fallback=False, time_budget_s=10.0)
+    only_straight = SpaceTimePlannerOptions(via_nodes=0, route_sweeps=(), exact_fallback=False,
+                                            time_budget_s=10.0)  # fmt: skip
     kept = SpaceTimeGraphPlanner(graph, dataclasses.replace(only_straight, goal_alternatives=0)).plan(Q_READY, goal, obs)
     assert not kept.success
     result = SpaceTimeGraphPlanner(graph, only_straight).plan(Q_READY, goal, obs)
