@@ -305,13 +305,26 @@ class SpaceTimeBase:
         self._checker = CollisionChecker
         self.goal_alternatives = int(goal_alternatives)
         self.alternative_spread = float(alternative_spread)
+        self._alternatives_from: bytes = b""  # q_start of the solutions kept in _alternatives
+        self._alternatives: dict[bytes, np.ndarray] = {}
 
     def alternatives(self, q_start: np.ndarray, points: np.ndarray) -> list[np.ndarray]:
         """Per point of `points` (P, 3) m, other IK solutions (K, 7) rad near q_start (`ik_alternatives`,
-        `goal_alternatives` seeds); empty when the planner keeps to the goal configuration it is given."""
+        `goal_alternatives` seeds); empty when the planner keeps to the goal configuration it is given.
+
+        Kept for the last q_start: the loop's selection and the planner call it makes in the same planning
+        call ask for the same points."""
         from dvi.world.kinematics import ik_alternatives
 
-        return ik_alternatives(q_start, points, self.goal_alternatives, self.alternative_spread)
+        start = np.asarray(q_start, float).reshape(7)
+        points = np.asarray(points, float).reshape(-1, 3)
+        if start.tobytes() != self._alternatives_from:
+            self._alternatives_from, self._alternatives = start.tobytes(), {}
+        new = [p for p in points if p.tobytes() not in self._alternatives]
+        if new:
+            solved = ik_alternatives(start, np.array(new), self.goal_alternatives, self.alternative_spread)
+            self._alternatives.update((p.tobytes(), qs) for p, qs in zip(new, solved))
+        return [self._alternatives[p.tobytes()] for p in points]
 
     def soonest_straight(self, q_start: np.ndarray, configs: np.ndarray, obstacles: Obstacles, hold_s: float,
                          before: float = np.inf, checker=None, deadline: float = np.inf) -> TimedRoute | None:  # fmt: skip

@@ -10,7 +10,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from dvi.errors import InputError
-from dvi.tracking.camera import DEFAULT_EYE, DEFAULT_INTRINSICS, DEFAULT_LOOK_AT, DEFAULT_RESOLUTION, look_at
+from dvi.tracking.camera import (DEFAULT_EYE, DEFAULT_INTRINSICS, DEFAULT_LOOK_AT, DEFAULT_RESOLUTION, Camera,
+                                 look_at)
 
 KINDS = ("static", "flying", "mixed")
 #: Box (m) from which catch points and static targets are drawn (then kept if `in_reach`).
@@ -130,6 +131,11 @@ class ScenarioConfig:
         if not np.all(np.isfinite(values)) or min(self.depth_noise) < 0:
             raise InputError("camera position, look-at point, intrinsics and depth noise must be finite (noise >= 0)")
         look_at(self.camera_eye, self.camera_look_at)  # raises on a degenerate pose
+
+    def camera(self) -> Camera:
+        """The camera these tasks are seen by (the one their scenarios file records)."""
+        return Camera(look_at(self.camera_eye, self.camera_look_at), self.camera_intrinsics, self.camera_resolution,
+                      self.camera_rate, self.camera_latency, self.pixel_noise, self.depth_noise)  # fmt: skip
 
 
 def _throw_speed_bounds(cfg: ScenarioConfig) -> tuple[float, float]:

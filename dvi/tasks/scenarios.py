@@ -9,10 +9,9 @@ construction.
   `start_q` well inside `static_time_limit`.
 - Flying task: a hand-like throw (release 2-4 m away at hand height, 3-6 m/s) aimed through a
   point of the catch region (`workspace.in_reach`) reached `flight_time` after release. The
-  time limit is when the ball leaves the catch region. The witness waits `reaction_time` (the
-  camera must see the ball first; in a blocking task, `reaction_time` after the first camera frame
-  that sees it), then moves to an IK solution of a point of the ball path and arrives before the
-  ball does.
+  time limit is when the ball leaves the catch region. The witness waits `reaction_time` after
+  the first camera frame that sees the ball, then moves to an IK solution of a point of the ball
+  path and arrives before the ball does.
 - Obstacles: 1-3 spheres placed near the straight line from the start catch point to the
   target / catch point (where they get in the way), some moving at constant velocity; each is
   kept only if, at every sampled instant of the task, it stays clear of the start pose (while
@@ -236,7 +235,7 @@ def _sample_point(rng) -> np.ndarray:
 
 
 def _throw(rng, cfg: ScenarioConfig):
-    """(p0, v0, flight times (T,), path (T, 3), t_in, t_out) of a throw through the catch region."""
+    """(p0, v0, flight, times (T,), path (T, 3), t_in, t_out) of a throw through the catch region."""
     for _ in range(100):
         aim = _sample_point(rng)
         t_hit = rng.uniform(*cfg.flight_time)
@@ -256,7 +255,7 @@ def _throw(rng, cfg: ScenarioConfig):
         window = crossing(times, path)
         if window is None or window[1] - window[0] < 0.05:
             continue
-        return p0, v0, times, path, window[0], window[1]
+        return p0, v0, flight, times, path, window[0], window[1]
     return None
 
 
@@ -303,11 +302,18 @@ def _throw_task(rng, cfg: ScenarioConfig, task: _Task):
     throw = _throw(rng, cfg)
     if throw is None:
         return None
-    task.ball_p0, task.ball_v0, ftimes, path, t_in, t_out = throw
+    task.ball_p0, task.ball_v0, flight, ftimes, path, t_in, t_out = throw
     task.time_limit = t_out
-    sel = (ftimes >= t_in) & (ftimes <= t_out) & (ftimes >= cfg.reaction_time)
+    # The estimator can first act `reaction_time` after the camera first sees the ball (a side throw may start
+    # outside its view): the witness departs then.
+    frames = np.arange(0.0, t_out + 1e-9, 1.0 / cfg.camera_rate)
+    seen = cfg.camera().first_seen(frames, flight.state(frames)[0])
+    if seen is None:
+        return None
+    depart = cfg.reaction_time + seen
+    sel = (ftimes >= t_in) & (ftimes <= t_out) & (ftimes >= depart)
     sel &= (np.arange(len(ftimes)) % 2 == 0) | (ftimes == t_out)  # every 20 ms
-    cands = _witness_candidates(rng, cfg, task, path[sel], ftimes[sel], cfg.reaction_time)
+    cands = _witness_candidates(rng, cfg, task, path[sel], ftimes[sel], depart)
     return cands, path[ftimes <= t_out]
 
 
@@ -395,18 +401,6 @@ def _pose_clear(q: np.ndarray, t0: float, t1: float, p0, v, r, need: float) -> b
     return bool(robot_clearance(qs, times, p0[None], v[None], np.array([r]), need) >= need)
 
 
-def _first_seen(cfg: ScenarioConfig, ball_path: np.ndarray) -> float | None:
-    """Capture time (s) of the first camera frame that sees the ball on `ball_path` (T, 3), sampled every
-    CHECK_DT from the throw; None if no frame does."""
-    from dvi.tracking.camera import Camera
-
-    camera = Camera(look_at(cfg.camera_eye, cfg.camera_look_at), cfg.camera_intrinsics, cfg.camera_resolution,
-                    cfg.camera_rate, cfg.camera_latency, cfg.pixel_noise, cfg.depth_noise)  # fmt: skip
-    frames = np.arange(0.0, (len(ball_path) - 1) * CHECK_DT + 1e-9, 1.0 / cfg.camera_rate)
-    idx = np.minimum(np.round(frames / CHECK_DT).astype(int), len(ball_path) - 1)
-    return camera.first_seen(frames, ball_path[idx])
-
-
 def _generate_blocking_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
     """A task whose straight motion is blocked (see `ScenarioConfig.blocking` and docs/evaluation.md).
 
@@ -418,21 +412,11 @@ def _generate_blocking_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
     """
     n_obs = int(rng.integers(max(1, cfg.obstacles[0]), cfg.obstacles[1] + 1))
     for task, cands, ball_path in _attempts(rng, cfg, kind):
-        depart = 0.0
-        if kind == 1:
-            # The estimator can first act `reaction_time` after the camera first sees the ball (a side throw may
-            # start outside its view): the witness departs then, and only the points it still reaches count.
-            seen = _first_seen(cfg, ball_path)
-            if seen is None:
-                continue
-            depart = cfg.reaction_time + seen
-            if seen > 0:
-                cands = [(Witness(w.q, w.t + np.array([0.0, seen, seen]), w.t_catch), qi) for w, qi in cands
-                         if w.t_catch >= w.arrival() + seen]  # fmt: skip
         cands = [c for c in cands[:12] if _self_free(densify(c[0].q[1:], DENSE_STEP))]
         if not cands:
             continue
         witness, q_goal = cands[int(rng.integers(len(cands)))]
+        depart = float(witness.t[1])  # when the arm may first move (see `_throw_task`)
         arrival = witness.arrival()
         goal_until = witness.t_catch if kind == 1 else min(arrival + GOAL_CLEAR_S, task.time_limit)
         times = np.arange(0.0, task.time_limit + 1e-9, CHECK_DT)

@@ -157,3 +157,23 @@ def test_a_blocked_straight_segment_is_passed_by_another_ik_solution():
     assert np.linalg.norm(catch_point(result.q[-1:])[0] - goal.point) <= goal.tolerance
     assert np.abs(result.q[-1] - Q_GOAL).max() > 0.05  # another configuration
     assert CollisionChecker(obs.centres, obs.radii).path_free(result.q, 0.01)
+
+
+def test_other_ik_solutions_are_solved_once_per_start(planner, monkeypatch):
+    import dvi.world.kinematics as kinematics
+
+    calls = []
+    solve = kinematics.ik_alternatives
+
+    def counted(q_from, points, *args, **kw):
+        calls.append(len(points))
+        return solve(q_from, points, *args, **kw)
+
+    monkeypatch.setattr(kinematics, "ik_alternatives", counted)
+    start = Q_READY + 0.05
+    points = catch_point(np.vstack([Q_GOAL, Q_READY + 0.3])[None].reshape(-1, 7))
+    first = planner.alternatives(start, points)
+    again = planner.alternatives(start, points[:1])  # the selection, then the planner call for its best point
+    assert calls == [2] and np.array_equal(again[0], first[0]) and len(first[0]) > 0
+    planner.alternatives(start + 0.1, points[:1])
+    assert calls == [2, 1]

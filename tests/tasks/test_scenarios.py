@@ -154,6 +154,7 @@ def test_blocking_tasks_block_the_straight_motion_and_stay_feasible():
     cfg = ScenarioConfig(kind="mixed", count=6, seed=3, blocking=True, static_time_limit=3.0, side_fraction=0.5)
     sc, witnesses = generate_with_witnesses(cfg)
     assert np.allclose(sc.time_limit[sc.kind == 0], 3.0)
+    late_seen = 0.0
     for i, w in enumerate(witnesses):
         used = ~np.isnan(sc.obstacle_radius[i])
         p0, v, r = sc.obstacle_p0[i][used], sc.obstacle_v[i][used], sc.obstacle_radius[i][used]
@@ -170,6 +171,8 @@ def test_blocking_tasks_block_the_straight_motion_and_stay_feasible():
             frames = frame_times(sc, i)
             seen = Camera.of(sc).first_seen(frames, flight_of(sc, i).state(frames)[0])
             assert w.t[1] >= seen + cfg.reaction_time - 1e-9
+            late_seen = max(late_seen, seen)
+    assert late_seen > 0  # (seeded) one throw starts outside the camera's view, so the rule above is exercised
     azimuth = np.degrees(np.abs(np.arctan2(sc.ball_p0[sc.kind == 1, 1], sc.ball_p0[sc.kind == 1, 0])))
     assert len(azimuth) == 3 and ((azimuth <= 25) | ((azimuth >= 60) & (azimuth <= 100))).all()
     assert (azimuth >= 60).any()  # side throws are there (seeded)
