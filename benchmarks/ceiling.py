@@ -33,7 +33,7 @@ from dvi.planners.base import Goal
 from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
 from dvi.planners.spacetime import SpaceTimeGraphPlanner, SpaceTimePlannerOptions
 from dvi.tracking.flight import ball_state
-from dvi.world.kinematics import solve_ik
+from dvi.world.ik import solve_ik
 from dvi.world.obstacles import Obstacles
 
 

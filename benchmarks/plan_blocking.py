@@ -21,7 +21,7 @@ import numpy as np
 
 from dvi.data.schema import read_scenarios
 from dvi.planners.base import Goal
-from dvi.world.kinematics import solve_ik
+from dvi.world.ik import solve_ik
 from dvi.world.obstacles import Obstacles
 
 

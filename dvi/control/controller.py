@@ -19,7 +19,8 @@ from dvi.control.options import ControlOptions
 from dvi.control.simulation import Episode, PlanCall, Simulation
 from dvi.control.triggers import Reason, decide
 from dvi.planners.base import Goal, PlanResult, Route
-from dvi.world.kinematics import catch_point, solve_ik
+from dvi.world.ik import solve_ik
+from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_MAX, Q_MIN
 from dvi.world.obstacles import Obstacles
 

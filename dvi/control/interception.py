@@ -18,7 +18,7 @@ import numpy as np
 from dvi.control.options import ControlOptions
 from dvi.control.triggers import Reason
 from dvi.planners.base import Goal, Route
-from dvi.world.kinematics import solve_ik
+from dvi.world.ik import solve_ik
 from dvi.world.limits import Q_MAX, Q_MIN, V_MAX
 from dvi.world.obstacles import Obstacles
 from dvi.world.timing import reach_time_bound

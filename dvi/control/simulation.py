@@ -60,12 +60,17 @@ def _world_tools():
     """One pybullet world and one fcl robot per process, reused by every episode."""
     from dvi.world.collision import FclRobot
     from dvi.world.checker import CollisionChecker
+    from dvi.world.ik import solve_ik
     from dvi.world.limits import Q_READY
     from dvi.world.panda import shared_world
+    from dvi.world.timing import straight_samples
 
     world = shared_world()
-    # Compile the checker's kernels now: a one-time start-up cost, not planning time of an episode.
+    # Compile the checker's, IK's and timing's kernels now: a one-time start-up cost, not planning time of an
+    # episode.
     CollisionChecker(np.array([[2.0, 2.0, 2.0]]), np.array([0.1]), world=world).segment_free(Q_READY, Q_READY + 0.1)
+    solve_ik(Q_READY[None], catch_point(Q_READY[None] + 0.1), iterations=2)
+    straight_samples(Q_READY, Q_READY + 0.1)
     itself = CollisionChecker(np.zeros((0, 3)), np.zeros(0), world=world)  # datasheet limits + self-collision
     return world, FclRobot(), itself
 

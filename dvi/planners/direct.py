@@ -11,7 +11,7 @@ import time
 import numpy as np
 
 from dvi.planners.base import Goal, PlanResult
-from dvi.world.kinematics import solve_ik
+from dvi.world.ik import solve_ik
 from dvi.world.obstacles import Obstacles
 from dvi.world.timing import time_parameterize
 

@@ -38,7 +38,8 @@ from dvi.errors import InputError
 from dvi.graph import kernels as K
 from dvi.planners.base import Goal, PlanResult
 from dvi.world.checker import CollisionChecker
-from dvi.world.kinematics import catch_point, solve_ik
+from dvi.world.ik import solve_ik
+from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_MAX, Q_MIN
 from dvi.world.obstacles import Obstacles
 from dvi.world.panda import PandaWorld, shared_world

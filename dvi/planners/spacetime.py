@@ -168,13 +168,11 @@ def time_route(route: np.ndarray, obstacles: Obstacles, options: SpaceTimeOption
         u, q = straight_samples(route[k], route[k + 1], o.resolution, o.sample_dt)
         duration = float(u[-1])
         # Departures: at each arrival (no wait), or at grid times reached by a wait that stays clear.
-        dep, par = list(arrivals[until > arrivals + 1e-9]), list(arrivals[until > arrivals + 1e-9])
-        for g in grid:
-            reach = (arrivals < g - 1e-9) & (until > g + 1e-9)
-            if reach.any():
-                dep.append(g)
-                par.append(float(arrivals[np.argmax(reach)]))
-        dep, par = np.array(dep), np.array(par)
+        now = arrivals[until > arrivals + 1e-9]
+        reach = (arrivals[None] < grid[:, None] - 1e-9) & (until[None] > grid[:, None] + 1e-9)  # (grid, arrivals)
+        waits = reach.any(axis=1)
+        dep = np.concatenate([now, grid[waits]])
+        par = np.concatenate([now, arrivals[np.argmax(reach[waits], axis=1)]])  # the earliest arrival that waits
         fits = dep + duration <= horizon + 1e-9
         dep, par = dep[fits], par[fits]
         if not len(dep):
@@ -314,7 +312,7 @@ class SpaceTimeBase:
 
         Kept for the last q_start: the loop's selection and the planner call it makes in the same planning
         call ask for the same points."""
-        from dvi.world.kinematics import ik_alternatives
+        from dvi.world.ik import ik_alternatives
 
         start = np.asarray(q_start, float).reshape(7)
         points = np.asarray(points, float).reshape(-1, 3)
@@ -481,7 +479,8 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         import time
 
         from dvi.world.timing import trajectory_duration
-        from dvi.world.kinematics import catch_point, solve_ik
+        from dvi.world.ik import solve_ik
+        from dvi.world.kinematics import catch_point
 
         t_all = time.perf_counter()
         o = self.options

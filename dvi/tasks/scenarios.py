@@ -35,7 +35,8 @@ from dvi.tracking.camera import look_at
 from dvi.tracking.flight import Flight, shoot
 from dvi.world import timing
 from dvi.world.clearance import clearance as mesh_clearance, sphere_bound
-from dvi.world.kinematics import catch_point, solve_ik
+from dvi.world.ik import solve_ik
+from dvi.world.kinematics import catch_point
 from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, Q_READY, V_MAX, within_limits
 from dvi.world.obstacles import Obstacles
 from dvi.world.panda import shared_world

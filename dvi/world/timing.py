@@ -30,6 +30,7 @@ near the corners, so it is sampled every `dt` and checked against the meshes at
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from dvi.world.limits import A_MAX, A_SAFE, J_MAX, Q_MAX, Q_MIN, V_MAX, V_SAFE
@@ -257,11 +258,24 @@ def straight_samples(q0: np.ndarray, q1: np.ndarray, resolution: float = 0.02, m
     # Dense in time first, then in path parameter where the joints move fastest.
     u = np.linspace(0.0, duration, 4 * n + 1)
     s = trapezoid_s(u, np.full_like(u, vs), np.full_like(u, acc), np.full_like(u, duration))
-    keep = [0]
-    for k in range(1, len(u)):
-        if (s[k] - s[keep[-1]]) * span > resolution or u[k] - u[keep[-1]] > max_dt - 1e-12:
-            keep.append(k - 1 if k - 1 > keep[-1] else k)
-    if keep[-1] != len(u) - 1:
-        keep.append(len(u) - 1)
+    keep = _thin(u, s, span, resolution, max_dt)
     u, s = u[keep], s[keep]
     return u, q0 + s[:, None] * (q1 - q0)
+
+
+@numba.njit(cache=True)
+def _thin(u, s, span, resolution, max_dt):
+    """Indices of the samples (u, s) kept by `straight_samples`: greedily, the last one before the joints
+    move more than `resolution` rad or more than `max_dt` s pass since the last kept one; both ends kept."""
+    keep = np.empty(len(u), dtype=np.int64)
+    keep[0] = 0
+    n = 1
+    for k in range(1, len(u)):
+        last = keep[n - 1]
+        if (s[k] - s[last]) * span > resolution or u[k] - u[last] > max_dt - 1e-12:
+            keep[n] = k - 1 if k - 1 > last else k
+            n += 1
+    if keep[n - 1] != len(u) - 1:
+        keep[n] = len(u) - 1
+        n += 1
+    return keep[:n]

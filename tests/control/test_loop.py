@@ -222,12 +222,14 @@ def test_a_late_plan_is_retried_only_when_slower_than_assumed():
     slow = run_episode(sc, 0, _SlowPlanner(8.0), ScriptedEstimator(p0, v), _frames())
     reasons = [c.reason for c in slow.calls]
     assert reasons[:2] == ["first estimate", "later interception"]
-    # A fast ball: every point is late by the selection's own account, so the plan is kept, not retried.
+    # A fast ball: every point is late by the selection's own account, so the first plan is kept, not
+    # retried (a plan from the moving arm later may come out slower than assumed, and be retried).
     fast_v = np.array([-4.0, 0.0, 0.0])
     fast = _flying_task(goal - 0.2 * fast_v, fast_v)
-    ep = run_episode(fast, 0, DirectPlanner(), ScriptedEstimator(goal - 0.2 * fast_v, fast_v), _frames())
+    ep = run_episode(fast, 0, DirectPlanner(), ScriptedEstimator(goal - 0.2 * fast_v, fast_v), _frames(),
+                     clock=FakeClock(0.005))  # fmt: skip
     reasons = [c.reason for c in ep.calls]
-    assert reasons and reasons[0] == "first estimate" and "later interception" not in reasons
+    assert len(reasons) >= 2 and reasons[0] == "first estimate" and reasons[1] != "later interception"
     assert ep.calls[0].arrival > 0.2  # it was late
 
 

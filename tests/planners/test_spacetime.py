@@ -160,16 +160,16 @@ def test_a_blocked_straight_segment_is_passed_by_another_ik_solution():
 
 
 def test_other_ik_solutions_are_solved_once_per_start(planner, monkeypatch):
-    import dvi.world.kinematics as kinematics
+    import dvi.world.ik as ik
 
     calls = []
-    solve = kinematics.ik_alternatives
+    solve = ik.ik_alternatives
 
     def counted(q_from, points, *args, **kw):
         calls.append(len(points))
         return solve(q_from, points, *args, **kw)
 
-    monkeypatch.setattr(kinematics, "ik_alternatives", counted)
+    monkeypatch.setattr(ik, "ik_alternatives", counted)
     start = Q_READY + 0.05
     points = catch_point(np.vstack([Q_GOAL, Q_READY + 0.3])[None].reshape(-1, 7))
     first = planner.alternatives(start, points)

@@ -41,46 +41,7 @@ def test_quaternions_are_unit_and_canonical(rng):
     assert np.all(quats[:, 3] >= 0)
 
 
-def test_ik_reaches_reachable_points(rng):
-    q_true = sample_uniform(rng, 20)
-    target = K.catch_point(q_true)
-    q0 = np.tile(Q_READY, (20, 1))
-    q, err = K.solve_ik(q0, target, iterations=200)
-    assert np.median(err) < 1e-3
-    assert within_limits(q).all()
-
-
-def test_ik_cannot_reach_far_point():
-    _, err = K.solve_ik(Q_READY[None], np.array([[3.0, 0.0, 0.5]]))
-    assert err[0] > 1.5
-
-
 def test_limits_are_the_datasheet_ones():
     assert Q_MIN[3] == -3.0718 and Q_MAX[3] == -0.0698 and Q_MAX[5] == 3.7525
     assert within_limits(Q_READY)
     assert not within_limits(np.zeros(7))  # joint 4 must be negative
-
-
-def test_ik_alternatives_reach_the_point_distinct_and_nearest_first():
-    q0 = Q_READY.copy()
-    points = K.catch_point((Q_READY + np.array([0.4, 0.3, 0.0, 0.3, 0.0, -0.2, 0.0]))[None])
-    points = np.vstack([points, K.catch_point(Q_READY[None]) + [0.1, -0.15, 0.05]])
-    out = K.ik_alternatives(q0, points, count=16, spread=0.5, seed=3)
-    assert len(out) == 2
-    for p, qs in zip(points, out):
-        assert 8 <= len(qs) <= 16
-        assert np.linalg.norm(K.catch_point(qs) - p, axis=1).max() <= 5e-3
-        assert within_limits(qs).all()
-        gaps = np.abs(qs[:, None] - qs[None]).max(axis=2) + np.eye(len(qs))
-        assert gaps.min() >= 0.05  # distinct solutions, not one found 16 times
-        dist = np.abs(qs - q0).max(axis=1)
-        assert np.all(np.diff(dist) >= 0)
-    again = K.ik_alternatives(q0, points, count=16, spread=0.5, seed=3)
-    assert all(np.array_equal(a, b) for a, b in zip(out, again))  # seeded: the same every call
-
-
-def test_ik_alternatives_of_an_unreachable_point_are_none():
-    far = np.array([[2.0, 0.0, 0.5]])
-    assert K.ik_alternatives(Q_READY, far, count=8, spread=0.5)[0].shape == (0, 7)
-    assert K.ik_alternatives(Q_READY, far, count=0, spread=0.5)[0].shape == (0, 7)
-    assert K.ik_alternatives(Q_READY, np.zeros((0, 3)), count=8, spread=0.5) == []
