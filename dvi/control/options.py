@@ -65,7 +65,7 @@ class ControlOptions:
     path_step_s: float = 0.005
     graph_candidates: int = 1
     alternative_candidates: int = 4
-    alternative_budget_s: float = 0.03
+    alternative_budget_s: float = 0.01
     evasion: bool = True
     threat_horizon_s: float = 0.5
     threat_margin: float = 0.01

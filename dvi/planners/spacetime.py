@@ -278,11 +278,11 @@ class SpaceTimePlannerOptions:
     route_sweeps: tuple[float, ...] = (1.0, 0.0)
     enough_s: float = 0.05
     ik_iterations: int = 100
-    route_budget_s: float = 0.05
+    route_budget_s: float = 0.02
     via_nodes: int = 8
-    time_budget_s: float = 0.06
+    time_budget_s: float = 0.025
     exact_fallback: bool = True
-    exact_budget_s: float | None = 0.1
+    exact_budget_s: float | None = 0.05
     goal_alternatives: int = 16
     alternative_spread: float = 0.5
 
