@@ -45,7 +45,7 @@ RELEASE_FRAMES = 6
 #: (criterion and rule in `dvi.tuning.estimators`; the grids and their figures in docs/tracking.md).
 #: Units: q (m/s^2)^2 s, window frames (0 = all so far), knot_spacing s.
 DEFAULTS: dict[str, dict] = {
-    "ekf": {"n_init": 4, "q": 0.01},
+    "ekf": {"n_init": 6, "q": 0.003},
     "ols": {"degree": 1, "window": 5},
     "poly": {"degree": 2, "window": 0},
     "bspline": {"degree": 2, "knot_spacing": 0.8, "window": 0},
@@ -110,14 +110,9 @@ def back_projection_cov(camera: Camera, p: np.ndarray, depth: float) -> np.ndarr
 
 
 class EkfEstimator:
-    """`BallEKF` started from a gravity-aware weighted fit of its first `n_init` frames.
-
-    The filter starts after `n_init` valid frames and runs from there, but answers (`ready`) only
-    after `release_frames` valid frames (`RELEASE_FRAMES`, 6 = 0.1 s at 60 Hz): a 4-frame start that also
-    answered at once left a velocity std of ~0.7 m/s, whose early predictions of the catch region were
-    10-30 cm off and sent the arm the wrong way (fewer catches closed loop on dev seeds 5-7). Started
-    from 4 frames and filtering 2 more, its answers from the 6th frame on are better than a 6-frame
-    start's (D at 0.3 s 2-4% lower on the dev throws; `benchmarks/tune.py`). Defaults: `DEFAULTS["ekf"]`.
+    """`BallEKF` started from a gravity-aware weighted fit of its first `n_init` frames, with that fit's
+    covariance, then filtering every frame; it answers (`ready`) from the `release_frames`-th valid frame
+    on (`RELEASE_FRAMES`). Defaults: `DEFAULTS["ekf"]`; how they were chosen: docs/tracking.md.
     """
 
     name = "ekf"
@@ -185,7 +180,7 @@ class EkfEstimator:
             del frames[int(np.argmax(chi2))]
             return
         self.ekf.x = x
-        self.ekf.P = 4.0 * cov + np.diag([0, 0, 0, 0.1, 0.1, 0.1])  # inflated: drag ignored, few frames
+        self.ekf.P = cov  # the weighted fit's own covariance: the filter then continues that fit
         self.t = frames[-1].t_capture
         self.initialised = True
         self._pending, self._rejected = [], []
