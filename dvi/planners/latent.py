@@ -46,6 +46,12 @@ from dvi.world.panda import PandaWorld, shared_world
 from dvi.world.timing import time_parameterize
 
 EDGE_COSTS = ("graph", "joint")
+EXACT_CHUNK = 64  # nodes settled on the meshes between budget checks (about 10-20 ms of mesh queries)
+# A budgeted search round stops after this many expansions per second of budget left (at least
+# MIN_EXPANSIONS): the lower end of the 1.1-2.4e5 per second measured on the 20k graph here, so a round
+# that finds nothing ends within about its budget instead of expanding the whole graph.
+EXPANSIONS_PER_S = 1e5
+MIN_EXPANSIONS = 500
 
 
 @dataclass(frozen=True)
@@ -64,7 +70,9 @@ class LatentGraphOptions:
     A*, a route at most twice the shortest, found with far fewer expansions: at 200k nodes mask + search
     went from 2.9 ms median / 29 ms p95 to 1.8 / 6.3 ms, `benchmarks/plan.py --h-weight`).
     time_budget_s: wall time after which no new search round starts and the call fails (None: no
-    limit), like OMPL's planning budget: lazy edge checks of long joint-space edges can take seconds.
+    limit), like OMPL's planning budget: lazy edge checks of long joint-space edges can take seconds;
+    each round then expands at most `EXPANSIONS_PER_S` x the budget left, and the meshes settle the
+    nodes the spheres could not clear in chunks between budget checks.
     exact_checks: settle segment and node checks on the meshes where the sphere model is unsure (False:
     the sphere model alone, conservative; for routes that are re-checked in time anyway).
     """
@@ -179,12 +187,13 @@ class LatentGraphPlanner:
         a, b, r = obstacles.swept(self.options.sweep_s, self.options.margin)
         return K.states_of(self.q, a, b, r)
 
-    def _search(self, state, edge_blocked, sources, source_cost, is_goal, goal_cost, goal_x, caps):
+    def _search(self, state, edge_blocked, sources, source_cost, is_goal, goal_cost, goal_x, caps, cap: int):
+        """One A* round of at most `cap` expansions."""
         p, kind, origins, s_link, s_centre, s_radius = self.tables
         return K.astar(
             self.indptr, self.indices, self.weights, self.x, self.q, state, edge_blocked, sources, source_cost,
             is_goal, goal_cost, goal_x, caps[0], caps[1], caps[2], p, kind, origins, s_link, s_centre, s_radius,
-            Q_MIN, Q_MAX, self.options.max_expansions, float(self.options.h_weight),
+            Q_MIN, Q_MAX, cap, float(self.options.h_weight),
         )
 
     def _edge_index(self, u: int, v: int) -> int:
@@ -268,19 +277,34 @@ class LatentGraphPlanner:
             if o.time_budget_s is not None and time.perf_counter() - t_all > o.time_budget_s:
                 return fail(f"time budget of {o.time_budget_s:g} s spent after {rounds} search rounds", expansions)
             t0 = time.perf_counter()
-            nodes, exp = self._search(state, edge_blocked, sources, source_cost, is_goal, goal_cost, goal_x, caps)
+            cap = o.max_expansions
+            if o.time_budget_s is not None:  # the compiled search cannot read a clock: it counts expansions
+                left = o.time_budget_s - (time.perf_counter() - t_all)
+                cap = min(cap, max(MIN_EXPANSIONS, int(left * EXPANSIONS_PER_S)))
+            nodes, exp = self._search(state, edge_blocked, sources, source_cost, is_goal, goal_cost, goal_x, caps, cap)
             timings["search"] += _ms(t0)
             expansions += int(exp)
+            if not len(nodes) and exp >= cap and cap < o.max_expansions:
+                return fail(f"time budget of {o.time_budget_s:g} s spent in search round {rounds + 1}", expansions)
             if not len(nodes):
                 if o.exact_fallback and not exact_done:
-                    # Nodes the spheres could not clear: settle them on the meshes, then search again.
+                    # Nodes the spheres could not clear: settle them on the meshes, then search again. Nearest
+                    # the start and the goal postures first, in chunks, so a budget can end it part-way.
                     t0 = time.perf_counter()
-                    exact_done = True
                     unsure = np.flatnonzero(state == K.UNSURE)
-                    free = checker.configs_free(self.q[unsure]) if len(unsure) else np.zeros(0, bool)
-                    state[unsure] = np.where(free, K.FREE, K.BLOCKED)
+                    near = np.linalg.norm(self.q[unsure] - q_start, axis=1) + np.linalg.norm(
+                        self.q[unsure] - self.q[goals].mean(axis=0), axis=1)  # fmt: skip
+                    unsure = unsure[np.argsort(near, kind="stable")]
+                    freed = False
+                    for chunk in np.array_split(unsure, max(1, -(-len(unsure) // EXACT_CHUNK))):
+                        free = checker.configs_free(self.q[chunk])
+                        state[chunk] = np.where(free, K.FREE, K.BLOCKED)
+                        freed |= bool(free.any())
+                        if o.time_budget_s is not None and time.perf_counter() - t_all > o.time_budget_s:
+                            break
+                    exact_done = not (state == K.UNSURE).any()
                     timings["exact"] += _ms(t0)
-                    if free.any():
+                    if freed or not exact_done:
                         continue
                 return fail("no collision-free path in the graph reaches the target", expansions)
             g = int(nodes[-1])

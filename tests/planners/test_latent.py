@@ -74,6 +74,23 @@ def test_time_budget_stops_the_search(planner, world):
         LatentGraphOptions(time_budget_s=0.0)
 
 
+def test_a_budgeted_search_round_stops_after_the_expansions_its_budget_allows(planner, world):
+    from dvi.planners.latent import EXPANSIONS_PER_S, MIN_EXPANSIONS
+
+    target = catch_point((Q_READY + np.array([1.2, 0.4, 0, 0.4, 0, 0, 0]))[None])[0]
+    cage = Obstacles(target[None], np.array([0.12]), np.zeros((1, 3)))  # no route: a search would exhaust the graph
+    free = LatentGraphPlanner(planner.graph, LatentGraphOptions(direct_first=False, exact_fallback=False), world=world)
+    full = free.route(Q_READY, Goal(target), cage)
+    budget = 0.02  # s: the set-up before the first round takes a few ms
+    capped = LatentGraphPlanner(planner.graph, LatentGraphOptions(direct_first=False, exact_fallback=False,
+                                                                  time_budget_s=budget), world=world)  # fmt: skip
+    res = capped.route(Q_READY, Goal(target), cage)
+    cap = max(MIN_EXPANSIONS, int(budget * EXPANSIONS_PER_S))
+    assert full.expansions > cap  # the test graph is big enough for the cap to bite
+    assert not res.success and res.reason == "time budget of 0.02 s spent in search round 1"
+    assert res.expansions <= cap
+
+
 def test_unreachable_and_enclosed_targets_fail_with_reason(planner):
     res = planner.plan(Q_READY, Goal(np.array([2.0, 0.0, 0.5])), Obstacles.none())
     assert not res.success and res.reason.startswith("target out of reach")
