@@ -1,0 +1,82 @@
+"""What planning time costs the throws: the closed loop with its planning clock frozen, beside the same
+loop timed, on the same throws.
+
+Every throw of --scenarios runs `dvi.control.loop`'s controller twice per method: timed (real wall time
+of every planning call, as `dvi evaluate` charges it) and frozen (a clock that never advances, so every
+call takes no simulated time: the arm never waits for a plan). Optionally the frozen run also searches
+wider: more candidates with other IK solutions (`--alternative-candidates`), more IK seeds per point
+(`--goal-alternatives`), a larger selection budget (`--alternative-budget`). Each episode is judged on
+the truth (`dvi.control.truth.judge`); the frozen runs are what-ifs, not evaluations (no re-check).
+
+    python benchmarks/frozen_clock.py --scenarios /tmp/dev/fly8.h5 --methods dvae,dvae+oracle \
+        [--alternative-candidates 16 --goal-alternatives 64 --alternative-budget 1.0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import multiprocessing as mp
+import time
+from pathlib import Path
+
+GRAPH = Path("artifacts/graph.h5")
+
+
+def _episode(args) -> bool:
+    path, i, method, frozen, wider = args
+    from dvi.control.controller import Controller
+    from dvi.control.options import ControlOptions
+    from dvi.control.truth import judge
+    from dvi.evaluation.methods import PlannerSettings, parse_method, resolve_graphs
+    from dvi.evaluation.run import _planner, _scenarios
+    from dvi.tracking.camera import camera_frames
+    from dvi.tracking.estimators import make_estimator
+
+    spec = parse_method(method)
+    planner = _planner(spec, resolve_graphs([spec], GRAPH, GRAPH.parent, {}), PlannerSettings())
+    options = ControlOptions()
+    if frozen and wider is not None:
+        candidates, seeds, budget = wider
+        options = dataclasses.replace(options, alternative_candidates=candidates, alternative_budget_s=budget)
+    saved = planner.goal_alternatives
+    if frozen and wider is not None:
+        planner.goal_alternatives = wider[1]
+    sc = _scenarios(path)
+    clock = (lambda: 0.0) if frozen else time.perf_counter
+    try:
+        ep = Controller(sc, i, planner, make_estimator(spec.estimator, sc, i), camera_frames(sc, i), options,
+                        clock=clock).run()  # fmt: skip
+    finally:
+        planner.goal_alternatives = saved
+    return bool(judge(sc, i, ep.t, ep.q).success)
+
+
+def main() -> None:
+    from dvi.data.schema import read_scenarios
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scenarios", required=True, action="append", help="scenarios file (repeat for several)")
+    ap.add_argument("--methods", default="dvae,dvae+oracle", help="comma list of graph methods")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--alternative-candidates", type=int, default=None, help="frozen runs: candidates with other IK solutions")
+    ap.add_argument("--goal-alternatives", type=int, default=16, help="frozen runs: IK seeds per point (with the above)")
+    ap.add_argument("--alternative-budget", type=float, default=1.0, help="frozen runs: s of selection budget (with the above)")
+    args = ap.parse_args()
+    wider = None if args.alternative_candidates is None else (args.alternative_candidates, args.goal_alternatives,
+                                                              args.alternative_budget)  # fmt: skip
+    throws = [(p, i) for p in args.scenarios for i, k in enumerate(read_scenarios(p).kind) if int(k) == 1]
+    t0 = time.perf_counter()
+    print(f"{len(throws)} throws of {', '.join(args.scenarios)}" + (f"; frozen runs search wider: {wider}" if wider else ""))
+    with mp.get_context("fork").Pool(args.workers) as pool:
+        for method in args.methods.split(","):
+            row = []
+            for frozen in (False, True):
+                ok = pool.map(_episode, [(p, i, method, frozen, wider) for p, i in throws])
+                row.append(f"{'frozen' if frozen else 'timed'} {sum(ok)}/{len(ok)} = {100 * sum(ok) / len(ok):.1f}%")
+            print(f"  {method:14s} " + ", ".join(row))
+    print(f"({time.perf_counter() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
