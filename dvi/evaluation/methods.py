@@ -110,7 +110,7 @@ METHODS: dict[str, Method] = {m.base: m for m in (
     Method("dvae", "graph", "D-VAE latent graph (ours)", _graph_planner, takes_dim=True),
     Method("vae", "graph", "plain-VAE latent graph (DAMON-like)", _graph_planner),
     Method("ambient", "graph", "graph in the 18-D sample space", _graph_planner, dim=18),
-    Method("rrt", "ompl", "OMPL RRT, replanning", _ompl_planner, budget_s=0.1),
+    Method("rrt", "ompl", "OMPL RRT, replanning", _ompl_planner, budget_s=0.05),
     Method("rrtstar", "ompl", "OMPL RRT*, replanning", _ompl_planner, budget_s=0.05),
     Method("rrtconnect", "ompl", "OMPL RRTConnect, replanning", _ompl_planner, budget_s=0.05),
     Method("bitstar", "ompl", "OMPL BIT*, replanning", _ompl_planner, budget_s=0.05),
