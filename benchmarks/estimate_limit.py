@@ -40,7 +40,7 @@ from dvi.tracking.camera import Camera, camera_frames, frame_times
 from dvi.tracking.estimators import make_estimator
 from dvi.tracking.flight import ball_state
 from dvi.world.ik import solve_ik
-from dvi.world.timing import move_time
+from dvi.world.timing import move_times
 from dvi.world.workspace import in_reach
 
 LAGS = (0.1, 0.15, 0.2, 0.3)  # s after the camera first sees the ball
@@ -85,7 +85,7 @@ def throw_report(sc, i: int, estimator: str, call_s: float) -> dict:
             q, err = solve_ik(np.repeat(q0[None], int(ok.sum()), axis=0), chosen, iterations=40)
             good = err <= 5e-3
             chosen, q, taus_ok = chosen[good], q[good], taus[ok][good]
-            arrival = t_go + np.array([move_time(q0, x) for x in q])
+            arrival = t_go + move_times(q0, q)
             slack = taus_ok - arrival - margin
         feasible = np.flatnonzero(slack >= 0)
         if not outcome["hindsight"]:

@@ -35,13 +35,10 @@ def _episode(args) -> bool:
 
     spec = parse_method(method)
     planner = _planner(spec, resolve_graphs([spec], GRAPH, GRAPH.parent, {}), PlannerSettings())
-    options = ControlOptions()
+    options, saved = ControlOptions(), planner.goal_alternatives  # the planner is cached per process: restored below
     if frozen and wider is not None:
-        candidates, seeds, budget = wider
+        candidates, planner.goal_alternatives, budget = wider
         options = dataclasses.replace(options, alternative_candidates=candidates, alternative_budget_s=budget)
-    saved = planner.goal_alternatives
-    if frozen and wider is not None:
-        planner.goal_alternatives = wider[1]
     sc = _scenarios(path)
     clock = (lambda: 0.0) if frozen else time.perf_counter
     try:

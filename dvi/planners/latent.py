@@ -46,10 +46,10 @@ from dvi.world.panda import PandaWorld, shared_world
 from dvi.world.timing import time_parameterize
 
 EDGE_COSTS = ("graph", "joint")
-EXACT_CHUNK = 64  # nodes settled on the meshes between budget checks (about 10-20 ms of mesh queries)
+EXACT_CHUNK = 64  # nodes settled on the meshes between budget checks
 # A budgeted search round stops after this many expansions per second of budget left (at least
-# MIN_EXPANSIONS): the lower end of the 1.1-2.4e5 per second measured on the 20k graph here, so a round
-# that finds nothing ends within about its budget instead of expanding the whole graph.
+# MIN_EXPANSIONS): below the rate a round reaches on the 20k graph (docs/evaluation.md), so a round that
+# finds nothing ends within about its budget instead of expanding the whole graph.
 EXPANSIONS_PER_S = 1e5
 MIN_EXPANSIONS = 500
 

@@ -305,6 +305,8 @@ class SpaceTimeBase:
         self.alternative_spread = float(alternative_spread)
         self._alternatives_from: bytes = b""  # q_start of the solutions kept in _alternatives
         self._alternatives: dict[bytes, np.ndarray] = {}
+        self._straight_scope: bytes = b""  # q_start and obstacles of the answers kept in _straight
+        self._straight: dict[tuple, TimedRoute | None] = {}
 
     def alternatives(self, q_start: np.ndarray, points: np.ndarray) -> list[np.ndarray]:
         """Per point of `points` (P, 3) m, other IK solutions (K, 7) rad near q_start (`ik_alternatives`,
@@ -332,14 +334,14 @@ class SpaceTimeBase:
         the `time.perf_counter()` value `deadline`."""
         import time
 
-        from dvi.world.timing import trajectory_duration
+        from dvi.world.timing import move_times
 
         configs = np.atleast_2d(np.asarray(configs, float))
         if not len(configs):
             return None
         if checker is None:
             checker, _ = self._static_checker(obstacles)
-        durations = np.array([trajectory_duration(np.vstack([q_start, q])) for q in configs])
+        durations = move_times(q_start, configs)
         best = None
         for j in np.argsort(durations):
             if durations[j] >= min(before, best.arrival if best is not None else np.inf):
@@ -380,7 +382,21 @@ class SpaceTimeBase:
     def straight(self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles,
                  hold_s: float = 0.0, checker=None) -> TimedRoute | None:  # fmt: skip
         """The straight segment q_start -> q_goal, timed with a wait where needed; None when blocked.
-        `checker`: the static obstacles' checker when the caller has built it already."""
+        `checker`: the static obstacles' checker when the caller has built it already.
+
+        Answers are kept for the last (q_start, obstacles): the loop's selection and the planner call it
+        makes time the same segments (the other IK solutions of the same point, for the same hold)."""
+        q_start, q_goal = np.asarray(q_start, float).reshape(7), np.asarray(q_goal, float).reshape(7)
+        scope = q_start.tobytes() + obstacles.centres.tobytes() + obstacles.radii.tobytes() + obstacles.velocities.tobytes()
+        if scope != self._straight_scope:
+            self._straight_scope, self._straight = scope, {}
+        key = (q_goal.tobytes(), float(hold_s))
+        if key not in self._straight:
+            self._straight[key] = self._time_straight(q_start, q_goal, obstacles, hold_s, checker)
+        return self._straight[key]
+
+    def _time_straight(self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles, hold_s: float,
+                       checker) -> TimedRoute | None:  # fmt: skip
         # Timed among the moving obstacles first: that check is compiled, the static one asks for meshes.
         timed = self.timed(q_start, np.vstack([q_start, q_goal]), obstacles, hold_s)
         if timed is None:

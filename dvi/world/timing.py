@@ -51,7 +51,11 @@ def segment_profiles(
     Path speed/acceleration are in units of the segment's parameter s in [0, 1]: all joints follow one
     trapezoid, scaled so that the most limited joint meets its limit.
     """
-    d = np.abs(np.diff(path, axis=0))  # (K-1, 7) rad
+    return _profiles(np.abs(np.diff(path, axis=0)), v_max, a_max)
+
+
+def _profiles(d: np.ndarray, v_max: np.ndarray, a_max: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`segment_profiles` of straight moves whose joints travel d (N, 7) rad."""
     with np.errstate(divide="ignore", invalid="ignore"):
         vs = np.min(np.where(d > 0, v_max / d, np.inf), axis=1)
         acc = np.min(np.where(d > 0, a_max / d, np.inf), axis=1)
@@ -78,6 +82,16 @@ def move_time(q_a: np.ndarray, q_b: np.ndarray, v_max: np.ndarray = V_SAFE, a_ma
     if not np.abs(path[1] - path[0]).any():
         return 0.0
     return float(segment_profiles(path, v_max, a_max)[2][0])
+
+
+def move_times(q_a: np.ndarray, q_b: np.ndarray, v_max: np.ndarray = V_SAFE, a_max: np.ndarray = A_SAFE) -> np.ndarray:
+    """`move_time` from q_a (7,) to each of q_b (N, 7) rad: (N,) s (0 where q_b is q_a)."""
+    d = np.abs(np.atleast_2d(np.asarray(q_b, float)) - np.asarray(q_a, float).reshape(1, 7))
+    moves = d.max(axis=1) > 0
+    out = np.zeros(len(d))
+    if moves.any():
+        out[moves] = _profiles(d[moves], v_max, a_max)[2]
+    return out
 
 
 def straight_at(tau: np.ndarray, q_a: np.ndarray, q_b: np.ndarray, v_max: np.ndarray = V_SAFE,

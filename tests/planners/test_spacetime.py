@@ -177,3 +177,23 @@ def test_other_ik_solutions_are_solved_once_per_start(planner, monkeypatch):
     assert calls == [2] and np.array_equal(again[0], first[0]) and len(first[0]) > 0
     planner.alternatives(start + 0.1, points[:1])
     assert calls == [2, 1]
+
+
+def test_straight_segments_are_timed_once_per_start_and_obstacles(planner, monkeypatch):
+    calls = []
+    inner = planner.timed
+
+    def counted(q_start, route, obstacles, hold_s):
+        calls.append(float(hold_s))
+        return inner(q_start, route, obstacles, hold_s)
+
+    monkeypatch.setattr(planner, "timed", counted)
+    obs = Obstacles(np.array([[0.3, 0.3, 1.2]]), np.array([0.05]), np.array([[0.0, 0.1, 0.0]]))
+    first = planner.straight(Q_READY, Q_GOAL, obs, 0.5)
+    again = planner.straight(Q_READY.copy(), Q_GOAL.copy(), obs, 0.5)  # the selection, then its planner call
+    assert first is not None and again is first and calls == [0.5]
+    planner.straight(Q_READY, Q_GOAL, obs, 0.7)  # another hold: timed again
+    moved = Obstacles(obs.centres + 0.01, obs.radii, obs.velocities)
+    assert planner.straight(Q_READY, Q_GOAL, moved, 0.5) is not None  # other obstacles: timed again
+    planner.straight(Q_READY + 0.01, Q_GOAL, moved, 0.5)  # another start: timed again
+    assert calls == [0.5, 0.7, 0.5, 0.5]

@@ -80,3 +80,13 @@ def test_straight_move_helpers_share_the_trapezoid():
         assert reach_time_bound(Q_READY, q_b[None])[0] <= total + 1e-12
         assert move_time(Q_READY, q_b) > total  # the planned limits keep LIMIT_SAFETY below the datasheet
     assert move_time(Q_READY, Q_READY) == 0.0
+
+
+def test_move_times_is_move_time_for_each_target(rng):
+    from dvi.world.timing import move_time, move_times
+
+    q_a = Q_READY.copy()
+    targets = np.vstack([q_a + rng.normal(0.0, 0.6, (8, 7)), q_a[None]])  # the last one: no move
+    expected = np.array([move_time(q_a, q) for q in targets])
+    assert np.allclose(move_times(q_a, targets), expected, rtol=1e-12, atol=0.0)
+    assert move_times(q_a, targets)[-1] == 0.0 and expected[:-1].min() > 0.0
