@@ -85,11 +85,12 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
         o = self.o
         t_call = self.t
         latency = self.latency()
+        # The new path starts on a simulation step, so a call within its expected latency is joined on time.
         if blocked_at is not None and blocked_at <= t_call + latency + o.brake_horizon_s:
             q_start = self.motion.brake(self.arm, t_call)
-            t_start = max(t_call, self.motion.end)
+            t_start = self.on_step(max(t_call, self.motion.end))
         else:
-            t_start = t_call + latency
+            t_start = self.on_step(t_call + latency)
             q_start = np.clip(self.motion.reference(t_start), Q_MIN, Q_MAX)
         w0 = self.clock()
         obstacles = self.planner_obstacles(t_start, q_start)
@@ -119,7 +120,7 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
             path = SampledPath(q[keep], t[keep], t_start, timed=self.spacetime or route == Route.SPACETIME_SEGMENT)
             checks = len(self.obstacles) > 0
             if self.motion.follow(path, self.arm, self.t, self.blend_free if checks else None,
-                                  self.early_free if checks else (lambda p, s: True)):  # fmt: skip
+                                  self.shift_free if checks else (lambda p, s: True)):  # fmt: skip
                 arrival = path.end
                 self.have_plan = True
             else:

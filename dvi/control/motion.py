@@ -286,22 +286,38 @@ class Motion:
             return self.blend.final()
         return self.hold
 
-    def follow(self, path: SampledPath, arm: Arm, t: float, blend_free=None, early_free=None) -> bool:
+    def follow(self, path: SampledPath, arm: Arm, t: float, blend_free=None, shift_free=None) -> bool:
         """Switch to `path` at time t, blending from the arm's state when it is not already on it.
 
         `blend_free(trajectory, t) -> bool` vets each candidate blend (a ruckig trajectory from t), quickest
         first; when every blend is refused the motion is left as it was and False is returned. A timed path
-        is run earlier than planned (the arm's momentum skips its slow start) only where
-        `early_free(path, shift) -> bool` finds the path, moved by shift < 0 s, still clear.
+        (planned against where the obstacles will be) runs off its planned times, earlier (the arm's momentum
+        skipping its slow start) or later (planning took longer than expected), only where
+        `shift_free(path, shift) -> bool` finds the path, moved by shift s, still clear.
         """
+        shift_ok: dict[float, bool] = {}
+
+        def allowed(shift: float) -> bool:
+            if not path.timed or abs(shift) <= 1e-9:
+                return True
+            key = round(shift, 4)
+            if key not in shift_ok:
+                shift_ok[key] = shift_free is not None and bool(shift_free(path, shift))
+            return shift_ok[key]
+
         at_rest = np.abs(arm.v).max() < 1e-9 and np.abs(arm.a).max() < 1e-9
         if at_rest and np.abs(path.at(path.t0) - arm.q).max() < 1e-6:
-            if t > path.t0 and not (path.timed and path.initial_wait() >= t - path.t0):
-                path.shift(t - path.t0)  # planning took longer than expected: start from rest now
-            # (a timed path that begins with a wait absorbs the delay in it and departs as planned)
-            self.path, self.blend = path, None
-            return True  # starts here from rest: the plan itself is feasible
-        if np.abs(path.at(t) - arm.q).max() < 1e-4 and np.abs(path.velocity(t) - arm.v).max() < 1e-3:
+            late = t - path.t0
+            # A timed path that begins with a wait absorbs the delay in it and departs as planned.
+            if late <= 1e-9 or (path.timed and path.initial_wait() >= late):
+                self.path, self.blend = path, None
+                return True
+            if allowed(late):
+                path.shift(late)  # planning took longer than expected: start from rest now
+                self.path, self.blend = path, None
+                return True
+            # Late among moving obstacles: join it on time instead (below), or refuse it.
+        elif np.abs(path.at(t) - arm.q).max() < 1e-4 and np.abs(path.velocity(t) - arm.v).max() < 1e-3:
             self.path, self.blend = path, None
             return True  # already on it
         # Join the new path where it is quickest to: ruckig, time-optimal from the arm's state, to a
@@ -325,24 +341,14 @@ class Motion:
                 traj = self._ruckig.to_state(arm.q, arm.v, arm.a, path.at(tau), path.velocity(tau), tau - t)
                 if traj is not None:
                     options.append((max(t + traj.duration - tau, 0.0), float(tau), traj))
-        if path.timed:
-            early_ok: dict[float, bool] = {}
-
-            def allowed(shift: float) -> bool:
-                if shift >= -1e-9:
-                    return True
-                key = round(shift, 4)
-                if key not in early_ok:
-                    early_ok[key] = early_free is not None and bool(early_free(path, shift))
-                return early_ok[key]
-
-            options = [opt for opt in sorted(options, key=lambda o: (o[0], o[1])) if allowed(opt[0])]
         options.sort(key=lambda o: (o[0], o[1]))
         if not options:  # ruckig refused; the limit filter alone takes the arm onto the path
+            if path.timed and not allowed(t - path.t0):
+                return False
             self.path, self.blend = path, None
             return True
         for shift, _, traj in options:
-            if blend_free is None or blend_free(traj, t):
+            if allowed(shift) and (blend_free is None or blend_free(traj, t)):
                 break
         else:
             return False

@@ -115,6 +115,10 @@ class Simulation:
     def t(self) -> float:
         return self.k * self.dt
 
+    def on_step(self, t: float) -> float:
+        """The first simulation step at or after t (s)."""
+        return math.ceil(t / self.dt - 1e-9) * self.dt
+
     def obstacles_now(self, t: float) -> Obstacles:
         return self.obstacles.at(t)
 
@@ -172,9 +176,10 @@ class Simulation:
             return False
         return self.first_contact(t0 + bt, qs, margin=self.o.contact_margin, horizon=self.o.block_horizon_s) is None
 
-    def early_free(self, path: SampledPath, shift: float) -> bool:
-        """A timed path run `shift` s (< 0) earlier than planned stays `plan_margin` clear of the obstacles
-        where they will be, up to its end (the goal then held until the interception time)."""
+    def shift_free(self, path: SampledPath, shift: float) -> bool:
+        """A timed path run `shift` s off its planned times (< 0: earlier, > 0: later) stays `plan_margin`
+        clear of the obstacles where they will be, up to its end (the goal then held until the interception
+        time)."""
         ts, qs = path.remaining(self.t - shift, self.o.block_resolution)
         ts = ts + shift
         if self.flying and math.isfinite(self.goal_time) and self.goal_time > ts[-1]:

@@ -270,7 +270,8 @@ class SpaceTimePlannerOptions:
     once (no quicker one can exist by much).
     goal_alternatives / alternative_spread: when the straight segment to the goal configuration is blocked
     or slow, the straight segments to up to this many other IK solutions of the goal point (seeded around
-    the start, normal with this spread in rad per joint) are timed too, before any detour.
+    the start, normal with these spreads in rad per joint in turn: near solutions for quick moves, far ones
+    that go round a blocking obstacle) are timed too, before any detour.
     """
 
     timing: SpaceTimeOptions = SpaceTimeOptions()
@@ -284,7 +285,7 @@ class SpaceTimePlannerOptions:
     exact_fallback: bool = True
     exact_budget_s: float | None = 0.05
     goal_alternatives: int = 16
-    alternative_spread: float = 0.5
+    alternative_spread: float | tuple[float, ...] = (0.5, 1.0)
 
 
 class SpaceTimeBase:
@@ -294,7 +295,7 @@ class SpaceTimeBase:
     spacetime = True
 
     def __init__(self, timing: SpaceTimeOptions, static_margin: float, world, goal_alternatives: int = 0,
-                 alternative_spread: float = 0.5) -> None:  # fmt: skip
+                 alternative_spread: float | tuple[float, ...] = 0.5) -> None:  # fmt: skip
         from dvi.world.checker import CollisionChecker
 
         self._timing = timing
@@ -302,7 +303,7 @@ class SpaceTimeBase:
         self.world = world
         self._checker = CollisionChecker
         self.goal_alternatives = int(goal_alternatives)
-        self.alternative_spread = float(alternative_spread)
+        self.alternative_spread = alternative_spread
         self._alternatives_from: bytes = b""  # q_start of the solutions kept in _alternatives
         self._alternatives: dict[bytes, np.ndarray] = {}
         self._straight_scope: bytes = b""  # q_start and obstacles of the answers kept in _straight

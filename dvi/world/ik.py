@@ -86,10 +86,11 @@ def solve_ik(q0: np.ndarray, target: np.ndarray, iterations: int = 50, tolerance
                   CATCH_LINK)
 
 
-def ik_alternatives(q_from: np.ndarray, points: np.ndarray, count: int, spread: float, seed: int = 0,
+def ik_alternatives(q_from: np.ndarray, points: np.ndarray, count: int, spread: float | tuple[float, ...], seed: int = 0,
                     iterations: int = 40, tolerance: float = 5e-3, distinct: float = 0.05) -> list[np.ndarray]:  # fmt: skip
     """Other configurations that put the catch point on each of `points` (P, 3) m: IK from `count` seeds drawn
     around q_from (7,) rad (normal, `spread` rad per joint, a fixed `seed`), clamped to the joint limits.
+    A tuple `spread` takes its scales in turn (seed k: spread[k % len]), near and far solutions together.
 
     The catch point is a position, so each point has a 4-D family of solutions; a straight motion to one
     of them may pass an obstacle that blocks the motion to another. Returns, per point, the solutions
@@ -100,7 +101,8 @@ def ik_alternatives(q_from: np.ndarray, points: np.ndarray, count: int, spread: 
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     if count <= 0 or not len(points):
         return [np.zeros((0, 7)) for _ in points]
-    noise = np.random.default_rng(seed).normal(0.0, spread, (count, 7))
+    scales = np.resize(np.asarray(spread, dtype=float).reshape(-1), count)[:, None]
+    noise = np.random.default_rng(seed).normal(0.0, 1.0, (count, 7)) * scales
     seeds = np.clip(q_from[None] + noise, Q_MIN, Q_MAX)
     q, err = solve_ik(np.tile(seeds, (len(points), 1)), np.repeat(points, count, axis=0), iterations=iterations,
                       tolerance=tolerance / 10)  # fmt: skip

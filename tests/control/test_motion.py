@@ -127,3 +127,28 @@ def test_a_timed_path_that_begins_with_a_wait_departs_as_planned():
         motion = Motion(Q_READY)
         assert motion.follow(path, Arm(Q_READY), 1.05)  # the arm at rest, 50 ms after the path's start
         assert motion.path.t0 == pytest.approx(expected_t0)  # timed: the wait absorbs the delay
+
+
+def test_a_late_timed_path_runs_late_only_where_the_shift_is_checked_clear():
+    """A timed path was planned against where the obstacles will be: starting it late from rest (planning
+    took longer than expected) is a shift like any other, vetted by shift_free; untimed paths just shift."""
+    q_ref, t_ref = time_parameterize(np.vstack([Q_READY, Q_READY + 0.3]))
+    asked: list[float] = []
+
+    def refuse(path, shift):
+        asked.append(shift)
+        return False
+
+    motion = Motion(Q_READY)
+    late = SampledPath(q_ref, t_ref, 1.0, timed=True)
+    assert not motion.follow(late, Arm(Q_READY), 1.05, shift_free=refuse)  # no on-time join exists from rest
+    assert asked and asked[0] == pytest.approx(0.05) and all(s > 0 for s in asked)
+    assert motion.path is None  # the motion was left as it was
+
+    late = SampledPath(q_ref, t_ref, 1.0, timed=True)
+    assert motion.follow(late, Arm(Q_READY), 1.05, shift_free=lambda path, shift: True)
+    assert motion.path is late and late.t0 == pytest.approx(1.05)
+
+    untimed = SampledPath(q_ref, t_ref, 1.0)
+    assert Motion(Q_READY).follow(untimed, Arm(Q_READY), 1.05, shift_free=refuse)
+    assert untimed.t0 == pytest.approx(1.05)

@@ -69,3 +69,15 @@ def test_ik_alternatives_of_an_unreachable_point_are_none():
     assert ik_alternatives(Q_READY, far, count=8, spread=0.5)[0].shape == (0, 7)
     assert ik_alternatives(Q_READY, far, count=0, spread=0.5)[0].shape == (0, 7)
     assert ik_alternatives(Q_READY, np.zeros((0, 3)), count=8, spread=0.5) == []
+
+
+def test_ik_alternatives_take_several_spreads_in_turn():
+    """A tuple of spreads draws near and far seeds together: a 1-tuple is the scalar, a wider scale finds
+    solutions farther from the start."""
+    q0 = Q_READY.copy()
+    point = K.catch_point((Q_READY + np.array([0.4, 0.3, 0.0, 0.3, 0.0, -0.2, 0.0]))[None])
+    one = ik_alternatives(q0, point, count=16, spread=0.5, seed=3)[0]
+    assert np.allclose(ik_alternatives(q0, point, count=16, spread=(0.5,), seed=3)[0], one)
+    both = ik_alternatives(q0, point, count=16, spread=(0.5, 1.5), seed=3)[0]
+    assert np.linalg.norm(K.catch_point(both) - point, axis=1).max() <= 5e-3
+    assert np.abs(both - q0).max(axis=1).max() > np.abs(one - q0).max(axis=1).max()
