@@ -35,6 +35,8 @@ class SpaceTimeOptions:
 
     margin: clearance demanded (sphere model) at look-ahead 0, growing by margin_rate per second of
     look-ahead up to margin_max (a constant-velocity prediction is less sure the further it reaches).
+    cap_rate: a start already closer than the margin (`start_caps`) must leave: its allowance grows back by
+    this much per second (m/s), since the sphere model's slack near the start is no promise elsewhere.
     wait_step: grid of departure times; horizon: latest time a plan may reach (s after its start);
     resolution / sample_dt: largest joint step and time step between checked samples of a motion;
     rest_dt: time step at which a wait is checked.
@@ -43,6 +45,7 @@ class SpaceTimeOptions:
     margin: float = 0.005
     margin_rate: float = 0.02
     margin_max: float = 0.02
+    cap_rate: float = 0.1
     wait_step: float = 0.05
     horizon: float = 3.0
     resolution: float = 0.02
@@ -65,8 +68,9 @@ def departures_clear(world: np.ndarray, u: np.ndarray, taus: np.ndarray, obstacl
                      options: SpaceTimeOptions, cap: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
     """For each departure time taus[j] (J,) s: does the motion whose sample i has its robot spheres at
     world[i] (n, S, 3) at time taus[j] + u[i] keep `options.margin_at` clear of every obstacle (moving at
-    constant velocity from its position at time 0)? `cap` (M,) m bounds each obstacle's margin (a start
-    that is already closer than the margin). Returns (J,) bool (compiled: `dvi.world.fast.moving_clear`)."""
+    constant velocity from its position at time 0)? `cap` (M,) m bounds each obstacle's margin at time 0 (a
+    start that is already closer than the margin), growing by `options.cap_rate` per second. Returns (J,)
+    bool (compiled: `dvi.world.fast.moving_clear`)."""
     taus = np.ascontiguousarray(np.asarray(taus, float).reshape(-1))
     if not len(obstacles) or not len(taus):
         return np.ones(len(taus), bool)
@@ -74,14 +78,14 @@ def departures_clear(world: np.ndarray, u: np.ndarray, taus: np.ndarray, obstacl
     return moving_clear(np.ascontiguousarray(world, dtype=np.float64), panda_spheres().radius,
                         np.ascontiguousarray(np.asarray(u, float).reshape(-1)), taus, obstacles.centres,
                         obstacles.velocities, obstacles.radii, float(options.margin), float(options.margin_rate),
-                        float(options.margin_max), np.ascontiguousarray(caps))  # fmt: skip
+                        float(options.margin_max), np.ascontiguousarray(caps), float(options.cap_rate))  # fmt: skip
 
 
 def start_caps(q_start: np.ndarray, obstacles: Obstacles, options: SpaceTimeOptions) -> np.ndarray:
     """Per obstacle, the margin (m) the start configuration allows now: at most options.margin_max, and
     5 mm less than the start's sphere gap when that is smaller, negative where the conservative spheres of a
-    start that is clear on the meshes already overlap (a start inside the margin may still leave, but not
-    come closer)."""
+    start that is clear on the meshes already overlap (a start inside the margin may still leave, and must:
+    the allowance grows back at `options.cap_rate`)."""
     c, r = obstacles.centres, obstacles.radii
     if not len(r):
         return np.zeros(0)

@@ -118,9 +118,9 @@ def pair_overlap(world, s_radius, sa, sb, starts, ends):
 
 
 @numba.njit(cache=True)
-def moving_clear(world, s_radius, u, taus, c, v, r, margin, margin_rate, margin_max, cap):
+def moving_clear(world, s_radius, u, taus, c, v, r, margin, margin_rate, margin_max, cap, cap_rate):
     """(J,) bool: the robot spheres at world[i] (n, S, 3), each at time taus[j] + u[i] (s), keep clear of every
-    obstacle m (centre c[m] + t v[m], radius r[m]) by min(margin + margin_rate t, margin_max, cap[m]) m.
+    obstacle m (centre c[m] + t v[m], radius r[m]) by min(margin + margin_rate t, margin_max, cap[m] + cap_rate t) m.
 
     Pairs (i, s, m) that stay farther than margin_max from the obstacle's segment over all asked times are
     left out first; each departure then stops at its first violation."""
@@ -150,7 +150,7 @@ def moving_clear(world, s_radius, u, taus, c, v, r, margin, margin_rate, margin_
         for k in range(count):
             i, s, m = near_i[k], near_s[k], near_m[k]
             t = taus[j] + u[i]
-            mg = min(margin + margin_rate * max(t, 0.0), margin_max, cap[m])
+            mg = min(margin + margin_rate * max(t, 0.0), margin_max, cap[m] + cap_rate * max(t, 0.0))
             qx = world[i, s, 0] - (c[m, 0] + t * v[m, 0])
             qy = world[i, s, 1] - (c[m, 1] + t * v[m, 1])
             qz = world[i, s, 2] - (c[m, 2] + t * v[m, 2])

@@ -105,7 +105,7 @@ def _departures_clear_numpy(world, u, taus, obstacles, options, cap=None):
     centres = obstacles.centres[None, None] + times[..., None, None] * obstacles.velocities[None, None]  # (J, n, M, 3)
     margin = options.margin_at(times)[..., None]  # (J, n, 1)
     if cap is not None:
-        margin = np.minimum(margin, cap[None, None])
+        margin = np.minimum(margin, cap[None, None] + options.cap_rate * np.maximum(times, 0.0)[..., None])
     d = np.linalg.norm(world[None, :, :, None, :] - centres[:, :, None], axis=-1)  # (J, n, S, M)
     gap = d - panda_spheres().radius[None, None, :, None] - obstacles.radii - margin[:, :, None]
     return (gap >= 0).all(axis=(1, 2, 3))
@@ -197,3 +197,20 @@ def test_straight_segments_are_timed_once_per_start_and_obstacles(planner, monke
     assert planner.straight(Q_READY, Q_GOAL, moved, 0.5) is not None  # other obstacles: timed again
     planner.straight(Q_READY + 0.01, Q_GOAL, moved, 0.5)  # another start: timed again
     assert calls == [0.5, 0.7, 0.5, 0.5]
+
+
+def test_a_start_inside_the_margin_may_leave_but_not_stay():
+    """The conservative spheres of a start may overlap an obstacle that the meshes clear (the start cap), but
+    that allowance is no promise elsewhere: it grows back at cap_rate, so standing there is refused soon."""
+    from dvi.planners.spacetime import departures_clear, start_caps
+    from dvi.world.fast import sphere_world
+
+    world = sphere_world(Q_READY[None])
+    hand = catch_point(Q_READY[None])[0]
+    obstacles = Obstacles(hand[None] + [[0.0, 0.0, 0.07]], np.array([0.05]), np.array([[0.0, 0.0, 0.0]]))
+    options = SpaceTimeOptions()
+    cap = start_caps(Q_READY, obstacles, options)
+    assert cap[0] < options.margin  # the start is inside the margin (on the sphere model)
+    times = np.array([0.0, 0.05, 1.0])
+    ok = departures_clear(world, np.zeros(1), times, obstacles, options, cap)
+    assert ok[0] and ok[1] and not ok[2]  # standing still is allowed for a moment, not for a second
