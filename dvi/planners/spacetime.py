@@ -373,6 +373,8 @@ class SpaceTimeBase:
 
         standing, mov = obstacles.split()
         best = time_route(route, mov, self._timing, hold_s)
+        if best is not None and not self._mesh_clear(best, route[0], mov, hold_s):
+            best = None
         if len(route) >= 3:
             blended = blend_waypoints(route)
             if blended is not None:
@@ -380,9 +382,27 @@ class SpaceTimeBase:
                                         world=self.world, exact=False)  # fmt: skip
                 if checker.configs_free(blended[0]).all():
                     smooth = time_samples(blended[0], blended[1], mov, self._timing, hold_s)
-                    if smooth is not None and (best is None or smooth.arrival < best.arrival):
+                    if smooth is not None and (best is None or smooth.arrival < best.arrival) and \
+                            self._mesh_clear(smooth, route[0], mov, hold_s):
                         best = smooth
         return best
+
+    def _mesh_clear(self, timed, q_start: np.ndarray, moving: Obstacles, hold_s: float) -> bool:
+        """A timed motion from a start the conservative spheres put inside the margin (`start_caps` let it
+        leave) is re-checked on the meshes, every sample and every 20 ms of its waits and its final hold, at
+        the margin of look-ahead 0: the spheres' slack at the start is no promise elsewhere."""
+        from dvi.world.clearance import first_contact
+        from dvi.world.paths import densify
+
+        o = self._timing
+        if not len(moving) or (start_caps(q_start, moving, o) >= o.margin).all():
+            return True
+        q, t = timed.trajectory(hold_step=0.02, options=o)
+        t, q = densify(q, o.resolution, t)
+        if hold_s > t[-1]:
+            hold = np.arange(t[-1] + 0.02, hold_s + 1e-9, 0.02)
+            t, q = np.concatenate([t, hold]), np.vstack([q, np.repeat(q[-1:], len(hold), axis=0)])
+        return first_contact(q, moving.centres_at(t), moving.radii + o.margin, self.world) is None
 
     def straight(self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles,
                  hold_s: float = 0.0, checker=None) -> TimedRoute | None:  # fmt: skip

@@ -214,3 +214,28 @@ def test_a_start_inside_the_margin_may_leave_but_not_stay():
     times = np.array([0.0, 0.05, 1.0])
     ok = departures_clear(world, np.zeros(1), times, obstacles, options, cap)
     assert ok[0] and ok[1] and not ok[2]  # standing still is allowed for a moment, not for a second
+
+
+def test_a_timing_from_a_start_inside_the_sphere_margin_is_rechecked_on_the_meshes(planner):
+    """Where the conservative spheres already overlap an obstacle that the meshes clear, the timing may only
+    leave; the timed motion is re-checked on the meshes, so an obstacle that walks into the link is refused."""
+    from dvi.planners.spacetime import TimedRoute, start_caps
+    from dvi.world.clearance import sphere_bound
+    from dvi.world.panda import shared_world
+
+    world = shared_world()
+    world.set_q(Q_READY)
+    hand = catch_point(Q_READY[None])[0]
+    side = np.array([0.0, 1.0, 0.0])
+    radius, centre = 0.04, None
+    for d in np.arange(0.30, 0.0, -0.002):  # the nearest centre beside the hand that the meshes clear by 1 cm
+        if world.sphere_distance(hand + d * side, radius) < 0.01:
+            break
+        centre = hand + d * side
+    assert sphere_bound(Q_READY[None], centre[None], np.array([radius]))[0, 0] < OPTS.margin  # inside the spheres' margin
+    route = TimedRoute(np.vstack([Q_READY, Q_READY + 0.01]), np.zeros(1), np.array([0.0, 0.05]), 1.0)
+    standing = Obstacles(centre[None], np.array([radius]), np.zeros((1, 3)))
+    coming = Obstacles(centre[None], np.array([radius]), -0.05 * side[None])  # 5 cm/s onto the hand
+    assert start_caps(Q_READY, coming, OPTS)[0] < OPTS.margin
+    assert planner._mesh_clear(route, Q_READY, standing, hold_s=1.0)
+    assert not planner._mesh_clear(route, Q_READY, coming, hold_s=1.0)
