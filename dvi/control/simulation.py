@@ -163,7 +163,10 @@ class Simulation:
             return None
         # The blend onto the path too: it leaves the planned (checked) line between the arm and the path.
         ts, qs = self.motion.remaining(self.t, self.o.block_resolution)
-        n = self.first_contact(ts, qs, margin=self.o.contact_margin, horizon=self.o.block_horizon_s)
+        # A timed path was planned against the obstacles' constant-velocity motion to any look-ahead (with a
+        # margin that grows with it); capping the extrapolation would call it blocked where it was timed to pass.
+        horizon = math.inf if self.motion.path.timed else self.o.block_horizon_s
+        n = self.first_contact(ts, qs, margin=self.o.contact_margin, horizon=horizon)
         return None if n is None else float(ts[n])
 
     def blend_free(self, trajectory, t0: float) -> bool:

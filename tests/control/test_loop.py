@@ -309,3 +309,26 @@ def test_selection_passes_a_blocked_candidate_by_another_ik_solution():
     assert np.linalg.norm(catch_point(chosen.q[None])[0] - goal) <= 0.005
     assert chosen.plan[1][-1] <= 2.0  # in time for the ball
     assert CollisionChecker(obstacles.centres, obstacles.radii).path_free(chosen.plan[0], 0.01)
+
+
+def test_a_timed_path_is_checked_against_the_obstacles_motion_to_any_look_ahead():
+    """An obstacle crosses the goal 0.6 s from now and is long gone when a timed path (a 1 s wait, then the
+    straight motion) gets there: clear for a timed path, whose planner saw the obstacle's whole motion;
+    blocked for an untimed one, where the extrapolation stops at block_horizon_s (the obstacle then stays
+    where it was at 0.6 s, on the goal)."""
+    from dvi.control.loop import Controller
+    from dvi.control.motion import SampledPath
+    from dvi.world.timing import time_parameterize
+
+    q, t = time_parameterize(np.vstack([Q_READY, Q_GOAL]))
+    q, t = np.vstack([Q_READY, q]), np.concatenate([[0.0], t + 1.0])
+    goal = catch_point(Q_GOAL[None])[0]
+    v = np.array([0.5, 0.0, 0.0])
+    blocked = {}
+    for timed in (False, True):
+        c = Controller(static_task(obstacles=[(goal - 0.6 * v, v, 0.04)]), 0, DirectPlanner())
+        assert c.o.block_horizon_s == 0.6
+        c.motion.path, c.motion.blend = SampledPath(q, t, 0.0, timed=timed), None
+        blocked[timed] = c.path_blocked()
+    assert blocked[True] is None
+    assert blocked[False] is not None and blocked[False] > 1.0  # on the motion, after the wait
