@@ -343,7 +343,7 @@ class Motion:
                     options.append((max(t + traj.duration - tau, 0.0), float(tau), traj))
         options.sort(key=lambda o: (o[0], o[1]))
         if not options:  # ruckig refused; the limit filter alone takes the arm onto the path
-            if path.timed and not allowed(t - path.t0):
+            if not allowed(t - path.t0):  # it then trails a late timed path by about its lateness
                 return False
             self.path, self.blend = path, None
             return True

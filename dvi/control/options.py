@@ -16,8 +16,9 @@ class ControlOptions:
     path) that triggers a replan, raised to lambda_obj_rate x (time to the interception) while the ball is
     far off; path_step_s: sampling of that path. block_check_every / block_resolution / block_horizon_s:
     the rest of the path is checked every that many steps, at that joint step, against the obstacles
-    extrapolated at most that far ahead (a space-time planner's timed path: to any look-ahead, as planned); brake_horizon_s: a blockage closer than latency + this makes the
-    arm brake first. contact_margin: clearance the rest of the path and every blend must keep.
+    extrapolated at most that far ahead (a space-time planner's timed path: to any look-ahead, as it was
+    planned); brake_horizon_s: a blockage closer than latency + this makes the arm brake first.
+    contact_margin: clearance the rest of the path and every blend must keep.
     candidate_step_s: grid of interception times; arrival_margin_s: the arm must be there this long before
     the ball; preferred_slack_s / correction_slack_s: spare time wanted of a first choice / of a correction
     of a held goal; lower_bound_factor: slack on the straight-line time where ruckig refuses.

@@ -299,7 +299,8 @@ class SpaceTimeBase:
     spacetime = True
 
     def __init__(self, timing: SpaceTimeOptions, static_margin: float, world, goal_alternatives: int = 0,
-                 alternative_spread: float | tuple[float, ...] = 0.5) -> None:  # fmt: skip
+                 alternative_spread: float | tuple[float, ...] = SpaceTimePlannerOptions.alternative_spread,
+                 ) -> None:  # fmt: skip
         from dvi.world.checker import CollisionChecker
 
         self._timing = timing
@@ -372,8 +373,15 @@ class SpaceTimeBase:
         from dvi.world.timing import blend_waypoints
 
         standing, mov = obstacles.split()
+        # A start the conservative spheres put inside the margin may leave (`start_caps`); the spheres' slack
+        # there is no promise elsewhere, so such a timing is refused unless the meshes clear it too.
+        inside = bool(len(mov)) and bool((start_caps(route[0], mov, self._timing) < self._timing.margin).any())
+
+        def clear(timed) -> bool:
+            return not inside or self._mesh_clear(timed, mov, hold_s)
+
         best = time_route(route, mov, self._timing, hold_s)
-        if best is not None and not self._mesh_clear(best, route[0], mov, hold_s):
+        if best is not None and not clear(best):
             best = None
         if len(route) >= 3:
             blended = blend_waypoints(route)
@@ -382,21 +390,17 @@ class SpaceTimeBase:
                                         world=self.world, exact=False)  # fmt: skip
                 if checker.configs_free(blended[0]).all():
                     smooth = time_samples(blended[0], blended[1], mov, self._timing, hold_s)
-                    if smooth is not None and (best is None or smooth.arrival < best.arrival) and \
-                            self._mesh_clear(smooth, route[0], mov, hold_s):
+                    if smooth is not None and (best is None or smooth.arrival < best.arrival) and clear(smooth):
                         best = smooth
         return best
 
-    def _mesh_clear(self, timed, q_start: np.ndarray, moving: Obstacles, hold_s: float) -> bool:
-        """A timed motion from a start the conservative spheres put inside the margin (`start_caps` let it
-        leave) is re-checked on the meshes, every sample and every 20 ms of its waits and its final hold, at
-        the margin of look-ahead 0: the spheres' slack at the start is no promise elsewhere."""
+    def _mesh_clear(self, timed, moving: Obstacles, hold_s: float) -> bool:
+        """Whether a timed motion (`TimedRoute` or `TimedSamples`) keeps the margin of look-ahead 0 from the
+        moving obstacles on the meshes: every sample, and every 20 ms of its waits and of its hold to hold_s."""
         from dvi.world.clearance import first_contact
         from dvi.world.paths import densify
 
         o = self._timing
-        if not len(moving) or (start_caps(q_start, moving, o) >= o.margin).all():
-            return True
         q, t = timed.trajectory(hold_step=0.02, options=o)
         t, q = densify(q, o.resolution, t)
         if hold_s > t[-1]:
@@ -412,7 +416,7 @@ class SpaceTimeBase:
         Answers are kept for the last (q_start, obstacles): the loop's selection and the planner call it
         makes time the same segments (the other IK solutions of the same point, for the same hold)."""
         q_start, q_goal = np.asarray(q_start, float).reshape(7), np.asarray(q_goal, float).reshape(7)
-        scope = q_start.tobytes() + obstacles.centres.tobytes() + obstacles.radii.tobytes() + obstacles.velocities.tobytes()
+        scope = b"".join(a.tobytes() for a in (q_start, obstacles.centres, obstacles.radii, obstacles.velocities))
         if scope != self._straight_scope:
             self._straight_scope, self._straight = scope, {}
         key = (q_goal.tobytes(), float(hold_s))

@@ -232,10 +232,14 @@ def test_a_timing_from_a_start_inside_the_sphere_margin_is_rechecked_on_the_mesh
         if world.sphere_distance(hand + d * side, radius) < 0.01:
             break
         centre = hand + d * side
-    assert sphere_bound(Q_READY[None], centre[None], np.array([radius]))[0, 0] < OPTS.margin  # inside the spheres' margin
+    # inside the spheres' margin
+    assert sphere_bound(Q_READY[None], centre[None], np.array([radius]))[0, 0] < OPTS.margin
     route = TimedRoute(np.vstack([Q_READY, Q_READY + 0.01]), np.zeros(1), np.array([0.0, 0.05]), 1.0)
     standing = Obstacles(centre[None], np.array([radius]), np.zeros((1, 3)))
     coming = Obstacles(centre[None], np.array([radius]), -0.05 * side[None])  # 5 cm/s onto the hand
     assert start_caps(Q_READY, coming, OPTS)[0] < OPTS.margin
-    assert planner._mesh_clear(route, Q_READY, standing, hold_s=1.0)
-    assert not planner._mesh_clear(route, Q_READY, coming, hold_s=1.0)
+    assert planner._mesh_clear(route, standing, hold_s=1.0)
+    assert not planner._mesh_clear(route, coming, hold_s=1.0)
+    # and `timed` asks the meshes for such a start: the obstacle walking in makes the hold impossible
+    assert planner.timed(Q_READY, route.waypoints, standing, hold_s=1.0) is not None
+    assert planner.timed(Q_READY, route.waypoints, coming, hold_s=1.0) is None
