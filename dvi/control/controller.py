@@ -142,9 +142,17 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
             if result is not None and self.flying:
                 self.arrival = self.ep.calls[-1].arrival
         planned = any(c.success for c in self.ep.calls[n_calls:])
-        if self.o.evasion and len(self.obstacles) and not planned and not (self.caught or self.k >= self.n_max):
-            if self.future_contact(self.o.threat_horizon_s) is not None:
-                self.evade(reason)
+        if planned or not len(self.obstacles) or self.caught or self.k >= self.n_max:
+            return
+        if self.o.evasion and self.future_contact(self.o.threat_horizon_s) is not None:
+            self.evade(reason)
+        if self.caught or self.k >= self.n_max:
+            return
+        # Whatever fired, a failed replan must not leave the arm on a path that is about to be blocked: the
+        # path-blocked trigger brakes before it plans, but another trigger asked first would skip that.
+        blocked = self.path_blocked()
+        if blocked is not None and blocked <= self.t + self.latency() + self.o.brake_horizon_s:
+            self.motion.brake(self.arm, self.t)
 
     def decide(self):
         """Algorithm 1's test: the trigger that fires now (`dvi.control.triggers`), or None to EXECUTE."""

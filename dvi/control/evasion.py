@@ -140,8 +140,7 @@ class EvasionMixin:
         stand = np.arange(t_end + 0.02, t + horizon + 1e-9, 0.02)
         ts = np.concatenate([ts, stand])
         qs = np.vstack([qs, np.repeat(self.motion.final()[None], len(stand), axis=0)])
-        n = self.first_contact(ts, qs, margin=self.threat_margins())
-        return None if n is None else float(ts[n])
+        return self.first_contact(ts, qs, margin=self.threat_margins())
 
     def threat_margins(self) -> np.ndarray:
         """Per obstacle, the margin (m) a threat is judged by: threat_margin, or less when the arm is already

@@ -18,7 +18,8 @@ class ControlOptions:
     the rest of the path is checked every that many steps, at that joint step, against the obstacles
     extrapolated at most that far ahead (a space-time planner's timed path: to any look-ahead, as it was
     planned); brake_horizon_s: a blockage closer than latency + this makes the arm brake first.
-    contact_margin: clearance the rest of the path and every blend must keep.
+    contact_margin: clearance the rest of the path and every blend must keep. check_step_s: the loop's checks
+    against moving obstacles sample a motion (its waits too) at least this often.
     candidate_step_s: grid of interception times; arrival_margin_s: the arm must be there this long before
     the ball; preferred_slack_s / correction_slack_s: spare time wanted of a first choice / of a correction
     of a held goal; lower_bound_factor: slack on the straight-line time where ruckig refuses.
@@ -71,3 +72,4 @@ class ControlOptions:
     threat_horizon_s: float = 0.5
     threat_margin: float = 0.01
     contact_margin: float = 0.005
+    check_step_s: float = 0.02

@@ -22,6 +22,7 @@ from dvi.control.options import ControlOptions
 from dvi.world.clearance import first_contact
 from dvi.world.kinematics import catch_point
 from dvi.world.obstacles import Obstacles
+from dvi.world.paths import densify
 
 
 @dataclass
@@ -148,13 +149,18 @@ class Simulation:
             self._feed()
 
     def first_contact(self, ts: np.ndarray, qs: np.ndarray, margin: float = 0.0,
-                      horizon: float = math.inf) -> int | None:  # fmt: skip
-        """Index of the first configuration of qs (N, 7) at absolute times ts (N,) s that comes within
+                      horizon: float = math.inf) -> float | None:  # fmt: skip
+        """Time (s) of the first instant of the motion qs (N, 7) at absolute times ts (N,) s that comes within
         `margin` m of an obstacle where it is then (constant velocity, extrapolated at most `horizon` s past
-        now); the conservative sphere bound first, the mesh where it is unsure. None when clear."""
+        now); the conservative sphere bound first, the mesh where it is unsure. None when clear. Among moving
+        obstacles the motion is sampled at least every `check_step_s`, waits included."""
         now = self.obstacles_now(self.t)
-        ahead = np.minimum(np.asarray(ts, float) - self.t, horizon)
-        return first_contact(qs, now.centres_at(ahead), now.radii + margin, self.world)
+        ts, qs = np.asarray(ts, float).reshape(-1), np.asarray(qs, float).reshape(-1, 7)
+        if len(ts) > 1 and np.any(now.velocities):
+            ts, qs = densify(qs, math.inf, ts, self.o.check_step_s)
+        ahead = np.minimum(ts - self.t, horizon)
+        n = first_contact(qs, now.centres_at(ahead), now.radii + margin, self.world)
+        return None if n is None else float(ts[n])
 
     def path_blocked(self) -> float | None:
         """Time (s) of the first configuration on the rest of the path that hits an obstacle extrapolated to
@@ -166,8 +172,7 @@ class Simulation:
         # A timed path was planned against the obstacles' constant-velocity motion to any look-ahead (with a
         # margin that grows with it); capping the extrapolation would call it blocked where it was timed to pass.
         horizon = math.inf if self.motion.path.timed else self.o.block_horizon_s
-        n = self.first_contact(ts, qs, margin=self.o.contact_margin, horizon=horizon)
-        return None if n is None else float(ts[n])
+        return self.first_contact(ts, qs, margin=self.o.contact_margin, horizon=horizon)
 
     def blend_free(self, trajectory, t0: float) -> bool:
         """A ruckig blend from absolute time t0 (what `Motion.follow` would switch to) keeps the limits, is

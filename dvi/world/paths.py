@@ -10,16 +10,23 @@ from __future__ import annotations
 import numpy as np
 
 
-def densify(qs: np.ndarray, resolution: float, ts: np.ndarray | None = None):
+def densify(qs: np.ndarray, resolution: float, ts: np.ndarray | None = None, time_step: float = np.inf):
     """Configurations (N, 7) rad along the straight segments of qs (K, 7), both ends and every waypoint
     included, no joint moving more than `resolution` rad between neighbours.
 
-    With times ts (K,) s returns (times (N,), configurations (N, 7)), the times interpolated linearly.
+    With times ts (K,) s returns (times (N,), configurations (N, 7)), the times interpolated linearly and
+    no two neighbours more than `time_step` s apart (a wait among moving obstacles is sampled too).
     """
     qs = np.atleast_2d(np.asarray(qs, dtype=float))
-    if resolution <= 0:
-        raise ValueError(f"resolution must be > 0 rad, got {resolution}")
+    if resolution <= 0 or time_step <= 0:
+        raise ValueError(f"resolution must be > 0 rad and time_step > 0 s, got {resolution}, {time_step}")
+    if ts is not None:
+        ts = np.asarray(ts, dtype=float).reshape(-1)
+        if len(ts) != len(qs):
+            raise ValueError(f"times {ts.shape} and configurations {qs.shape} do not match")
     steps = np.maximum(1, np.ceil(np.abs(np.diff(qs, axis=0)).max(axis=1, initial=0.0) / resolution))
+    if ts is not None and np.isfinite(time_step):
+        steps = np.maximum(steps, np.ceil(np.diff(ts) / time_step - 1e-9))
     steps = steps.astype(int) if len(qs) > 1 else np.zeros(0, int)
     seg = np.repeat(np.arange(len(steps)), steps)
     first = np.concatenate([[0], np.cumsum(steps)[:-1]]) if len(steps) else np.zeros(0, int)
@@ -27,9 +34,6 @@ def densify(qs: np.ndarray, resolution: float, ts: np.ndarray | None = None):
     out_q = np.vstack([qs[:1], qs[seg] + s[:, None] * (qs[seg + 1] - qs[seg])])
     if ts is None:
         return out_q
-    ts = np.asarray(ts, dtype=float).reshape(-1)
-    if len(ts) != len(qs):
-        raise ValueError(f"times {ts.shape} and configurations {qs.shape} do not match")
     return np.concatenate([ts[:1], ts[seg] + s * (ts[seg + 1] - ts[seg])]), out_q
 
 

@@ -332,3 +332,56 @@ def test_a_timed_path_is_checked_against_the_obstacles_motion_to_any_look_ahead(
         blocked[timed] = c.path_blocked()
     assert blocked[True] is None
     assert blocked[False] is not None and blocked[False] > 1.0  # on the motion, after the wait
+
+
+class _NoPlan:
+    """A planner that never finds a plan."""
+
+    def plan(self, q_start, goal, obstacles):
+        from dvi.planners.base import PlanResult
+
+        return PlanResult(False, np.zeros((0, 7)), np.zeros(0), 0.0, reason="no path")
+
+
+def test_a_failed_replan_brakes_off_a_path_about_to_be_blocked_whatever_fired():
+    """The arm is on a slow straight path (1.3 s) and an obstacle sits on it. A replan for a reason other
+    than the blocked path fails: with the blockage 0.09 s ahead the arm brakes (and holds) instead of
+    running on into it; 0.5 s ahead it keeps its motion, and the path-blocked trigger decides later."""
+    from dvi.control.loop import Controller
+    from dvi.control.motion import SampledPath
+    from dvi.control.triggers import Reason
+    from dvi.planners.base import Goal
+    from dvi.world.timing import time_parameterize
+
+    q, t = time_parameterize(np.vstack([Q_READY, Q_GOAL]))
+    for ahead, brakes in ((0.78, True), (1.1, False)):
+        path = SampledPath(q, 3 * t, 0.0)
+        on_path = catch_point(path.at(ahead)[None])[0]
+        c = Controller(static_task(obstacles=[(on_path, np.zeros(3), 0.03)]), 0, _NoPlan(),
+                       options=ControlOptions(evasion=False))  # fmt: skip
+        c.goal = Goal(catch_point(Q_GOAL[None])[0], 0.01)
+        c.motion.path, c.motion.blend, c.have_plan = path, None, True
+        assert 0.0 < c.path_blocked() < 0.6
+        c.replan(Reason.OBSTACLE_NEAR)
+        assert c.ep.calls[-1].success is False
+        assert (c.motion.path is None) == brakes
+
+
+def test_the_loops_checks_sample_a_wait_among_moving_obstacles():
+    """A timed path waits 1 s at the start (two samples, 0 and 1 s) while an obstacle passes through the
+    hand at 0.5 s: the loop's check samples the wait every check_step_s and calls the path blocked there."""
+    from dvi.control.loop import Controller
+    from dvi.control.motion import SampledPath
+    from dvi.world.clearance import first_contact as world_first_contact
+    from dvi.world.timing import time_parameterize
+
+    q, t = time_parameterize(np.vstack([Q_READY, Q_GOAL]))
+    q, t = np.vstack([Q_READY, q]), np.concatenate([[0.0], t + 1.0])
+    hand = catch_point(Q_READY[None])[0]
+    v = np.array([0.0, 0.3, 0.0])
+    c = Controller(static_task(obstacles=[(hand - 0.5 * v, v, 0.03)]), 0, DirectPlanner())
+    c.motion.path, c.motion.blend = SampledPath(q, t, 0.0, timed=True), None
+    ends = c.obstacles_now(0.0).centres_at(np.array([0.0, 1.0]))
+    assert world_first_contact(q[:2], ends, c.obstacles.radii + c.o.contact_margin) is None  # the samples
+    blocked = c.path_blocked()
+    assert blocked is not None and 0.1 < blocked < 0.5

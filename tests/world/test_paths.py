@@ -28,6 +28,16 @@ def test_densify_carries_times_linearly():
         densify(qs, 0.05, np.zeros(2))
 
 
+def test_densify_samples_a_wait_every_time_step():
+    qs = np.vstack([Q_READY, Q_READY, Q_READY + 0.02])  # a 1 s wait, then a small move over 0.1 s
+    ts, dense = densify(qs, 0.05, np.array([0.0, 1.0, 1.1]), time_step=0.02)
+    assert np.diff(ts).max() <= 0.02 + 1e-12 and len(ts) == 1 + 50 + 5
+    np.testing.assert_array_equal(dense[ts <= 1.0], np.repeat(Q_READY[None], 51, axis=0))
+    assert len(densify(qs, 0.05, np.array([0.0, 1.0, 1.1]))[0]) == 3  # no time step: waits are one sample
+    with pytest.raises(ValueError, match="time_step > 0 s"):
+        densify(qs, 0.05, np.array([0.0, 1.0, 1.1]), time_step=0.0)
+
+
 def test_interpolate_is_the_two_point_case():
     seg = interpolate(Q_READY, Q_READY + 0.1, 0.01)
     assert len(seg) == 11 or len(seg) == 12  # ceil of 0.1 / 0.01 in floating point
