@@ -68,7 +68,7 @@ def print_grid(t: Tuned) -> None:
 
 
 def tune_estimators(args) -> list[Tuned]:
-    from dvi.tracking.estimators import DEFAULTS
+    from dvi.tracking.estimators import DEFAULTS, RELEASE_FRAMES
     from dvi.tuning.estimators import GRIDS, ThrowSet, dev_throws, per_throw_d, tune_estimator
 
     names = [n for n in args.tuners if n in GRIDS]
@@ -79,7 +79,8 @@ def tune_estimators(args) -> list[Tuned]:
     check = ThrowSet(dev_throws(args.check_seeds, args.count))
     print(f"dev throws: {len(tune)} to tune (seeds {_seeds(args.seeds)}), {len(check)} to check "
           f"(seeds {_seeds(args.check_seeds)}), generated in {time.perf_counter() - t0:.0f} s")  # fmt: skip
-    old = {"ekf": {"n_init": 6, "q": 0.01}, "ols": {"degree": 1, "window": 20}, "poly": {"degree": 2, "window": 20}}
+    # The original defaults (the EKF's start clamped to the release frame, so that it answers there too).
+    old = {"ekf": {"n_init": min(6, RELEASE_FRAMES), "q": 0.01}, "ols": {"degree": 1, "window": 20}, "poly": {"degree": 2, "window": 20}}
     out = []
     for name in names:
         t0 = time.perf_counter()

@@ -3,8 +3,8 @@
 Every estimator eats camera `Frame`s one at a time (`update`, invalid frames skipped),
 says when it can answer (`ready`), and gives the ball centre at the latest frame's
 capture time (`position`) and at any absolute times (`predict`). Every estimator but the
-oracle gives its first answer after `RELEASE_FRAMES` (6) valid frames, 0.1 s at 60 Hz: the
-EKF's start measured closed loop on dev throws, and where `dvi track` starts comparing. The
+oracle gives its first answer after `RELEASE_FRAMES` (4) valid frames, 0.067 s at 60 Hz: the
+EKF's start measured closed loop on dev throws (docs/tracking.md), and where `dvi track` starts comparing. The
 baselines fit the back-projected 3-D points of the last `window` valid frames (0 = every
 frame so far):
 
@@ -37,15 +37,15 @@ from dvi.world.workspace import crossing
 
 ESTIMATORS = ("ekf", "ols", "poly", "bspline", "oracle")
 INIT_FLOOR = 1e-4  # m, std floor of a back-projected point in the EKF's initial fit
-#: Valid frames every estimator but the oracle waits for before its first answer (0.1 s at 60 Hz): it
+#: Valid frames every estimator but the oracle waits for before its first answer (0.067 s at 60 Hz): it
 #: sets which frames D scores, so it is not tuned by D (how it was chosen: docs/tracking.md).
-RELEASE_FRAMES = 6
+RELEASE_FRAMES = 4
 
 #: The defaults of every estimator's free parameters: what `benchmarks/tune.py` picks on dev throws
 #: (criterion and rule in `dvi.tuning.estimators`; the grids and their figures in docs/tracking.md).
 #: Units: q (m/s^2)^2 s, window frames (0 = all so far), knot_spacing s.
 DEFAULTS: dict[str, dict] = {
-    "ekf": {"n_init": 6, "q": 0.003},
+    "ekf": {"n_init": 4, "q": 0.01},
     "ols": {"degree": 1, "window": 5},
     "poly": {"degree": 2, "window": 0},
     "bspline": {"degree": 2, "knot_spacing": 0.8, "window": 0},

@@ -11,7 +11,7 @@ ready and t + h <= time limit (later predictions cannot be used for a catch):
 - `D[h]`: the paper's D = ||tau_oracle - tau_pred||_2 per throw, i.e. the L2 norm (m) of the
   stacked prediction errors of one throw, averaged over throws (`D_task` keeps each throw's).
 
-Every estimator but the oracle answers from its 6th valid frame on (`RELEASE_FRAMES`), so the
+Every estimator but the oracle answers from its 4th valid frame on (`RELEASE_FRAMES`), so the
 scored frames are the same whichever estimators are compared, and `dvi.tuning.estimators` scores
 one estimator alone with the same numbers.
 """

@@ -3,14 +3,14 @@
 Dev throws only: `dvi scenarios --kind flying --count 40 --seed S` for S in `TUNE_SEEDS` (5-9,
 200 throws) choose, S in `CHECK_SEEDS` (10-14) check; the evaluation seeds (4242, 4343) are
 refused. The criterion is the number `dvi track` reports: each throw's D at 0.3 s ahead (the L2
-norm of its stacked prediction errors, `dvi.tracking.track.score`), over the frames from the 6th
+norm of its stacked prediction errors, `dvi.tracking.track.score`), over the frames from the 4th
 valid one on (`RELEASE_FRAMES`: every candidate answers from there, so all are scored on the
 same frames). The choice is the rule of `dvi.tuning` over the per-throw D: the first candidate,
 in the grid's order (simplest or most conservative first), whose mean D is within one paired
 standard error, or 1%, of the best.
 
 What is not in a grid, and why:
-- the release (6 frames): it decides which frames D scores, so D cannot choose it (fewer scored
+- the release (4 frames): it decides which frames D scores, so D cannot choose it (fewer scored
   frames always give a smaller D); it is the EKF start measured closed loop;
 - `ols` is the straight line by definition (the paper's "OLS linear regression") and `poly` has
   degree >= 2 (degree 1 is `ols`); the B-spline likewise has degree >= 2, so that it can
@@ -30,7 +30,7 @@ from dvi.data.schema import Scenarios
 from dvi.tasks.scenarios import ScenarioConfig, generate
 from dvi.errors import InputError
 from dvi.tracking.camera import Frame, camera_frames
-from dvi.tracking.estimators import DEFAULTS, make_estimator
+from dvi.tracking.estimators import DEFAULTS, RELEASE_FRAMES, make_estimator
 from dvi.tracking.track import TrackResult, score, track_frames
 from dvi.tuning import Grid, GridResult, run_grid
 
@@ -51,9 +51,9 @@ def _product(**axes) -> tuple[dict, ...]:
 
 GRIDS: dict[str, Grid] = {
     "ekf": Grid(
-        "ekf", _product(n_init=(6, 5, 4, 3), q=(0.1, 0.03, 0.01, 0.003, 0.001, 0.0001)),
+        "ekf", _product(n_init=tuple(range(RELEASE_FRAMES, 2, -1)), q=(0.1, 0.03, 0.01, 0.003, 0.001, 0.0001)),
         order="more start frames first, then more process noise (trusts the model less)",
-        note="n_init <= 6: the filter must have started by the release frame",
+        note=f"n_init <= {RELEASE_FRAMES}: the filter must have started by the release frame",
     ),
     "ols": Grid(
         "ols", _product(degree=(1,), window=(0, 30, 20, 15, 10, 8, 6, 5, 4, 3)),
