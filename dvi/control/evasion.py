@@ -88,41 +88,53 @@ def find_escape(q: np.ndarray, v: np.ndarray, a: np.ndarray, t: float, obstacles
     targets = np.clip(q + steps, Q_MIN + 0.02, Q_MAX - 0.02)
     timing = SpaceTimeOptions(margin=o.margin, margin_rate=0.0, margin_max=o.margin)
     cap = start_caps(q, obstacles, timing)  # an arm already inside the margin may still leave
-    found = []
-    for target in targets:
-        traj = ruckig.to_state(q, v, a, target, np.zeros(7), None)
-        if traj is None:
-            continue
+    # Quickest first: ruckig's time is cheap, the checks are not, and the first clear escape free of
+    # self-collision wins; the gaps of the unclear ones are needed only when none does.
+    moves = [(target, traj) for target in targets
+             if (traj := ruckig.to_state(q, v, a, target, np.zeros(7), None)) is not None]  # fmt: skip
+    moves.sort(key=lambda m: float(m[1].duration))
+    unclear = []
+    for target, traj in moves:
         duration = float(traj.duration)
         bt = np.append(np.arange(0.0, duration, o.sample_s), duration)
         qs = np.array([traj.at_time(float(x))[0] for x in bt])
         hold = np.arange(duration + o.sample_s, duration + o.horizon_s + 1e-9, o.sample_s)
         ts = np.concatenate([bt, hold])
         qs = np.vstack([qs, np.repeat(qs[-1:], len(hold), axis=0)])
-        gap = moving_gap(qs, ts, obstacles)
-        clear = bool(departures_clear(sphere_world(qs), ts, np.zeros(1), obstacles, timing, cap)[0])
-        found.append((not clear, duration if clear else -gap, target, traj, qs, gap))
-    # The quickest clear escape; when none is clear, the one that keeps farthest from the obstacles, if that
-    # is farther than standing still (the last target) keeps.
-    found.sort(key=lambda f: (f[0], f[1]))
+        world = sphere_world(qs)
+        if departures_clear(world, ts, np.zeros(1), obstacles, timing, cap)[0]:
+            if _self_free(itself, qs):
+                return Escape(traj, target, float(t), moving_gap(qs, ts, obstacles, sphere_centres=world))
+        else:
+            unclear.append((moving_gap(qs, ts, obstacles, sphere_centres=world), target, traj, qs))
+    # None is clear: the one that keeps farthest from the obstacles, if that is farther than standing still
+    # (the last target) keeps.
+    unclear.sort(key=lambda f: -f[0])
     standing = moving_gap(np.repeat(q[None], 2, axis=0), np.array([0.0, o.horizon_s]), obstacles, dense=o.sample_s)
-    for unclear, _, target, traj, qs, gap in found:
-        if unclear and gap <= standing + 0.005:
+    for gap, target, traj, qs in unclear:
+        if gap <= standing + 0.005:
             break
-        if itself.configs_free(qs[:: max(1, len(qs) // 40)]).all() and itself.configs_free(qs[-1:]).all():
+        if _self_free(itself, qs):
             return Escape(traj, target, float(t), gap)
     return None
 
 
-def moving_gap(qs: np.ndarray, ts: np.ndarray, obstacles: Obstacles, dense: float | None = None) -> float:
+def _self_free(itself, qs: np.ndarray) -> bool:
+    """An escape's samples (every 40th of them and its end) are within the limits and free of self-collision."""
+    return bool(itself.configs_free(qs[:: max(1, len(qs) // 40)]).all() and itself.configs_free(qs[-1:]).all())
+
+
+def moving_gap(qs: np.ndarray, ts: np.ndarray, obstacles: Obstacles, dense: float | None = None,
+               sphere_centres: np.ndarray | None = None) -> float:  # fmt: skip
     """Smallest sphere-model gap (m) between the arm at qs (N, 7) at times ts (N,) s and the moving obstacles
-    (positions at time 0); with `dense`, a configuration held from ts[0] to ts[-1] sampled every dense s."""
+    (positions at time 0); with `dense`, a configuration held from ts[0] to ts[-1] sampled every dense s.
+    `sphere_centres` (N, S, 3): the arm's sphere centres at qs, when already computed."""
     if not len(obstacles):
         return float("inf")
     if dense is not None:
         ts = np.arange(ts[0], ts[-1] + 1e-9, dense)
-        qs = np.repeat(qs[:1], len(ts), axis=0)
-    return float(sphere_bound(qs, obstacles.centres_at(ts), obstacles.radii).min())
+        qs, sphere_centres = np.repeat(qs[:1], len(ts), axis=0), None
+    return float(sphere_bound(qs, obstacles.centres_at(ts), obstacles.radii, sphere_centres).min())
 
 
 class EvasionMixin:

@@ -42,3 +42,36 @@ def test_standing_still_would_be_hit_and_the_escape_is_clear():
     for t, q in zip(ts[::5], qs[::5]):
         world.set_q(q)
         assert world.sphere_distance(obs.centres[0] + t * obs.velocities[0], 0.05) > 0
+
+
+def test_the_escape_is_the_quickest_clear_one():
+    """Every candidate motion (recorded as ruckig makes it) is checked here on its own: the escape chosen is
+    clear and no clear candidate free of self-collision is quicker."""
+    _, _, itself = _world_tools()
+    obs = _approaching(Q_READY)
+    ruckig, made = _Ruckig(), []
+    to_state = ruckig.to_state
+
+    def recording(*args):
+        traj = to_state(*args)
+        if traj is not None:
+            made.append(traj)
+        return traj
+
+    ruckig.to_state = recording
+    o = EvasionOptions()
+    escape = find_escape(Q_READY, np.zeros(7), np.zeros(7), 0.0, obs, ruckig, itself, np.random.default_rng(3), o)
+    assert escape is not None and len(made) > 10
+    opts = SpaceTimeOptions(margin=o.margin, margin_rate=0.0, margin_max=o.margin)
+    cap = start_caps(Q_READY, obs, opts)
+
+    def clear(traj) -> bool:
+        bt = np.append(np.arange(0.0, traj.duration, o.sample_s), traj.duration)
+        qs = np.array([traj.at_time(float(x))[0] for x in bt])
+        hold = np.arange(traj.duration + o.sample_s, traj.duration + o.horizon_s + 1e-9, o.sample_s)
+        qs = np.vstack([qs, np.repeat(qs[-1:], len(hold), axis=0)])
+        ok = departures_clear(sphere_world(qs), np.concatenate([bt, hold]), np.zeros(1), obs, opts, cap)[0]
+        return bool(ok and itself.configs_free(qs).all())
+
+    assert clear(escape.trajectory)
+    assert min(t.duration for t in made if clear(t)) == escape.trajectory.duration
