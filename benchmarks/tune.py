@@ -80,7 +80,8 @@ def tune_estimators(args) -> list[Tuned]:
     print(f"dev throws: {len(tune)} to tune (seeds {_seeds(args.seeds)}), {len(check)} to check "
           f"(seeds {_seeds(args.check_seeds)}), generated in {time.perf_counter() - t0:.0f} s")  # fmt: skip
     # The original defaults (the EKF's start clamped to the release frame, so that it answers there too).
-    old = {"ekf": {"n_init": min(6, RELEASE_FRAMES), "q": 0.01}, "ols": {"degree": 1, "window": 20}, "poly": {"degree": 2, "window": 20}}
+    old = {"ekf": {"n_init": min(6, RELEASE_FRAMES), "q": 0.01}, "ols": {"degree": 1, "window": 20},
+           "poly": {"degree": 2, "window": 20}}
     out = []
     for name in names:
         t0 = time.perf_counter()
