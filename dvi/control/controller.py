@@ -84,13 +84,12 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
         """
         o = self.o
         t_call = self.t
-        latency = self.latency()
         # The new path starts on a simulation step, so a call within its expected latency is joined on time.
-        if blocked_at is not None and blocked_at <= t_call + latency + o.brake_horizon_s:
+        if self.blocked_soon(blocked_at):
             q_start = self.motion.brake(self.arm, t_call)
             t_start = self.on_step(max(t_call, self.motion.end))
         else:
-            t_start = self.on_step(t_call + latency)
+            t_start = self.on_step(t_call + self.latency())
             q_start = np.clip(self.motion.reference(t_start), Q_MIN, Q_MAX)
         w0 = self.clock()
         obstacles = self.planner_obstacles(t_start, q_start)
@@ -150,8 +149,7 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
             return
         # Whatever fired, a failed replan must not leave the arm on a path that is about to be blocked: the
         # path-blocked trigger brakes before it plans, but another trigger asked first would skip that.
-        blocked = self.path_blocked()
-        if blocked is not None and blocked <= self.t + self.latency() + self.o.brake_horizon_s:
+        if self.blocked_soon(self.path_blocked()):
             self.motion.brake(self.arm, self.t)
 
     def decide(self):

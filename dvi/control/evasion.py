@@ -25,6 +25,7 @@ from dvi.world.fast import sphere_world
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_MAX, Q_MIN
 from dvi.world.obstacles import Obstacles
+from dvi.world.paths import held
 from dvi.world.spheres import panda_spheres
 
 
@@ -144,15 +145,9 @@ class EvasionMixin:
     def future_contact(self, horizon: float) -> float | None:
         """Time (s) at which the arm, following its reference over the next `horizon` s (the rest of its
         motion, then standing where it ends), first comes within threat_margin of an obstacle; None if never."""
-        t = self.t
-        ts, qs = self.motion.remaining(t, self.o.block_resolution)
-        keep = ts <= t + horizon
-        ts, qs = ts[keep], qs[keep]
-        t_end = max(t, float(ts[-1]) if len(ts) else t)
-        stand = np.arange(t_end + 0.02, t + horizon + 1e-9, 0.02)
-        ts = np.concatenate([ts, stand])
-        qs = np.vstack([qs, np.repeat(self.motion.final()[None], len(stand), axis=0)])
-        return self.first_contact(ts, qs, margin=self.threat_margins())
+        ts, qs = self.motion.remaining(self.t, self.o.block_resolution)
+        keep = ts <= self.t + horizon  # the first sample is now
+        return self.first_contact(*held(ts[keep], qs[keep], self.t + horizon), margin=self.threat_margins())
 
     def threat_margins(self) -> np.ndarray:
         """Per obstacle, the margin (m) a threat is judged by: threat_margin, or less when the arm is already

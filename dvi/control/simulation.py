@@ -22,7 +22,7 @@ from dvi.control.options import ControlOptions
 from dvi.world.clearance import first_contact
 from dvi.world.kinematics import catch_point
 from dvi.world.obstacles import Obstacles
-from dvi.world.paths import densify
+from dvi.world.paths import densify, held
 
 
 @dataclass
@@ -164,7 +164,7 @@ class Simulation:
 
     def path_blocked(self) -> float | None:
         """Time (s) of the first configuration on the rest of the path that hits an obstacle extrapolated to
-        when the arm gets there (capped at block_horizon_s ahead); None when clear."""
+        when the arm gets there (an untimed path: at most block_horizon_s ahead); None when clear."""
         if self.motion.path is None or not len(self.obstacles) or self.motion.end <= self.t:
             return None
         # The blend onto the path too: it leaves the planned (checked) line between the arm and the path.
@@ -173,6 +173,11 @@ class Simulation:
         # margin that grows with it); capping the extrapolation would call it blocked where it was timed to pass.
         horizon = math.inf if self.motion.path.timed else self.o.block_horizon_s
         return self.first_contact(ts, qs, margin=self.o.contact_margin, horizon=horizon)
+
+    def blocked_soon(self, blocked_at: float | None) -> bool:
+        """A blockage at `blocked_at` (s, `path_blocked`) comes before a new plan could take over (the expected
+        latency + brake_horizon_s from now): the arm must brake rather than run on."""
+        return blocked_at is not None and blocked_at <= self.t + self.latency() + self.o.brake_horizon_s
 
     def blend_free(self, trajectory, t0: float) -> bool:
         """A ruckig blend from absolute time t0 (what `Motion.follow` would switch to) keeps the limits, is
@@ -189,11 +194,8 @@ class Simulation:
         clear of the obstacles where they will be, up to its end (the goal then held until the interception
         time)."""
         ts, qs = path.remaining(self.t - shift, self.o.block_resolution)
-        ts = ts + shift
-        if self.flying and math.isfinite(self.goal_time) and self.goal_time > ts[-1]:
-            hold = np.arange(ts[-1] + 0.02, self.goal_time + 1e-9, 0.02)
-            ts, qs = np.concatenate([ts, hold]), np.vstack([qs, np.repeat(qs[-1:], len(hold), axis=0)])
-        return self.first_contact(ts, qs, margin=self.o.plan_margin) is None
+        until = self.goal_time if self.flying and math.isfinite(self.goal_time) else -math.inf
+        return self.first_contact(*held(ts + shift, qs, until), margin=self.o.plan_margin) is None
 
     def timed_segment(self, q_start: np.ndarray, t_start: float, q_goal: np.ndarray,
                       hold_until: float) -> tuple[np.ndarray, np.ndarray] | None:  # fmt: skip
@@ -206,9 +208,7 @@ class Simulation:
         if not self.itself.segment_free(q_start, q_goal, 0.01):
             return None
         q, t = time_parameterize(np.vstack([q_start, q_goal]))
-        ts, qs = SampledPath(q, t, t_start).remaining(t_start, self.o.block_resolution)
-        hold = np.arange(ts[-1], hold_until, 0.05)[1:]
-        ts, qs = np.concatenate([ts, hold]), np.vstack([qs, np.repeat(q[-1:], len(hold), axis=0)])
+        ts, qs = held(*SampledPath(q, t, t_start).remaining(t_start, self.o.block_resolution), hold_until)
         if self.first_contact(ts, qs, margin=self.o.plan_margin) is not None:
             return None
         return q, t

@@ -396,16 +396,14 @@ class SpaceTimeBase:
 
     def _mesh_clear(self, timed, moving: Obstacles, hold_s: float) -> bool:
         """Whether a timed motion (`TimedRoute` or `TimedSamples`) keeps the margin of look-ahead 0 from the
-        moving obstacles on the meshes: every sample, and every 20 ms of its waits and of its hold to hold_s."""
+        moving obstacles on the meshes: every sample, and every `rest_dt` of its waits and of its hold to hold_s."""
         from dvi.world.clearance import first_contact
-        from dvi.world.paths import densify
+        from dvi.world.paths import densify, held
 
         o = self._timing
-        q, t = timed.trajectory(hold_step=0.02, options=o)
-        t, q = densify(q, o.resolution, t)
-        if hold_s > t[-1]:
-            hold = np.arange(t[-1] + 0.02, hold_s + 1e-9, 0.02)
-            t, q = np.concatenate([t, hold]), np.vstack([q, np.repeat(q[-1:], len(hold), axis=0)])
+        q, t = timed.trajectory(options=o)
+        t, q = held(t, q, hold_s)
+        t, q = densify(q, o.resolution, t, o.rest_dt)
         return first_contact(q, moving.centres_at(t), moving.radii + o.margin, self.world) is None
 
     def straight(self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles,

@@ -37,6 +37,15 @@ def densify(qs: np.ndarray, resolution: float, ts: np.ndarray | None = None, tim
     return np.concatenate([ts[:1], ts[seg] + s * (ts[seg + 1] - ts[seg])]), out_q
 
 
+def held(ts: np.ndarray, qs: np.ndarray, until: float) -> tuple[np.ndarray, np.ndarray]:
+    """A timed motion (times ts (N,) s, configurations qs (N, 7)) with its last configuration held to
+    `until` s: one more sample when that is later; `densify(..., time_step=)` samples the hold."""
+    ts, qs = np.asarray(ts, dtype=float).reshape(-1), np.asarray(qs, dtype=float).reshape(-1, 7)
+    if not until > ts[-1]:
+        return ts, qs
+    return np.append(ts, until), np.vstack([qs, qs[-1:]])
+
+
 def interpolate(q0: np.ndarray, q1: np.ndarray, resolution: float) -> np.ndarray:
     """(K, 7) configurations from q0 to q1 inclusive, no joint moving more than `resolution` rad a step:
     `densify` of one segment, written out because every segment check of every planner runs it."""

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from dvi.world.limits import Q_READY
-from dvi.world.paths import densify, interpolate
+from dvi.world.paths import densify, held, interpolate
 
 
 def test_densify_keeps_waypoints_and_bounds_steps():
@@ -43,3 +43,15 @@ def test_interpolate_is_the_two_point_case():
     assert len(seg) == 11 or len(seg) == 12  # ceil of 0.1 / 0.01 in floating point
     np.testing.assert_allclose(seg[-1], Q_READY + 0.1)
     assert len(interpolate(Q_READY, Q_READY, 0.01)) == 2
+
+
+def test_held_adds_one_sample_holding_the_last_configuration():
+    ts, qs = np.array([0.0, 0.5]), np.vstack([Q_READY, Q_READY + 0.1])
+    t2, q2 = held(ts, qs, 1.2)
+    np.testing.assert_array_equal(t2, [0.0, 0.5, 1.2])
+    np.testing.assert_array_equal(q2[-1], q2[-2])
+    t3, q3 = held(ts, qs, 0.5)  # not later: unchanged
+    np.testing.assert_array_equal(t3, ts)
+    np.testing.assert_array_equal(q3, qs)
+    dense_t, dense_q = densify(q2, 0.05, t2, time_step=0.02)  # the sampler then samples the hold
+    assert np.diff(dense_t[dense_t >= 0.5]).max() <= 0.02 + 1e-12
