@@ -113,7 +113,7 @@ def main() -> None:
     args = ap.parse_args()
     sc = read_scenarios(args.scenarios)
     generous = SpaceTimePlannerOptions(route_budget_s=1.0, via_nodes=64, time_budget_s=10.0, goal_alternatives=64,
-                                       route_sweeps=(2.0, 1.0, 0.5, 0.0))  # fmt: skip
+                                       route_sweeps=(2.0, 1.0, 0.5, 0.0), exact_fallback=True)  # fmt: skip
     planner = SpaceTimeGraphPlanner(LatentGraphPlanner.from_file(args.graph, LatentGraphOptions(margin=0.0)),
                                     generous)  # fmt: skip
     options = ControlOptions()

@@ -266,8 +266,10 @@ class SpaceTimePlannerOptions:
     exact_fallback: when every route above failed and no ball is to be met, one more graph route with exact
     mesh checks (the sphere model is conservative in narrow passages) around the obstacles as they are,
     within `exact_budget_s` (None: the graph planner's own budget, `LatentGraphOptions.time_budget_s`, none by
-    default); a call that finds nothing then ends and the loop asks again as the obstacles move on.
-    time_budget_s: no further route is tried once a call has taken this long (s); the best so far is returned.
+    default). Off in the loop: it made the failed calls the slowest ones and the loop asks again anyway as
+    the obstacles move on (docs/evaluation.md); `benchmarks/ceiling.py` turns it on.
+    time_budget_s: no further route (other IK solution, detour, graph route) is begun once a call has taken
+    this long (s); the best so far is returned.
     via_nodes: graph nodes near the straight segment tried as single via points of a two-segment detour.
     route_budget_s: wall time each route search may take (its checks use the conservative sphere model).
     enough_s: a route that arrives within this much of the straight segment's rest-to-rest time is taken at
@@ -286,7 +288,7 @@ class SpaceTimePlannerOptions:
     route_budget_s: float = 0.02
     via_nodes: int = 8
     time_budget_s: float = 0.025
-    exact_fallback: bool = True
+    exact_fallback: bool = False
     exact_budget_s: float | None = 0.05
     goal_alternatives: int = 16
     alternative_spread: float | tuple[float, ...] = (0.5, 1.0)
@@ -537,6 +539,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         def fail(reason: str) -> PlanResult:
             return PlanResult.failure(q_start, ms(t_all), reason, timings=timings)
 
+        deadline = t_all + o.time_budget_s
         checker, _ = self._static_checker(obstacles)
         if not checker.config_free(q_start):
             return fail("the start configuration is outside the joint limits or touches a static obstacle")
@@ -574,16 +577,16 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
             others = self.alternatives(q_start, point[None])[0]
             keep(self.soonest_straight(q_start, others, obstacles, goal.hold_s,
                                        best[0].arrival if best is not None else np.inf, checker,
-                                       deadline=t_all + o.time_budget_s), Route.OTHER_IK)  # fmt: skip
+                                       deadline=deadline), Route.OTHER_IK)  # fmt: skip
             timings["alternatives"] = ms(t0)
             if best is not None and good_enough(best[0]):
                 return self.result(*best, t_all, timings)
         reasons: list[str] = []
-        if q_goal is not None and o.via_nodes > 0:
+        if q_goal is not None and o.via_nodes > 0 and time.perf_counter() < deadline:
             t0 = time.perf_counter()
-            for timed in self._via_routes(q_start, q_goal, obstacles, goal.hold_s):
+            for timed in self._via_routes(q_start, q_goal, obstacles, goal.hold_s, deadline):
                 keep(timed, Route.SPACETIME_DETOUR)
-                if (best is not None and good_enough(best[0])) or time.perf_counter() - t_all > o.time_budget_s:
+                if best is not None and good_enough(best[0]):
                     break
             timings["via"] = ms(t0)
         # Graph routes around the obstacles swept over each horizon; then, with no ball to meet, one with exact
@@ -598,7 +601,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
             last_resort = router is self.exact_router
             if last_resort and best is not None:
                 break
-            if not last_resort and time.perf_counter() - t_all > o.time_budget_s:
+            if not last_resort and time.perf_counter() > deadline:
                 reasons.append(f"time budget of {o.time_budget_s:g} s spent")
                 continue
             t0 = time.perf_counter()
@@ -631,9 +634,13 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
             reasons.append(f"{what} meets the moving obstacles when timed")
         return timed
 
-    def _via_routes(self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles, hold_s: float):
+    def _via_routes(self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles, hold_s: float,
+                    deadline: float = np.inf):  # fmt: skip
         """Timed two-segment detours through the graph nodes nearest the straight segment's midpoint (shortest
-        detour first), each checked on the sphere model against the obstacles that do not move."""
+        detour first), each checked on the sphere model against the obstacles that do not move; none is
+        begun after the `time.perf_counter()` value `deadline`."""
+        import time
+
         g = self.graph
         mid = 0.5 * (q_start + q_goal)
         k = min(4 * self.options.via_nodes, g.graph.n_nodes)
@@ -645,7 +652,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
                                 world=self.world, exact=False)  # fmt: skip
         tried = 0
         for j in np.argsort(length):
-            if tried >= self.options.via_nodes:
+            if tried >= self.options.via_nodes or time.perf_counter() > deadline:
                 return
             via = nodes[j]
             if not (checker.segment_free(q_start, via, 0.02) and checker.segment_free(via, q_goal, 0.02)):

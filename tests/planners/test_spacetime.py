@@ -243,3 +243,35 @@ def test_a_timing_from_a_start_inside_the_sphere_margin_is_rechecked_on_the_mesh
     # and `timed` asks the meshes for such a start: the obstacle walking in makes the hold impossible
     assert planner.timed(Q_READY, route.waypoints, standing, hold_s=1.0) is not None
     assert planner.timed(Q_READY, route.waypoints, coming, hold_s=1.0) is None
+
+
+def _route_lengths_timed(planner, monkeypatch) -> list[int]:
+    """The waypoint counts of the routes `planner` times from now on (3: a two-segment detour)."""
+    lengths = []
+    inner = planner.timed
+
+    def counted(q_start, route, obstacles, hold_s):
+        lengths.append(len(route))
+        return inner(q_start, route, obstacles, hold_s)
+
+    monkeypatch.setattr(planner, "timed", counted)
+    return lengths
+
+
+def test_no_detour_is_begun_once_the_budget_is_spent(monkeypatch):
+    from dvi.planners.spacetime import SpaceTimePlannerOptions
+
+    # A (barely) moving obstacle on the middle of the straight move: no wait passes it.
+    u, q = straight_samples(Q_READY, Q_GOAL)
+    obs = Obstacles(sphere_world(q[len(u) // 2][None])[0][-3][None], np.array([0.05]), np.array([[0.0, 0.0, 1e-3]]))
+    goal = Goal(catch_point(Q_GOAL[None])[0], 0.01, Q_GOAL)
+    graph = LatentGraphPlanner(graph_q(), LatentGraphOptions(margin=0.0))
+    detours = SpaceTimePlannerOptions(goal_alternatives=0, route_sweeps=(), via_nodes=8, time_budget_s=10.0)
+    planner = SpaceTimeGraphPlanner(graph, detours)
+    lengths = _route_lengths_timed(planner, monkeypatch)
+    planner.plan(Q_READY, goal, obs)
+    assert 3 in lengths  # with time left, two-segment detours are timed
+    spent = SpaceTimeGraphPlanner(graph, dataclasses.replace(detours, time_budget_s=0.0))
+    lengths = _route_lengths_timed(spent, monkeypatch)
+    result = spent.plan(Q_READY, goal, obs)
+    assert 3 not in lengths and "via" not in result.timings
