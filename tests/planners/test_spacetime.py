@@ -179,24 +179,30 @@ def test_other_ik_solutions_are_solved_once_per_start(planner, monkeypatch):
     assert calls == [2, 1]
 
 
-def test_straight_segments_are_timed_once_per_start_and_obstacles(planner, monkeypatch):
+def _timed_calls(planner, monkeypatch) -> list[tuple[int, float]]:
+    """(waypoints, hold s) of every route `planner` times from now on (3 waypoints: a two-segment detour)."""
     calls = []
     inner = planner.timed
 
     def counted(q_start, route, obstacles, hold_s):
-        calls.append(float(hold_s))
+        calls.append((len(route), float(hold_s)))
         return inner(q_start, route, obstacles, hold_s)
 
     monkeypatch.setattr(planner, "timed", counted)
+    return calls
+
+
+def test_straight_segments_are_timed_once_per_start_and_obstacles(planner, monkeypatch):
+    calls = _timed_calls(planner, monkeypatch)
     obs = Obstacles(np.array([[0.3, 0.3, 1.2]]), np.array([0.05]), np.array([[0.0, 0.1, 0.0]]))
     first = planner.straight(Q_READY, Q_GOAL, obs, 0.5)
     again = planner.straight(Q_READY.copy(), Q_GOAL.copy(), obs, 0.5)  # the selection, then its planner call
-    assert first is not None and again is first and calls == [0.5]
+    assert first is not None and again is first and calls == [(2, 0.5)]
     planner.straight(Q_READY, Q_GOAL, obs, 0.7)  # another hold: timed again
     moved = Obstacles(obs.centres + 0.01, obs.radii, obs.velocities)
     assert planner.straight(Q_READY, Q_GOAL, moved, 0.5) is not None  # other obstacles: timed again
     planner.straight(Q_READY + 0.01, Q_GOAL, moved, 0.5)  # another start: timed again
-    assert calls == [0.5, 0.7, 0.5, 0.5]
+    assert [hold for _, hold in calls] == [0.5, 0.7, 0.5, 0.5]
 
 
 def test_a_start_inside_the_margin_may_leave_but_not_stay():
@@ -245,19 +251,6 @@ def test_a_timing_from_a_start_inside_the_sphere_margin_is_rechecked_on_the_mesh
     assert planner.timed(Q_READY, route.waypoints, coming, hold_s=1.0) is None
 
 
-def _route_lengths_timed(planner, monkeypatch) -> list[int]:
-    """The waypoint counts of the routes `planner` times from now on (3: a two-segment detour)."""
-    lengths = []
-    inner = planner.timed
-
-    def counted(q_start, route, obstacles, hold_s):
-        lengths.append(len(route))
-        return inner(q_start, route, obstacles, hold_s)
-
-    monkeypatch.setattr(planner, "timed", counted)
-    return lengths
-
-
 def test_no_detour_is_begun_once_the_budget_is_spent(monkeypatch):
     from dvi.planners.spacetime import SpaceTimePlannerOptions
 
@@ -268,10 +261,10 @@ def test_no_detour_is_begun_once_the_budget_is_spent(monkeypatch):
     graph = LatentGraphPlanner(graph_q(), LatentGraphOptions(margin=0.0))
     detours = SpaceTimePlannerOptions(goal_alternatives=0, route_sweeps=(), via_nodes=8, time_budget_s=10.0)
     planner = SpaceTimeGraphPlanner(graph, detours)
-    lengths = _route_lengths_timed(planner, monkeypatch)
+    calls = _timed_calls(planner, monkeypatch)
     planner.plan(Q_READY, goal, obs)
-    assert 3 in lengths  # with time left, two-segment detours are timed
+    assert 3 in [n for n, _ in calls]  # with time left, two-segment detours are timed
     spent = SpaceTimeGraphPlanner(graph, dataclasses.replace(detours, time_budget_s=0.0))
-    lengths = _route_lengths_timed(spent, monkeypatch)
+    calls = _timed_calls(spent, monkeypatch)
     result = spent.plan(Q_READY, goal, obs)
-    assert 3 not in lengths and "via" not in result.timings
+    assert 3 not in [n for n, _ in calls] and "via" not in result.timings
