@@ -25,7 +25,7 @@ from dvi.world.fast import sphere_world
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_MAX, Q_MIN
 from dvi.world.obstacles import Obstacles
-from dvi.world.paths import held
+from dvi.world.paths import densify, held
 from dvi.world.spheres import panda_spheres
 
 
@@ -99,9 +99,8 @@ def find_escape(q: np.ndarray, v: np.ndarray, a: np.ndarray, t: float, obstacles
         duration = float(traj.duration)
         bt = np.append(np.arange(0.0, duration, o.sample_s), duration)
         qs = np.array([traj.at_time(float(x))[0] for x in bt])
-        hold = np.arange(duration + o.sample_s, duration + o.horizon_s + 1e-9, o.sample_s)
-        ts = np.concatenate([bt, hold])
-        qs = np.vstack([qs, np.repeat(qs[-1:], len(hold), axis=0)])
+        ts, qs = held(bt, qs, duration + o.horizon_s)
+        ts, qs = densify(qs, np.inf, ts, o.sample_s)  # the hold, every sample_s
         world = sphere_world(qs)
         if departures_clear(world, ts, np.zeros(1), obstacles, timing, cap)[0]:
             if _self_free(itself, qs):

@@ -266,8 +266,8 @@ class SpaceTimePlannerOptions:
     exact_fallback: when every route above failed and no ball is to be met, one more graph route with exact
     mesh checks (the sphere model is conservative in narrow passages) around the obstacles as they are,
     within `exact_budget_s` (None: the graph planner's own budget, `LatentGraphOptions.time_budget_s`, none by
-    default). Off in the loop: it made the failed calls the slowest ones and the loop asks again anyway as
-    the obstacles move on (docs/evaluation.md); `benchmarks/ceiling.py` turns it on.
+    default). Off by default: the control loop asks again as the obstacles move on, so in the loop a last
+    resort only lengthens calls that find nothing (docs/evaluation.md); `benchmarks/ceiling.py` turns it on.
     time_budget_s: no further route (other IK solution, detour, graph route) is begun once a call has taken
     this long (s); the best so far is returned.
     via_nodes: graph nodes near the straight segment tried as single via points of a two-segment detour.
