@@ -31,12 +31,17 @@ JOIN_CANDIDATES = 8
 
 
 def node_velocities(q: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Velocities (T, 7) at the samples of a trajectory made of straight joint-space segments.
+    """Velocities (T, 7) at the samples of a sampled trajectory: straight joint-space segments run
+    rest-to-rest, or a smooth (blended) curve.
 
-    Inside a segment: the slope at the middle node of the parabola through three neighbouring
-    samples (exact for constant acceleration, which a trapezoid profile has almost everywhere).
-    At a corner (the direction changes) and at both ends the arm is at rest: zero.
+    At a sample inside a straight stretch, or on a curve the arm passes at speed: the slope at the middle
+    node of the parabola through three neighbouring samples (exact for constant acceleration, which a
+    trapezoid profile has almost everywhere). At a corner where the arm comes to rest (the direction changes
+    and both neighbouring chords are as slow as a stop within the acceleration limits makes them) and at
+    both ends: zero, so a rest-to-rest path never leaves its segments.
     """
+    from dvi.world.limits import A_MAX
+
     n = len(q)
     v = np.zeros_like(q)
     if n < 3:
@@ -47,7 +52,9 @@ def node_velocities(q: np.ndarray, t: np.ndarray) -> np.ndarray:
     n0, n1 = np.linalg.norm(d0, axis=1), np.linalg.norm(d1, axis=1)
     cos = np.einsum("ij,ij->i", d0, d1) / np.maximum(n0 * n1, 1e-300)
     straight = (cos > 1.0 - 1e-9) & (n0 > 1e-12) & (n1 > 1e-12)
-    v[1:-1] = np.where(straight[:, None], central, 0.0)
+    # A chord that starts or ends at rest averages at most a h / 2 per joint; a curve passed at speed is faster.
+    slow = np.all((np.abs(d0) <= A_MAX * h0**2) & (np.abs(d1) <= A_MAX * h1**2), axis=1)
+    v[1:-1] = np.where((straight | ~slow)[:, None], central, 0.0)
     return v
 
 

@@ -51,6 +51,25 @@ def test_follows_a_feasible_plan_exactly(rng):
     assert np.abs(arm.q - path[-1]).max() < 1e-9
 
 
+def test_follows_a_blended_plan_through_its_corners(rng):
+    """A plan whose corners are blended (`blend_waypoints`: a curve sampled at 100 Hz, passed at speed) is
+    read with the curve's velocities, not as rest-to-rest corners at every sample, so the arm keeps to it."""
+    from dvi.world.timing import blend_waypoints
+
+    for _ in range(3):
+        path = np.vstack([Q_READY, Q_READY + rng.uniform(-0.8, 0.8, 7), Q_READY + rng.uniform(-0.8, 0.8, 7)])
+        q_ref, t_ref = blend_waypoints(path)
+        arm, motion = Arm(Q_READY), Motion(Q_READY)
+        p = SampledPath(q_ref, t_ref, 0.0)
+        motion.follow(p, arm, 0.0)
+        err = []
+        for k in range(int(t_ref[-1] / DT) + 20):
+            arm.step(motion.reference((k + 1) * DT))
+            err.append(np.abs(arm.q - p.at((k + 1) * DT)).max())
+        assert max(err) < 2e-3  # read as a rest at every sample it was 0.19 rad behind
+        assert np.abs(arm.q - path[-1]).max() < 1e-6
+
+
 def test_blend_onto_a_new_plan_keeps_limits_and_joins_it(rng):
     path = np.vstack([Q_READY, Q_READY + np.array([0.8, -0.5, 0.3, -0.6, 0.4, 0.5, -0.3])])
     q_ref, t_ref = time_parameterize(path)
