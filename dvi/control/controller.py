@@ -44,6 +44,7 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
         self.last_need = math.inf  # s, time to reach the last selected candidate that the selection assumed
         # A space-time planner gets the obstacles as they are, with their velocities, and times its own plans.
         self.spacetime = bool(getattr(planner, "spacetime", False))
+        self.choice_deadline = math.inf  # time.perf_counter() value that ends the current interception choice
         self.rng = np.random.default_rng(int(scenarios.seed[task]) if scenarios.seed is not None else 0)
 
 
@@ -92,6 +93,8 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
             t_start = self.on_step(t_call + self.latency())
             q_start = np.clip(self.motion.reference(t_start), Q_MIN, Q_MAX)
         w0 = self.clock()
+        # A space-time planner's interception choice has a budget of its own (`select_spacetime`).
+        self.choice_deadline = time.perf_counter() + o.selection_budget_s
         obstacles = self.planner_obstacles(t_start, q_start)
         cand = None
         if select is not None:

@@ -146,8 +146,13 @@ class InterceptionChoice:
             return t_start + arrival + o.arrival_margin_s <= c.time
 
         late = None  # (lateness s, index, plan, route) of the least late plan found
-        for j in ranked[: o.screen_max]:
+        t_end = self.choice_deadline
+        screen = ranked[: o.screen_max]
+        for n, j in enumerate(screen):
             c = good[j]
+            if n == 1:  # the best candidate's segment was not taken: time the others' in one batch
+                self.planner.time_ahead(q_start, np.array([good[k].q for k in screen[1:]]), obstacles,
+                                        np.array([good[k].time - t_start for k in screen[1:]]))  # fmt: skip
             timed = self.planner.straight(q_start, c.q, obstacles, hold_s=c.time - t_start)
             if timed is not None:
                 route = Route.DIRECT if timed.waited == 0 else Route.WAIT_DIRECT
@@ -162,7 +167,7 @@ class InterceptionChoice:
         # In the ranking's order, not only those in time by their own IK solution: the time to another
         # solution is another time (and a plan held may make the ranking count every candidate late).
         near = ranked[: o.alternative_candidates]
-        deadline = time.perf_counter() + o.alternative_budget_s
+        deadline = min(time.perf_counter() + o.alternative_budget_s, t_end)
         for j, configs in zip(near, self.planner.alternatives(q_start, np.array([good[j].point for j in near]))):
             c = good[j]
             timed = self.planner.soonest_straight(q_start, configs, obstacles, c.time - t_start,
@@ -171,7 +176,10 @@ class InterceptionChoice:
                 return take(j, timed.trajectory(), Route.OTHER_IK)
         for j in order[: o.graph_candidates]:
             c = good[j]
-            result = self.planner.plan(q_start, Goal(c.point, o.goal_tolerance, c.q, c.time - t_start), obstacles)
+            if time.perf_counter() > t_end:
+                break
+            result = self.planner.plan(q_start, Goal(c.point, o.goal_tolerance, c.q, c.time - t_start), obstacles,
+                                       deadline=t_end)  # fmt: skip
             if result.success:
                 if in_time(c, float(result.t[-1])):
                     return take(j, (result.q, result.t), result.reason or Route.SEARCH)

@@ -218,11 +218,15 @@ class LatentGraphPlanner:
         return PlanResult(True, q, t, _ms(t_all), found.expansions, found.reason, found.timings)
 
     def route(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles, checker: CollisionChecker | None = None,
-              ) -> PlanResult:  # fmt: skip
+              deadline: float | None = None) -> PlanResult:  # fmt: skip
         """The validated waypoints (K, 7) of a route to `goal` (steps 1-6 above; `t` left zero), or a failure.
-        `checker`: `self.checker(obstacles)` when the caller has built it already."""
+        `checker`: `self.checker(obstacles)` when the caller has built it already. `deadline`: a
+        `time.perf_counter()` value that shortens `time_budget_s` (a caller's own budget)."""
         t_all = time.perf_counter()
         o = self.options
+        budget = o.time_budget_s
+        if deadline is not None:
+            budget = max(0.0, min(np.inf if budget is None else budget, deadline - t_all))
         timings = {k: 0.0 for k in ("mask", "search", "edges", "exact", "goal", "validate", "timing")}
         q_start = np.asarray(q_start, dtype=float).reshape(-1)
         point = np.asarray(goal.point, dtype=float).reshape(-1)
@@ -274,18 +278,18 @@ class LatentGraphPlanner:
         expansions, exact_done, path = 0, False, None
         known: dict[tuple, bool] = {}  # checked pieces: ("s", node), ("e", edge), ("g", node) -> free
         for rounds in range(o.max_rounds):
-            if o.time_budget_s is not None and time.perf_counter() - t_all > o.time_budget_s:
-                return fail(f"time budget of {o.time_budget_s:g} s spent after {rounds} search rounds", expansions)
+            if budget is not None and time.perf_counter() - t_all > budget:
+                return fail(f"time budget of {budget:.3g} s spent after {rounds} search rounds", expansions)
             t0 = time.perf_counter()
             cap = o.max_expansions
-            if o.time_budget_s is not None:  # the compiled search cannot read a clock: it counts expansions
-                left = o.time_budget_s - (time.perf_counter() - t_all)
+            if budget is not None:  # the compiled search cannot read a clock: it counts expansions
+                left = budget - (time.perf_counter() - t_all)
                 cap = min(cap, max(MIN_EXPANSIONS, int(left * EXPANSIONS_PER_S)))
             nodes, exp = self._search(state, edge_blocked, sources, source_cost, is_goal, goal_cost, goal_x, caps, cap)
             timings["search"] += _ms(t0)
             expansions += int(exp)
             if not len(nodes) and exp >= cap and cap < o.max_expansions:
-                return fail(f"time budget of {o.time_budget_s:g} s spent in search round {rounds + 1}", expansions)
+                return fail(f"time budget of {budget:.3g} s spent in search round {rounds + 1}", expansions)
             if not len(nodes):
                 if o.exact_fallback and not exact_done:
                     # Nodes the spheres could not clear: settle them on the meshes, then search again. Nearest
@@ -300,7 +304,7 @@ class LatentGraphPlanner:
                         free = checker.configs_free(self.q[chunk])
                         state[chunk] = np.where(free, K.FREE, K.BLOCKED)
                         freed |= bool(free.any())
-                        if o.time_budget_s is not None and time.perf_counter() - t_all > o.time_budget_s:
+                        if budget is not None and time.perf_counter() - t_all > budget:
                             break
                     exact_done = not (state == K.UNSURE).any()
                     timings["exact"] += _ms(t0)

@@ -190,6 +190,48 @@ def time_route(route: np.ndarray, obstacles: Obstacles, options: SpaceTimeOption
     return None  # pragma: no cover (the loop returns at the last waypoint)
 
 
+def time_straights(q_start: np.ndarray, goals: np.ndarray, obstacles: Obstacles,
+                   options: SpaceTimeOptions = SpaceTimeOptions(), hold_until: float | np.ndarray = 0.0,
+                   ) -> list[TimedRoute | None]:  # fmt: skip
+    """`time_route` of each straight route [q_start, goals[k]] (goals (K, 7) rad), the same answers in one
+    compiled pass (`dvi.world.fast.straight_departures`): the start's caps and its rest check are shared, and
+    each goal's rest is checked only at the instants an arrival asks about. hold_until: s, one or (K,)."""
+    from dvi.world.fast import robot_tables, straight_departures
+    from dvi.world.timing import move_profiles
+
+    o = options
+    q0 = np.asarray(q_start, float).reshape(7)
+    goals = np.ascontiguousarray(np.asarray(goals, float).reshape(-1, 7))
+    holds = np.ascontiguousarray(np.broadcast_to(np.asarray(hold_until, float).reshape(-1), (len(goals),)))
+    if not len(goals):
+        return []
+    cap = start_caps(q0, obstacles, o)
+    fine = np.arange(0.0, max(o.horizon, float(holds.max())) + o.rest_dt, o.rest_dt)
+    rest = departures_clear(sphere_world(q0[None]), np.zeros(1), fine, obstacles, o, cap)
+    until = fine[np.argmin(rest)] if not rest.all() else np.inf
+    if until <= 1e-9:
+        return [None] * len(goals)
+    # Departures: at once, or after a wait at the start that stays clear (as `time_route`).
+    grid = np.arange(0.0, o.horizon + 1e-9, o.wait_step)
+    deps = np.concatenate([[0.0], grid[(grid > 1e-9) & (grid < until - 1e-9)]])
+    vs, acc, duration = move_profiles(q0, goals)
+    caps = np.full(len(obstacles), np.inf) if not len(cap) else cap
+    depart = straight_departures(q0, goals, vs, acc, duration, float(o.resolution), float(o.sample_dt), deps, fine,
+                                 float(o.rest_dt), holds, float(o.horizon), obstacles.centres, obstacles.velocities,
+                                 obstacles.radii, float(o.margin), float(o.margin_rate), float(o.margin_max),
+                                 np.ascontiguousarray(caps, dtype=float), float(o.cap_rate), robot_tables())  # fmt: skip
+    out: list[TimedRoute | None] = []
+    for k, d in enumerate(depart):
+        if d < 0:
+            out.append(None)
+            continue
+        move = float(duration[k]) if np.abs(goals[k] - q0).max() > 1e-12 else 0.0
+        arrival = round(float(d) + move, 9)
+        out.append(TimedRoute(np.vstack([q0, goals[k]]), np.array([float(d)]), np.array([0.0, arrival]),
+                              max(float(holds[k]), arrival)))  # fmt: skip
+    return out
+
+
 @dataclass
 class TimedSamples:
     """A sampled motion (q (T, 7), t (T,) s from its departure) that departs after a wait of `depart` s."""
@@ -287,7 +329,7 @@ class SpaceTimePlannerOptions:
     ik_iterations: int = 100
     route_budget_s: float = 0.02
     via_nodes: int = 8
-    time_budget_s: float = 0.025
+    time_budget_s: float = 0.014
     exact_fallback: bool = False
     exact_budget_s: float | None = 0.05
     goal_alternatives: int = 16
@@ -313,8 +355,9 @@ class SpaceTimeBase:
         self.alternative_spread = alternative_spread
         self._alternatives_from: bytes = b""  # q_start of the solutions kept in _alternatives
         self._alternatives: dict[bytes, np.ndarray] = {}
-        self._straight_scope: bytes = b""  # q_start and obstacles of the answers kept in _straight
-        self._straight: dict[tuple, TimedRoute | None] = {}
+        self._straight_scope: bytes = b""  # q_start and obstacles of the answers kept in _straight and _moving
+        self._straight: dict[tuple, TimedRoute | None] = {}  # (goal, hold) -> checked answer
+        self._moving: dict[tuple, TimedRoute | None] = {}  # (goal, hold) -> timing among the moving obstacles
 
     def alternatives(self, q_start: np.ndarray, points: np.ndarray) -> list[np.ndarray]:
         """Per point of `points` (P, 3) m, other IK solutions (K, 7) rad near q_start (`ik_alternatives`,
@@ -337,31 +380,25 @@ class SpaceTimeBase:
     def soonest_straight(self, q_start: np.ndarray, configs: np.ndarray, obstacles: Obstacles, hold_s: float,
                          before: float = np.inf, checker=None, deadline: float = np.inf) -> TimedRoute | None:  # fmt: skip
         """The straight segment (timed with waits, as `straight`) to whichever of `configs` (K, 7) rad it
-        reaches soonest, arriving before `before` s; None when every one is blocked or later. Tried in the
-        order of their rest-to-rest times, so the search ends at the first one that needs no wait, or at
-        the `time.perf_counter()` value `deadline`."""
+        reaches soonest, arriving before `before` s; None when every one is blocked or later. Those whose
+        rest-to-rest time is shorter than `before` are timed among the moving obstacles at once
+        (`time_straights`); the checks on the meshes then go in the order of arrival and end at the first that
+        passes, or at the `time.perf_counter()` value `deadline`."""
         import time
 
         from dvi.world.timing import move_times
 
         configs = np.atleast_2d(np.asarray(configs, float))
-        if not len(configs):
-            return None
-        if checker is None:
-            checker, _ = self._static_checker(obstacles)
-        durations = move_times(q_start, configs)
-        best = None
-        for j in np.argsort(durations):
-            if durations[j] >= min(before, best.arrival if best is not None else np.inf):
+        configs = configs[move_times(q_start, configs) < before]  # even at once, these arrive too late
+        timed = self._moving_timings(q_start, configs, obstacles, hold_s)
+        arrivals = np.array([t.arrival if t is not None else np.inf for t in timed])
+        for j in np.argsort(arrivals, kind="stable"):
+            if not arrivals[j] < before or time.perf_counter() > deadline:
                 break
-            if time.perf_counter() > deadline:
-                break
-            timed = self.straight(q_start, configs[j], obstacles, hold_s, checker)
-            if timed is not None and timed.arrival < before and (best is None or timed.arrival < best.arrival):
-                best = timed
-                if timed.waited == 0:
-                    break
-        return best
+            found = self.straight(q_start, configs[j], obstacles, hold_s, checker)
+            if found is not None:
+                return found
+        return None
 
     def _static_checker(self, obstacles: Obstacles):
         still = obstacles.still
@@ -408,6 +445,35 @@ class SpaceTimeBase:
         t, q = densify(q, o.resolution, t, o.rest_dt)
         return first_contact(q, moving.centres_at(t), moving.radii + o.margin, self.world) is None
 
+    def _scope(self, q_start: np.ndarray, obstacles: Obstacles) -> None:
+        """Forget the kept straight-segment answers unless they are for this q_start and these obstacles."""
+        scope = b"".join(np.asarray(a, float).tobytes() for a in (q_start, obstacles.centres, obstacles.radii,
+                                                                  obstacles.velocities))  # fmt: skip
+        if scope != self._straight_scope:
+            self._straight_scope, self._straight, self._moving = scope, {}, {}
+
+    def _moving_timings(self, q_start: np.ndarray, configs: np.ndarray, obstacles: Obstacles,
+                        hold_s: float | np.ndarray) -> list[TimedRoute | None]:  # fmt: skip
+        """`time_straights` of the straight segments q_start -> configs (K, 7) among the moving obstacles only
+        (goals held to hold_s, one or (K,) s), kept like the answers of `straight`; those not kept yet are
+        timed in one batch."""
+        q_start = np.asarray(q_start, float).reshape(7)
+        configs = np.asarray(configs, float).reshape(-1, 7)
+        holds = np.broadcast_to(np.asarray(hold_s, float).reshape(-1), (len(configs),))
+        self._scope(q_start, obstacles)
+        keys = [(q.tobytes(), float(h)) for q, h in zip(configs, holds)]
+        new = [k for k, key in enumerate(keys) if key not in self._moving]
+        if new:
+            answers = time_straights(q_start, configs[new], obstacles.split()[1], self._timing, holds[new])
+            self._moving.update((keys[k], a) for k, a in zip(new, answers))
+        return [self._moving[key] for key in keys]
+
+    def time_ahead(self, q_start: np.ndarray, configs: np.ndarray, obstacles: Obstacles,
+                   hold_s: float | np.ndarray) -> None:  # fmt: skip
+        """Time the straight segments to configs (K, 7) among the moving obstacles in one batch now, for the
+        `straight` calls that follow (a caller that will ask about several)."""
+        self._moving_timings(q_start, configs, obstacles, hold_s)
+
     def straight(self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles,
                  hold_s: float = 0.0, checker=None) -> TimedRoute | None:  # fmt: skip
         """The straight segment q_start -> q_goal, timed with a wait where needed; None when blocked.
@@ -416,20 +482,22 @@ class SpaceTimeBase:
         Answers are kept for the last (q_start, obstacles): the loop's selection and the planner call it
         makes time the same segments (the other IK solutions of the same point, for the same hold)."""
         q_start, q_goal = np.asarray(q_start, float).reshape(7), np.asarray(q_goal, float).reshape(7)
-        scope = b"".join(a.tobytes() for a in (q_start, obstacles.centres, obstacles.radii, obstacles.velocities))
-        if scope != self._straight_scope:
-            self._straight_scope, self._straight = scope, {}
+        self._scope(q_start, obstacles)
         key = (q_goal.tobytes(), float(hold_s))
         if key not in self._straight:
-            self._straight[key] = self._time_straight(q_start, q_goal, obstacles, hold_s, checker)
+            timed = self._moving_timings(q_start, q_goal[None], obstacles, hold_s)[0]
+            self._straight[key] = None if timed is None else self._checked(timed, obstacles, hold_s, checker)
         return self._straight[key]
 
-    def _time_straight(self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles, hold_s: float,
-                       checker) -> TimedRoute | None:  # fmt: skip
-        # Timed among the moving obstacles first: that check is compiled, the static one asks for meshes.
-        timed = self.timed(q_start, np.vstack([q_start, q_goal]), obstacles, hold_s)
-        if timed is None:
-            return None
+    def _checked(self, timed: TimedRoute, obstacles: Obstacles, hold_s: float, checker) -> TimedRoute | None:
+        """A straight segment timed among the moving obstacles, or None when the meshes refuse it: a start that
+        the spheres put inside the margin (see `timed`), or the obstacles that do not move (a check that asks
+        pybullet, so it comes after the compiled timing)."""
+        q_start, q_goal = timed.waypoints
+        moving = obstacles.split()[1]
+        if len(moving) and (start_caps(q_start, moving, self._timing) < self._timing.margin).any():
+            if not self._mesh_clear(timed, moving, hold_s):
+                return None
         if checker is None:
             checker, _ = self._static_checker(obstacles)
         return timed if checker.segment_free(q_start, q_goal, 0.01) else None
@@ -520,7 +588,9 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
                 radii.append(grown)
         return Obstacles(np.array(centres).reshape(-1, 3), np.array(radii))
 
-    def plan(self, q_start: np.ndarray, goal, obstacles: Obstacles) -> PlanResult:
+    def plan(self, q_start: np.ndarray, goal, obstacles: Obstacles, deadline: float | None = None) -> PlanResult:
+        """`Planner.plan`; `deadline` (a `time.perf_counter()` value) ends the call sooner than `time_budget_s`
+        would (a caller with a budget of its own, such as the loop's interception choice)."""
         import time
 
         from dvi.world.timing import trajectory_duration
@@ -539,7 +609,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         def fail(reason: str) -> PlanResult:
             return PlanResult.failure(q_start, ms(t_all), reason, timings=timings)
 
-        deadline = t_all + o.time_budget_s
+        deadline = min(t_all + o.time_budget_s, np.inf if deadline is None else deadline)
         checker, _ = self._static_checker(obstacles)
         if not checker.config_free(q_start):
             return fail("the start configuration is outside the joint limits or touches a static obstacle")
@@ -605,7 +675,8 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
                 reasons.append(f"time budget of {o.time_budget_s:g} s spent")
                 continue
             t0 = time.perf_counter()
-            keep(self._timed_route(router, q_start, sub_goal, obstacles, sweep, reasons))
+            keep(self._timed_route(router, q_start, sub_goal, obstacles, sweep, reasons,
+                                   None if last_resort else deadline))  # fmt: skip
             key = "exact" if last_resort else "routes"
             timings[key] = timings.get(key, 0.0) + ms(t0)
         if best is None and q_goal is not None and self.occupied(q_goal, obstacles, floor, goal.hold_s):
@@ -616,11 +687,12 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         return self.result(*best, t_all, timings)
 
     def _timed_route(self, router, q_start: np.ndarray, goal, obstacles: Obstacles, sweep: float,
-                     reasons: list[str]) -> TimedRoute | None:  # fmt: skip
-        """A graph route (`router`, among `route_obstacles` of `sweep` s), re-checked on the meshes against the
-        obstacles that do not move (the route search may have seen them shrunk near the start) and timed
+                     reasons: list[str], deadline: float | None = None) -> TimedRoute | None:  # fmt: skip
+        """A graph route (`router`, among `route_obstacles` of `sweep` s, its search ended by the
+        `time.perf_counter()` value `deadline` if sooner than its own budget), re-checked on the meshes against
+        the obstacles that do not move (the route search may have seen them shrunk near the start) and timed
         among the moving ones; None, with the reason appended, when there is none."""
-        found = router.route(q_start, goal, self.route_obstacles(q_start, obstacles, sweep))
+        found = router.route(q_start, goal, self.route_obstacles(q_start, obstacles, sweep), deadline=deadline)
         what = "the exactly checked route" if router is self.exact_router else f"the route around the obstacles swept {sweep:g} s"
         if not found.success or len(found.q) < 2:
             reasons.append(found.reason)

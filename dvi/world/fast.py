@@ -15,6 +15,7 @@ import numpy as np
 from dvi.world.kinematics import JOINTS, ORIGINS
 from dvi.world.limits import FINGER_OPENING
 from dvi.world.spheres import panda_spheres
+from dvi.world.timing import trapezoid_samples
 
 
 @functools.cache
@@ -118,20 +119,11 @@ def pair_overlap(world, s_radius, sa, sb, starts, ends):
 
 
 @numba.njit(cache=True)
-def moving_clear(world, s_radius, u, taus, c, v, r, margin, margin_rate, margin_max, cap, cap_rate):
-    """(J,) bool: the robot spheres at world[i] (n, S, 3), each at time taus[j] + u[i] (s), keep clear of every
-    obstacle m (centre c[m] + t v[m], radius r[m]) by min(margin + margin_rate t, margin_max, cap[m] + cap_rate t) m.
-
-    Pairs (i, s, m) that stay farther than margin_max from the obstacle's segment over all asked times are
-    left out first; each departure then stops at its first violation."""
-    n, s_count, m_count, j_count = world.shape[0], world.shape[1], c.shape[0], taus.shape[0]
-    out = np.ones(j_count, dtype=np.bool_)
-    if m_count == 0 or j_count == 0 or n == 0:
-        return out
-    t_lo, t_hi = taus.min() + u.min(), taus.max() + u.max()
-    near_i = np.empty(n * s_count * m_count, dtype=np.int64)
-    near_s = np.empty_like(near_i)
-    near_m = np.empty_like(near_i)
+def _near_pairs(world, s_radius, t_lo, t_hi, c, v, r, margin_max):
+    """Pairs (i, s, m) of sample i's robot sphere s and obstacle m that come within margin_max of each other
+    at some time in [t_lo, t_hi] s (the obstacle's swept segment): (3, count) indices."""
+    n, s_count, m_count = world.shape[0], world.shape[1], c.shape[0]
+    near = np.empty((3, n * s_count * m_count), dtype=np.int64)
     count = 0
     for m in range(m_count):
         ax, ay, az = c[m, 0] + t_lo * v[m, 0], c[m, 1] + t_lo * v[m, 1], c[m, 2] + t_lo * v[m, 2]
@@ -144,17 +136,102 @@ def moving_clear(world, s_radius, u, taus, c, v, r, margin, margin_rate, margin_
                 ex, ey, ez = px - f * dx, py - f * dy, pz - f * dz
                 need = s_radius[s] + r[m] + margin_max
                 if ex * ex + ey * ey + ez * ez < need * need:
-                    near_i[count], near_s[count], near_m[count] = i, s, m
+                    near[0, count], near[1, count], near[2, count] = i, s, m
                     count += 1
+    return near[:, :count]
+
+
+@numba.njit(cache=True)
+def _clear_at(world, s_radius, u, tau, near, c, v, r, margin, margin_rate, margin_max, cap, cap_rate):
+    """Whether the motion departing at tau keeps the margin on the `near` pairs (stops at the first violation)."""
+    for k in range(near.shape[1]):
+        i, s, m = near[0, k], near[1, k], near[2, k]
+        t = tau + u[i]
+        mg = min(margin + margin_rate * max(t, 0.0), margin_max, cap[m] + cap_rate * max(t, 0.0))
+        qx = world[i, s, 0] - (c[m, 0] + t * v[m, 0])
+        qy = world[i, s, 1] - (c[m, 1] + t * v[m, 1])
+        qz = world[i, s, 2] - (c[m, 2] + t * v[m, 2])
+        if np.sqrt(qx * qx + qy * qy + qz * qz) - s_radius[s] - r[m] - mg < 0.0:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def moving_clear(world, s_radius, u, taus, c, v, r, margin, margin_rate, margin_max, cap, cap_rate):
+    """(J,) bool: the robot spheres at world[i] (n, S, 3), each at time taus[j] + u[i] (s), keep clear of every
+    obstacle m (centre c[m] + t v[m], radius r[m]) by min(margin + margin_rate t, margin_max, cap[m] + cap_rate t) m.
+
+    Pairs (i, s, m) that stay farther than margin_max from the obstacle's segment over all asked times are
+    left out first; each departure then stops at its first violation."""
+    j_count = taus.shape[0]
+    out = np.ones(j_count, dtype=np.bool_)
+    if c.shape[0] == 0 or j_count == 0 or world.shape[0] == 0:
+        return out
+    near = _near_pairs(world, s_radius, taus.min() + u.min(), taus.max() + u.max(), c, v, r, margin_max)
     for j in range(j_count):
-        for k in range(count):
-            i, s, m = near_i[k], near_s[k], near_m[k]
-            t = taus[j] + u[i]
-            mg = min(margin + margin_rate * max(t, 0.0), margin_max, cap[m] + cap_rate * max(t, 0.0))
-            qx = world[i, s, 0] - (c[m, 0] + t * v[m, 0])
-            qy = world[i, s, 1] - (c[m, 1] + t * v[m, 1])
-            qz = world[i, s, 2] - (c[m, 2] + t * v[m, 2])
-            if np.sqrt(qx * qx + qy * qy + qz * qz) - s_radius[s] - r[m] - mg < 0.0:
-                out[j] = False
+        out[j] = _clear_at(world, s_radius, u, taus[j], near, c, v, r, margin, margin_rate, margin_max, cap, cap_rate)
+    return out
+
+
+@numba.njit(cache=True)
+def straight_departures(q0, goals, vs, acc, duration, resolution, max_dt, deps, fine, rest_dt, hold, horizon,
+                        c, v, r, margin, margin_rate, margin_max, cap, cap_rate, tables):  # fmt: skip
+    """Per goal k of goals (K, 7): the earliest of the departure times deps (J,) s, ascending, at which the
+    straight rest-to-rest move q0 -> goals[k] (trapezoid vs, acc, duration (K,) of `segment_profiles`,
+    sampled as `dvi.world.timing.straight_samples`) keeps clear of the moving obstacles (as `moving_clear`,
+    margins capped by cap (M,) m) and arrives by `horizon` s, and then its goal stays clear at rest on
+    the times fine (F,) s (step rest_dt) from its arrival to hold[k] s (margins not capped). -1 where none.
+
+    The caller passes only departures the start allows (a wait there is clear until then); `tables` are
+    `robot_tables()`."""
+    parent, kind, origins, s_link, s_centre, s_radius = tables
+    k_count, j_count, f_count = goals.shape[0], deps.shape[0], fine.shape[0]
+    out = np.full(k_count, -1.0)
+    no_cap = np.full(c.shape[0], np.inf)
+    zero = np.zeros(1)
+    for k in range(k_count):
+        d = goals[k] - q0
+        span = 0.0
+        for a in range(7):
+            span = max(span, abs(d[a]))
+        if span <= 1e-12:
+            u, s = zero, zero
+            move = 0.0
+        else:
+            u, s = trapezoid_samples(span, vs[k], acc[k], duration[k], resolution, max_dt)
+            move = u[-1]
+        last = 0
+        while last < j_count and deps[last] + move <= horizon + 1e-9:
+            last += 1
+        if last == 0:
+            continue
+        q = np.empty((u.shape[0], 7))
+        for i in range(u.shape[0]):
+            for a in range(7):
+                q[i, a] = q0[a] + s[i] * d[a]
+        world = _sphere_world(q, parent, kind, origins, s_link, s_centre)
+        near = _near_pairs(world, s_radius, deps[0], deps[last - 1] + move, c, v, r, margin_max)
+        rest = world[-1:]
+        rest_near = _near_pairs(rest, s_radius, fine[0], fine[-1], c, v, r, margin_max)
+        rest_ok = np.zeros(f_count, dtype=np.int8)  # 0 unknown, 1 clear, -1 blocked
+        for j in range(last):
+            if not _clear_at(world, s_radius, u, deps[j], near, c, v, r, margin, margin_rate, margin_max, cap,
+                             cap_rate):  # fmt: skip
+                continue
+            arrival = deps[j] + move
+            until = max(hold[k], arrival) + 1e-9
+            ok = True
+            f = int(np.floor(arrival / rest_dt + 1e-9))
+            while f < f_count and fine[f] <= until:
+                if rest_ok[f] == 0:
+                    clear = _clear_at(rest, s_radius, zero, fine[f], rest_near, c, v, r, margin, margin_rate,
+                                      margin_max, no_cap, cap_rate)  # fmt: skip
+                    rest_ok[f] = 1 if clear else -1
+                if rest_ok[f] < 0:
+                    ok = False
+                    break
+                f += 1
+            if ok:
+                out[k] = deps[j]
                 break
     return out

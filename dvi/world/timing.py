@@ -65,6 +65,17 @@ def _profiles(d: np.ndarray, v_max: np.ndarray, a_max: np.ndarray) -> tuple[np.n
     return vs, acc, duration
 
 
+def move_profiles(q_a: np.ndarray, q_b: np.ndarray, v_max: np.ndarray = V_SAFE,
+                  a_max: np.ndarray = A_SAFE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """`segment_profiles` of the straight moves from q_a (7,) to each of q_b (N, 7) rad: (N,) each."""
+    d = np.abs(np.atleast_2d(np.asarray(q_b, float)) - np.asarray(q_a, float).reshape(1, 7))
+    vs, acc, duration = np.zeros(len(d)), np.zeros(len(d)), np.zeros(len(d))
+    moves = d.max(axis=1, initial=0.0) > 0  # a move of no length has no profile (and takes no time)
+    if moves.any():
+        vs[moves], acc[moves], duration[moves] = _profiles(d[moves], v_max, a_max)
+    return vs, acc, duration
+
+
 def trapezoid_s(tau: np.ndarray, vs: np.ndarray, acc: np.ndarray, duration: np.ndarray) -> np.ndarray:
     """Trapezoid position s(tau) in [0, 1] at local times tau (s) for per-sample profile parameters."""
     ta = vs / acc  # acceleration phase length
@@ -86,12 +97,7 @@ def move_time(q_a: np.ndarray, q_b: np.ndarray, v_max: np.ndarray = V_SAFE, a_ma
 
 def move_times(q_a: np.ndarray, q_b: np.ndarray, v_max: np.ndarray = V_SAFE, a_max: np.ndarray = A_SAFE) -> np.ndarray:
     """`move_time` from q_a (7,) to each of q_b (N, 7) rad: (N,) s (0 where q_b is q_a)."""
-    d = np.abs(np.atleast_2d(np.asarray(q_b, float)) - np.asarray(q_a, float).reshape(1, 7))
-    moves = d.max(axis=1) > 0
-    out = np.zeros(len(d))
-    if moves.any():
-        out[moves] = _profiles(d[moves], v_max, a_max)[2]
-    return out
+    return move_profiles(q_a, q_b, v_max, a_max)[2]
 
 
 def straight_at(tau: np.ndarray, q_a: np.ndarray, q_b: np.ndarray, v_max: np.ndarray = V_SAFE,
@@ -268,13 +274,34 @@ def straight_samples(q0: np.ndarray, q1: np.ndarray, resolution: float = 0.02, m
     if span <= 1e-12:
         return np.zeros(1), q0[None].copy()
     vs, acc, duration = (x[0] for x in segment_profiles(np.vstack([q0, q1]), v_max, a_max))
-    n = max(1, int(np.ceil(span / resolution)), int(np.ceil(duration / max_dt)))
-    # Dense in time first, then in path parameter where the joints move fastest.
-    u = np.linspace(0.0, duration, 4 * n + 1)
-    s = trapezoid_s(u, np.full_like(u, vs), np.full_like(u, acc), np.full_like(u, duration))
-    keep = _thin(u, s, span, resolution, max_dt)
-    u, s = u[keep], s[keep]
+    u, s = trapezoid_samples(span, vs, acc, duration, resolution, max_dt)
     return u, q0 + s[:, None] * (q1 - q0)
+
+
+@numba.njit(cache=True)
+def trapezoid_samples(span, vs, acc, duration, resolution, max_dt):
+    """Local times u (n,) s and path parameters s (n,) of `straight_samples` for one move of largest joint
+    travel `span` rad on the trapezoid (vs, acc, duration) of `segment_profiles`. Compiled, so that the
+    batched timing of `dvi.world.fast.straight_departures` checks exactly the samples the arm runs."""
+    n = max(1, int(np.ceil(span / resolution)), int(np.ceil(duration / max_dt)))
+    # Dense in time first (4n + 1 times), then thinned in path parameter where the joints move fastest.
+    m = 4 * n + 1
+    u = np.empty(m)
+    s = np.empty(m)
+    ta = vs / acc
+    for k in range(m):
+        tau = duration if k == m - 1 else duration * k / (m - 1)
+        if tau < ta:
+            x = 0.5 * acc * tau * tau
+        elif tau <= duration - ta:
+            x = 0.5 * vs * ta + vs * (tau - ta)
+        else:
+            rem = max(duration - tau, 0.0)
+            x = 1.0 - 0.5 * acc * rem * rem
+        u[k] = tau
+        s[k] = min(max(x, 0.0), 1.0)
+    keep = _thin(u, s, span, resolution, max_dt)
+    return u[keep], s[keep]
 
 
 @numba.njit(cache=True)

@@ -309,6 +309,9 @@ def test_selection_passes_a_blocked_candidate_by_another_ik_solution():
     assert np.linalg.norm(catch_point(chosen.q[None])[0] - goal) <= 0.005
     assert chosen.plan[1][-1] <= 2.0  # in time for the ball
     assert CollisionChecker(obstacles.centres, obstacles.radii).path_free(chosen.plan[0], 0.01)
+    c.choice_deadline = 0.0  # the choice's budget (selection_budget_s) spent: no further stage is begun
+    late = c.select_candidate([blocked], Q_READY, 0.0, obstacles)
+    assert late is not None and late.plan is None  # the candidate, to be planned for by the planner's own call
 
 
 def test_a_timed_path_is_checked_against_the_obstacles_motion_to_any_look_ahead():

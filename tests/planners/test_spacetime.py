@@ -134,6 +134,41 @@ def test_compiled_departure_check_matches_the_plain_one(seed):
     assert 0 < want.sum() < len(want)  # the case mixes clear and blocked departures
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_batched_straight_timing_matches_time_route(seed):
+    """`time_straights` gives, goal by goal, the answer of `time_route` on the two-waypoint route: the same
+    departure, arrival and hold, or None (obstacles crossing the moves, holds, a start inside the margin)."""
+    from dvi.planners.spacetime import start_caps, time_straights
+
+    rng = np.random.default_rng(seed)
+    goals = np.vstack([Q_READY + rng.uniform(-0.8, 0.8, (10, 7)), Q_READY[None]])  # and one move of no length
+    hand = catch_point(Q_READY[None] + 0.5 * (goals[:1] - Q_READY))[0]
+    m = int(rng.integers(1, 4))
+    direction = rng.normal(size=(m, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    speed = rng.uniform(0.2, 1.0, (m, 1))
+    sign = np.where(rng.random((m, 1)) < 0.5, 1.0, -1.0)  # leaving the middle of the moves (a wait helps) or coming
+    obstacles = Obstacles(hand + np.where(sign > 0, 0.1, 0.5) * direction, rng.uniform(0.03, 0.08, m),
+                          sign * speed * direction)  # fmt: skip
+    if seed == 5:  # the start inside the margin: its cap applies to the first moves
+        near = sphere_world(Q_READY[None])[0, 60]
+        obstacles = Obstacles(near[None] + [[0.0, 0.0, 0.065]], np.array([0.04]), np.array([[0.0, 0.0, 0.3]]))
+        assert (start_caps(Q_READY, obstacles, OPTS) < OPTS.margin).any()
+    holds = rng.uniform(0.0, 2.0, len(goals)) if seed % 2 else np.zeros(len(goals))
+    got = time_straights(Q_READY, goals, obstacles, OPTS, holds)
+    want = [time_route(np.vstack([Q_READY, g]), obstacles, OPTS, h) for g, h in zip(goals, holds)]
+    assert [w is None for w in want] == [g is None for g in got]
+    for g, w in zip(got, want):
+        if w is not None:
+            np.testing.assert_allclose([g.depart[0], g.arrival, g.hold_until], [w.depart[0], w.arrival, w.hold_until],
+                                       rtol=0, atol=1e-9)  # fmt: skip
+            np.testing.assert_array_equal(g.waypoints, w.waypoints)
+    if seed == 0:  # the case has waits
+        assert any(w is not None and w.waited > 0 for w in want)
+    if seed == 5:  # and blocked moves beside clear ones
+        assert any(w is None for w in want) and any(w is not None for w in want)
+
+
 def test_a_blocked_straight_segment_is_passed_by_another_ik_solution():
     """An obstacle standing on the straight segment's middle: the segment to another configuration with the
     same catch point passes it (routes through the graph switched off, so nothing else can answer)."""
@@ -193,16 +228,28 @@ def _timed_calls(planner, monkeypatch) -> list[tuple[int, float]]:
 
 
 def test_straight_segments_are_timed_once_per_start_and_obstacles(planner, monkeypatch):
-    calls = _timed_calls(planner, monkeypatch)
+    import dvi.planners.spacetime as spacetime
+
+    calls = []
+    inner = spacetime.time_straights
+
+    def counted(q_start, goals, obstacles, options, hold_until):
+        calls.append((len(goals), *sorted(set(np.ravel(hold_until).tolist()))))
+        return inner(q_start, goals, obstacles, options, hold_until)
+
+    monkeypatch.setattr(spacetime, "time_straights", counted)
     obs = Obstacles(np.array([[0.3, 0.3, 1.2]]), np.array([0.05]), np.array([[0.0, 0.1, 0.0]]))
     first = planner.straight(Q_READY, Q_GOAL, obs, 0.5)
     again = planner.straight(Q_READY.copy(), Q_GOAL.copy(), obs, 0.5)  # the selection, then its planner call
-    assert first is not None and again is first and calls == [(2, 0.5)]
+    assert first is not None and again is first and calls == [(1, 0.5)]
     planner.straight(Q_READY, Q_GOAL, obs, 0.7)  # another hold: timed again
     moved = Obstacles(obs.centres + 0.01, obs.radii, obs.velocities)
     assert planner.straight(Q_READY, Q_GOAL, moved, 0.5) is not None  # other obstacles: timed again
     planner.straight(Q_READY + 0.01, Q_GOAL, moved, 0.5)  # another start: timed again
     assert [hold for _, hold in calls] == [0.5, 0.7, 0.5, 0.5]
+    others = np.vstack([Q_GOAL + 0.05, Q_GOAL - 0.05, Q_GOAL])
+    planner.soonest_straight(Q_READY + 0.01, others, moved, 0.5)  # in one batch, less the one timed already
+    assert calls[-1] == (2, 0.5)
 
 
 def test_a_start_inside_the_margin_may_leave_but_not_stay():
@@ -267,4 +314,7 @@ def test_no_detour_is_begun_once_the_budget_is_spent(monkeypatch):
     spent = SpaceTimeGraphPlanner(graph, dataclasses.replace(detours, time_budget_s=0.0))
     calls = _timed_calls(spent, monkeypatch)
     result = spent.plan(Q_READY, goal, obs)
+    assert 3 not in [n for n, _ in calls] and "via" not in result.timings
+    calls = _timed_calls(planner, monkeypatch)  # a caller's deadline ends the roomy budget as well
+    result = planner.plan(Q_READY, goal, obs, deadline=0.0)
     assert 3 not in [n for n, _ in calls] and "via" not in result.timings
