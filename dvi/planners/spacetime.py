@@ -215,11 +215,10 @@ def time_straights(q_start: np.ndarray, goals: np.ndarray, obstacles: Obstacles,
     grid = np.arange(0.0, o.horizon + 1e-9, o.wait_step)
     deps = np.concatenate([[0.0], grid[(grid > 1e-9) & (grid < until - 1e-9)]])
     vs, acc, duration = move_profiles(q0, goals)
-    caps = np.full(len(obstacles), np.inf) if not len(cap) else cap
     depart = straight_departures(q0, goals, vs, acc, duration, float(o.resolution), float(o.sample_dt), deps, fine,
                                  float(o.rest_dt), holds, float(o.horizon), obstacles.centres, obstacles.velocities,
                                  obstacles.radii, float(o.margin), float(o.margin_rate), float(o.margin_max),
-                                 np.ascontiguousarray(caps, dtype=float), float(o.cap_rate), robot_tables())  # fmt: skip
+                                 np.ascontiguousarray(cap, dtype=float), float(o.cap_rate), robot_tables())  # fmt: skip
     out: list[TimedRoute | None] = []
     for k, d in enumerate(depart):
         if d < 0:
@@ -412,9 +411,7 @@ class SpaceTimeBase:
         from dvi.world.timing import blend_waypoints
 
         standing, mov = obstacles.split()
-        # A start the conservative spheres put inside the margin may leave (`start_caps`); the spheres' slack
-        # there is no promise elsewhere, so such a timing is refused unless the meshes clear it too.
-        inside = bool(len(mov)) and bool((start_caps(route[0], mov, self._timing) < self._timing.margin).any())
+        inside = self._starts_inside(route[0], mov)
 
         def clear(timed) -> bool:
             return not inside or self._mesh_clear(timed, mov, hold_s)
@@ -432,6 +429,12 @@ class SpaceTimeBase:
                     if smooth is not None and (best is None or smooth.arrival < best.arrival) and clear(smooth):
                         best = smooth
         return best
+
+    def _starts_inside(self, q_start: np.ndarray, moving: Obstacles) -> bool:
+        """Whether the conservative spheres put q_start inside the margin of a moving obstacle. Such a start may
+        leave (`start_caps`), but the spheres' slack there is no promise elsewhere: a timing from it is refused
+        unless the meshes clear it too (`_mesh_clear`)."""
+        return bool(len(moving)) and bool((start_caps(q_start, moving, self._timing) < self._timing.margin).any())
 
     def _mesh_clear(self, timed, moving: Obstacles, hold_s: float) -> bool:
         """Whether a timed motion (`TimedRoute` or `TimedSamples`) keeps the margin of look-ahead 0 from the
@@ -490,14 +493,13 @@ class SpaceTimeBase:
         return self._straight[key]
 
     def _checked(self, timed: TimedRoute, obstacles: Obstacles, hold_s: float, checker) -> TimedRoute | None:
-        """A straight segment timed among the moving obstacles, or None when the meshes refuse it: a start that
-        the spheres put inside the margin (see `timed`), or the obstacles that do not move (a check that asks
+        """A straight segment timed among the moving obstacles, or None when the meshes refuse it: from a start
+        inside the margin (`_starts_inside`), or against the obstacles that do not move (a check that asks
         pybullet, so it comes after the compiled timing)."""
         q_start, q_goal = timed.waypoints
         moving = obstacles.split()[1]
-        if len(moving) and (start_caps(q_start, moving, self._timing) < self._timing.margin).any():
-            if not self._mesh_clear(timed, moving, hold_s):
-                return None
+        if self._starts_inside(q_start, moving) and not self._mesh_clear(timed, moving, hold_s):
+            return None
         if checker is None:
             checker, _ = self._static_checker(obstacles)
         return timed if checker.segment_free(q_start, q_goal, 0.01) else None

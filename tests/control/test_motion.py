@@ -36,18 +36,24 @@ def test_arm_never_exceeds_limits_under_wild_commands(rng):
     assert np.abs(q[-1] - Q_MAX).max() < 0.01  # it does get to the limit it was pushed to
 
 
-def test_follows_a_feasible_plan_exactly(rng):
-    path = np.vstack([Q_READY, Q_READY + rng.uniform(-0.5, 0.5, 7), Q_READY + rng.uniform(-0.5, 0.5, 7)])
-    q_ref, t_ref = time_parameterize(path)
-    arm, motion = Arm(Q_READY), Motion(Q_READY)
+def _follow(q_ref: np.ndarray, t_ref: np.ndarray) -> tuple[Motion, Arm, float]:
+    """The arm following the sampled plan (q_ref, t_ref) from rest at its start: (motion, arm, largest
+    distance in rad of the arm from the plan)."""
+    arm, motion = Arm(q_ref[0]), Motion(q_ref[0])
     p = SampledPath(q_ref, t_ref, 0.0)
     motion.follow(p, arm, 0.0)
     err = []
     for k in range(int(t_ref[-1] / DT) + 20):
         arm.step(motion.reference((k + 1) * DT))
         err.append(np.abs(arm.q - p.at((k + 1) * DT)).max())
+    return motion, arm, max(err)
+
+
+def test_follows_a_feasible_plan_exactly(rng):
+    path = np.vstack([Q_READY, Q_READY + rng.uniform(-0.5, 0.5, 7), Q_READY + rng.uniform(-0.5, 0.5, 7)])
+    motion, arm, err = _follow(*time_parameterize(path))
     assert motion.blend_count == 0
-    assert max(err) < 1e-3  # Hermite reading of 100 Hz samples: exact where the acceleration is constant
+    assert err < 1e-3  # Hermite reading of 100 Hz samples: exact where the acceleration is constant
     assert np.abs(arm.q - path[-1]).max() < 1e-9
 
 
@@ -58,15 +64,8 @@ def test_follows_a_blended_plan_through_its_corners(rng):
 
     for _ in range(3):
         path = np.vstack([Q_READY, Q_READY + rng.uniform(-0.8, 0.8, 7), Q_READY + rng.uniform(-0.8, 0.8, 7)])
-        q_ref, t_ref = blend_waypoints(path)
-        arm, motion = Arm(Q_READY), Motion(Q_READY)
-        p = SampledPath(q_ref, t_ref, 0.0)
-        motion.follow(p, arm, 0.0)
-        err = []
-        for k in range(int(t_ref[-1] / DT) + 20):
-            arm.step(motion.reference((k + 1) * DT))
-            err.append(np.abs(arm.q - p.at((k + 1) * DT)).max())
-        assert max(err) < 2e-3  # read as a rest at every sample it was 0.19 rad behind
+        _, arm, err = _follow(*blend_waypoints(path))
+        assert err < 2e-3  # read as a rest at every sample it was 0.19 rad behind
         assert np.abs(arm.q - path[-1]).max() < 1e-6
 
 

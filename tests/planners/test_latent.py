@@ -1,5 +1,7 @@
 """LatentGraphPlanner: trivial queries, detours, unreachable targets, masking vs exact checks, timing limits."""
 
+import time
+
 import numpy as np
 import pytest
 
@@ -72,6 +74,11 @@ def test_time_budget_stops_the_search(planner, world):
     assert tight.plan(Q_READY, Goal(catch_point(Q_READY[None])[0]), obstacles).success  # trivial: no search
     with pytest.raises(InputError, match="time_budget_s must be > 0 s"):
         LatentGraphOptions(time_budget_s=0.0)
+    # A caller's deadline shortens a roomy budget.
+    roomy = LatentGraphPlanner(planner.graph, LatentGraphOptions(time_budget_s=10.0, direct_first=False), world=world)
+    assert roomy.route(Q_READY, goal, obstacles).success
+    res = roomy.route(Q_READY, goal, obstacles, deadline=time.perf_counter() - 1.0)  # already passed
+    assert not res.success and res.reason == "time budget of 0 s spent after 0 search rounds"
 
 
 def test_a_budgeted_search_round_stops_after_the_expansions_its_budget_allows(planner, world):
@@ -89,20 +96,6 @@ def test_a_budgeted_search_round_stops_after_the_expansions_its_budget_allows(pl
     assert full.expansions > cap  # the test graph is big enough for the cap to bite
     assert not res.success and res.reason == "time budget of 0.02 s spent in search round 1"
     assert res.expansions <= cap
-
-
-def test_a_callers_deadline_shortens_the_budget(planner, world):
-    import time
-
-    q_goal = Q_READY + np.array([1.6, 0.4, 0, 0.5, 0, -0.2, 0])
-    direct = interpolate(Q_READY, q_goal, 0.01)
-    mid = catch_point(direct[len(direct) // 2][None])[0]
-    obstacles = Obstacles(mid[None], np.array([0.12]), np.zeros((1, 3)))
-    goal = Goal(catch_point(q_goal[None])[0])
-    roomy = LatentGraphPlanner(planner.graph, LatentGraphOptions(time_budget_s=10.0, direct_first=False), world=world)
-    assert roomy.route(Q_READY, goal, obstacles).success
-    res = roomy.route(Q_READY, goal, obstacles, deadline=time.perf_counter() - 1.0)  # already passed
-    assert not res.success and res.reason == "time budget of 0 s spent after 0 search rounds"
 
 
 def test_unreachable_and_enclosed_targets_fail_with_reason(planner):
