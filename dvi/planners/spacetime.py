@@ -404,10 +404,14 @@ class SpaceTimeBase:
         standing = obstacles.subset(still)
         return self._checker(standing.centres, standing.radii, margin=self._static_margin, world=self.world), ~still
 
-    def timed(self, q_start: np.ndarray, route: np.ndarray, obstacles: Obstacles, hold_s: float):
+    def timed(self, q_start: np.ndarray, route: np.ndarray, obstacles: Obstacles, hold_s: float,
+              deadline: float = np.inf):  # fmt: skip
         """The sooner of `time_route` (rest at every waypoint, waits anywhere) and, for routes with corners,
-        the corner-blended jerk-limited trajectory with a wait at the start (`time_samples`), for a route
-        already checked against the static obstacles; among the moving ones. None if neither keeps clear."""
+        the corner-blended jerk-limited trajectory with a wait at the start (`time_samples`; not begun after
+        the `time.perf_counter()` value `deadline`), for a route already checked against the static
+        obstacles; among the moving ones. None if neither keeps clear."""
+        import time
+
         from dvi.world.timing import blend_waypoints
 
         standing, mov = obstacles.split()
@@ -419,7 +423,7 @@ class SpaceTimeBase:
         best = time_route(route, mov, self._timing, hold_s)
         if best is not None and not clear(best):
             best = None
-        if len(route) >= 3:
+        if len(route) >= 3 and time.perf_counter() <= deadline:
             blended = blend_waypoints(route)
             if blended is not None:
                 checker = self._checker(standing.centres, standing.radii, margin=self._static_margin,
@@ -703,7 +707,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         if not self._checker(standing.centres, standing.radii, world=self.world).path_free(found.q, 0.01):
             reasons.append(f"{what} touches an obstacle that does not move")
             return None
-        timed = self.timed(q_start, found.q, obstacles, goal.hold_s)
+        timed = self.timed(q_start, found.q, obstacles, goal.hold_s, np.inf if deadline is None else deadline)
         if timed is None:
             reasons.append(f"{what} meets the moving obstacles when timed")
         return timed
@@ -732,5 +736,5 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
             if not (checker.segment_free(q_start, via, 0.02) and checker.segment_free(via, q_goal, 0.02)):
                 continue
             tried += 1
-            yield self.timed(q_start, np.vstack([q_start, via, q_goal]), obstacles, hold_s)
+            yield self.timed(q_start, np.vstack([q_start, via, q_goal]), obstacles, hold_s, deadline)
 

@@ -219,9 +219,9 @@ def _timed_calls(planner, monkeypatch) -> list[tuple[int, float]]:
     calls = []
     inner = planner.timed
 
-    def counted(q_start, route, obstacles, hold_s):
+    def counted(q_start, route, obstacles, hold_s, *deadline):
         calls.append((len(route), float(hold_s)))
-        return inner(q_start, route, obstacles, hold_s)
+        return inner(q_start, route, obstacles, hold_s, *deadline)
 
     monkeypatch.setattr(planner, "timed", counted)
     return calls
