@@ -40,8 +40,6 @@ def node_velocities(q: np.ndarray, t: np.ndarray) -> np.ndarray:
     and both neighbouring chords are as slow as a stop within the acceleration limits makes them) and at
     both ends: zero, so a rest-to-rest path never leaves its segments.
     """
-    from dvi.world.limits import A_MAX
-
     n = len(q)
     v = np.zeros_like(q)
     if n < 3:

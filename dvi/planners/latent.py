@@ -218,14 +218,14 @@ class LatentGraphPlanner:
         return PlanResult(True, q, t, _ms(t_all), found.expansions, found.reason, found.timings)
 
     def route(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles, checker: CollisionChecker | None = None,
-              deadline: float | None = None) -> PlanResult:  # fmt: skip
+              deadline: float = np.inf) -> PlanResult:  # fmt: skip
         """The validated waypoints (K, 7) of a route to `goal` (steps 1-6 above; `t` left zero), or a failure.
         `checker`: `self.checker(obstacles)` when the caller has built it already. `deadline`: a
-        `time.perf_counter()` value that shortens `time_budget_s` (a caller's own budget)."""
+        `time.perf_counter()` value that shortens `time_budget_s` (a caller's own budget; inf: none)."""
         t_all = time.perf_counter()
         o = self.options
         budget = o.time_budget_s
-        if deadline is not None:
+        if deadline < np.inf:
             budget = max(0.0, min(np.inf if budget is None else budget, deadline - t_all))
         timings = {k: 0.0 for k in ("mask", "search", "edges", "exact", "goal", "validate", "timing")}
         q_start = np.asarray(q_start, dtype=float).reshape(-1)

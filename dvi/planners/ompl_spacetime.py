@@ -59,7 +59,7 @@ class OmplSpaceTimePlanner(SpaceTimeBase):
         _seed_ompl_once(options.ompl.seed)
         super().__init__(options.timing, options.static_margin, self.world)
 
-    def plan(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles, deadline: float | None = None) -> PlanResult:
+    def plan(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles, deadline: float = np.inf) -> PlanResult:
         """`Planner.plan`; `deadline` (a `time.perf_counter()` value) ends the search sooner than the OMPL budget."""
         from ompl import base as ob
         from ompl import geometric as og
@@ -148,9 +148,7 @@ class OmplSpaceTimePlanner(SpaceTimeBase):
         planner.setRange(o.range)  # else OMPL reports "range detected to be inf" on a space-time space
         planner.setProblemDefinition(pdef)
         planner.setup()
-        remaining = o.ompl.time_budget_s - (time.perf_counter() - t0)
-        if deadline is not None:
-            remaining = min(remaining, deadline - time.perf_counter())
+        remaining = min(o.ompl.time_budget_s - (time.perf_counter() - t0), deadline - time.perf_counter())
         if remaining <= 0:
             return fail("time budget spent before the search")
         status = planner.solve(remaining)

@@ -215,19 +215,15 @@ def time_straights(q_start: np.ndarray, goals: np.ndarray, obstacles: Obstacles,
     grid = np.arange(0.0, o.horizon + 1e-9, o.wait_step)
     deps = np.concatenate([[0.0], grid[(grid > 1e-9) & (grid < until - 1e-9)]])
     vs, acc, duration = move_profiles(q0, goals)
-    depart = straight_departures(q0, goals, vs, acc, duration, float(o.resolution), float(o.sample_dt), deps, fine,
+    depart, arrive = straight_departures(q0, goals, vs, acc, duration, float(o.resolution), float(o.sample_dt), deps, fine,
                                  float(o.rest_dt), holds, float(o.horizon), obstacles.centres, obstacles.velocities,
                                  obstacles.radii, float(o.margin), float(o.margin_rate), float(o.margin_max),
                                  np.ascontiguousarray(cap, dtype=float), float(o.cap_rate), robot_tables())  # fmt: skip
     out: list[TimedRoute | None] = []
-    for k, d in enumerate(depart):
-        if d < 0:
-            out.append(None)
-            continue
-        move = float(duration[k]) if np.abs(goals[k] - q0).max() > 1e-12 else 0.0
-        arrival = round(float(d) + move, 9)
-        out.append(TimedRoute(np.vstack([q0, goals[k]]), np.array([float(d)]), np.array([0.0, arrival]),
-                              max(float(holds[k]), arrival)))  # fmt: skip
+    for k, (d, a) in enumerate(zip(depart, arrive)):
+        arrival = round(float(a), 9)  # as `time_route` keys its arrivals
+        out.append(None if d < 0 else TimedRoute(np.vstack([q0, goals[k]]), np.array([float(d)]),
+                                                 np.array([0.0, arrival]), max(float(holds[k]), arrival)))  # fmt: skip
     return out
 
 
@@ -391,6 +387,8 @@ class SpaceTimeBase:
         configs = configs[move_times(q_start, configs) < before]  # even at once, these arrive too late
         timed = self._moving_timings(q_start, configs, obstacles, hold_s)
         arrivals = np.array([t.arrival if t is not None else np.inf for t in timed])
+        if checker is None and (arrivals < before).any():
+            checker, _ = self._static_checker(obstacles)  # once for all the mesh checks below
         for j in np.argsort(arrivals, kind="stable"):
             if not arrivals[j] < before or time.perf_counter() > deadline:
                 break
@@ -594,7 +592,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
                 radii.append(grown)
         return Obstacles(np.array(centres).reshape(-1, 3), np.array(radii))
 
-    def plan(self, q_start: np.ndarray, goal, obstacles: Obstacles, deadline: float | None = None) -> PlanResult:
+    def plan(self, q_start: np.ndarray, goal, obstacles: Obstacles, deadline: float = np.inf) -> PlanResult:
         """`Planner.plan`; `deadline` (a `time.perf_counter()` value) ends the call sooner than `time_budget_s`
         would (a caller with a budget of its own, such as the loop's interception choice)."""
         import time
@@ -615,7 +613,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         def fail(reason: str) -> PlanResult:
             return PlanResult.failure(q_start, ms(t_all), reason, timings=timings)
 
-        deadline = min(t_all + o.time_budget_s, np.inf if deadline is None else deadline)
+        deadline = min(t_all + o.time_budget_s, deadline)
         checker, _ = self._static_checker(obstacles)
         if not checker.config_free(q_start):
             return fail("the start configuration is outside the joint limits or touches a static obstacle")
@@ -682,7 +680,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
                 continue
             t0 = time.perf_counter()
             keep(self._timed_route(router, q_start, sub_goal, obstacles, sweep, reasons,
-                                   None if last_resort else deadline))  # fmt: skip
+                                   np.inf if last_resort else deadline))  # fmt: skip
             key = "exact" if last_resort else "routes"
             timings[key] = timings.get(key, 0.0) + ms(t0)
         if best is None and q_goal is not None and self.occupied(q_goal, obstacles, floor, goal.hold_s):
@@ -693,7 +691,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         return self.result(*best, t_all, timings)
 
     def _timed_route(self, router, q_start: np.ndarray, goal, obstacles: Obstacles, sweep: float,
-                     reasons: list[str], deadline: float | None = None) -> TimedRoute | None:  # fmt: skip
+                     reasons: list[str], deadline: float = np.inf) -> TimedRoute | None:  # fmt: skip
         """A graph route (`router`, among `route_obstacles` of `sweep` s, its search ended by the
         `time.perf_counter()` value `deadline` if sooner than its own budget), re-checked on the meshes against
         the obstacles that do not move (the route search may have seen them shrunk near the start) and timed
@@ -707,7 +705,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         if not self._checker(standing.centres, standing.radii, world=self.world).path_free(found.q, 0.01):
             reasons.append(f"{what} touches an obstacle that does not move")
             return None
-        timed = self.timed(q_start, found.q, obstacles, goal.hold_s, np.inf if deadline is None else deadline)
+        timed = self.timed(q_start, found.q, obstacles, goal.hold_s, deadline)
         if timed is None:
             reasons.append(f"{what} meets the moving obstacles when timed")
         return timed

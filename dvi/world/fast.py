@@ -182,13 +182,15 @@ def straight_departures(q0, goals, vs, acc, duration, resolution, max_dt, deps, 
     straight rest-to-rest move q0 -> goals[k] (trapezoid vs, acc, duration (K,) of `segment_profiles`,
     sampled as `dvi.world.timing.straight_samples`) keeps clear of the moving obstacles (as `moving_clear`,
     margins capped by cap (M,) m) and arrives by `horizon` s, and then its goal stays clear at rest on
-    the times fine (F,) s (step rest_dt) from its arrival to hold[k] s (margins not capped). -1 where none.
+    the times fine (F,) s (step rest_dt) from its arrival to hold[k] s (margins not capped). Returns the
+    departures (K,) s and the arrivals (K,) s, -1 where none.
 
     The caller passes only departures the start allows (a wait there is clear until then); `tables` are
     `robot_tables()`."""
     parent, kind, origins, s_link, s_centre, s_radius = tables
     k_count, j_count, f_count = goals.shape[0], deps.shape[0], fine.shape[0]
     out = np.full(k_count, -1.0)
+    arrive = np.full(k_count, -1.0)
     no_cap = np.full(c.shape[0], np.inf)
     zero = np.zeros(1)
     for k in range(k_count):
@@ -234,6 +236,6 @@ def straight_departures(q0, goals, vs, acc, duration, resolution, max_dt, deps, 
                     break
                 f += 1
             if ok:
-                out[k] = deps[j]
+                out[k], arrive[k] = deps[j], arrival
                 break
-    return out
+    return out, arrive

@@ -78,13 +78,31 @@ def move_profiles(q_a: np.ndarray, q_b: np.ndarray, v_max: np.ndarray = V_SAFE,
 
 def trapezoid_s(tau: np.ndarray, vs: np.ndarray, acc: np.ndarray, duration: np.ndarray) -> np.ndarray:
     """Trapezoid position s(tau) in [0, 1] at local times tau (s) for per-sample profile parameters."""
+    arrays = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (tau, vs, acc, duration)))
+    flat = [np.ascontiguousarray(x).reshape(-1) for x in arrays]
+    return _trapezoid_each(*flat).reshape(arrays[0].shape)
+
+
+@numba.njit(cache=True)
+def _trapezoid_at(tau, vs, acc, duration):
+    """s(tau) of one trapezoid: the one formula behind `trapezoid_s` and `trapezoid_samples`."""
     ta = vs / acc  # acceleration phase length
-    s_acc = 0.5 * acc * tau**2
-    s_cruise = 0.5 * vs * ta + vs * (tau - ta)
-    rem = np.maximum(duration - tau, 0.0)
-    s_dec = 1.0 - 0.5 * acc * rem**2
-    s = np.where(tau < ta, s_acc, np.where(tau <= duration - ta, s_cruise, s_dec))
-    return np.clip(s, 0.0, 1.0)
+    if tau < ta:
+        x = 0.5 * acc * tau * tau
+    elif tau <= duration - ta:
+        x = 0.5 * vs * ta + vs * (tau - ta)
+    else:
+        rem = max(duration - tau, 0.0)
+        x = 1.0 - 0.5 * acc * rem * rem
+    return min(max(x, 0.0), 1.0)
+
+
+@numba.njit(cache=True)
+def _trapezoid_each(tau, vs, acc, duration):
+    out = np.empty(tau.shape[0])
+    for i in range(tau.shape[0]):
+        out[i] = _trapezoid_at(tau[i], vs[i], acc[i], duration[i])
+    return out
 
 
 def move_time(q_a: np.ndarray, q_b: np.ndarray, v_max: np.ndarray = V_SAFE, a_max: np.ndarray = A_SAFE) -> float:
@@ -288,18 +306,9 @@ def trapezoid_samples(span, vs, acc, duration, resolution, max_dt):
     m = 4 * n + 1
     u = np.empty(m)
     s = np.empty(m)
-    ta = vs / acc
     for k in range(m):
-        tau = duration if k == m - 1 else duration * k / (m - 1)
-        if tau < ta:
-            x = 0.5 * acc * tau * tau
-        elif tau <= duration - ta:
-            x = 0.5 * vs * ta + vs * (tau - ta)
-        else:
-            rem = max(duration - tau, 0.0)
-            x = 1.0 - 0.5 * acc * rem * rem
-        u[k] = tau
-        s[k] = min(max(x, 0.0), 1.0)
+        u[k] = duration if k == m - 1 else duration * k / (m - 1)
+        s[k] = _trapezoid_at(u[k], vs, acc, duration)
     keep = _thin(u, s, span, resolution, max_dt)
     return u[keep], s[keep]
 
