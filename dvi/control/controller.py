@@ -24,6 +24,9 @@ from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_MAX, Q_MIN
 from dvi.world.obstacles import Obstacles
 
+#: The route text of an interception choice that found no point to plan for (the arm keeps its motion).
+NO_CHOICE = "no interception point to plan for: the current motion is kept"
+
 
 class Controller(Simulation, InterceptionChoice, EvasionMixin):
     """Runs one episode of the unified control loop; see the module docstring."""
@@ -108,7 +111,9 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
             result = self.planner.plan(q_start, goal, obstacles) if goal is not None else None
         wall = max(0.0, self.clock() - w0)
         self.last_attempt = t_call
-        if goal is None:  # nothing to plan for: only the selection's time was spent
+        if goal is None:  # nothing to plan for: the selection's time was spent, and is a call of its own
+            self.ep.calls.append(PlanCall(t_call, wall * 1e3, reason, False, np.full(3, np.nan), math.nan,
+                                          NO_CHOICE, t_start))  # fmt: skip
             self.advance(int(math.ceil(wall / self.dt - 1e-9)))
             return None
         self.walls.append(wall)

@@ -18,7 +18,7 @@ import numpy as np
 from dvi.control.options import ControlOptions
 from dvi.control.triggers import Reason
 from dvi.planners.base import Goal, Route
-from dvi.world.ik import solve_ik
+from dvi.world.ik import DISTINCT, solve_ik
 from dvi.world.limits import Q_MAX, Q_MIN, V_MAX
 from dvi.world.obstacles import Obstacles
 from dvi.world.timing import reach_time_bound
@@ -35,8 +35,11 @@ class Candidate:
 
 
 def interception_candidates(estimator, t_from: float, t_limit: float, q_from: np.ndarray,
-                            options: ControlOptions) -> list[Candidate]:  # fmt: skip
-    """Predicted ball positions inside the catch region at grid times in [t_from, t_limit), with IK."""
+                            options: ControlOptions, q_held: np.ndarray | None = None) -> list[Candidate]:  # fmt: skip
+    """Predicted ball positions inside the catch region at grid times in [t_from, t_limit), with IK seeded
+    from q_from and the straight-line time from q_from. With `q_held` (the goal configuration of a plan
+    held), each point also gets the IK solution seeded from it, where that differs: a correction of the
+    held goal, which the way already planned leads to."""
     from dvi.world.workspace import in_reach
 
     step = options.candidate_step_s
@@ -48,12 +51,23 @@ def interception_candidates(estimator, t_from: float, t_limit: float, q_from: np
     if not ok.any():
         return []
     idx = np.flatnonzero(ok)
-    q_ik, err = solve_ik(np.repeat(q_from[None], len(idx), axis=0), points[idx], iterations=40)
-    lb = reach_time_bound(q_from, q_ik)
-    return [
-        Candidate(float(taus[j]), points[j], q_ik[n] if err[n] <= options.ik_tolerance else None, float(lb[n]))
-        for n, j in enumerate(idx)
-    ]
+    seeds = [np.asarray(q_held, float).reshape(7)] if q_held is not None else []
+    seeds.append(np.asarray(q_from, float).reshape(7))
+    q_ik, err = solve_ik(np.concatenate([np.repeat(s[None], len(idx), axis=0) for s in seeds]),
+                         np.tile(points[idx], (len(seeds), 1)), iterations=40)  # fmt: skip
+    q_ik, err = q_ik.reshape(len(seeds), len(idx), 7), err.reshape(len(seeds), len(idx))
+    out = []
+    for n, j in enumerate(idx):
+        kept: list[np.ndarray] = []
+        for q, e in zip(q_ik[:, n], err[:, n]):
+            if e <= options.ik_tolerance and all(np.abs(q - k).max() >= DISTINCT for k in kept):
+                kept.append(q)
+        if not kept:
+            out.append(Candidate(float(taus[j]), points[j], None, math.inf))
+            continue
+        lb = reach_time_bound(q_from, np.array(kept))
+        out.extend(Candidate(float(taus[j]), points[j], q, float(b)) for q, b in zip(kept, lb))
+    return out
 
 
 def rank(cands: list[Candidate], need: np.ndarray, t_start: float, options: ControlOptions,
@@ -139,7 +153,8 @@ class InterceptionChoice:
         """Selection for a space-time planner: the best-ranked candidate whose straight segment, timed with
         a wait where one helps, arrives in time; else the soonest straight segment to another IK solution
         of one of the best `alternative_candidates`; else the planner's graph routes for the best
-        `graph_candidates`; else (no plan yet) the best candidate, to plan for late."""
+        `graph_candidates`; else (no plan yet) the best candidate, to plan for late, unless its own plan above
+        failed before the deadline (more time would find nothing more)."""
         o = self.o
 
         def in_time(c: Candidate, arrival: float) -> bool:
@@ -174,12 +189,15 @@ class InterceptionChoice:
                                                   before=c.time - t_start - o.arrival_margin_s, deadline=deadline)  # fmt: skip
             if timed is not None:
                 return take(j, timed.trajectory(), Route.OTHER_IK)
+        failed = set()  # candidates whose plan failed before the deadline: more time would find nothing else
         for j in order[: o.graph_candidates]:
             c = good[j]
             if time.perf_counter() > t_end:
                 break
             result = self.planner.plan(q_start, Goal(c.point, o.goal_tolerance, c.q, c.time - t_start), obstacles,
                                        deadline=t_end)  # fmt: skip
+            if not result.success and time.perf_counter() < t_end:
+                failed.add(int(j))
             if result.success:
                 if in_time(c, float(result.t[-1])):
                     return take(j, (result.q, result.t), result.reason or Route.SEARCH)
@@ -190,7 +208,9 @@ class InterceptionChoice:
             return None  # keep the current motion; the next frame or obstacle move may free a way
         if late is not None:
             return take(late[1], late[2], late[3])  # late, but the arm gets as close as it can
-        return take(ranked[0]) if len(ranked) else None
+        if not len(ranked) or int(ranked[0]) in failed:
+            return None  # nothing to plan for: the best candidate's own plan has failed already
+        return take(ranked[0])  # to plan for late, with the planner's own budget
 
     def reach_times(self, t_start: float, targets: np.ndarray) -> np.ndarray:
         """Time (s) from the reference state at t_start (moving) to rest at each of targets (N, 7): the
@@ -215,7 +235,8 @@ class InterceptionChoice:
         for _ in range(o.attempts):
 
             def select(q_start, t_start, obstacles, duration=duration):
-                cands = interception_candidates(self.est, t_start, self.t_limit, q_start, o)
+                held = self.goal.q if self.goal is not None else None
+                cands = interception_candidates(self.est, t_start, self.t_limit, q_start, o, held)
                 untried = [c for c in cands if c.time not in tried]
                 return self.select_candidate(untried, q_start, t_start, obstacles, duration)
 

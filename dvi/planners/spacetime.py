@@ -192,10 +192,11 @@ def time_route(route: np.ndarray, obstacles: Obstacles, options: SpaceTimeOption
 
 def time_straights(q_start: np.ndarray, goals: np.ndarray, obstacles: Obstacles,
                    options: SpaceTimeOptions = SpaceTimeOptions(), hold_until: float | np.ndarray = 0.0,
-                   ) -> list[TimedRoute | None]:  # fmt: skip
+                   by: float = np.inf) -> list[TimedRoute | None]:  # fmt: skip
     """`time_route` of each straight route [q_start, goals[k]] (goals (K, 7) rad), the same answers in one
     compiled pass (`dvi.world.fast.straight_departures`): the start's caps and its rest check are shared, and
-    each goal's rest is checked only at the instants an arrival asks about. hold_until: s, one or (K,)."""
+    each goal's rest is checked only at the instants an arrival asks about. hold_until: s, one or (K,).
+    by: s, no departure that arrives later is tried (None then means none by `by`; the horizon bounds it)."""
     from dvi.world.fast import robot_tables, straight_departures
     from dvi.world.timing import move_profiles
 
@@ -216,7 +217,7 @@ def time_straights(q_start: np.ndarray, goals: np.ndarray, obstacles: Obstacles,
     deps = np.concatenate([[0.0], grid[(grid > 1e-9) & (grid < until - 1e-9)]])
     vs, acc, duration = move_profiles(q0, goals)
     depart, arrive = straight_departures(q0, goals, vs, acc, duration, float(o.resolution), float(o.sample_dt), deps, fine,
-                                 float(o.rest_dt), holds, float(o.horizon), obstacles.centres, obstacles.velocities,
+                                 float(o.rest_dt), holds, float(min(o.horizon, by)), obstacles.centres, obstacles.velocities,
                                  obstacles.radii, float(o.margin), float(o.margin_rate), float(o.margin_max),
                                  np.ascontiguousarray(cap, dtype=float), float(o.cap_rate), robot_tables())  # fmt: skip
     out: list[TimedRoute | None] = []
@@ -352,7 +353,7 @@ class SpaceTimeBase:
         self._alternatives: dict[bytes, np.ndarray] = {}
         self._straight_scope: bytes = b""  # q_start and obstacles of the answers kept in _straight and _moving
         self._straight: dict[tuple, TimedRoute | None] = {}  # (goal, hold) -> checked answer
-        self._moving: dict[tuple, TimedRoute | None] = {}  # (goal, hold) -> timing among the moving obstacles
+        self._moving: dict[tuple, tuple] = {}  # (goal, hold) -> (timing among the moving obstacles or None, its `by`)
 
     def alternatives(self, q_start: np.ndarray, points: np.ndarray) -> list[np.ndarray]:
         """Per point of `points` (P, 3) m, other IK solutions (K, 7) rad near q_start (`ik_alternatives`,
@@ -385,7 +386,7 @@ class SpaceTimeBase:
 
         configs = np.atleast_2d(np.asarray(configs, float))
         configs = configs[move_times(q_start, configs) < before]  # even at once, these arrive too late
-        timed = self._moving_timings(q_start, configs, obstacles, hold_s)
+        timed = self._moving_timings(q_start, configs, obstacles, hold_s, before)
         arrivals = np.array([t.arrival if t is not None else np.inf for t in timed])
         if checker is None and (arrivals < before).any():
             checker, _ = self._static_checker(obstacles)  # once for all the mesh checks below
@@ -458,20 +459,27 @@ class SpaceTimeBase:
             self._straight_scope, self._straight, self._moving = scope, {}, {}
 
     def _moving_timings(self, q_start: np.ndarray, configs: np.ndarray, obstacles: Obstacles,
-                        hold_s: float | np.ndarray) -> list[TimedRoute | None]:  # fmt: skip
+                        hold_s: float | np.ndarray, by: float = np.inf) -> list[TimedRoute | None]:  # fmt: skip
         """`time_straights` of the straight segments q_start -> configs (K, 7) among the moving obstacles only
-        (goals held to hold_s, one or (K,) s), kept like the answers of `straight`; those not kept yet are
-        timed in one batch."""
+        (goals held to hold_s, one or (K,) s), arriving by `by` s; kept like the answers of `straight`, and
+        those not kept yet are timed in one batch. A timing found is the soonest whatever `by` was; a None
+        kept for an earlier `by` is timed again for a later one."""
         q_start = np.asarray(q_start, float).reshape(7)
         configs = np.asarray(configs, float).reshape(-1, 7)
         holds = np.broadcast_to(np.asarray(hold_s, float).reshape(-1), (len(configs),))
         self._scope(q_start, obstacles)
         keys = [(q.tobytes(), float(h)) for q, h in zip(configs, holds)]
-        new = [k for k, key in enumerate(keys) if key not in self._moving]
+
+        def known(key) -> bool:
+            kept = self._moving.get(key)
+            return kept is not None and (kept[0] is not None or kept[1] >= by)
+
+        new = [k for k, key in enumerate(keys) if not known(key)]
         if new:
-            answers = time_straights(q_start, configs[new], obstacles.split()[1], self._timing, holds[new])
-            self._moving.update((keys[k], a) for k, a in zip(new, answers))
-        return [self._moving[key] for key in keys]
+            answers = time_straights(q_start, configs[new], obstacles.split()[1], self._timing, holds[new], by)
+            self._moving.update((keys[k], (a, by)) for k, a in zip(new, answers))
+        out = [self._moving[key][0] for key in keys]
+        return [a if a is not None and a.arrival <= by + 1e-9 else None for a in out]
 
     def time_ahead(self, q_start: np.ndarray, configs: np.ndarray, obstacles: Obstacles,
                    hold_s: float | np.ndarray) -> None:  # fmt: skip

@@ -86,9 +86,13 @@ def solve_ik(q0: np.ndarray, target: np.ndarray, iterations: int = 50, tolerance
                   CATCH_LINK)
 
 
+#: rad (max-norm): IK solutions closer than this count as one.
+DISTINCT = 0.05
+
+
 def ik_alternatives(q_from: np.ndarray, points: np.ndarray, count: int, spread: float | tuple[float, ...],
                     seed: int = 0, iterations: int = 40, tolerance: float = 5e-3,
-                    distinct: float = 0.05) -> list[np.ndarray]:  # fmt: skip
+                    distinct: float = DISTINCT) -> list[np.ndarray]:  # fmt: skip
     """Other configurations that put the catch point on each of `points` (P, 3) m: IK from `count` seeds drawn
     around q_from (7,) rad (normal, `spread` rad per joint, a fixed `seed`), clamped to the joint limits.
     A tuple `spread` takes its scales in turn (seed k: spread[k % len]), near and far solutions together.

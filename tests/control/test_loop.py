@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from dvi.planners.direct import DirectPlanner
+from dvi.control.controller import NO_CHOICE
 from dvi.control.loop import ControlOptions, run_episode
 from dvi.control.truth import judge, limit_violation
 from dvi.evaluation.recheck import recheck
+from dvi.planners.direct import DirectPlanner
 from dvi.tracking.camera import Frame
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_READY
+from dvi.world.timing import reach_time_bound
 from tests.control.helpers import Q_GOAL, FakeClock, ScriptedEstimator, static_task
 
 
@@ -97,8 +99,9 @@ def test_target_move_triggers_a_replan_and_the_ball_is_caught():
     moved = ep.calls[reasons.index("target moved")]
     assert 0.5 <= moved.t <= 0.55
     # the jumped estimate is wrong by 8 cm: the loop follows it (every later goal lies 8 cm above the true
-    # line), and the truth judges a miss
-    assert all(abs(c.goal[2] - (goal[2] + 0.08)) < 1e-6 for c in ep.calls if c.reason == "target moved")
+    # line), and the truth judges a miss; a choice that found no point has no goal
+    moved_goals = [c.goal for c in ep.calls if c.reason == "target moved" and c.route != NO_CHOICE]
+    assert moved_goals and all(abs(g[2] - (goal[2] + 0.08)) < 1e-6 for g in moved_goals)
     v_ = judge(sc, 0, ep.t, ep.q)
     assert not v_.caught and v_.closest > sc.catch_radius
     # without the jump the same ball is caught
@@ -388,3 +391,79 @@ def test_the_loops_checks_sample_a_wait_among_moving_obstacles():
     assert world_first_contact(q[:2], ends, c.obstacles.radii + c.o.contact_margin) is None  # the samples
     blocked = c.path_blocked()
     assert blocked is not None and 0.1 < blocked < 0.5
+
+
+def test_candidates_of_a_held_goal_include_its_correction():
+    """With a goal held, each point also gets the IK solution seeded from the held goal configuration (the
+    correction the way already planned leads to) beside the one seeded from the arm's state."""
+    from dvi.control.loop import interception_candidates
+    from dvi.world.ik import solve_ik
+
+    goal = catch_point(Q_GOAL[None])[0]
+    v = np.array([-0.4, 0.0, 0.0])
+    est = ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.0)
+    est.update(_frames()[0])
+    o = ControlOptions()
+    plain = interception_candidates(est, 0.8, 1.0, Q_READY, o)
+    # Another solution of the goal point, on the far side of the elbow: where a held plan would lead.
+    seeds = Q_GOAL[None] + np.array([[0.0, 0.0, 1.2, 0.0, -1.2, 0.4, 0.5]])
+    q_other, err = solve_ik(seeds, goal[None], iterations=200)
+    assert err[0] <= o.ik_tolerance and np.abs(q_other[0] - Q_GOAL).max() > 0.3
+    held = interception_candidates(est, 0.8, 1.0, Q_READY, o, q_held=q_other[0])
+    assert len(plain) == len({c.time for c in plain}) == len({c.time for c in held})  # one IK solution each
+    at = min(held, key=lambda c: abs(c.time - 0.9))
+    same = [c for c in held if c.time == at.time]
+    assert len(same) == 2  # the correction first, then the one from the arm's state
+    assert np.abs(same[0].q - q_other[0]).max() < 0.1
+    near_start = [c for c in plain if c.time == at.time][0]
+    np.testing.assert_allclose(same[1].q, near_start.q)
+    for c in same:
+        assert np.linalg.norm(catch_point(c.q[None])[0] - c.point) <= o.ik_tolerance
+        np.testing.assert_allclose(c.lower_bound, reach_time_bound(Q_READY, c.q[None])[0])
+
+
+def test_a_choice_that_finds_nothing_is_a_recorded_call_and_its_failed_plan_is_not_repeated():
+    """A space-time planner's choice that finds no plan for any candidate is a planning call of its own (its
+    wall time is paid and recorded, with no goal); a candidate whose own plan failed before the choice's
+    deadline is not planned for again (the same search, given more time, finds nothing more)."""
+    from dvi.control.loop import Candidate, Controller
+    from dvi.planners.base import PlanResult
+    from dvi.world.obstacles import Obstacles
+
+    class Refuses:
+        spacetime = True
+
+        def __init__(self):
+            self.plans = 0
+
+        def straight(self, *a, **k):
+            return None
+
+        def time_ahead(self, *a, **k):
+            return None
+
+        def alternatives(self, q_start, points):
+            return [np.zeros((0, 7)) for _ in points]
+
+        def soonest_straight(self, *a, **k):
+            return None
+
+        def plan(self, q_start, goal, obstacles, deadline=np.inf):
+            self.plans += 1
+            return PlanResult(False, np.zeros((0, 7)), np.zeros(0), 0.1, 0, "blocked")
+
+    goal = catch_point(Q_GOAL[None])[0]
+    v = np.array([-0.4, 0.0, 0.0])
+    planner = Refuses()
+    c = Controller(_flying_task(goal - 0.9 * v, v), 0, planner, ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.0),
+                   _frames())  # fmt: skip
+    c.choice_deadline = np.inf
+    only = Candidate(1.0, goal, Q_GOAL.copy(), 0.1)
+    obstacles = Obstacles(goal[None] + 0.3, np.array([0.05]), np.zeros((1, 3)))
+    assert c.select_candidate([only], Q_READY, 0.0, obstacles) is None and planner.plans == 1
+    # In the loop: every choice is a call, the failed ones with their time and no goal.
+    ep = Controller(_flying_task(goal - 0.9 * v, v), 0, Refuses(), ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.0),
+                    _frames(), clock=FakeClock(0.004)).run()  # fmt: skip
+    assert ep.calls and all(x.route in (NO_CHOICE, "blocked") for x in ep.calls)
+    choices = [x for x in ep.calls if x.route == NO_CHOICE]
+    assert choices and all(not x.success and np.isnan(x.goal).all() and abs(x.wall_ms - 4.0) < 1e-6 for x in choices)

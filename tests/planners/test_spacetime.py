@@ -163,6 +163,13 @@ def test_batched_straight_timing_matches_time_route(seed):
             np.testing.assert_allclose([g.depart[0], g.arrival, g.hold_until], [w.depart[0], w.arrival, w.hold_until],
                                        rtol=0, atol=1e-9)  # fmt: skip
             np.testing.assert_array_equal(g.waypoints, w.waypoints)
+    # Bounded arrivals: the same answers where they arrive by the bound, None where later.
+    arrivals = [w.arrival for w in want if w is not None]
+    if arrivals:
+        by = float(np.median(arrivals))
+        bounded = time_straights(Q_READY, goals, obstacles, OPTS, holds, by)
+        assert [b is None for b in bounded] == [w is None or w.arrival > by + 1e-9 for w in want]
+        assert all(b is None or b.arrival == g.arrival for b, g in zip(bounded, got))
     if seed == 0:  # the case has waits
         assert any(w is not None and w.waited > 0 for w in want)
     if seed == 5:  # and blocked moves beside clear ones
@@ -233,9 +240,9 @@ def test_straight_segments_are_timed_once_per_start_and_obstacles(planner, monke
     calls = []
     inner = spacetime.time_straights
 
-    def counted(q_start, goals, obstacles, options, hold_until):
+    def counted(q_start, goals, obstacles, options, hold_until, by=np.inf):
         calls.append((len(goals), *sorted(set(np.ravel(hold_until).tolist()))))
-        return inner(q_start, goals, obstacles, options, hold_until)
+        return inner(q_start, goals, obstacles, options, hold_until, by)
 
     monkeypatch.setattr(spacetime, "time_straights", counted)
     obs = Obstacles(np.array([[0.3, 0.3, 1.2]]), np.array([0.05]), np.array([[0.0, 0.1, 0.0]]))
@@ -250,6 +257,13 @@ def test_straight_segments_are_timed_once_per_start_and_obstacles(planner, monke
     others = np.vstack([Q_GOAL + 0.05, Q_GOAL - 0.05, Q_GOAL])
     planner.soonest_straight(Q_READY + 0.01, others, moved, 0.5)  # in one batch, less the one timed already
     assert calls[-1] == (2, 0.5)
+    # Timed only for arrivals by a short `before`: nothing arrives, and a question without that bound asks again.
+    start = Q_READY + 0.02
+    assert planner.soonest_straight(start, Q_GOAL[None], moved, 0.5, before=0.05) is None
+    n = len(calls)
+    assert planner.straight(start, Q_GOAL, moved, 0.5) is not None and len(calls) == n + 1
+    # A timing found is the soonest for any bound: kept.
+    assert planner.soonest_straight(start, Q_GOAL[None], moved, 0.5, before=10.0) is not None and len(calls) == n + 1
 
 
 def test_a_start_inside_the_margin_may_leave_but_not_stay():
