@@ -96,7 +96,8 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
             t_start = self.on_step(t_call + self.latency())
             q_start = np.clip(self.motion.reference(t_start), Q_MIN, Q_MAX)
         w0 = self.clock()
-        # A space-time planner's interception choice has a budget of its own (`select_spacetime`).
+        # A space-time planner's interception choice has a budget of its own (`select_spacetime`), which the
+        # plan for the point it chose shares.
         self.choice_deadline = time.perf_counter() + o.selection_budget_s
         obstacles = self.planner_obstacles(t_start, q_start)
         cand = None
@@ -108,7 +109,12 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
         if cand is not None and cand.plan is not None:
             result = PlanResult(True, *cand.plan, 0.0, 0, str(cand.route))
         else:
-            result = self.planner.plan(q_start, goal, obstacles) if goal is not None else None
+            result = None
+            if goal is not None and select is not None and self.spacetime:
+                # A throw's whole call (the choice, then the plan for the point it chose) keeps one budget.
+                result = self.planner.plan(q_start, goal, obstacles, deadline=self.choice_deadline)
+            elif goal is not None:
+                result = self.planner.plan(q_start, goal, obstacles)
         wall = max(0.0, self.clock() - w0)
         self.last_attempt = t_call
         if goal is None:  # nothing to plan for: the selection's time was spent, and is a call of its own

@@ -33,9 +33,9 @@ class ControlOptions:
     frozen obstacles block in time (for planners that do not plan in space-time). graph_candidates:
     candidates a space-time planner plans for when no straight one is in time; alternative_candidates: the
     best candidates whose other IK solutions it times straight before that, for at most
-    alternative_budget_s of wall time; selection_budget_s: wall time of a space-time planner's choice (no stage
-    of it is begun later, and its planner calls end then; a plan for the chosen point made after the choice,
-    when it found none in time, has the planner's own budget).
+    alternative_budget_s of wall time; selection_budget_s: wall time of a space-time planner's whole call for a
+    throw: the choice (no stage of it is begun later, and its planner calls end then) and the plan for the
+    point it chose when it found none in time.
     evasion / threat_horizon_s / threat_margin: an obstacle predicted within threat_margin of the arm's
     reference over the horizon is a threat: plan again, else escape (`dvi.control.evasion`).
     """
@@ -70,7 +70,7 @@ class ControlOptions:
     graph_candidates: int = 1
     alternative_candidates: int = 4
     alternative_budget_s: float = 0.01
-    selection_budget_s: float = 0.018
+    selection_budget_s: float = 0.015
     evasion: bool = True
     threat_horizon_s: float = 0.5
     threat_margin: float = 0.01

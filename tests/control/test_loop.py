@@ -467,3 +467,17 @@ def test_a_choice_that_finds_nothing_is_a_recorded_call_and_its_failed_plan_is_n
     assert ep.calls and all(x.route in (NO_CHOICE, "blocked") for x in ep.calls)
     choices = [x for x in ep.calls if x.route == NO_CHOICE]
     assert choices and all(not x.success and np.isnan(x.goal).all() and abs(x.wall_ms - 4.0) < 1e-6 for x in choices)
+    # A choice that plans for nothing itself leaves its best candidate to the planner, within the choice's
+    # budget: the whole call has one.
+    import time
+
+    class Records(Refuses):
+        def plan(self, q_start, goal, obstacles, deadline=np.inf):
+            self.deadlines.append(deadline - time.perf_counter())
+            return super().plan(q_start, goal, obstacles, deadline)
+
+    planner = Records()
+    planner.deadlines = []
+    ep = Controller(_flying_task(goal - 0.9 * v, v), 0, planner, ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.0),
+                    _frames(), ControlOptions(graph_candidates=0)).run()  # fmt: skip
+    assert planner.deadlines and all(0 < left <= ControlOptions().selection_budget_s for left in planner.deadlines)
