@@ -1,8 +1,9 @@
 """Interception candidates: points of the predicted flight the arm could meet, with IK and a reach-time bound.
 
 `interception_candidates` samples the estimator's prediction on a `candidate_step_s` grid inside the
-catch region and solves IK for each; `rank` orders them the way the controller chooses (slack class,
-then the distance to the goal already held or the time to get there).
+catch region and solves IK for each (with a goal held, also its correction near the held configuration);
+`rank` orders them the way the controller chooses (slack class, then the distance to the goal already
+held or the time to get there).
 """
 
 from __future__ import annotations
@@ -210,7 +211,7 @@ class InterceptionChoice:
             return take(late[1], late[2], late[3])  # late, but the arm gets as close as it can
         if not len(ranked) or int(ranked[0]) in failed:
             return None  # nothing to plan for: the best candidate's own plan has failed already
-        return take(ranked[0])  # to plan for late, with the planner's own budget
+        return take(ranked[0])  # to plan for late, in what is left of the call's budget
 
     def reach_times(self, t_start: float, targets: np.ndarray) -> np.ndarray:
         """Time (s) from the reference state at t_start (moving) to rest at each of targets (N, 7): the

@@ -216,10 +216,11 @@ def time_straights(q_start: np.ndarray, goals: np.ndarray, obstacles: Obstacles,
     grid = np.arange(0.0, o.horizon + 1e-9, o.wait_step)
     deps = np.concatenate([[0.0], grid[(grid > 1e-9) & (grid < until - 1e-9)]])
     vs, acc, duration = move_profiles(q0, goals)
-    depart, arrive = straight_departures(q0, goals, vs, acc, duration, float(o.resolution), float(o.sample_dt), deps, fine,
-                                 float(o.rest_dt), holds, float(min(o.horizon, by)), obstacles.centres, obstacles.velocities,
-                                 obstacles.radii, float(o.margin), float(o.margin_rate), float(o.margin_max),
-                                 np.ascontiguousarray(cap, dtype=float), float(o.cap_rate), robot_tables())  # fmt: skip
+    depart, arrive = straight_departures(
+        q0, goals, vs, acc, duration, float(o.resolution), float(o.sample_dt), deps, fine, float(o.rest_dt), holds,
+        float(min(o.horizon, by)), obstacles.centres, obstacles.velocities, obstacles.radii, float(o.margin),
+        float(o.margin_rate), float(o.margin_max), np.ascontiguousarray(cap, dtype=float), float(o.cap_rate),
+        robot_tables())  # fmt: skip
     out: list[TimedRoute | None] = []
     for k, (d, a) in enumerate(zip(depart, arrive)):
         arrival = round(float(a), 9)  # as `time_route` keys its arrivals
