@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from dvi.control.controller import NO_CHOICE
 from dvi.data.schema import GRAPH, MethodResult, read_evaluation, read_scenarios
 from dvi.evaluation.methods import DEFAULT_ESTIMATOR, spec_of
 from dvi.evaluation.tables import (
@@ -358,7 +359,8 @@ def ceiling_section(episodes: pd.DataFrame, kind: np.ndarray, ceiling_path, scen
 
 
 def routes_table(calls: pd.DataFrame) -> pd.DataFrame:
-    """Per method with recorded routes: calls, successful calls per `ROUTES` entry, other successes, failures."""
+    """Per method with recorded routes: calls, successful calls per `ROUTES` entry, other successes, a throw's
+    choices that found no point to plan for (`NO_CHOICE`), other failures."""
     c = calls[calls["route"].notna()]
     ok = c["success"].fillna(False).astype(bool)
     by = c.groupby("method", observed=True)
@@ -367,7 +369,9 @@ def routes_table(calls: pd.DataFrame) -> pd.DataFrame:
     for how in ROUTES:
         out[str(how)] = answered[str(how)] if str(how) in answered else 0
     out["other"] = answered.sum(axis=1) - out[[str(h) for h in ROUTES]].sum(axis=1)
-    out["failed"] = (~ok).groupby(c["method"], observed=True).sum()
+    nothing = ~ok & (c["route"] == NO_CHOICE)
+    out["no point to plan for"] = nothing.groupby(c["method"], observed=True).sum()
+    out["failed"] = (~ok & ~nothing).groupby(c["method"], observed=True).sum()
     return out.astype(int).reset_index()
 
 
@@ -436,7 +440,8 @@ def build_report(evaluation_path, out_dir, gif: bool = True, beside=None, label:
                   "the control loop's own timed straight segment (OMPL methods); two straight segments "
                   "through one graph node, timed among the moving obstacles (space-time detour); a graph route "
                   "timed among them (space-time search); the planner's own search among the obstacles "
-                  "as handed over (OMPL, frozen and swept); an escape from an approaching obstacle (evasion).", "",
+                  "as handed over (OMPL, frozen and swept); an escape from an approaching obstacle (evasion). "
+                  "A throw's choice that found no point to plan for (the arm kept its motion) is a call too.", "",
                   markdown(routes), ""]  # fmt: skip
 
     # Dimension ablation: the graph's dimension from the name (dvae-3, ambient), else from the graph file.

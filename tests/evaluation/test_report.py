@@ -65,7 +65,7 @@ def test_report_built_from_tiny_evaluation(tiny):
         assert cells[1:3] == [str(len(g)), f"{g['plan_ms'].median():.2f}"]
     # Every planning call is counted once in "How the plans were found": the columns add up to the calls.
     _, res = read_evaluation(d / "ev.h5")
-    header = "| method | calls | " + " | ".join(str(r) for r in ROUTES) + " | other | failed |"
+    header = "| method | calls | " + " | ".join(str(r) for r in ROUTES) + " | other | no point to plan for | failed |"
     rows = text.split(header)[1].split("\n\n")[0].strip().splitlines()[1:]
     assert len(rows) == len(res)
     for row in rows:
