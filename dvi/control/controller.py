@@ -109,12 +109,9 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
         if cand is not None and cand.plan is not None:
             result = PlanResult(True, *cand.plan, 0.0, 0, str(cand.route))
         else:
-            result = None
-            if goal is not None and select is not None and self.spacetime:
-                # A throw's whole call (the choice, then the plan for the point it chose) keeps one budget.
-                result = self.planner.plan(q_start, goal, obstacles, deadline=self.choice_deadline)
-            elif goal is not None:
-                result = self.planner.plan(q_start, goal, obstacles)
+            # A throw's whole call (the choice, then the plan for the point it chose) keeps one budget.
+            shared = {"deadline": self.choice_deadline} if select is not None and self.spacetime else {}
+            result = self.planner.plan(q_start, goal, obstacles, **shared) if goal is not None else None
         wall = max(0.0, self.clock() - w0)
         self.last_attempt = t_call
         if goal is None:  # nothing to plan for: the selection's time was spent, and is a call of its own

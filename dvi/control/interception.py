@@ -57,18 +57,16 @@ def interception_candidates(estimator, t_from: float, t_limit: float, q_from: np
     q_ik, err = solve_ik(np.concatenate([np.repeat(s[None], len(idx), axis=0) for s in seeds]),
                          np.tile(points[idx], (len(seeds), 1)), iterations=40)  # fmt: skip
     q_ik, err = q_ik.reshape(len(seeds), len(idx), 7), err.reshape(len(seeds), len(idx))
-    out = []
+    found: list[tuple[int, np.ndarray | None]] = []  # (point index, IK solution or None), in the points' order
     for n, j in enumerate(idx):
         kept: list[np.ndarray] = []
         for q, e in zip(q_ik[:, n], err[:, n]):
             if e <= options.ik_tolerance and all(np.abs(q - k).max() >= DISTINCT for k in kept):
                 kept.append(q)
-        if not kept:
-            out.append(Candidate(float(taus[j]), points[j], None, math.inf))
-            continue
-        lb = reach_time_bound(q_from, np.array(kept))
-        out.extend(Candidate(float(taus[j]), points[j], q, float(b)) for q, b in zip(kept, lb))
-    return out
+        found.extend((int(j), q) for q in (kept or [None]))
+    solved = [q for _, q in found if q is not None]
+    lb = iter(reach_time_bound(q_from, np.array(solved)) if solved else [])
+    return [Candidate(float(taus[j]), points[j], q, math.inf if q is None else float(next(lb))) for j, q in found]
 
 
 def rank(cands: list[Candidate], need: np.ndarray, t_start: float, options: ControlOptions,
