@@ -38,10 +38,11 @@ class Candidate:
 def interception_candidates(estimator, t_from: float, t_limit: float, q_from: np.ndarray,
                             options: ControlOptions, q_held: np.ndarray | None = None) -> list[Candidate]:  # fmt: skip
     """Predicted ball positions inside the catch region at grid times in [t_from, t_limit), with IK seeded
-    from q_from and the straight-line time from q_from. With `q_held` (the goal configuration of a plan
+    from q_from and the straight-line time from q_from; when none is inside, the predicted positions moved
+    into the region (`into_reach`) by at most options.hedge_m m. With `q_held` (the goal configuration of a plan
     held), each point also gets the IK solution seeded from it, where that differs: a correction of the
     held goal, which the way already planned leads to."""
-    from dvi.world.workspace import in_reach
+    from dvi.world.workspace import in_reach, into_reach
 
     step = options.candidate_step_s
     taus = np.arange(math.ceil(t_from / step) * step, t_limit - 1e-9, step)
@@ -49,6 +50,11 @@ def interception_candidates(estimator, t_from: float, t_limit: float, q_from: np
         return []
     points = np.asarray(estimator.predict(taus), dtype=float).reshape(-1, 3)
     ok = in_reach(points) & np.all(np.isfinite(points), axis=1)
+    if not ok.any() and options.hedge_m > 0:
+        # A young estimate's flight may miss the region the ball enters: head where it passes nearest.
+        near = into_reach(points)
+        ok = in_reach(near) & (np.linalg.norm(near - points, axis=1) <= options.hedge_m)
+        points = near
     if not ok.any():
         return []
     idx = np.flatnonzero(ok)

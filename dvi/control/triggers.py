@@ -62,8 +62,8 @@ class FirstGoal:
         if c.flying:
             if not c.est.ready():
                 return HOLD
-            if c.goal is None:
-                return Fired(Reason.FIRST_ESTIMATE) if _retry_ok(c) else HOLD
+            if c.goal is None:  # each new frame is a new prediction, which may now pass within reach
+                return Fired(Reason.FIRST_ESTIMATE) if _retry_ok(c) or c.new_frame else HOLD
             return None
         if not c.have_plan:
             return Fired(Reason.START) if _retry_ok(c) else HOLD

@@ -27,6 +27,21 @@ def in_reach(p: np.ndarray) -> np.ndarray:
     )
 
 
+def into_reach(p: np.ndarray, inset: float = 0.02, passes: int = 3) -> np.ndarray:
+    """(..., 3) m -> (..., 3) m: each point moved into the catch region, `inset` m inside its edges, by
+    `passes` rounds of three moves (towards the shoulder, out of the column, above the floor); points inside
+    stay. A point the moves leave outside (a corner of the region) stays where they put it: check `in_reach`."""
+    p = np.array(p, dtype=float)
+    for _ in range(passes):
+        d = p - SHOULDER
+        n = np.linalg.norm(d, axis=-1, keepdims=True)
+        p = np.where(n > REACH - inset, SHOULDER + d * (REACH - inset) / np.maximum(n, 1e-9), p)
+        r = np.linalg.norm(p[..., :2], axis=-1, keepdims=True)
+        p[..., :2] *= np.where(r < COLUMN + inset, (COLUMN + inset) / np.maximum(r, 1e-9), 1.0)
+        p[..., 2] = np.maximum(p[..., 2], FLOOR + inset)
+    return p
+
+
 def crossing(times: np.ndarray, points: np.ndarray) -> tuple[float, float] | None:
     """First entry and the following exit time (s) of a sampled path (T,), (T, 3) in the region.
 

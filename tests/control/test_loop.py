@@ -422,6 +422,32 @@ def test_candidates_of_a_held_goal_include_its_correction():
         np.testing.assert_allclose(c.lower_bound, reach_time_bound(Q_READY, c.q[None])[0])
 
 
+def test_a_flight_predicted_to_miss_the_catch_region_is_met_where_it_passes_nearest():
+    """When no predicted point lies in the catch region, the candidates are the predicted points moved into it
+    (`into_reach`), those moved at most hedge_m: the arm heads where the ball is likeliest to come within reach."""
+    import dataclasses
+
+    from dvi.control.loop import interception_candidates
+    from dvi.world.workspace import SHOULDER, in_reach
+
+    # A flight 0.2 m beyond the edge of the region (0.8 m from the shoulder), crossing in front of the arm.
+    v = np.array([0.0, 1.0, 0.0])
+    est = ScriptedEstimator(SHOULDER + np.array([1.0, -0.5, 0.0]), v, ready_at=0.0)
+    est.update(_frames()[0])
+    o = ControlOptions()
+    taus = np.arange(0.0, 1.0, o.candidate_step_s)
+    assert not in_reach(est.predict(taus)).any()
+    assert interception_candidates(est, 0.0, 1.0, Q_READY, dataclasses.replace(o, hedge_m=0.0)) == []
+    assert interception_candidates(est, 0.0, 1.0, Q_READY, dataclasses.replace(o, hedge_m=0.15)) == []
+    cands = interception_candidates(est, 0.0, 1.0, Q_READY, o)
+    assert len(cands) > 10 and any(c.q is not None for c in cands)
+    for c in cands:
+        predicted = est.predict(np.array([c.time]))[0]
+        assert in_reach(c.point) and 0.2 <= np.linalg.norm(c.point - predicted) <= o.hedge_m
+        if c.q is not None:
+            assert np.linalg.norm(catch_point(c.q[None])[0] - c.point) <= o.ik_tolerance
+
+
 def test_a_choice_that_finds_nothing_is_a_recorded_call_and_its_failed_plan_is_not_repeated():
     """A space-time planner's choice that finds no plan for any candidate is a planning call of its own (its
     wall time is paid and recorded, with no goal); a candidate whose own plan failed before the choice's

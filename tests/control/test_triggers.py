@@ -43,6 +43,8 @@ def test_first_goal_holds_for_the_estimator_and_fires_once_ready():
     assert FirstGoal()(state(est=Est(ready=False), goal=None)) is HOLD
     assert FirstGoal()(state(goal=None)) == Fired(Reason.FIRST_ESTIMATE)
     assert FirstGoal()(state(goal=None, last_attempt=0.45)) is HOLD  # retry_s not yet passed
+    # but a new frame is a new prediction, which may now pass within reach
+    assert FirstGoal()(state(goal=None, last_attempt=0.45, new_frame=True)) == Fired(Reason.FIRST_ESTIMATE)
     assert FirstGoal()(state(flying=False, have_plan=False)) == Fired(Reason.START)
     assert FirstGoal()(state(flying=False)) is None
 
