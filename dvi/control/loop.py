@@ -5,7 +5,9 @@ One episode = one task of a scenarios file, simulated at a fixed step `dt` (1/24
 - **Sensing.** Camera frames reach the estimator only once `t >= frame.t_available`; the
   controller never sees the true ball. Obstacles are seen as they are now, with their velocity.
 - **Goal.** Static task: the target. Flying task: an interception point on the predicted
-  flight, on a 20 ms grid inside the catch region with an IK solution (`select_candidate`):
+  flight, on a 20 ms grid inside the catch region with an IK solution (`select_candidate`; a
+  predicted flight that misses the region is met where it passes nearest, `hedge_m`, and a throw
+  without a goal yet chooses again at every new frame):
   ranked by the slack left after the arm's jerk-limited time from its moving state (ruckig),
   then by the distance to the goal already held (a correction, not a new choice) or, for a
   first choice, by the time to get there; the first of them whose straight joint-space segment
