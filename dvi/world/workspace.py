@@ -29,8 +29,9 @@ def in_reach(p: np.ndarray) -> np.ndarray:
 
 def into_reach(p: np.ndarray, inset: float = 0.02, passes: int = 3) -> np.ndarray:
     """(..., 3) m -> (..., 3) m: each point moved into the catch region, `inset` m inside its edges, by
-    `passes` rounds of three moves (towards the shoulder, out of the column, above the floor); points inside
-    stay. A point the moves leave outside (a corner of the region) stays where they put it: check `in_reach`."""
+    `passes` rounds of three moves (towards the shoulder, out of the column, above the floor); points at least
+    `inset` inside stay. A point the moves leave outside (on the column's axis, say) stays where they put it:
+    check `in_reach`."""
     p = np.array(p, dtype=float)
     for _ in range(passes):
         d = p - SHOULDER
