@@ -143,7 +143,9 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
 
     def replan(self, reason: str, blocked_at: float | None = None) -> None:
         n_calls = len(self.ep.calls)
-        if self.flying and not self.est.ready():
+        if reason == Reason.FIRST_SIGHT:
+            self.face_throw()
+        elif self.flying and not self.est.ready():
             pass  # nothing to plan for yet: only an escape can help
         elif self.flying and (self.goal is None or reason != Reason.OBSTACLE_NEAR):
             self.plan_interception(reason, blocked_at)
@@ -162,6 +164,21 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
         # path-blocked trigger brakes before it plans, but another trigger asked first would skip that.
         if self.blocked_soon(self.path_blocked()):
             self.motion.brake(self.arm, self.t)
+
+    def face_throw(self) -> None:
+        """Before the estimator can answer, head for the point of the catch region nearest the ball as first
+        seen (`into_reach` of the back-projected frame: towards the shoulder): the arm turns to the throw
+        while its flight is still unknown. A planning call like any other; no goal is held after it."""
+        from dvi.tracking.camera import Camera
+        from dvi.world.workspace import in_reach, into_reach
+
+        self.faced = True
+        point = into_reach(Camera.of(self.s).back_project(self.first_sight.z)[None])[0]
+        if not in_reach(point):
+            return
+        q_ik, err = solve_ik(self.arm.q[None], point[None], iterations=40)
+        if err[0] <= self.o.ik_tolerance:
+            self.plan_once(Goal(point, self.o.goal_tolerance, q_ik[0]), Reason.FIRST_SIGHT)
 
     def decide(self):
         """Algorithm 1's test: the trigger that fires now (`dvi.control.triggers`), or None to EXECUTE."""

@@ -25,6 +25,8 @@ class ControlOptions:
     of a held goal; lower_bound_factor: slack on the straight-line time where ruckig refuses.
     hedge_m: when no predicted point lies in the catch region, the predicted points moved into it by at
     most this much are the candidates (a young estimate's flight may miss the region that the ball enters).
+    face_throw: at a throw's first valid frame, before the estimator answers, the arm heads for the point of
+    the catch region nearest the ball as seen (`Controller.face_throw`).
     goal_tolerance: Goal.tolerance given to the planner; ik_tolerance: IK error a candidate may have.
     plan_margin / sweep_s / sweep_step: the planner sees every obstacle inflated by plan_margin and (unless
     it plans in space-time) its motion over sweep_s as extra spheres every sweep_step m; plan_margin is also
@@ -74,6 +76,7 @@ class ControlOptions:
     alternative_budget_s: float = 0.01
     selection_budget_s: float = 0.015
     hedge_m: float = 0.6
+    face_throw: bool = True
     evasion: bool = True
     threat_horizon_s: float = 0.5
     threat_margin: float = 0.01

@@ -15,6 +15,7 @@ class Reason(StrEnum):
     """Why a planning call was made."""
 
     START = "start"
+    FIRST_SIGHT = "first sight"
     FIRST_ESTIMATE = "first estimate"
     TARGET_MOVED = "target moved"
     INTERCEPTION_MISSED = "interception missed"
@@ -51,6 +52,16 @@ class ObstacleApproaching:
             return None
         if c.motion.end <= c.t + o.threat_horizon_s and c.future_contact(o.threat_horizon_s) is not None:
             return Fired(Reason.OBSTACLE_APPROACHING)
+        return None
+
+
+class FirstSight:
+    """A throw's first valid camera frame, before the estimator can answer: turn to face the throw, once
+    (`Controller.face_throw`). Options: face_throw."""
+
+    def __call__(self, c):
+        if c.flying and c.o.face_throw and c.first_sight is not None and not c.faced and not c.est.ready():
+            return Fired(Reason.FIRST_SIGHT)
         return None
 
 
@@ -145,7 +156,7 @@ class PathBlocked:
 
 
 #: The order in which the controller asks the triggers.
-TRIGGERS = (ObstacleApproaching(), FirstGoal(), TargetMoved(), InterceptionMissed(), PlanLate(),
+TRIGGERS = (ObstacleApproaching(), FirstSight(), FirstGoal(), TargetMoved(), InterceptionMissed(), PlanLate(),
             ResumeAfterStop(), ObstacleNear(), PathBlocked())  # fmt: skip
 
 

@@ -94,7 +94,7 @@ def test_target_move_triggers_a_replan_and_the_ball_is_caught():
     est = ScriptedEstimator(p0, v, jump_at=0.5, jump=np.array([0.0, 0.0, 0.08]))
     ep = run_episode(sc, 0, DirectPlanner(), est, _frames())
     reasons = [c.reason for c in ep.calls]
-    assert reasons[0] == "first estimate"
+    assert reasons[:2] == ["first sight", "first estimate"]  # the arm turns to the throw before it answers
     assert "target moved" in reasons
     moved = ep.calls[reasons.index("target moved")]
     assert 0.5 <= moved.t <= 0.55
@@ -109,6 +109,32 @@ def test_target_move_triggers_a_replan_and_the_ball_is_caught():
     v2 = judge(sc, 0, ep2.t, ep2.q)
     assert v2.success and "target moved" not in [c.reason for c in ep2.calls]
     assert recheck(sc, 0, ep2.t, ep2.q) == (True, "")
+
+
+def test_the_arm_turns_to_a_throw_at_its_first_frame_before_the_estimator_answers():
+    """At the first valid frame the arm heads for the point of the catch region nearest the ball as seen
+    (once); with face_throw off it stands still until the estimator answers."""
+    import dataclasses
+
+    from dvi.tracking.camera import Camera
+    from dvi.world.workspace import into_reach
+
+    goal = catch_point(Q_GOAL[None])[0]
+    v = np.array([-0.4, 0.0, 0.0])
+    sc = _flying_task(goal - 0.9 * v, v)
+    frames = _frames()
+    ep = run_episode(sc, 0, DirectPlanner(), ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.2), frames)
+    first = ep.calls[0]
+    assert first.reason == "first sight" and first.success
+    assert frames[0].t_available - 1e-9 <= first.t < 0.2
+    assert [c.reason for c in ep.calls].count("first sight") == 1
+    expected = into_reach(Camera.of(sc).back_project(frames[0].z)[None])[0]
+    np.testing.assert_allclose(first.goal, expected)
+    assert np.abs(ep.q[np.searchsorted(ep.t, 0.19)] - Q_READY).max() > 0.01  # moving before the answer
+    off = dataclasses.replace(ControlOptions(), face_throw=False)
+    ep2 = run_episode(sc, 0, DirectPlanner(), ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.2), frames, off)
+    assert ep2.calls[0].reason == "first estimate" and ep2.calls[0].t >= 0.2
+    assert np.abs(ep2.q[ep2.t < 0.2] - Q_READY).max() < 1e-12
 
 
 def test_ball_seen_only_after_its_frames_arrive():
@@ -215,21 +241,23 @@ class _SlowPlanner:
 
 
 def test_a_late_plan_is_retried_only_when_slower_than_assumed():
+    # From rest at the first estimate (the arm does not turn to the throw first), as the selection assumes.
+    still = ControlOptions(face_throw=False)
     goal = catch_point(Q_GOAL[None])[0]
     v = np.array([-0.4, 0.0, 0.0])
     p0 = goal - 0.9 * v  # at the goal point at t = 0.9 s: in time for the straight move
     sc = _flying_task(p0, v)
-    ep = run_episode(sc, 0, DirectPlanner(), ScriptedEstimator(p0, v), _frames())
+    ep = run_episode(sc, 0, DirectPlanner(), ScriptedEstimator(p0, v), _frames(), still)
     assert judge(sc, 0, ep.t, ep.q).success and "later interception" not in [c.reason for c in ep.calls]
     # The same plans eight times slower than the ruckig time the selection ranked by: try a later point.
-    slow = run_episode(sc, 0, _SlowPlanner(8.0), ScriptedEstimator(p0, v), _frames())
+    slow = run_episode(sc, 0, _SlowPlanner(8.0), ScriptedEstimator(p0, v), _frames(), still)
     reasons = [c.reason for c in slow.calls]
     assert reasons[:2] == ["first estimate", "later interception"]
     # A fast ball: every point is late by the selection's own account, so the first plan is kept, not
     # retried (a plan from the moving arm later may come out slower than assumed, and be retried).
     fast_v = np.array([-4.0, 0.0, 0.0])
     fast = _flying_task(goal - 0.2 * fast_v, fast_v)
-    ep = run_episode(fast, 0, DirectPlanner(), ScriptedEstimator(goal - 0.2 * fast_v, fast_v), _frames(),
+    ep = run_episode(fast, 0, DirectPlanner(), ScriptedEstimator(goal - 0.2 * fast_v, fast_v), _frames(), still,
                      clock=FakeClock(0.005))  # fmt: skip
     reasons = [c.reason for c in ep.calls]
     assert len(reasons) >= 2 and reasons[0] == "first estimate" and reasons[1] != "later interception"
