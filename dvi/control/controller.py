@@ -143,7 +143,7 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
 
     def replan(self, reason: str, blocked_at: float | None = None) -> None:
         n_calls = len(self.ep.calls)
-        if reason == Reason.FIRST_SIGHT:
+        if reason == Reason.BALL_SEEN:
             self.face_throw()
         elif self.flying and not self.est.ready():
             pass  # nothing to plan for yet: only an escape can help
@@ -166,19 +166,19 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
             self.motion.brake(self.arm, self.t)
 
     def face_throw(self) -> None:
-        """Before the estimator can answer, head for the point of the catch region nearest the ball as first
+        """Before the estimator can answer, head for the point of the catch region nearest the ball as last
         seen (`into_reach` of the back-projected frame: towards the shoulder): the arm turns to the throw
         while its flight is still unknown. A planning call like any other; no goal is held after it."""
         from dvi.tracking.camera import Camera
         from dvi.world.workspace import in_reach, into_reach
 
-        self.faced = True
-        point = into_reach(Camera.of(self.s).back_project(self.first_sight.z)[None])[0]
+        self.faced = self.last_sight
+        point = into_reach(Camera.of(self.s).back_project(self.last_sight.z)[None])[0]
         if not in_reach(point):
             return
-        q_ik, err = solve_ik(self.arm.q[None], point[None], iterations=40)
+        q_ik, err = solve_ik(self.motion.final()[None], point[None], iterations=40)
         if err[0] <= self.o.ik_tolerance:
-            self.plan_once(Goal(point, self.o.goal_tolerance, q_ik[0]), Reason.FIRST_SIGHT)
+            self.plan_once(Goal(point, self.o.goal_tolerance, q_ik[0]), Reason.BALL_SEEN)
 
     def decide(self):
         """Algorithm 1's test: the trigger that fires now (`dvi.control.triggers`), or None to EXECUTE."""

@@ -4,7 +4,7 @@ One episode = one task of a scenarios file, simulated at a fixed step `dt` (1/24
 
 - **Sensing.** Camera frames reach the estimator only once `t >= frame.t_available`; the
   controller never sees the true ball. Obstacles are seen as they are now, with their velocity.
-- **Goal.** Static task: the target. Flying task: at the first valid frame, before the estimator
+- **Goal.** Static task: the target. Flying task: at each valid frame before the estimator
   answers, the arm heads for the point of the catch region nearest the ball as seen
   (`face_throw`); then an interception point on the predicted
   flight, on a 20 ms grid inside the catch region with an IK solution (`select_candidate`; a

@@ -25,7 +25,7 @@ class ControlOptions:
     of a held goal; lower_bound_factor: slack on the straight-line time where ruckig refuses.
     hedge_m: when no predicted point lies in the catch region, the predicted points moved into it by at
     most this much are the candidates (a young estimate's flight may miss the region that the ball enters).
-    face_throw: at a throw's first valid frame, before the estimator answers, the arm heads for the point of
+    face_throw: at each valid frame of a throw before the estimator answers, the arm heads for the point of
     the catch region nearest the ball as seen (`Controller.face_throw`).
     goal_tolerance: Goal.tolerance given to the planner; ik_tolerance: IK error a candidate may have.
     plan_margin / sweep_s / sweep_step: the planner sees every obstacle inflated by plan_margin and (unless

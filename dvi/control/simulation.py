@@ -106,8 +106,8 @@ class Simulation:
         self.caught = False
         self.fi = 0
         self.new_frame = False
-        self.first_sight = None  # the first valid camera frame of a throw
-        self.faced = False  # whether the arm has turned to face the throw (`Controller.face_throw`)
+        self.last_sight = None  # the latest valid camera frame of a throw
+        self.faced = None  # the frame the arm last turned to face (`Controller.face_throw`)
         self.walls: list[float] = []
         self.ep = Episode(np.zeros(0), np.zeros((0, 7)))
         if self.est is not None:
@@ -135,8 +135,8 @@ class Simulation:
         while self.fi < len(self.frames) and self.frames[self.fi].t_available <= t:
             if self.est is not None:
                 self.est.update(self.frames[self.fi])
-            if self.first_sight is None and self.frames[self.fi].valid:
-                self.first_sight = self.frames[self.fi]
+            if self.frames[self.fi].valid:
+                self.last_sight = self.frames[self.fi]
             self.fi += 1
             self.new_frame = True
 

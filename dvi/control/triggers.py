@@ -15,7 +15,7 @@ class Reason(StrEnum):
     """Why a planning call was made."""
 
     START = "start"
-    FIRST_SIGHT = "first sight"
+    BALL_SEEN = "ball seen"
     FIRST_ESTIMATE = "first estimate"
     TARGET_MOVED = "target moved"
     INTERCEPTION_MISSED = "interception missed"
@@ -55,13 +55,14 @@ class ObstacleApproaching:
         return None
 
 
-class FirstSight:
-    """A throw's first valid camera frame, before the estimator can answer: turn to face the throw, once
-    (`Controller.face_throw`). Options: face_throw."""
+class BallSeen:
+    """A throw's valid camera frame that the arm has not faced yet, while the estimator cannot answer: turn
+    to face the ball as seen (`Controller.face_throw`). Options: face_throw."""
 
     def __call__(self, c):
-        if c.flying and c.o.face_throw and c.first_sight is not None and not c.faced and not c.est.ready():
-            return Fired(Reason.FIRST_SIGHT)
+        if (c.flying and c.o.face_throw and c.last_sight is not None and c.last_sight is not c.faced
+                and not c.est.ready()):  # fmt: skip
+            return Fired(Reason.BALL_SEEN)
         return None
 
 
@@ -156,7 +157,7 @@ class PathBlocked:
 
 
 #: The order in which the controller asks the triggers.
-TRIGGERS = (ObstacleApproaching(), FirstSight(), FirstGoal(), TargetMoved(), InterceptionMissed(), PlanLate(),
+TRIGGERS = (ObstacleApproaching(), BallSeen(), FirstGoal(), TargetMoved(), InterceptionMissed(), PlanLate(),
             ResumeAfterStop(), ObstacleNear(), PathBlocked())  # fmt: skip
 
 

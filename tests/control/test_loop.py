@@ -94,7 +94,8 @@ def test_target_move_triggers_a_replan_and_the_ball_is_caught():
     est = ScriptedEstimator(p0, v, jump_at=0.5, jump=np.array([0.0, 0.0, 0.08]))
     ep = run_episode(sc, 0, DirectPlanner(), est, _frames())
     reasons = [c.reason for c in ep.calls]
-    assert reasons[:2] == ["first sight", "first estimate"]  # the arm turns to the throw before it answers
+    # the arm turns to the throw at each frame before the estimator answers (at 0.05 s)
+    assert reasons[0] == "ball seen" and reasons[reasons.index("first estimate") - 1] == "ball seen"
     assert "target moved" in reasons
     moved = ep.calls[reasons.index("target moved")]
     assert 0.5 <= moved.t <= 0.55
@@ -111,9 +112,9 @@ def test_target_move_triggers_a_replan_and_the_ball_is_caught():
     assert recheck(sc, 0, ep2.t, ep2.q) == (True, "")
 
 
-def test_the_arm_turns_to_a_throw_at_its_first_frame_before_the_estimator_answers():
-    """At the first valid frame the arm heads for the point of the catch region nearest the ball as seen
-    (once); with face_throw off it stands still until the estimator answers."""
+def test_the_arm_turns_to_a_throw_at_each_frame_before_the_estimator_answers():
+    """At each valid frame before the estimator answers, the arm heads for the point of the catch region
+    nearest the ball as seen; with face_throw off it stands still until the estimator answers."""
     import dataclasses
 
     from dvi.tracking.camera import Camera
@@ -124,12 +125,13 @@ def test_the_arm_turns_to_a_throw_at_its_first_frame_before_the_estimator_answer
     sc = _flying_task(goal - 0.9 * v, v)
     frames = _frames()
     ep = run_episode(sc, 0, DirectPlanner(), ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.2), frames)
-    first = ep.calls[0]
-    assert first.reason == "first sight" and first.success
-    assert frames[0].t_available - 1e-9 <= first.t < 0.2
-    assert [c.reason for c in ep.calls].count("first sight") == 1
-    expected = into_reach(Camera.of(sc).back_project(frames[0].z)[None])[0]
-    np.testing.assert_allclose(first.goal, expected)
+    seen = [c for c in ep.calls if c.reason == "ball seen"]
+    assert ep.calls[0] is seen[0] and seen[0].success
+    assert frames[0].t_available - 1e-9 <= seen[0].t and all(c.t < 0.2 + 0.02 for c in seen)
+    assert len(seen) >= 3  # a frame every 1/60 s until the estimator answers at 0.2 s
+    expected = into_reach(Camera.of(sc).back_project(frames[0].z)[None])[0]  # every frame sees the same
+    for c in seen:
+        np.testing.assert_allclose(c.goal, expected)
     assert np.abs(ep.q[np.searchsorted(ep.t, 0.19)] - Q_READY).max() > 0.01  # moving before the answer
     off = dataclasses.replace(ControlOptions(), face_throw=False)
     ep2 = run_episode(sc, 0, DirectPlanner(), ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.2), frames, off)

@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from dvi.control.options import ControlOptions
-from dvi.control.triggers import (HOLD, TRIGGERS, FirstGoal, FirstSight, Fired, InterceptionMissed, ObstacleApproaching,
+from dvi.control.triggers import (HOLD, TRIGGERS, BallSeen, FirstGoal, Fired, InterceptionMissed, ObstacleApproaching,
                                   ObstacleNear, PathBlocked, PlanLate, Reason, ResumeAfterStop, TargetMoved,
                                   decide)  # fmt: skip
 from dvi.planners.base import Goal
@@ -29,7 +29,7 @@ class Est:
 def state(**kw):
     base = dict(o=ControlOptions(), t=0.5, k=0, last_attempt=-math.inf, last_obstacle_replan=-math.inf, flying=True,
                 est=Est(), goal=Goal(np.array([0.5, 0.0, 0.5])), goal_time=0.9, arrival=0.7, have_plan=True,
-                new_frame=False, first_sight=None, faced=False, obstacles=Obstacles.none(),
+                new_frame=False, last_sight=None, faced=None, obstacles=Obstacles.none(),
                 motion=SimpleNamespace(end=2.0, path=object()),
                 future_contact=lambda h: None, closest_approach=lambda p: (0.0, 0.9), path_blocked=lambda: None)  # fmt: skip
     base.update(kw)
@@ -50,17 +50,18 @@ def test_first_goal_holds_for_the_estimator_and_fires_once_ready():
     assert FirstGoal()(state(flying=False)) is None
 
 
-def test_first_sight_fires_once_at_a_throws_first_frame_before_the_estimator_answers():
-    seen = object()
+def test_ball_seen_fires_for_each_new_frame_of_a_throw_until_the_estimator_answers():
+    seen, later = object(), object()
     waiting = dict(est=Est(ready=False), goal=None, have_plan=False)
-    assert FirstSight()(state(**waiting)) is None  # no frame yet
-    assert FirstSight()(state(**waiting, first_sight=seen)) == Fired(Reason.FIRST_SIGHT)
-    assert decide(state(**waiting, first_sight=seen)) == Fired(Reason.FIRST_SIGHT)
-    assert FirstSight()(state(**waiting, first_sight=seen, faced=True)) is None  # once
-    assert FirstSight()(state(goal=None, first_sight=seen)) is None  # the estimator answers: FirstGoal's turn
-    assert FirstSight()(state(**waiting, first_sight=seen, flying=False)) is None
+    assert BallSeen()(state(**waiting)) is None  # no frame yet
+    assert BallSeen()(state(**waiting, last_sight=seen)) == Fired(Reason.BALL_SEEN)
+    assert decide(state(**waiting, last_sight=seen)) == Fired(Reason.BALL_SEEN)
+    assert BallSeen()(state(**waiting, last_sight=seen, faced=seen)) is None  # faced already
+    assert BallSeen()(state(**waiting, last_sight=later, faced=seen)) == Fired(Reason.BALL_SEEN)
+    assert BallSeen()(state(goal=None, last_sight=seen)) is None  # the estimator answers: FirstGoal's turn
+    assert BallSeen()(state(**waiting, last_sight=seen, flying=False)) is None
     off = ControlOptions(face_throw=False)
-    assert FirstSight()(state(**waiting, first_sight=seen, o=off)) is None
+    assert BallSeen()(state(**waiting, last_sight=seen, o=off)) is None
 
 
 def test_target_moved_uses_the_distance_to_the_predicted_path():
