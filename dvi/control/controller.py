@@ -48,6 +48,7 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
         # A space-time planner gets the obstacles as they are, with their velocities, and times its own plans.
         self.spacetime = bool(getattr(planner, "spacetime", False))
         self.choice_deadline = math.inf  # time.perf_counter() value that ends the current interception choice
+        self.camera = None  # the calibrated camera, for `face_throw` (made when first needed)
         self.rng = np.random.default_rng(int(scenarios.seed[task]) if scenarios.seed is not None else 0)
 
 
@@ -168,17 +169,23 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
     def face_throw(self) -> None:
         """Before the estimator can answer, head for the point of the catch region nearest the ball as last
         seen (`into_reach` of the back-projected frame: towards the shoulder): the arm turns to the throw
-        while its flight is still unknown. A planning call like any other; no goal is held after it."""
+        while its flight is still unknown. A planning call like any other, its IK inside the timed section
+        (a choice that finds no point is a `NO_CHOICE` call); no goal is held after it."""
         from dvi.tracking.camera import Camera
         from dvi.world.workspace import in_reach, into_reach
 
         self.faced = self.last_sight
-        point = into_reach(Camera.of(self.s).back_project(self.last_sight.z)[None])[0]
-        if not in_reach(point):
-            return
-        q_ik, err = solve_ik(self.motion.final()[None], point[None], iterations=40)
-        if err[0] <= self.o.ik_tolerance:
-            self.plan_once(Goal(point, self.o.goal_tolerance, q_ik[0]), Reason.BALL_SEEN)
+        if self.camera is None:
+            self.camera = Camera.of(self.s)
+
+        def select(q_start, t_start, obstacles) -> Candidate | None:
+            point = into_reach(self.camera.back_project(self.last_sight.z)[None])[0]
+            if not in_reach(point):
+                return None
+            q_ik, err = solve_ik(self.motion.final()[None], point[None], iterations=40)
+            return Candidate(t_start, point, q_ik[0], 0.0) if err[0] <= self.o.ik_tolerance else None
+
+        self.plan_once(None, Reason.BALL_SEEN, select=select)
 
     def decide(self):
         """Algorithm 1's test: the trigger that fires now (`dvi.control.triggers`), or None to EXECUTE."""
