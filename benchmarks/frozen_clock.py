@@ -38,7 +38,9 @@ def _episode(args) -> bool:
     options, saved = ControlOptions(), planner.goal_alternatives  # the planner is cached per process: restored below
     if frozen and wider is not None:
         candidates, planner.goal_alternatives, budget = wider
-        options = dataclasses.replace(options, alternative_candidates=candidates, alternative_budget_s=budget)
+        # The whole call's budget bounds the choice's stages too: widen both, or the wider search is cut off.
+        options = dataclasses.replace(options, alternative_candidates=candidates, alternative_budget_s=budget,
+                                      selection_budget_s=budget)  # fmt: skip
     sc = _scenarios(path)
     clock = (lambda: 0.0) if frozen else time.perf_counter
     try:
@@ -58,7 +60,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--alternative-candidates", type=int, default=None, help="frozen runs: candidates with other IK solutions")
     ap.add_argument("--goal-alternatives", type=int, default=16, help="frozen runs: IK seeds per point (with the above)")
-    ap.add_argument("--alternative-budget", type=float, default=1.0, help="frozen runs: s of selection budget (with the above)")
+    ap.add_argument("--alternative-budget", type=float, default=1.0, help="frozen runs: s of wall time for the choice and for its other IK solutions (with the above)")
     args = ap.parse_args()
     wider = None if args.alternative_candidates is None else (args.alternative_candidates, args.goal_alternatives,
                                                               args.alternative_budget)  # fmt: skip
