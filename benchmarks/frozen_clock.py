@@ -8,6 +8,10 @@ wider: more candidates with other IK solutions (`--alternative-candidates`), mor
 (`--goal-alternatives`), a larger selection budget (`--alternative-budget`). Each episode is judged on
 the truth (`dvi.control.truth.judge`); the frozen runs are what-ifs, not evaluations (no re-check).
 
+Beside the evaluation's methods, `dvae+truth-at-answer` is a what-if estimator: it answers when the EKF
+first does (the same frames, the same release), but with the true flight. It tells what the EKF's
+errors after its first answer cost, apart from the time before any estimator can answer.
+
     python benchmarks/frozen_clock.py --scenarios /tmp/dev/fly8.h5 --methods dvae,dvae+oracle \
         [--alternative-candidates 16 --goal-alternatives 64 --alternative-budget 1.0]
 """
@@ -21,6 +25,35 @@ import time
 from pathlib import Path
 
 GRAPH = Path("artifacts/graph.h5")
+#: The what-if method: `dvae`'s planner, the EKF's timing, the true flight.
+TRUTH_AT_ANSWER = "dvae+truth-at-answer"
+
+
+class TruthAtAnswer:
+    """An estimator that is ready exactly when the EKF is (fed the same frames) and then predicts the true
+    flight (the oracle's)."""
+
+    name = "truth-at-answer"
+
+    def __init__(self, ekf, oracle) -> None:
+        self.ekf, self.oracle = ekf, oracle
+
+    def reset(self) -> None:
+        self.ekf.reset()
+        self.oracle.reset()
+
+    def update(self, frame) -> None:
+        self.ekf.update(frame)
+        self.oracle.update(frame)
+
+    def ready(self) -> bool:
+        return self.ekf.ready()
+
+    def position(self):
+        return self.oracle.position()
+
+    def predict(self, t):
+        return self.oracle.predict(t)
 
 
 def _episode(args) -> bool:
@@ -33,7 +66,7 @@ def _episode(args) -> bool:
     from dvi.tracking.camera import camera_frames
     from dvi.tracking.estimators import make_estimator
 
-    spec = parse_method(method)
+    spec = parse_method("dvae" if method == TRUTH_AT_ANSWER else method)
     planner = _planner(spec, resolve_graphs([spec], GRAPH, GRAPH.parent, {}), PlannerSettings())
     options, saved = ControlOptions(), planner.goal_alternatives  # the planner is cached per process: restored below
     if frozen and wider is not None:
@@ -44,8 +77,11 @@ def _episode(args) -> bool:
     sc = _scenarios(path)
     clock = (lambda: 0.0) if frozen else time.perf_counter
     try:
-        ep = Controller(sc, i, planner, make_estimator(spec.estimator, sc, i), camera_frames(sc, i), options,
-                        clock=clock).run()  # fmt: skip
+        if method == TRUTH_AT_ANSWER:
+            estimator = TruthAtAnswer(make_estimator("ekf", sc, i), make_estimator("oracle", sc, i))
+        else:
+            estimator = make_estimator(spec.estimator, sc, i)
+        ep = Controller(sc, i, planner, estimator, camera_frames(sc, i), options, clock=clock).run()
     finally:
         planner.goal_alternatives = saved
     return bool(judge(sc, i, ep.t, ep.q).success)
@@ -56,7 +92,7 @@ def main() -> None:
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenarios", required=True, action="append", help="scenarios file (repeat for several)")
-    ap.add_argument("--methods", default="dvae,dvae+oracle", help="comma list of graph methods")
+    ap.add_argument("--methods", default="dvae,dvae+oracle", help=f"comma list of graph methods, or {TRUTH_AT_ANSWER}")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--alternative-candidates", type=int, default=None, help="frozen runs: candidates with other IK solutions")
     ap.add_argument("--goal-alternatives", type=int, default=16, help="frozen runs: IK seeds per point (with the above)")
