@@ -19,10 +19,12 @@ from dvi.control.options import ControlOptions
 from dvi.control.simulation import Episode, PlanCall, Simulation
 from dvi.control.triggers import Reason, decide
 from dvi.planners.base import Goal, PlanResult, Route
+from dvi.tracking.camera import Camera
 from dvi.world.ik import solve_ik
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_MAX, Q_MIN
 from dvi.world.obstacles import Obstacles
+from dvi.world.workspace import in_reach, into_reach
 
 #: The route text of an interception choice that found no point to plan for (the arm keeps its motion).
 NO_CHOICE = "no interception point to plan for: the current motion is kept"
@@ -48,7 +50,7 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
         # A space-time planner gets the obstacles as they are, with their velocities, and times its own plans.
         self.spacetime = bool(getattr(planner, "spacetime", False))
         self.choice_deadline = math.inf  # time.perf_counter() value that ends the current interception choice
-        self.camera = None  # the calibrated camera, for `face_throw` (made when first needed)
+        self.camera = Camera.of(scenarios) if self.flying else None  # the calibrated camera, for `face_throw`
         self.rng = np.random.default_rng(int(scenarios.seed[task]) if scenarios.seed is not None else 0)
 
 
@@ -171,12 +173,7 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
         seen (`into_reach` of the back-projected frame: towards the shoulder): the arm turns to the throw
         while its flight is still unknown. A planning call like any other, its IK inside the timed section
         (a choice that finds no point is a `NO_CHOICE` call); no goal is held after it."""
-        from dvi.tracking.camera import Camera
-        from dvi.world.workspace import in_reach, into_reach
-
         self.faced = self.last_sight
-        if self.camera is None:
-            self.camera = Camera.of(self.s)
 
         def select(q_start, t_start, obstacles) -> Candidate | None:
             point = into_reach(self.camera.back_project(self.last_sight.z)[None])[0]

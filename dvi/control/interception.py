@@ -23,6 +23,7 @@ from dvi.world.ik import DISTINCT, solve_ik
 from dvi.world.limits import Q_MAX, Q_MIN, V_MAX
 from dvi.world.obstacles import Obstacles
 from dvi.world.timing import reach_time_bound
+from dvi.world.workspace import in_reach, into_reach
 
 
 @dataclass(frozen=True)
@@ -42,8 +43,6 @@ def interception_candidates(estimator, t_from: float, t_limit: float, q_from: np
     into the region (`into_reach`) by at most options.hedge_m m. With `q_held` (the goal configuration of a plan
     held), each point also gets the IK solution seeded from it, where that differs: a correction of the
     held goal, which the way already planned leads to."""
-    from dvi.world.workspace import in_reach, into_reach
-
     step = options.candidate_step_s
     taus = np.arange(math.ceil(t_from / step) * step, t_limit - 1e-9, step)
     if not len(taus):
