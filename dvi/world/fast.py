@@ -37,21 +37,23 @@ def robot_tables() -> tuple[np.ndarray, ...]:
 
 @numba.njit(cache=True)
 def frames_into(q, parent, kind, origins, out):
-    """World frames (12, 4, 4) of one configuration q (7,) into `out`."""
+    """World frames (12, 4, 4) of one configuration q (7,) into `out`. The frames are rigid transforms (last
+    row 0 0 0 1), so only their top three rows are multiplied."""
     for i in range(12):
         p = parent[i]
-        for r in range(4):
+        for r in range(3):
             for c in range(4):
-                acc = 0.0
                 if p < 0:
                     acc = origins[i, r, c]
                 else:
-                    for k in range(4):
-                        acc += out[p, r, k] * origins[i, k, c]
+                    acc = out[p, r, 0] * origins[i, 0, c] + out[p, r, 1] * origins[i, 1, c] + out[p, r, 2] * origins[i, 2, c]
+                    if c == 3:
+                        acc += out[p, r, 3]
                 out[i, r, c] = acc
+        out[i, 3, 0], out[i, 3, 1], out[i, 3, 2], out[i, 3, 3] = 0.0, 0.0, 0.0, 1.0
         if kind[i] == 1:  # revolute about local z: right-multiply by Rz(q)
             cq, sq = np.cos(q[i]), np.sin(q[i])
-            for r in range(4):
+            for r in range(3):
                 a0, a1 = out[i, r, 0], out[i, r, 1]
                 out[i, r, 0] = a0 * cq + a1 * sq
                 out[i, r, 1] = -a0 * sq + a1 * cq
