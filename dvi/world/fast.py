@@ -177,9 +177,14 @@ def moving_clear(world, s_radius, u, taus, c, v, r, margin, margin_rate, margin_
     return out
 
 
+#: `straight_departures` checks every this many samples of a segment before all of them (chosen on
+#: captured selection calls: docs/evaluation.md, session 14).
+STRIDE = 16
+
+
 @numba.njit(cache=True)
 def straight_departures(q0, goals, vs, acc, duration, resolution, max_dt, deps, fine, rest_dt, hold, horizon,
-                        c, v, r, margin, margin_rate, margin_max, cap, cap_rate, tables):  # fmt: skip
+                        c, v, r, margin, margin_rate, margin_max, cap, cap_rate, tables, stride=STRIDE):  # fmt: skip
     """Per goal k of goals (K, 7): the earliest of the departure times deps (J,) s, ascending, at which the
     straight rest-to-rest move q0 -> goals[k] (trapezoid vs, acc, duration (K,) of `segment_profiles`,
     sampled as `dvi.world.timing.straight_samples`) keeps clear of the moving obstacles (as `moving_clear`,
@@ -188,7 +193,9 @@ def straight_departures(q0, goals, vs, acc, duration, resolution, max_dt, deps, 
     departures (K,) s and the arrivals (K,) s, -1 where none.
 
     The caller passes only departures the start allows (a wait there is clear until then); `tables` are
-    `robot_tables()`."""
+    `robot_tables()`. Each departure is checked on every `stride`-th sample (and the last) before all of them:
+    the same answers, with the kinematics of every sample computed only for a goal whose move one
+    departure passes on those."""
     parent, kind, origins, s_link, s_centre, s_radius = tables
     k_count, j_count, f_count = goals.shape[0], deps.shape[0], fine.shape[0]
     out = np.full(k_count, -1.0)
@@ -211,16 +218,33 @@ def straight_departures(q0, goals, vs, acc, duration, resolution, max_dt, deps, 
             last += 1
         if last == 0:
             continue
-        q = np.empty((u.shape[0], 7))
-        for i in range(u.shape[0]):
+        n = u.shape[0]
+        q = np.empty((n, 7))
+        for i in range(n):
             for a in range(7):
                 q[i, a] = q0[a] + s[i] * d[a]
-        world = _sphere_world(q, parent, kind, origins, s_link, s_centre)
-        near = _near_pairs(world, s_radius, deps[0], deps[last - 1] + move, c, v, r, margin_max)
-        rest = world[-1:]
+        t_lo, t_hi = deps[0], deps[last - 1] + move
+        # A departure that fails on some of the samples fails on all of them: most moves among the obstacles are
+        # blocked at every departure, and the kinematics of all their samples is most of the cost.
+        sub = np.unique(np.append(np.arange(0, n, max(stride, 1)), n - 1))
+        coarse = sub.shape[0] < n
+        world_c = _sphere_world(q[sub], parent, kind, origins, s_link, s_centre)
+        near_c = _near_pairs(world_c, s_radius, t_lo, t_hi, c, v, r, margin_max)
+        u_c = u[sub]
+        world = world_c
+        near = near_c
+        full = not coarse
+        rest = world_c[-1:]
         rest_near = _near_pairs(rest, s_radius, fine[0], fine[-1], c, v, r, margin_max)
         rest_ok = np.zeros(f_count, dtype=np.int8)  # 0 unknown, 1 clear, -1 blocked
         for j in range(last):
+            if coarse and not _clear_at(world_c, s_radius, u_c, deps[j], near_c, c, v, r, margin, margin_rate,
+                                        margin_max, cap, cap_rate):  # fmt: skip
+                continue
+            if not full:
+                world = _sphere_world(q, parent, kind, origins, s_link, s_centre)
+                near = _near_pairs(world, s_radius, t_lo, t_hi, c, v, r, margin_max)
+                full = True
             if not _clear_at(world, s_radius, u, deps[j], near, c, v, r, margin, margin_rate, margin_max, cap,
                              cap_rate):  # fmt: skip
                 continue
