@@ -46,7 +46,8 @@ def frames_into(q, parent, kind, origins, out):
                 if p < 0:
                     acc = origins[i, r, c]
                 else:
-                    acc = out[p, r, 0] * origins[i, 0, c] + out[p, r, 1] * origins[i, 1, c] + out[p, r, 2] * origins[i, 2, c]
+                    acc = (out[p, r, 0] * origins[i, 0, c] + out[p, r, 1] * origins[i, 1, c]
+                           + out[p, r, 2] * origins[i, 2, c])  # fmt: skip
                     if c == 3:
                         acc += out[p, r, 3]
                 out[i, r, c] = acc
