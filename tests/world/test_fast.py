@@ -30,9 +30,9 @@ def _answers(case):
 
 
 def test_straight_departures_checking_every_stride_th_sample_first_give_the_same_answers(monkeypatch):
-    """A departure that fails on every `STRIDE`-th sample fails on all of them, so checking those first
-    (and the rest only for a departure that passes) gives each goal the same departure and arrival as
-    checking every sample at once."""
+    """The samples checked first (every `STRIDE`-th) are among all the samples, so a departure that fails
+    on them fails on all, and checking them first (all of them only for a departure that passes) gives
+    each goal the same departure and arrival as checking every sample at once."""
     rng = np.random.default_rng(7)
     cases = [_case(rng) for _ in range(40)]
     coarse = [_answers(c) for c in cases]
