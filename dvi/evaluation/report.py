@@ -33,6 +33,7 @@ from dvi.evaluation.tables import (
     KINDS, calls_frame, episodes_frame, markdown, method_summary, success_rates, write_frames,
 )  # fmt: skip
 from dvi.planners.base import Route
+from dvi.tasks.scenarios import SIDE_FROM_DEG, throw_directions
 from dvi.tracking.estimators import describe_parameters
 
 #: The paper's numbers (paper.md), by our method names.
@@ -332,8 +333,9 @@ def beside_section(episodes: pd.DataFrame, other_path, label: str, other_label: 
                     f"flying ({other_label})"], rows), ""]  # fmt: skip
 
 
-def ceiling_section(episodes: pd.DataFrame, kind: np.ndarray, ceiling_path, scenarios_sha256: str) -> list[str]:
-    """Markdown lines: success per method over all tasks and over those `benchmarks/ceiling.py` solves."""
+def ceiling_solved(ceiling_path, n_tasks: int, scenarios_sha256: str) -> np.ndarray:
+    """(n_tasks,) bool: the tasks that the labels of `benchmarks/ceiling.py` in `ceiling_path` call solved
+    (False past its last label); `ArtifactError` when the file is no such labels or labels other scenarios."""
     from dvi.errors import ArtifactError
 
     try:
@@ -343,8 +345,37 @@ def ceiling_section(episodes: pd.DataFrame, kind: np.ndarray, ceiling_path, scen
         raise ArtifactError(f"{ceiling_path} is not a ceiling file of benchmarks/ceiling.py ({exc})") from None
     if labels.get("scenarios_sha256") != scenarios_sha256:
         raise ArtifactError(f"{ceiling_path} labels other tasks than this evaluation's (scenario hash differs)")
-    full = np.zeros(len(kind), bool)
-    full[: len(solved)] = solved
+    full = np.zeros(n_tasks, bool)
+    full[: len(solved)] = solved[:n_tasks]
+    return full
+
+
+def direction_section(episodes: pd.DataFrame, directions: np.ndarray, solved: np.ndarray | None) -> list[str]:
+    """Markdown lines: success per method on the throws from the front and from the side (`throw_directions`
+    (N,) per task), over all of them and (with `solved` (N,) bool) over those the ceiling solves; none
+    unless both directions occur."""
+    found = set(directions[directions != ""])
+    if found != {"front", "side"}:
+        return []
+    masks = [("front", np.ones(len(directions), bool)), ("side", np.ones(len(directions), bool))]
+    if solved is not None:
+        masks += [("front", solved), ("side", solved)]
+    header = ["method"] + [f"{d} ({'ceiling solves' if k >= 2 else 'all'})" for k, (d, _) in enumerate(masks)]
+    rates = [success_rates(episodes, pd.Series((directions == d)[episodes["task"]] & m[episodes["task"]],
+                                               episodes.index)) for d, m in masks]  # fmt: skip
+    rows = [[name, *[_cell(r.at[(name, "flying"), "rate"], int(r.at[(name, "flying"), "n"])) for r in rates]]
+            for name in episodes["method"].cat.categories]  # fmt: skip
+    return ["## Throws from the front and from the side", "",
+            f"Success on the throws released within {SIDE_FROM_DEG:g} degrees of the +x axis (seen from the base) "
+            "and on those from farther round (`dvi.tasks.scenarios.throw_directions`). How well the camera sees "
+            "a throw depends on its direction: its depth, the noisiest of its three measurements, may run along "
+            "the flight or across it.", "",
+            _table(header, rows), ""]  # fmt: skip
+
+
+def ceiling_section(episodes: pd.DataFrame, kind: np.ndarray, ceiling_path, full: np.ndarray) -> list[str]:
+    """Markdown lines: success per method over all tasks and over those `benchmarks/ceiling.py` solves
+    (`full` (N,) bool, from `ceiling_solved` of the file `ceiling_path`)."""
     every, within = success_rates(episodes), success_rates(episodes, pd.Series(full[episodes["task"]], episodes.index))
     rows = [[name, *[_cell(t.at[(name, k), "rate"], int(t.at[(name, k), "n"])) for k in KINDS
                      for t in (every, within)]] for name in episodes["method"].cat.categories]  # fmt: skip
@@ -397,8 +428,11 @@ def build_report(evaluation_path, out_dir, gif: bool = True, beside=None, label:
     lines.append("")
     if beside is not None:
         lines += beside_section(episodes, beside, label, beside_label)
+    solved = None
     if ceiling is not None:
-        lines += ceiling_section(episodes, kind, ceiling, str(attrs.get("scenarios_sha256", "")))
+        solved = ceiling_solved(ceiling, len(kind), str(attrs.get("scenarios_sha256", "")))
+        lines += ceiling_section(episodes, kind, ceiling, solved)
+    lines += direction_section(episodes, throw_directions(sc), solved)
 
     # Success per method.
     success_figure(episodes, out_dir / "success.png")

@@ -228,6 +228,20 @@ def _start_q(rng, cfg: ScenarioConfig) -> np.ndarray:
     return Q_READY.copy()
 
 
+#: deg: a throw released farther than this from the +x axis, seen from the base, comes from the side (the
+#: generator's front throws leave within `throw_azimuth_deg` of it, its side throws at `side_azimuth_deg`).
+SIDE_FROM_DEG = 45.0
+
+
+def throw_directions(scenarios) -> np.ndarray:
+    """(N,) str per task: 'front' or 'side' for a throw, by its release point's azimuth about the base
+    (`SIDE_FROM_DEG`); '' for a static task."""
+    p0 = np.asarray(scenarios.ball_p0, float).reshape(-1, 3)
+    azimuth = np.degrees(np.abs(np.arctan2(p0[:, 1], p0[:, 0])))
+    side = np.where(azimuth > SIDE_FROM_DEG, "side", "front")
+    return np.where(np.asarray(scenarios.kind) == 1, side, "")
+
+
 def _sample_point(rng) -> np.ndarray:
     while True:
         p = TARGET_LO + (TARGET_HI - TARGET_LO) * rng.random(3)

@@ -97,3 +97,22 @@ def test_report_sets_easy_beside_blocking_and_against_the_ceiling(tiny, tmp_path
     ceiling.write_text(json.dumps({"scenarios_sha256": "0" * 64, "solved": [True, True]}))
     with pytest.raises(ArtifactError, match="labels other tasks than this evaluation's"):
         build_report(d / "ev.h5", tmp_path / "r2", gif=False, ceiling=ceiling)
+
+
+def test_throws_from_the_front_and_the_side_are_reported_apart():
+    from dvi.evaluation.report import direction_section
+
+    # Tasks: a static one, three throws from the front and two from the side; two methods.
+    directions = np.array(["", "front", "front", "front", "side", "side"])
+    success = {"a": [True, True, False, True, False, True], "b": [True, False, False, False, True, True]}
+    episodes = pd.DataFrame([{"method": m, "task": i, "kind": "static" if i == 0 else "flying", "run": True,
+                              "success": ok} for m, oks in success.items() for i, ok in enumerate(oks)])  # fmt: skip
+    episodes["method"] = episodes["method"].astype(pd.CategoricalDtype(["a", "b"]))
+    episodes["kind"] = episodes["kind"].astype(pd.CategoricalDtype(["static", "flying"], ordered=True))
+    solved = np.array([True, True, True, False, True, False])
+    text = "\n".join(direction_section(episodes, directions, solved))
+    assert "| method | front (all) | side (all) | front (ceiling solves) | side (ceiling solves) |" in text
+    assert _row(text, "a") == "| a | 66.7% (n=3) | 50.0% (n=2) | 50.0% (n=2) | 0.0% (n=1) |"
+    assert _row(text, "b") == "| b | 0.0% (n=3) | 100.0% (n=2) | 0.0% (n=2) | 100.0% (n=1) |"
+    assert "ceiling" not in "\n".join(direction_section(episodes, directions, None))
+    assert direction_section(episodes, np.array(["", "front", "front", "front", "front", "front"]), solved) == []

@@ -181,3 +181,24 @@ def test_blocking_tasks_block_the_straight_motion_and_stay_feasible():
 def test_blocking_needs_an_obstacle():
     with pytest.raises(InputError, match="--blocking needs at least one obstacle per task"):
         ScenarioConfig(blocking=True, obstacles=(0, 0))
+
+
+def test_throw_directions_follow_the_release_azimuth():
+    from types import SimpleNamespace
+
+    from dvi.tasks.scenarios import SIDE_FROM_DEG, throw_directions
+
+    az = np.radians([0.0, 30.0, -44.0, 46.0, -90.0, 120.0, 0.0])
+    p0 = np.stack([3 * np.cos(az), 3 * np.sin(az), np.ones(7)], axis=1)
+    p0[-1] = np.nan  # a static task has no release point
+    sc = SimpleNamespace(ball_p0=p0, kind=np.array([1, 1, 1, 1, 1, 1, 0]))
+    assert SIDE_FROM_DEG == 45.0
+    assert throw_directions(sc).tolist() == ["front", "front", "front", "side", "side", "side", ""]
+    # The generator's side throws are 'side', its front ones 'front'.
+    cfg = ScenarioConfig(kind="flying", count=6, seed=3, side_fraction=0.5)
+    generated = generate(cfg)
+    az = np.degrees(np.abs(np.arctan2(generated.ball_p0[:, 1], generated.ball_p0[:, 0])))
+    want = np.where(az >= cfg.side_azimuth_deg[0], "side", "front")
+    assert set(want) == {"front", "side"}
+    assert (az <= cfg.throw_azimuth_deg + 1e-9).sum() + (az >= cfg.side_azimuth_deg[0]).sum() == 6
+    assert throw_directions(generated).tolist() == want.tolist()
