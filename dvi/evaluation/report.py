@@ -357,14 +357,13 @@ def direction_section(episodes: pd.DataFrame, directions: np.ndarray, solved: np
     found = set(directions[directions != ""])
     if found != {"front", "side"}:
         return []
-    masks = [("front", np.ones(len(directions), bool)), ("side", np.ones(len(directions), bool))]
+    columns = [(f"{d} (all)", directions == d) for d in ("front", "side")]
     if solved is not None:
-        masks += [("front", solved), ("side", solved)]
-    header = ["method"] + [f"{d} ({'ceiling solves' if k >= 2 else 'all'})" for k, (d, _) in enumerate(masks)]
-    rates = [success_rates(episodes, pd.Series((directions == d)[episodes["task"]] & m[episodes["task"]],
-                                               episodes.index)) for d, m in masks]  # fmt: skip
+        columns += [(f"{d} (ceiling solves)", (directions == d) & solved) for d in ("front", "side")]
+    rates = [success_rates(episodes, pd.Series(mask[episodes["task"]], episodes.index)) for _, mask in columns]
     rows = [[name, *[_cell(r.at[(name, "flying"), "rate"], int(r.at[(name, "flying"), "n"])) for r in rates]]
             for name in episodes["method"].cat.categories]  # fmt: skip
+    header = ["method"] + [label for label, _ in columns]
     return ["## Throws from the front and from the side", "",
             f"Success on the throws released within {SIDE_FROM_DEG:g} degrees of the +x axis (seen from the base) "
             "and on those from farther round (`dvi.tasks.scenarios.throw_directions`). How well the camera sees "
