@@ -62,6 +62,13 @@ def stop_pool(pool: ProcessPoolExecutor, kill: bool) -> None:
     for p in procs:
         with contextlib.suppress(Exception):
             p.join(timeout=10)
+    # A worker killed while it sent a result (a collect chunk is 288 kB, four pipe buffers) leaves half a
+    # message in the result pipe, and the manager thread would wait in recv() for the rest forever (and the
+    # interpreter, which joins that thread at exit, with it). This process holds the pipe's last open write
+    # end; closing it turns the wait into an end-of-file, which the thread reads as a broken pool.
+    result_queue = getattr(pool, "_result_queue", None)
+    with contextlib.suppress(Exception):
+        result_queue._writer.close()
     # With its workers dead the pool's manager thread sees a broken pool and ends; waiting for it here
     # keeps it from writing to its closed wake-up pipe at interpreter exit (a stray traceback on stderr).
     # The wait is bounded: on a signal the process must end even if the thread never notices.
