@@ -34,7 +34,7 @@ D ?= data
 A ?= artifacts
 EXTRA_GRAPHS ?= $(A)/graph-vae.h5 $(A)/graph-ambient.h5 $(A)/graph-dvae-3.h5
 
-.PHONY: all paper test bench clean distclean venv
+.PHONY: all paper report test bench clean distclean venv
 # keep every intermediate artifact (trained models are inputs that graphs record)
 .SECONDARY:
 
@@ -106,11 +106,16 @@ $(A)/ceiling-blocking.json: $(A)/graph.h5 $(D)/scenarios-blocking.h5
 	$(PY) benchmarks/ceiling.py --scenarios $(D)/scenarios-blocking.h5 --graph $(A)/graph.h5 --out $@
 
 # the blocking tasks, with the easy tasks' success beside them in the report
+BLOCK_REPORT = --beside $(A)/evaluation.h5 --label blocking --beside-label easy --ceiling $(A)/ceiling-blocking.json
 $(A)/evaluation-blocking.h5 $(A)/report-blocking/report.md &: $(A)/graph.h5 $(A)/graph-ambient.h5 $(D)/scenarios-blocking.h5 $(A)/evaluation.h5 $(A)/ceiling-blocking.json
 	$(DVI) evaluate --graph $(A)/graph.h5 --graphs $(A) --scenarios $(D)/scenarios-blocking.h5 --methods $(BLOCK_METHODS) \
 		--workers $(WORKERS) $(if $(strip $(OMPL_BUDGET)),--ompl-budget $(OMPL_BUDGET)) --graph-budget $(GRAPH_BUDGET) --seed $(SEED) \
-		--out $(A)/evaluation-blocking.h5 --report $(A)/report-blocking --beside $(A)/evaluation.h5 \
-		--label blocking --beside-label easy --ceiling $(A)/ceiling-blocking.json --executor $(EXECUTOR) $(RESUME) --force
+		--out $(A)/evaluation-blocking.h5 --report $(A)/report-blocking $(BLOCK_REPORT) --executor $(EXECUTOR) $(RESUME) --force
+
+# rebuild both reports from the evaluations already there (after a change to the report alone: no episode runs)
+report: $(VENV)/.ready
+	$(DVI) report --evaluation $(A)/evaluation.h5 --out $(A)/report --force
+	$(DVI) report --evaluation $(A)/evaluation-blocking.h5 --out $(A)/report-blocking $(BLOCK_REPORT) --force
 
 # ---- the paper's scale: 200k samples, every method and ablation, >= 200 tasks of each kind
 paper:

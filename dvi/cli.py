@@ -26,6 +26,7 @@ STAGES = {
     "track": "track",
     "plan": "plan",
     "evaluate": "evaluate",
+    "report": "report",
     "inspect": "inspect",
     "show": "show",
 }
@@ -47,7 +48,7 @@ def _version(value: bool) -> None:
 def _root(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
 ) -> None:
-    """dvi: collect, train, embed, build-graph, scenarios, track, plan, evaluate, inspect, show."""
+    """dvi: collect, train, embed, build-graph, scenarios, track, plan, evaluate, report, inspect, show."""
 
 
 _register()

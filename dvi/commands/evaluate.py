@@ -68,9 +68,12 @@ def main(
 ) -> None:
     """Run the unified control loop (Algorithm 1) in closed-loop simulation for every method on every task; each success is re-checked from the stored t, q and the scenario alone."""
     from dvi.control.loop import ControlOptions
-    from dvi.data.artifact import atomic_dir, check_folder_output, check_writable, replacing
+    from dvi.data.artifact import check_writable, replacing
     from dvi.data.schema import read_scenarios, write_evaluation
-    from dvi.errors import DviError, InputError
+    from dvi.errors import InputError
+    from dvi.evaluation.report import (
+        ReportConfig, ReportError, check_report_folder, check_report_inputs, write_report,
+    )  # fmt: skip
     from dvi.evaluation.resume import partial_dir
     from dvi.evaluation.run import EvaluateConfig, evaluate, open_store, prepare, summary_rows
 
@@ -92,13 +95,10 @@ def main(
     _, graph_paths = prepare(config)  # refuses unknown methods, missing graphs or models
     inputs = {"scenarios": scenarios, **{f"graph_{k}": p for k, p in graph_paths.items()}}
     check_writable(out, force, inputs)
+    shown = ReportConfig(gif=not no_gif, beside=beside, label=label, beside_label=beside_label, ceiling=ceiling)
     if report is not None:  # every output is checked before the episodes run
-        check_folder_output(report, force, what="--report")
-        _check_report_folder(report, out, inputs)
-    if beside is not None and not Path(beside).is_file():
-        raise InputError(f"--beside file not found: {beside}")
-    if ceiling is not None and not Path(ceiling).is_file():
-        raise InputError(f"--ceiling file not found: {ceiling}")
+        check_report_folder(report, force, {"--out": out, **inputs})
+    check_report_inputs(shown)
     n = len(sc) if tasks == 0 else min(tasks, len(sc))
     keep = partial_dir(out)
     check_writable(keep / "run.json", True, inputs)  # the folder for finished episodes can be made
@@ -120,18 +120,10 @@ def main(
     with replacing(out):  # the evaluation and its report are in place together, or neither is
         write_evaluation(out, scenarios, results, config=config, inputs=inputs, force=force)
         if report is not None:
-            from dvi.evaluation.report import build_report
-
-            with atomic_dir(report, force, what="--report") as tmp:
-                try:
-                    build_report(out, tmp, gif=not no_gif, beside=beside, label=label, beside_label=beside_label,
-                                 ceiling=ceiling)
-                except (DviError, KeyboardInterrupt):
-                    raise
-                except Exception as exc:  # noqa: BLE001 - one line, and neither output is kept
-                    raise InputError(f"the report could not be built ({type(exc).__name__}: {exc}); "
-                                     f"neither {out} nor {report} was written") from None  # fmt: skip
-            report_path = report / "report.md"
+            try:
+                report_path = write_report(out, report, shown, force)
+            except ReportError as exc:
+                raise ReportError(f"{exc}; neither {out} nor {report} was written") from None
 
     with _signals_held():  # the output is in place: the kept episodes are not needed any more
         store.remove()
@@ -149,26 +141,6 @@ def main(
     console.print(table)
     if report_path is not None:
         console.print(f"wrote {report_path}")
-
-
-#: What a report folder may hold; `--force` replaces only a folder like that, never one with other files.
-REPORT_SUFFIXES = (".md", ".png", ".gif", ".svg", ".csv", ".json", ".html")
-
-
-def _check_report_folder(report: Path, out: Path, inputs: dict) -> None:
-    import os
-
-    from dvi.errors import InputError
-
-    root = os.path.abspath(report)
-    for what, p in (("--out", out), *inputs.items()):
-        if os.path.commonpath([root, os.path.abspath(p)]) == root:
-            raise InputError(f"--report {report} would hold {what} ({p}); give the report its own folder")
-    if report.is_dir():
-        other = [p.name for p in report.iterdir() if not (p.is_file() and p.suffix in REPORT_SUFFIXES)]
-        if other:
-            raise InputError(f"--report {report} holds files that are not a report ({other[0]}); "
-                             "give the report its own folder")  # fmt: skip
 
 
 def _kept_note(keep: Path) -> str | None:

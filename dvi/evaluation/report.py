@@ -1,7 +1,8 @@
 """The report of an evaluation: `report.md` + PNG figures + one animated GIF, with the paper's numbers beside ours.
 
 `build_report(evaluation_path, out_dir)` reads a `dvi.evaluation/1` file (and the scenarios
-and graph files it names) and writes:
+and graph files it names) and writes into `out_dir`; `write_report` is the same into a folder that
+appears complete or not at all (what `dvi evaluate --report` and `dvi report` call). A report holds:
 
 - success ratio per method on static and flying tasks (the paper's bar chart),
 - planning time per method (median, p95 of every call's wall time),
@@ -21,6 +22,7 @@ import json
 import re
 import shutil
 from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +30,8 @@ import pandas as pd
 
 from dvi.control.controller import NO_CHOICE
 from dvi.data.schema import GRAPH, MethodResult, read_evaluation, read_scenarios
+from dvi.errors import DviError, InputError
+from dvi.evaluation.episode import resolve_scenarios
 from dvi.evaluation.methods import DEFAULT_ESTIMATOR, spec_of
 from dvi.evaluation.tables import (
     KINDS, calls_frame, episodes_frame, markdown, method_summary, success_rates, write_frames,
@@ -313,7 +317,7 @@ def _rates_with_hits(episodes: pd.DataFrame) -> pd.DataFrame:
 def beside_section(episodes: pd.DataFrame, other_path, label: str, other_label: str) -> list[str]:
     """Markdown lines: success per method on these tasks and on another evaluation's, side by side."""
     other_attrs, other = read_evaluation(other_path, with_episodes=False)
-    other_kind = np.asarray(read_scenarios(str(other_attrs["scenarios"])).kind)
+    other_kind = np.asarray(read_scenarios(_scenarios_of(Path(other_path), other_attrs)).kind)
     ours, theirs = _rates_with_hits(episodes), _rates_with_hits(episodes_frame(other, other_kind))
     rows = []
     for name in episodes["method"].cat.categories:
@@ -405,13 +409,20 @@ def routes_table(calls: pd.DataFrame) -> pd.DataFrame:
     return out.astype(int).reset_index()
 
 
+def _scenarios_of(evaluation: Path, attrs: dict, override: Path | None = None) -> Path:
+    """The scenarios file an evaluation was made from (`override`, else the path it names; same SHA-256)."""
+    return resolve_scenarios(evaluation, str(attrs.get("scenarios", "")), override,
+                             str(attrs.get("scenarios_sha256", "")))  # fmt: skip
+
+
 def build_report(evaluation_path, out_dir, gif: bool = True, beside=None, label: str = "these",
-                 beside_label: str = "other", ceiling=None) -> Path:  # fmt: skip
-    """Write report.md, its figures, episodes.csv and calls.csv into out_dir; returns the report's path."""
+                 beside_label: str = "other", ceiling=None, scenarios=None) -> Path:  # fmt: skip
+    """Write report.md, its figures, episodes.csv and calls.csv into out_dir; returns the report's path.
+    `scenarios` overrides the scenarios path the evaluation names (the file must have the recorded SHA-256)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     attrs, results = read_evaluation(evaluation_path)
-    sc = read_scenarios(str(attrs["scenarios"]))
+    sc = read_scenarios(_scenarios_of(Path(evaluation_path), attrs, Path(scenarios) if scenarios else None))
     kind = np.asarray(sc.kind)
     episodes, calls = episodes_frame(results, kind), calls_frame(results)
     write_frames(results, kind, out_dir)
@@ -574,3 +585,73 @@ def build_report(evaluation_path, out_dir, gif: bool = True, beside=None, label:
     path = out_dir / "report.md"
     path.write_text("\n".join(lines))
     return path
+
+
+# --------------------------------------------------------------------------- a report folder, whole or not at all
+
+#: What a report folder may hold; `--force` replaces only a folder like that, never one with other files.
+REPORT_SUFFIXES = (".md", ".png", ".gif", ".svg", ".csv", ".json", ".html")
+
+
+@dataclass(frozen=True)
+class ReportConfig:
+    """What a report shows beyond its evaluation: GIFs (`gif`), another evaluation's success beside this one's
+    (`beside`, with the two task sets' names `label` and `beside_label`), success over the tasks a ceiling
+    file of `benchmarks/ceiling.py` solves (`ceiling`); `scenarios` overrides the path the evaluation names."""
+
+    gif: bool = True
+    beside: Path | None = None
+    label: str = "blocking"
+    beside_label: str = "easy"
+    ceiling: Path | None = None
+    scenarios: Path | None = None
+
+
+def check_report_inputs(config: ReportConfig) -> None:
+    """Refuse a missing --beside, --ceiling or --scenarios file before anything runs (one line each)."""
+    for flag, path in (("--beside", config.beside), ("--ceiling", config.ceiling), ("--scenarios", config.scenarios)):
+        if path is not None and not Path(path).is_file():
+            raise InputError(f"{flag} file not found: {path}")
+
+
+def check_report_folder(folder: Path, force: bool, keep_out: dict[str, Path], what: str = "--report") -> None:
+    """Refuse a report folder (`what` names its option) that would hold one of `keep_out` (option -> path:
+    the inputs and other outputs), that holds files a report does not make, or that exists without `force`."""
+    import os
+
+    from dvi.data.artifact import check_folder_output
+
+    check_folder_output(folder, force, what=what)
+    root = os.path.abspath(folder)
+    for name, p in keep_out.items():
+        if os.path.commonpath([root, os.path.abspath(p)]) == root:
+            raise InputError(f"{what} {folder} would hold {name} ({p}); give the report its own folder")
+    if Path(folder).is_dir():
+        other = [p.name for p in Path(folder).iterdir() if not (p.is_file() and p.suffix in REPORT_SUFFIXES)]
+        if other:
+            raise InputError(f"{what} {folder} holds files that are not a report ({other[0]}); "
+                             "give the report its own folder")  # fmt: skip
+
+
+class ReportError(DviError):
+    """The report could not be built (a figure or table failed on this evaluation)."""
+
+    exit_code = 2
+
+
+def write_report(evaluation: Path, folder: Path, config: ReportConfig, force: bool = False,
+                 what: str = "--report") -> Path:  # fmt: skip
+    """Build the report of `evaluation` into `folder`, which appears complete or not at all (an old report
+    is replaced only by a whole new one); returns report.md's path. Any failure that is not a `DviError` is a
+    `ReportError` of one line."""
+    from dvi.data.artifact import atomic_dir
+
+    with atomic_dir(folder, force, what=what) as tmp:
+        try:
+            build_report(evaluation, tmp, gif=config.gif, beside=config.beside, label=config.label,
+                         beside_label=config.beside_label, ceiling=config.ceiling, scenarios=config.scenarios)
+        except (DviError, KeyboardInterrupt):
+            raise
+        except Exception as exc:  # noqa: BLE001 - one line, and no half-built folder
+            raise ReportError(f"the report could not be built ({type(exc).__name__}: {exc})") from None
+    return Path(folder) / "report.md"

@@ -67,7 +67,7 @@ def test_ctrl_c_leaves_no_partial_output(tmp_path):
 
 
 def test_every_stage_has_help_with_units():
-    for stage in ("collect", "train", "embed", "build-graph", "scenarios", "track", "plan", "evaluate", "inspect"):
+    for stage in ("collect", "train", "embed", "build-graph", "scenarios", "track", "plan", "evaluate", "report", "inspect"):
         res = runner.invoke(app, [stage, "--help"])
         assert res.exit_code == 0, stage
     assert "(m)" in runner.invoke(app, ["collect", "--help"]).output
