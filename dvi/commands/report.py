@@ -37,8 +37,10 @@ def main(
     with open_h5(evaluation, EVALUATION, check_stale=False):  # refuses a missing file or another schema first
         pass
     check_report_inputs(config)
-    keep_out = {"--evaluation": evaluation, **{k: v for k, v in (("--beside", beside), ("--ceiling", ceiling),
-                                                                ("--scenarios", scenarios)) if v is not None}}  # fmt: skip
-    check_report_folder(out, force, keep_out, what="--out")
+    inputs = {"--evaluation": evaluation}  # the report folder must not hold any of them
+    for flag, path in (("--beside", beside), ("--ceiling", ceiling), ("--scenarios", scenarios)):
+        if path is not None:
+            inputs[flag] = path
+    check_report_folder(out, force, inputs, what="--out")
     path = write_report(evaluation, out, config, force, what="--out")
     console.print(f"wrote {path}")
