@@ -24,19 +24,27 @@ the commitment, so the closed loop can do better):
 A commitment catches when the true path passes within the catch radius of the committed point and the
 ball gets there after the motion arrives.
 
-    python benchmarks/estimate_limit.py --scenarios data/scenarios-blocking.h5 [--estimator ekf]
+With `--second-camera EYE:LOOK_AT` (m, 'x,y,z:x,y,z') the EKF also fuses the frames of a second camera of
+the same kind (same intrinsics, rate, latency and noise; its own noise draws) at the same capture times:
+what a second camera, which the scenarios format does not hold yet, would be worth to the estimate. The
+filter starts from the scenario's camera alone, as it does today, and the times are counted from that
+camera's first frame.
+
+    python benchmarks/estimate_limit.py --scenarios data/scenarios-blocking.h5 [--estimator ekf] \
+        [--second-camera=-1.5,0,2:1.7,0,0.8]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
 
 from dvi.control.options import ControlOptions
 from dvi.data.schema import read_scenarios
-from dvi.tracking.camera import Camera, camera_frames, frame_times
+from dvi.tracking.camera import Camera, camera_frames, frame_times, look_at
 from dvi.tracking.estimators import make_estimator
 from dvi.tracking.flight import ball_state
 from dvi.world.ik import solve_ik
@@ -47,8 +55,47 @@ LAGS = (0.1, 0.15, 0.2, 0.3)  # s after the camera first sees the ball
 STEP = 0.02  # s, candidate grid (the loop's candidate_step_s)
 
 
-def throw_report(sc, i: int, estimator: str, call_s: float) -> dict:
-    """Cross-track errors (m) at LAGS and the three commit-once outcomes of throw i."""
+#: Added to a task's seed for the second camera's noise, so that its draws are not the first camera's.
+SECOND_SEED = 1_000_003
+
+
+def second_camera(sc, eye, look):
+    """The scenarios with the camera moved to `eye` looking at `look` (m) and other noise seeds."""
+    return dataclasses.replace(sc, camera_pose=look_at(eye, look), seed=np.asarray(sc.seed) + SECOND_SEED)
+
+
+def parse_pose(text: str, ap: argparse.ArgumentParser) -> tuple[np.ndarray, np.ndarray]:
+    """'x,y,z:x,y,z' (m) -> (eye (3,), look_at (3,)), or the parser's error."""
+    try:
+        eye, look = (np.array([float(v) for v in part.split(",")]) for part in text.split(":"))
+        if eye.shape != (3,) or look.shape != (3,):
+            raise ValueError
+    except ValueError:
+        ap.error(f"--second-camera must be 'x,y,z:x,y,z' (m), got {text!r}")
+    return eye, look
+
+
+def fuse(est, camera: Camera, frame) -> None:
+    """One update of the started EKF `est` with `frame` of `camera` (a frame of its own time, or later)."""
+    if not frame.valid or not est.initialised or frame.t_capture < est.t:
+        return
+    if frame.t_capture > est.t:  # in steps of at most max_step, as the estimator's own update
+        dt = frame.t_capture - est.t
+        steps = max(1, int(np.ceil(dt / est.max_step - 1e-9)))
+        for _ in range(steps):
+            est.ekf.predict(dt / steps)
+        est.t = frame.t_capture
+    own = est.ekf.camera
+    est.ekf.camera = camera
+    try:
+        est.ekf.update(frame.z)
+    finally:
+        est.ekf.camera = own
+
+
+def throw_report(sc, i: int, estimator: str, call_s: float, sc2=None) -> dict:
+    """Cross-track errors (m) at LAGS and the three commit-once outcomes of throw i (with the second
+    camera of `sc2`'s, when given, fused by the EKF)."""
     q0 = np.asarray(sc.start_q[i], float)
     limit, radius = float(sc.time_limit[i]), float(sc.catch_radius)
     margin = ControlOptions().arrival_margin_s
@@ -58,6 +105,8 @@ def throw_report(sc, i: int, estimator: str, call_s: float) -> dict:
     times = frame_times(sc, i)
     seen = Camera.of(sc).first_seen(times, ball_state(sc, i, times)[0])
     est, frames = make_estimator(estimator, sc, i), camera_frames(sc, i)
+    others = camera_frames(sc2, i) if sc2 is not None else [None] * len(frames)
+    cam2 = Camera.of(sc2) if sc2 is not None else None
     period = 1.0 / float(sc.camera_rate)
 
     def catches(point: np.ndarray, arrival: float) -> bool:
@@ -66,8 +115,10 @@ def throw_report(sc, i: int, estimator: str, call_s: float) -> dict:
 
     errors: dict[float, float] = {}
     outcome = {"first answer": None, "last chance": None, "hindsight": False}
-    for frame in frames:
+    for frame, other in zip(frames, others):
         est.update(frame)
+        if other is not None:
+            fuse(est, cam2, other)
         if not est.ready() or seen is None:
             continue
         lag = frame.t_available - seen
@@ -105,14 +156,25 @@ def main() -> None:
     ap.add_argument("--scenarios", required=True, action="append", help="scenarios file (repeat for several)")
     ap.add_argument("--estimator", default="ekf", help="estimator name (as dvi evaluate's methods use)")
     ap.add_argument("--call-s", type=float, default=0.01, help="s from a frame to the motion's start (a planning call)")
+    ap.add_argument("--second-camera", default=None,
+                    help="EYE:LOOK_AT, m, 'x,y,z:x,y,z': the EKF also fuses a second camera's frames")
     args = ap.parse_args()
+    pose2 = None
+    if args.second_camera is not None:
+        if args.estimator != "ekf":
+            ap.error("--second-camera needs --estimator ekf")
+        pose2 = parse_pose(args.second_camera, ap)
     t0 = time.perf_counter()
     rows = []
     for path in args.scenarios:
         sc = read_scenarios(path)
-        rows += [throw_report(sc, i, args.estimator, args.call_s) for i in range(len(sc.kind)) if int(sc.kind[i]) == 1]
+        sc2 = second_camera(sc, *pose2) if pose2 is not None else None
+        rows += [throw_report(sc, i, args.estimator, args.call_s, sc2) for i in range(len(sc.kind))
+                 if int(sc.kind[i]) == 1]  # fmt: skip
     n = len(rows)
-    print(f"{n} throws of {', '.join(args.scenarios)}; estimator {args.estimator}; {time.perf_counter() - t0:.0f} s")
+    also = f", and a second camera at {pose2[0].tolist()} looking at {pose2[1].tolist()}" if pose2 else ""
+    print(f"{n} throws of {', '.join(args.scenarios)}; estimator {args.estimator}{also}; "
+          f"{time.perf_counter() - t0:.0f} s")
     print("cross-track error of the predicted flight in the catch region (median over the region), cm:")
     for lag in LAGS:
         e = np.array([r["errors"][lag] for r in rows if lag in r["errors"]]) * 100

@@ -11,9 +11,12 @@ the truth (`dvi.control.truth.judge`); the frozen runs are what-ifs, not evaluat
 Beside the evaluation's methods, `dvae+truth-at-answer` is a what-if estimator: it answers when the EKF
 first does (the same frames, the same release), but with the true flight. It tells what the EKF's
 errors after its first answer cost, apart from the time before any estimator can answer.
+`dvae+two-cameras` is another: the EKF also fuses the frames of a second camera (`--second-camera`, as
+in `estimate_limit.py`, which measures what it does to the estimate); the scenarios format holds one.
 
     python benchmarks/frozen_clock.py --scenarios /tmp/dev/fly8.h5 --methods dvae,dvae+oracle \
-        [--alternative-candidates 16 --goal-alternatives 64 --alternative-budget 1.0]
+        [--alternative-candidates 16 --goal-alternatives 64 --alternative-budget 1.0] \
+        [--methods dvae,dvae+two-cameras --second-camera=-1.5,0,2:1.7,0,0.8]
 """
 
 from __future__ import annotations
@@ -24,9 +27,14 @@ import multiprocessing as mp
 import time
 from pathlib import Path
 
+from dvi.tracking.camera import Frame
+
 GRAPH = Path("artifacts/graph.h5")
 #: The what-if method: `dvae`'s planner, the EKF's timing, the true flight.
 TRUTH_AT_ANSWER = "dvae+truth-at-answer"
+#: The what-if method: `dvae`'s planner, the EKF fed by the scenario's camera and a second one.
+TWO_CAMERAS = "dvae+two-cameras"
+WHAT_IF = (TRUTH_AT_ANSWER, TWO_CAMERAS)
 
 
 class TruthAtAnswer:
@@ -56,17 +64,69 @@ class TruthAtAnswer:
         return self.oracle.predict(t)
 
 
+class TwoCameras:
+    """The EKF `ekf`, which also fuses the frames of `camera` (delivered as `SecondFrame`s, after the filter
+    has started from the scenario's camera)."""
+
+    name = "two-cameras"
+
+    def __init__(self, ekf, camera) -> None:
+        self.ekf, self.camera = ekf, camera
+
+    def reset(self) -> None:
+        self.ekf.reset()
+
+    def update(self, frame) -> None:
+        from estimate_limit import fuse
+
+        if isinstance(frame, SecondFrame):
+            if frame.seen:
+                fuse(self.ekf, self.camera, dataclasses.replace(frame, valid=True))
+        else:
+            self.ekf.update(frame)
+
+    def ready(self) -> bool:
+        return self.ekf.ready()
+
+    def position(self):
+        return self.ekf.position()
+
+    def predict(self, t):
+        return self.ekf.predict(t)
+
+
+@dataclasses.dataclass(frozen=True)
+class SecondFrame(Frame):
+    """A second camera's frame: `valid` False, so that the loop's own use of the frames (the last sight,
+    which it reads in the scenario's camera) skips it; `seen` is whether it saw the ball."""
+
+    seen: bool = False
+
+
+def _frames(sc, i: int, method: str, pose2):
+    """The frames the loop is fed: the scenario camera's, and for TWO_CAMERAS the second camera's too."""
+    from dvi.tracking.camera import camera_frames
+
+    frames = camera_frames(sc, i)
+    if method != TWO_CAMERAS:
+        return frames
+    from estimate_limit import second_camera
+
+    two = camera_frames(second_camera(sc, *pose2), i)
+    return frames + [SecondFrame(f.t_capture, f.t_available, f.u, f.v, f.depth, False, f.valid) for f in two]
+
+
 def _episode(args) -> bool:
-    path, i, method, frozen, wider = args
+    path, i, method, frozen, wider, pose2 = args
     from dvi.control.controller import Controller
     from dvi.control.options import ControlOptions
     from dvi.control.truth import judge
     from dvi.evaluation.methods import PlannerSettings, parse_method, resolve_graphs
     from dvi.evaluation.run import _planner, _scenarios
-    from dvi.tracking.camera import camera_frames
+    from dvi.tracking.camera import Camera
     from dvi.tracking.estimators import make_estimator
 
-    spec = parse_method("dvae" if method == TRUTH_AT_ANSWER else method)
+    spec = parse_method("dvae" if method in WHAT_IF else method)
     planner = _planner(spec, resolve_graphs([spec], GRAPH, GRAPH.parent, {}), PlannerSettings())
     options, saved = ControlOptions(), planner.goal_alternatives  # the planner is cached per process: restored below
     if frozen and wider is not None:
@@ -79,9 +139,13 @@ def _episode(args) -> bool:
     try:
         if method == TRUTH_AT_ANSWER:
             estimator = TruthAtAnswer(make_estimator("ekf", sc, i), make_estimator("oracle", sc, i))
+        elif method == TWO_CAMERAS:
+            from estimate_limit import second_camera
+
+            estimator = TwoCameras(make_estimator("ekf", sc, i), Camera.of(second_camera(sc, *pose2)))
         else:
             estimator = make_estimator(spec.estimator, sc, i)
-        ep = Controller(sc, i, planner, estimator, camera_frames(sc, i), options, clock=clock).run()
+        ep = Controller(sc, i, planner, estimator, _frames(sc, i, method, pose2), options, clock=clock).run()
     finally:
         planner.goal_alternatives = saved
     return bool(judge(sc, i, ep.t, ep.q).success)
@@ -92,12 +156,20 @@ def main() -> None:
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenarios", required=True, action="append", help="scenarios file (repeat for several)")
-    ap.add_argument("--methods", default="dvae,dvae+oracle", help=f"comma list of graph methods, or {TRUTH_AT_ANSWER}")
+    ap.add_argument("--methods", default="dvae,dvae+oracle", help=f"comma list of graph methods, {TRUTH_AT_ANSWER} or {TWO_CAMERAS}")
+    ap.add_argument("--second-camera", default=None, help=f"EYE:LOOK_AT, m, 'x,y,z:x,y,z': the camera {TWO_CAMERAS} adds")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--alternative-candidates", type=int, default=None, help="frozen runs: candidates with other IK solutions")
     ap.add_argument("--goal-alternatives", type=int, default=16, help="frozen runs: IK seeds per point (with the above)")
     ap.add_argument("--alternative-budget", type=float, default=1.0, help="frozen runs: s of wall time for the choice and for its other IK solutions (with the above)")
     args = ap.parse_args()
+    pose2 = None
+    if TWO_CAMERAS in args.methods.split(","):
+        from estimate_limit import parse_pose
+
+        if args.second_camera is None:
+            ap.error(f"{TWO_CAMERAS} needs --second-camera")
+        pose2 = parse_pose(args.second_camera, ap)
     wider = None if args.alternative_candidates is None else (args.alternative_candidates, args.goal_alternatives,
                                                               args.alternative_budget)  # fmt: skip
     throws = [(p, i) for p in args.scenarios for i, k in enumerate(read_scenarios(p).kind) if int(k) == 1]
@@ -107,7 +179,7 @@ def main() -> None:
         for method in args.methods.split(","):
             row = []
             for frozen in (False, True):
-                ok = pool.map(_episode, [(p, i, method, frozen, wider) for p, i in throws])
+                ok = pool.map(_episode, [(p, i, method, frozen, wider, pose2) for p, i in throws])
                 row.append(f"{'frozen' if frozen else 'timed'} {sum(ok)}/{len(ok)} = {100 * sum(ok) / len(ok):.1f}%")
             print(f"  {method:14s} " + ", ".join(row))
     print(f"({time.perf_counter() - t0:.0f} s)")
