@@ -66,15 +66,15 @@ class TruthAtAnswer:
 
 class TwoCameras:
     """The EKF `ekf`, which also fuses the frames of `camera` (delivered as `SecondFrame`s, after the filter
-    has started from the scenario's camera)."""
+    has started from the scenario's camera); everything else is the EKF's own."""
 
     name = "two-cameras"
 
     def __init__(self, ekf, camera) -> None:
         self.ekf, self.camera = ekf, camera
 
-    def reset(self) -> None:
-        self.ekf.reset()
+    def __getattr__(self, attr):
+        return getattr(self.ekf, attr)
 
     def update(self, frame) -> None:
         from estimate_limit import fuse
@@ -84,15 +84,6 @@ class TwoCameras:
                 fuse(self.ekf, self.camera, dataclasses.replace(frame, valid=True))
         else:
             self.ekf.update(frame)
-
-    def ready(self) -> bool:
-        return self.ekf.ready()
-
-    def position(self):
-        return self.ekf.position()
-
-    def predict(self, t):
-        return self.ekf.predict(t)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -62,7 +62,7 @@ def stop_pool(pool: ProcessPoolExecutor, kill: bool) -> None:
     for p in procs:
         with contextlib.suppress(Exception):
             p.join(timeout=10)
-    # A worker killed while it sent a result (a collect chunk is 288 kB, four pipe buffers) leaves half a
+    # A worker killed while it sent a result (a collect chunk is 288 kB, several pipe buffers) leaves half a
     # message in the result pipe, and the manager thread would wait in recv() for the rest forever (and the
     # interpreter, which joins that thread at exit, with it). This process holds the pipe's last open write
     # end; closing it turns the wait into an end-of-file, which the thread reads as a broken pool.

@@ -409,20 +409,35 @@ def routes_table(calls: pd.DataFrame) -> pd.DataFrame:
     return out.astype(int).reset_index()
 
 
+@dataclass(frozen=True)
+class ReportConfig:
+    """What a report shows beyond its evaluation: GIFs (`gif`), another evaluation's success beside this one's
+    (`beside`, with the two task sets' names `label` and `beside_label`), success over the tasks a ceiling
+    file of `benchmarks/ceiling.py` solves (`ceiling`); `scenarios` overrides the path the evaluation names."""
+
+    gif: bool = True
+    beside: Path | None = None
+    label: str = "blocking"
+    beside_label: str = "easy"
+    ceiling: Path | None = None
+    scenarios: Path | None = None
+
+
 def _scenarios_of(evaluation: Path, attrs: dict, override: Path | None = None) -> Path:
     """The scenarios file an evaluation was made from (`override`, else the path it names; same SHA-256)."""
     return resolve_scenarios(evaluation, str(attrs.get("scenarios", "")), override,
                              str(attrs.get("scenarios_sha256", "")))  # fmt: skip
 
 
-def build_report(evaluation_path, out_dir, gif: bool = True, beside=None, label: str = "these",
-                 beside_label: str = "other", ceiling=None, scenarios=None) -> Path:  # fmt: skip
-    """Write report.md, its figures, episodes.csv and calls.csv into out_dir; returns the report's path.
-    `scenarios` overrides the scenarios path the evaluation names (the file must have the recorded SHA-256)."""
+def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()) -> Path:
+    """Write report.md, its figures, episodes.csv and calls.csv into out_dir, with what `config` adds;
+    returns the report's path."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    gif, beside, ceiling = config.gif, config.beside, config.ceiling
     attrs, results = read_evaluation(evaluation_path)
-    sc = read_scenarios(_scenarios_of(Path(evaluation_path), attrs, Path(scenarios) if scenarios else None))
+    override = Path(config.scenarios) if config.scenarios is not None else None
+    sc = read_scenarios(_scenarios_of(Path(evaluation_path), attrs, override))
     kind = np.asarray(sc.kind)
     episodes, calls = episodes_frame(results, kind), calls_frame(results)
     write_frames(results, kind, out_dir)
@@ -437,7 +452,7 @@ def build_report(evaluation_path, out_dir, gif: bool = True, beside=None, label:
                      f"(workers: {cfg.get('workers', 1)}).")  # fmt: skip
     lines.append("")
     if beside is not None:
-        lines += beside_section(episodes, beside, label, beside_label)
+        lines += beside_section(episodes, beside, config.label, config.beside_label)
     solved = None
     if ceiling is not None:
         solved = ceiling_solved(ceiling, len(kind), str(attrs.get("scenarios_sha256", "")))
@@ -593,20 +608,6 @@ def build_report(evaluation_path, out_dir, gif: bool = True, beside=None, label:
 REPORT_SUFFIXES = (".md", ".png", ".gif", ".svg", ".csv", ".json", ".html")
 
 
-@dataclass(frozen=True)
-class ReportConfig:
-    """What a report shows beyond its evaluation: GIFs (`gif`), another evaluation's success beside this one's
-    (`beside`, with the two task sets' names `label` and `beside_label`), success over the tasks a ceiling
-    file of `benchmarks/ceiling.py` solves (`ceiling`); `scenarios` overrides the path the evaluation names."""
-
-    gif: bool = True
-    beside: Path | None = None
-    label: str = "blocking"
-    beside_label: str = "easy"
-    ceiling: Path | None = None
-    scenarios: Path | None = None
-
-
 def check_report_inputs(config: ReportConfig) -> None:
     """Refuse a missing --beside, --ceiling or --scenarios file before anything runs (one line each)."""
     for flag, path in (("--beside", config.beside), ("--ceiling", config.ceiling), ("--scenarios", config.scenarios)):
@@ -648,8 +649,7 @@ def write_report(evaluation: Path, folder: Path, config: ReportConfig, force: bo
 
     with atomic_dir(folder, force, what=what) as tmp:
         try:
-            build_report(evaluation, tmp, gif=config.gif, beside=config.beside, label=config.label,
-                         beside_label=config.beside_label, ceiling=config.ceiling, scenarios=config.scenarios)
+            build_report(evaluation, tmp, config)
         except (DviError, KeyboardInterrupt):
             raise
         except Exception as exc:  # noqa: BLE001 - one line, and no half-built folder

@@ -8,7 +8,7 @@ import pytest
 
 from dvi.data.schema import read_evaluation, write_scenarios
 from dvi.evaluation.recheck import recheck
-from dvi.evaluation.report import ROUTES, build_report
+from dvi.evaluation.report import ROUTES, ReportConfig, build_report
 from dvi.evaluation.run import EvaluateConfig, evaluate
 from dvi.data.schema import write_evaluation
 
@@ -47,7 +47,7 @@ def test_evaluation_layout_and_recheck(tiny):
 
 def test_report_built_from_tiny_evaluation(tiny):
     d, _ = tiny
-    path = build_report(d / "ev.h5", d / "report", gif=True)
+    path = build_report(d / "ev.h5", d / "report", ReportConfig(gif=True))
     text = path.read_text()
     for heading in ("Success ratio per method", "Planning time", "Embedding dimension ablation",
                     "Estimator ablation", "Independent re-check", "Why episodes failed"):
@@ -85,8 +85,8 @@ def test_report_sets_easy_beside_blocking_and_against_the_ceiling(tiny, tmp_path
     ceiling = tmp_path / "ceiling.json"
     solved = (np.asarray(sc.kind) == 0).tolist()  # the static task is solvable, the throw is not
     ceiling.write_text(json.dumps({"scenarios_sha256": attrs["scenarios_sha256"], "solved": solved}))
-    text = build_report(d / "ev.h5", tmp_path / "r", gif=False, beside=d / "ev.h5", label="blocking",
-                        beside_label="easy", ceiling=ceiling).read_text()  # fmt: skip
+    text = build_report(d / "ev.h5", tmp_path / "r", ReportConfig(gif=False, beside=d / "ev.h5", label="blocking",
+                        beside_label="easy", ceiling=ceiling)).read_text()  # fmt: skip
     assert "## Blocking and easy tasks side by side" in text
     assert "| method | static (blocking) | flying (blocking) | static (easy) | flying (easy) |" in text
     section = text.split("## Against what is possible")[1].split("\n## ")[0]
@@ -96,7 +96,7 @@ def test_report_sets_easy_beside_blocking_and_against_the_ceiling(tiny, tmp_path
         assert row.count("(n=1)") == 3  # static all, static solved, flying all; flying solved: none
     ceiling.write_text(json.dumps({"scenarios_sha256": "0" * 64, "solved": [True, True]}))
     with pytest.raises(ArtifactError, match="labels other tasks than this evaluation's"):
-        build_report(d / "ev.h5", tmp_path / "r2", gif=False, ceiling=ceiling)
+        build_report(d / "ev.h5", tmp_path / "r2", ReportConfig(gif=False, ceiling=ceiling))
 
 
 def test_throws_from_the_front_and_the_side_are_reported_apart():

@@ -14,7 +14,7 @@ from tests.evaluation.helpers import make_tiny_evaluation
 def test_report_embeds_episode_figures(tmp_path, monkeypatch):
     ev, _ = make_tiny_evaluation(tmp_path, old=False)
     monkeypatch.setattr(report, "episode_gif", functools.partial(report.episode_gif, frames=3, size=(96, 72)))
-    text = report.build_report(ev, tmp_path / "rep", gif=True).read_text()
+    text = report.build_report(ev, tmp_path / "rep", report.ReportConfig(gif=True)).read_text()
     for name in ("difficulty.png", "interception.png", "timeline.png", "timeline-failure.png", "episode.gif",
                  "episode-failure.gif"):  # fmt: skip
         assert f"({name})" in text and (tmp_path / "rep" / name).stat().st_size > 1000, name
