@@ -144,6 +144,7 @@ def _episode(args) -> bool:
 
 def main() -> None:
     from dvi.data.schema import read_scenarios
+    from dvi.planners.spacetime import SpaceTimePlannerOptions
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenarios", required=True, action="append", help="scenarios file (repeat for several)")
@@ -151,7 +152,8 @@ def main() -> None:
     ap.add_argument("--second-camera", default=None, help=f"EYE:LOOK_AT, m, 'x,y,z:x,y,z': the camera {TWO_CAMERAS} adds")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--alternative-candidates", type=int, default=None, help="frozen runs: candidates with other IK solutions")
-    ap.add_argument("--goal-alternatives", type=int, default=16, help="frozen runs: IK seeds per point (with the above)")
+    ap.add_argument("--goal-alternatives", type=int, default=SpaceTimePlannerOptions().goal_alternatives,
+                    help="frozen runs: IK seeds per point (with the above; default the loop's)")
     ap.add_argument("--alternative-budget", type=float, default=1.0, help="frozen runs: s of wall time for the choice and for its other IK solutions (with the above)")
     args = ap.parse_args()
     pose2 = None

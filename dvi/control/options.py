@@ -72,7 +72,7 @@ class ControlOptions:
     correction_slack_s: float = 0.08
     path_step_s: float = 0.005
     graph_candidates: int = 1
-    alternative_candidates: int = 4
+    alternative_candidates: int = 8
     alternative_budget_s: float = 0.01
     selection_budget_s: float = 0.015
     hedge_m: float = 0.6

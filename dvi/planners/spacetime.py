@@ -329,7 +329,7 @@ class SpaceTimePlannerOptions:
     time_budget_s: float = 0.014
     exact_fallback: bool = False
     exact_budget_s: float | None = 0.05
-    goal_alternatives: int = 16
+    goal_alternatives: int = 32
     alternative_spread: float | tuple[float, ...] = (0.5, 1.0)
 
 
