@@ -16,7 +16,7 @@ from dvi.data.schema import read_evaluation, write_scenarios
 from tests.commands.test_signals import _alive, _all_gone, _descendants
 from tests.test_executor import few_static_tasks
 
-runner = CliRunner()
+runner = CliRunner(env={"DVI_NO_PROGRESS": "1"})  # these tests compare the whole output: never a progress bar
 TASKS = 16
 
 
