@@ -6,7 +6,7 @@ A variant is `base` (the loop as it is) or comma-separated `key=value` overrides
 IK solutions; a spread is `0.5/1.0`), or `release_frames` / `n_init` (the EKF). Every episode runs `dvae`'s
 planner with real planning time and is judged on the truth (`dvi.control.truth.judge`); these are
 what-ifs for choosing options on dev throws, not evaluations (no re-check, no file written). Repeat a
-variant to see the run-to-run spread: on 160 dev throws it is about 2-3 catches.
+variant to see the run-to-run spread (docs/evaluation.md, "Session 16", gives it on the dev sets).
 
     python benchmarks/variants.py --scenarios /tmp/dev/fly8.h5 --ceiling /tmp/dev/fly8-ceiling.json \
         --variant base --variant alternative_candidates=8,goal_alternatives=32 --variant base
@@ -49,15 +49,15 @@ def parse_variant(text: str) -> tuple[dict, dict, dict]:
         elif key in ESTIMATOR_KEYS:
             estimator[key] = int(value)
         elif key in fields:
-            kind = {"bool": lambda v: v.lower() in ("1", "true", "yes"), "int": int, "float": float}[fields[key]]
+            kind = {"bool": lambda v: v.lower() in ("1", "true", "yes"), "int": int, "float": float}.get(fields[key])
+            if kind is None:
+                raise ValueError(f"variant key {key!r} is a {fields[key]}, which a variant cannot set")
             control[key] = kind(value)
         else:
             valid = sorted(fields) + list(PLANNER_KEYS) + list(ESTIMATOR_KEYS)
             raise ValueError(f"unknown variant key {key!r}; valid: {', '.join(valid)}")
     return control, planner, estimator
 
-
-_PLANNER = {}
 
 
 def _episode(args) -> tuple[bool, list[float]]:
@@ -71,10 +71,9 @@ def _episode(args) -> tuple[bool, list[float]]:
     from dvi.tracking.estimators import make_estimator
 
     control, planner_keys, estimator_keys = parse_variant(variant)
-    if graph not in _PLANNER:  # one planner per worker process; a variant's attributes are restored below
-        spec, graph_path = parse_method("dvae"), Path(graph)
-        _PLANNER[graph] = _planner(spec, resolve_graphs([spec], graph_path, graph_path.parent, {}), PlannerSettings())
-    planner = _PLANNER[graph]
+    spec, graph_path = parse_method("dvae"), Path(graph)
+    # `_planner` keeps one planner per worker process: a variant's attributes are restored below.
+    planner = _planner(spec, resolve_graphs([spec], graph_path, graph_path.parent, {}), PlannerSettings())
     saved = {k: getattr(planner, k) for k in PLANNER_KEYS}
     sc = _scenarios(path)
     try:
