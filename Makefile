@@ -26,7 +26,7 @@ SEED     ?= 11
 EVAL_SEED ?= 4242  # never used while developing: the evaluation tasks are unseen
 # Blocking tasks: the first obstacle crosses the straight motion when the arm would pass there
 # (dev seeds 5 and 6 were used while developing; 4343 is unseen).
-BLOCK_TASKS ?= 100  # 50 static + 50 throws: a throw is 2% of the figure, not 5%
+BLOCK_TASKS ?= 100  # 50 static + 50 throws: one throw is 2 points of the flying figure
 BLOCK_SEED ?= 4343
 BLOCK_METHODS ?= dvae,ambient,rrtconnect,rrtconnect-st,dvae+oracle
 
