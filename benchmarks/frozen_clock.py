@@ -14,7 +14,8 @@ errors after its first answer cost, apart from the time before any estimator can
 `dvae+two-cameras` is another: the EKF also fuses the frames of a second camera (`--second-camera`, as
 in `estimate_limit.py`, which measures what it does to the estimate); the scenarios format holds one.
 
-    python benchmarks/frozen_clock.py --scenarios /tmp/dev/fly8.h5 --methods dvae,dvae+oracle \
+    python benchmarks/frozen_clock.py --scenarios /tmp/dev/fly8.h5 [--ceiling /tmp/dev/fly8-ceiling.json] \
+        --methods dvae,dvae+oracle \
         [--alternative-candidates 16 --goal-alternatives 64 --alternative-budget 1.0] \
         [--methods dvae,dvae+two-cameras --second-camera=-1.5,0,2:1.7,0,0.8]
 """
@@ -143,11 +144,16 @@ def _episode(args) -> bool:
 
 
 def main() -> None:
-    from dvi.data.schema import read_scenarios
+    import numpy as np
+    from variants import dev_throws
+
+    from dvi.errors import ArtifactError
     from dvi.planners.spacetime import SpaceTimePlannerOptions
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenarios", required=True, action="append", help="scenarios file (repeat for several)")
+    ap.add_argument("--ceiling", action="append", default=[],
+                    help="benchmarks/ceiling.py output of each --scenarios, in the same order (optional)")
     ap.add_argument("--methods", default="dvae,dvae+oracle", help=f"comma list of graph methods, {TRUTH_AT_ANSWER} or {TWO_CAMERAS}")
     ap.add_argument("--second-camera", default=None, help=f"EYE:LOOK_AT, m, 'x,y,z:x,y,z': the camera {TWO_CAMERAS} adds")
     ap.add_argument("--workers", type=int, default=2)
@@ -165,15 +171,21 @@ def main() -> None:
         pose2 = parse_pose(args.second_camera, ap)
     wider = None if args.alternative_candidates is None else (args.alternative_candidates, args.goal_alternatives,
                                                               args.alternative_budget)  # fmt: skip
-    throws = [(p, i) for p in args.scenarios for i, k in enumerate(read_scenarios(p).kind) if int(k) == 1]
+    try:
+        throws, solved = dev_throws(args.scenarios, args.ceiling)
+    except (ValueError, ArtifactError) as e:
+        ap.error(str(e))
     t0 = time.perf_counter()
     print(f"{len(throws)} throws of {', '.join(args.scenarios)}" + (f"; frozen runs search wider: {wider}" if wider else ""))
     with mp.get_context("fork").Pool(args.workers) as pool:
         for method in args.methods.split(","):
             row = []
             for frozen in (False, True):
-                ok = pool.map(_episode, [(p, i, method, frozen, wider, pose2) for p, i in throws])
-                row.append(f"{'frozen' if frozen else 'timed'} {sum(ok)}/{len(ok)} = {100 * sum(ok) / len(ok):.1f}%")
+                ok = np.array(pool.map(_episode, [(p, i, method, frozen, wider, pose2) for p, i in throws]), bool)
+                cell = f"{'frozen' if frozen else 'timed'} {ok.sum()}/{len(ok)} = {100 * ok.mean():.1f}%"
+                if solved is not None:
+                    cell += f" (of the ceiling's {ok[solved].sum()}/{solved.sum()})"
+                row.append(cell)
             print(f"  {method:14s} " + ", ".join(row))
     print(f"({time.perf_counter() - t0:.0f} s)")
 

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import multiprocessing as mp
 import time
 from pathlib import Path
@@ -59,6 +58,27 @@ def parse_variant(text: str) -> tuple[dict, dict, dict]:
     return control, planner, estimator
 
 
+def dev_throws(scenarios: list[str], ceilings: list[str]) -> tuple[list[tuple[str, int]], np.ndarray | None]:
+    """The throws of the scenario files, as (path, task), and which of them the ceiling solves ((N,) bool,
+    from `ceilings[n]`, the `benchmarks/ceiling.py` labels of `scenarios[n]`), or None without ceilings.
+
+    A ceiling file that labels other tasks is an `ArtifactError`; a count that differs is a ValueError."""
+    from dvi.data.artifact import sha256_file
+    from dvi.data.schema import read_scenarios
+    from dvi.evaluation.report import ceiling_solved
+
+    if ceilings and len(ceilings) != len(scenarios):
+        raise ValueError(f"give one ceiling file per scenarios file, or none ({len(ceilings)} for {len(scenarios)})")
+    throws, solved = [], []
+    for n, path in enumerate(scenarios):
+        kind = np.asarray(read_scenarios(path).kind)
+        labels = ceiling_solved(ceilings[n], len(kind), sha256_file(path)) if ceilings else None
+        for i in np.flatnonzero(kind == 1):
+            throws.append((path, int(i)))
+            solved.append(bool(labels[i]) if labels is not None else False)
+    return throws, (np.array(solved, bool) if ceilings else None)
+
+
 
 def _episode(args) -> tuple[bool, list[float]]:
     variant, path, i, graph = args
@@ -89,7 +109,7 @@ def _episode(args) -> tuple[bool, list[float]]:
 
 
 def main() -> None:
-    from dvi.data.schema import read_scenarios
+    from dvi.errors import ArtifactError
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenarios", required=True, action="append", help="scenarios file (repeat for several)")
@@ -99,20 +119,15 @@ def main() -> None:
     ap.add_argument("--graph", default=str(GRAPH), help="the latent graph `dvae` plans on")
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
-    if args.ceiling and len(args.ceiling) != len(args.scenarios):
-        ap.error("give one --ceiling per --scenarios, or none")
     for v in args.variant:
         try:
             parse_variant(v)
         except ValueError as e:
             ap.error(str(e))
-    throws, solved = [], []
-    for n, path in enumerate(args.scenarios):
-        ceiling = json.loads(Path(args.ceiling[n]).read_text())["solved"] if args.ceiling else None
-        for i, kind in enumerate(read_scenarios(path).kind):
-            if int(kind) == 1:
-                throws.append((path, i))
-                solved.append(bool(ceiling[i]) if ceiling is not None else None)
+    try:
+        throws, solved = dev_throws(args.scenarios, args.ceiling)
+    except (ValueError, ArtifactError) as e:
+        ap.error(str(e))
     print(f"{len(throws)} throws of {', '.join(args.scenarios)}")
     t0 = time.perf_counter()
     with mp.get_context("fork").Pool(args.workers) as pool:
@@ -121,9 +136,8 @@ def main() -> None:
             ok = np.array([o for o, _ in out])
             ms = np.concatenate([m for _, m in out])
             line = f"  {variant}: {ok.sum()}/{len(ok)}"
-            if args.ceiling:
-                mask = np.array(solved, dtype=bool)
-                line += f", of the ceiling's {ok[mask].sum()}/{mask.sum()}"
+            if solved is not None:
+                line += f", of the ceiling's {ok[solved].sum()}/{solved.sum()}"
             line += f"; calls {np.median(ms):.1f} / {np.percentile(ms, 95):.1f} ms (median / p95)"
             print(line, flush=True)
     print(f"({time.perf_counter() - t0:.0f} s)")

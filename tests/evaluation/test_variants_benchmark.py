@@ -35,3 +35,43 @@ def test_unknown_key_and_missing_value_are_refused():
         variants.parse_variant("face_throw")
     with pytest.raises(ValueError):
         variants.parse_variant("alternative_candidates=eight")
+
+
+def _ceiling_file(path: Path, scenarios: Path, solved: list[bool], sha256: str | None = None) -> Path:
+    import json
+
+    from dvi.data.artifact import sha256_file
+
+    path.write_text(json.dumps({"scenarios": str(scenarios), "solved": solved,
+                                "scenarios_sha256": sha256 or sha256_file(scenarios)}))  # fmt: skip
+    return path
+
+
+def test_dev_throws_lists_the_throws_of_every_file_with_the_ceiling_labels(tmp_path):
+    from dvi.data.schema import write_scenarios
+    from tests.evaluation.helpers import tiny_scenarios
+
+    a, b = tmp_path / "a.h5", tmp_path / "b.h5"
+    for path in (a, b):
+        write_scenarios(path, tiny_scenarios())  # task 0 static, task 1 a throw
+    throws, solved = variants.dev_throws([str(a), str(b)], [])
+    assert throws == [(str(a), 1), (str(b), 1)] and solved is None
+    ceilings = [str(_ceiling_file(tmp_path / "a.json", a, [True, False])),
+                str(_ceiling_file(tmp_path / "b.json", b, [False, True]))]  # fmt: skip
+    throws, solved = variants.dev_throws([str(a), str(b)], ceilings)
+    assert throws == [(str(a), 1), (str(b), 1)]
+    assert solved.tolist() == [False, True]
+
+
+def test_dev_throws_refuses_a_ceiling_of_other_tasks_and_a_count_that_differs(tmp_path):
+    from dvi.data.schema import write_scenarios
+    from dvi.errors import ArtifactError
+    from tests.evaluation.helpers import tiny_scenarios
+
+    a = tmp_path / "a.h5"
+    write_scenarios(a, tiny_scenarios())
+    other = _ceiling_file(tmp_path / "other.json", a, [True, True], sha256="0" * 64)
+    with pytest.raises(ArtifactError, match=r"^.*other\.json labels other tasks than this evaluation's \(scenario hash differs\)$"):
+        variants.dev_throws([str(a)], [str(other)])
+    with pytest.raises(ValueError, match=r"^give one ceiling file per scenarios file, or none \(2 for 1\)$"):
+        variants.dev_throws([str(a)], [str(other), str(other)])
