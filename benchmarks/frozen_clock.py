@@ -28,6 +28,8 @@ import multiprocessing as mp
 import time
 from pathlib import Path
 
+import numpy as np
+
 from dvi.tracking.camera import Frame
 
 GRAPH = Path("artifacts/graph.h5")
@@ -144,7 +146,6 @@ def _episode(args) -> bool:
 
 
 def main() -> None:
-    import numpy as np
     from variants import dev_throws
 
     from dvi.errors import ArtifactError

@@ -79,7 +79,6 @@ def dev_throws(scenarios: list[str], ceilings: list[str]) -> tuple[list[tuple[st
     return throws, (np.array(solved, bool) if ceilings else None)
 
 
-
 def _episode(args) -> tuple[bool, list[float]]:
     variant, path, i, graph = args
     from dvi.control.controller import Controller
