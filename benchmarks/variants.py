@@ -9,7 +9,7 @@ what-ifs for choosing options on dev throws, not evaluations (no re-check, no fi
 variant to see the run-to-run spread (docs/evaluation.md, "Session 16", gives it on the dev sets).
 
     python benchmarks/variants.py --scenarios /tmp/dev/fly8.h5 --ceiling /tmp/dev/fly8-ceiling.json \
-        --variant base --variant alternative_candidates=8,goal_alternatives=32 --variant base
+        --variant base --variant alternative_candidates=4,goal_alternatives=16 --variant base
 """
 
 from __future__ import annotations
@@ -72,11 +72,11 @@ def dev_throws(scenarios: list[str], ceilings: list[str]) -> tuple[list[tuple[st
     throws, solved = [], []
     for n, path in enumerate(scenarios):
         kind = np.asarray(read_scenarios(path).kind)
-        labels = ceiling_solved(ceilings[n], len(kind), sha256_file(path)) if ceilings else None
-        for i in np.flatnonzero(kind == 1):
-            throws.append((path, int(i)))
-            solved.append(bool(labels[i]) if labels is not None else False)
-    return throws, (np.array(solved, bool) if ceilings else None)
+        idx = np.flatnonzero(kind == 1)
+        throws += [(path, int(i)) for i in idx]
+        if ceilings:
+            solved.append(ceiling_solved(ceilings[n], len(kind), sha256_file(path))[idx])
+    return throws, (np.concatenate(solved) if ceilings else None)
 
 
 def _episode(args) -> tuple[bool, list[float]]:
