@@ -34,7 +34,7 @@ D ?= data
 A ?= artifacts
 EXTRA_GRAPHS ?= $(A)/graph-vae.h5 $(A)/graph-ambient.h5 $(A)/graph-dvae-3.h5
 
-.PHONY: all paper report test bench clean distclean venv
+.PHONY: all paper report test lint bench clean distclean venv
 # keep every intermediate artifact (trained models are inputs that graphs record)
 .SECONDARY:
 
@@ -123,8 +123,12 @@ paper:
 		EXTRA_GRAPHS="artifacts/paper/graph-vae.h5 artifacts/paper/graph-ambient.h5 artifacts/paper/graph-dvae-1.h5 artifacts/paper/graph-dvae-3.h5 artifacts/paper/graph-dvae-4.h5" \
 		METHODS=dvae,vae,ambient,dvae-1,dvae-3,dvae-4,rrt,rrtstar,rrtconnect,bitstar,dvae+ols,dvae+poly,dvae+bspline,dvae+oracle
 
-test: $(VENV)/.ready
+test: lint
 	$(PY) -m pytest
+
+lint: $(VENV)/.ready
+	$(VENV)/bin/ruff check dvi tests benchmarks
+	$(VENV)/bin/ruff format --check dvi tests benchmarks
 
 bench: $(VENV)/.ready
 	$(PY) benchmarks/collect.py

@@ -61,11 +61,12 @@ def solve_task(planner: SpaceTimeGraphPlanner, sc, i: int, reaction_s: float, op
         if seen is None:
             return False, "", float("nan")
         t0 = seen + reaction_s
-    obs = Obstacles(sc.obstacle_p0[i][used] + t0 * sc.obstacle_v[i][used], sc.obstacle_radius[i][used],
-                    sc.obstacle_v[i][used])  # fmt: skip
+    obs = Obstacles(
+        sc.obstacle_p0[i][used] + t0 * sc.obstacle_v[i][used], sc.obstacle_radius[i][used], sc.obstacle_v[i][used]
+    )
     limit = float(sc.time_limit[i])
     if not flying:
-        q_ik, err = solve_ik(q0[None], sc.target[i][None], iterations=60)
+        q_ik, _err = solve_ik(q0[None], sc.target[i][None], iterations=60)
         result = planner.plan(q0, Goal(sc.target[i], options.goal_tolerance, q_ik[0]), obs)
         ok = result.success and float(result.t[-1]) <= limit
         return ok, result.reason if ok else "", float(result.t[-1]) if result.success else float("nan")
@@ -108,14 +109,24 @@ def main() -> None:
     ap.add_argument("--scenarios", required=True, type=Path)
     ap.add_argument("--graph", required=True, type=Path)
     ap.add_argument("--tasks", type=int, default=0, help="first N tasks only (0 = all)")
-    ap.add_argument("--reaction", type=float, default=0.15, help="s after the camera first sees the ball that the arm may first move")
+    ap.add_argument(
+        "--reaction",
+        type=float,
+        default=0.15,
+        help="s after the camera first sees the ball that the arm may first move",
+    )
     ap.add_argument("--out", type=Path, default=None, help="JSON file for the labels (the report can read it)")
     args = ap.parse_args()
     sc = read_scenarios(args.scenarios)
-    generous = SpaceTimePlannerOptions(route_budget_s=1.0, via_nodes=64, time_budget_s=10.0, goal_alternatives=64,
-                                       route_sweeps=(2.0, 1.0, 0.5, 0.0), exact_fallback=True)  # fmt: skip
-    planner = SpaceTimeGraphPlanner(LatentGraphPlanner.from_file(args.graph, LatentGraphOptions(margin=0.0)),
-                                    generous)  # fmt: skip
+    generous = SpaceTimePlannerOptions(
+        route_budget_s=1.0,
+        via_nodes=64,
+        time_budget_s=10.0,
+        goal_alternatives=64,
+        route_sweeps=(2.0, 1.0, 0.5, 0.0),
+        exact_fallback=True,
+    )
+    planner = SpaceTimeGraphPlanner(LatentGraphPlanner.from_file(args.graph, LatentGraphOptions(margin=0.0)), generous)
     options = ControlOptions()
     n = len(sc) if args.tasks == 0 else min(args.tasks, len(sc))
     solved, routes = np.zeros(n, bool), []
@@ -136,9 +147,19 @@ def main() -> None:
         digest = hashlib.sha256(Path(args.scenarios).read_bytes()).hexdigest()
         args.out.parent.mkdir(parents=True, exist_ok=True)
         tmp = args.out.with_suffix(".tmp")
-        tmp.write_text(json.dumps({"scenarios": str(args.scenarios), "scenarios_sha256": digest,
-                                   "reaction_s": args.reaction, "solved": solved.tolist(), "route": routes,
-                                   "options": dataclasses.asdict(generous)}, indent=1))  # fmt: skip
+        tmp.write_text(
+            json.dumps(
+                {
+                    "scenarios": str(args.scenarios),
+                    "scenarios_sha256": digest,
+                    "reaction_s": args.reaction,
+                    "solved": solved.tolist(),
+                    "route": routes,
+                    "options": dataclasses.asdict(generous),
+                },
+                indent=1,
+            )
+        )
         tmp.replace(args.out)
         print(f"wrote {args.out}")
 

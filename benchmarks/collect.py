@@ -1,6 +1,6 @@
 """Collect throughput: samples/s of `dvi collect` on this machine (target >= 5,000/s on 2 cores).
 
-    .venv/bin/python benchmarks/collect.py [--samples 20000] [--repeats 3]
+.venv/bin/python benchmarks/collect.py [--samples 20000] [--repeats 3]
 """
 
 from __future__ import annotations

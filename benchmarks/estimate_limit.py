@@ -156,8 +156,11 @@ def main() -> None:
     ap.add_argument("--scenarios", required=True, action="append", help="scenarios file (repeat for several)")
     ap.add_argument("--estimator", default="ekf", help="estimator name (as dvi evaluate's methods use)")
     ap.add_argument("--call-s", type=float, default=0.01, help="s from a frame to the motion's start (a planning call)")
-    ap.add_argument("--second-camera", default=None,
-                    help="EYE:LOOK_AT, m, 'x,y,z:x,y,z': the EKF also fuses a second camera's frames")
+    ap.add_argument(
+        "--second-camera",
+        default=None,
+        help="EYE:LOOK_AT, m, 'x,y,z:x,y,z': the EKF also fuses a second camera's frames",
+    )
     args = ap.parse_args()
     pose2 = None
     if args.second_camera is not None:
@@ -169,17 +172,21 @@ def main() -> None:
     for path in args.scenarios:
         sc = read_scenarios(path)
         sc2 = second_camera(sc, *pose2) if pose2 is not None else None
-        rows += [throw_report(sc, i, args.estimator, args.call_s, sc2) for i in range(len(sc.kind))
-                 if int(sc.kind[i]) == 1]  # fmt: skip
+        rows += [
+            throw_report(sc, i, args.estimator, args.call_s, sc2) for i in range(len(sc.kind)) if int(sc.kind[i]) == 1
+        ]
     n = len(rows)
     also = f", and a second camera at {pose2[0].tolist()} looking at {pose2[1].tolist()}" if pose2 else ""
-    print(f"{n} throws of {', '.join(args.scenarios)}; estimator {args.estimator}{also}; "
-          f"{time.perf_counter() - t0:.0f} s")
+    print(
+        f"{n} throws of {', '.join(args.scenarios)}; estimator {args.estimator}{also}; {time.perf_counter() - t0:.0f} s"
+    )
     print("cross-track error of the predicted flight in the catch region (median over the region), cm:")
     for lag in LAGS:
         e = np.array([r["errors"][lag] for r in rows if lag in r["errors"]]) * 100
-        print(f"  {lag:.2f} s after first seen: median {np.median(e):5.1f}, 75th percentile {np.percentile(e, 75):5.1f}"
-              f" ({len(e)} throws)")
+        print(
+            f"  {lag:.2f} s after first seen: median {np.median(e):5.1f}, 75th percentile {np.percentile(e, 75):5.1f}"
+            f" ({len(e)} throws)"
+        )
     print("one straight motion from start_q, committed once (obstacles ignored):")
     for key in ("first answer", "last chance", "hindsight"):
         k = sum(r[key] for r in rows)

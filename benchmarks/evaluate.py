@@ -38,10 +38,14 @@ def main() -> None:
         write_scenarios(a.scenarios, generate(ScenarioConfig(kind="mixed", count=a.tasks, seed=0)))
     print(f"{'method':<22} {'eps':>4} {'sim s':>7} {'wall s':>7} {'sim/wall':>8} {'plan %':>7} {'loop us/step':>12}")
     for m in a.methods.split(","):
-        cfg = EvaluateConfig(scenarios=a.scenarios, methods=(m,), graph=a.graph, graphs_dir=a.graphs, tasks=a.tasks,
-                             recheck=False)
-        evaluate(EvaluateConfig(scenarios=a.scenarios, methods=(m,), graph=a.graph, graphs_dir=a.graphs, tasks=1,
-                                recheck=False))  # warm-up: builds the planner, compiles kernels
+        cfg = EvaluateConfig(
+            scenarios=a.scenarios, methods=(m,), graph=a.graph, graphs_dir=a.graphs, tasks=a.tasks, recheck=False
+        )
+        evaluate(
+            EvaluateConfig(
+                scenarios=a.scenarios, methods=(m,), graph=a.graph, graphs_dir=a.graphs, tasks=1, recheck=False
+            )
+        )  # warm-up: builds the planner, compiles kernels
         t0 = time.perf_counter()
         r = evaluate(cfg)[m]
         wall = time.perf_counter() - t0
@@ -49,8 +53,10 @@ def main() -> None:
         sim = float(np.nansum(r.extra["episode_sim_s"][run]))
         plan = float(r.plan_ms.sum()) / 1e3
         steps = sim * 240
-        print(f"{m:<22} {int(run.sum()):>4} {sim:>7.2f} {wall:>7.2f} {sim / wall:>8.2f} {100 * plan / wall:>6.1f}% "
-              f"{1e6 * (wall - plan) / max(steps, 1):>12.0f}")
+        print(
+            f"{m:<22} {int(run.sum()):>4} {sim:>7.2f} {wall:>7.2f} {sim / wall:>8.2f} {100 * plan / wall:>6.1f}% "
+            f"{1e6 * (wall - plan) / max(steps, 1):>12.0f}"
+        )
 
 
 if __name__ == "__main__":

@@ -43,8 +43,15 @@ def main() -> None:
     methods = tuple(m.strip() for m in a.methods.split(",") if m.strip())
 
     def run(executor: str, workers: int) -> tuple[float, int]:
-        cfg = EvaluateConfig(scenarios=a.scenarios, methods=methods, graph=a.graph, graphs_dir=a.graphs,
-                             tasks=a.tasks, workers=workers, executor=executor)  # fmt: skip
+        cfg = EvaluateConfig(
+            scenarios=a.scenarios,
+            methods=methods,
+            graph=a.graph,
+            graphs_dir=a.graphs,
+            tasks=a.tasks,
+            workers=workers,
+            executor=executor,
+        )
         t0 = time.perf_counter()
         res = evaluate(cfg)
         wall = time.perf_counter() - t0
@@ -69,8 +76,10 @@ def main() -> None:
     else:
         ray.init(num_cpus=a.workers, include_dashboard=False, logging_level=logging.ERROR, log_to_driver=False)
     cpus = int(ray.cluster_resources().get("CPU", 0))
-    print(f"ray instance {'at ' + address if address else 'started locally'}: {cpus} CPUs, "
-          f"{len(ray.nodes())} node(s), {time.perf_counter() - t0:.2f} s to start/connect")
+    print(
+        f"ray instance {'at ' + address if address else 'started locally'}: {cpus} CPUs, "
+        f"{len(ray.nodes())} node(s), {time.perf_counter() - t0:.2f} s to start/connect"
+    )
     try:
         for k in range(a.repeats):
             wall, eps = run("ray", a.workers)

@@ -126,8 +126,9 @@ def _episode(args) -> bool:
     if frozen and wider is not None:
         candidates, planner.goal_alternatives, budget = wider
         # The whole call's budget bounds the choice's stages too: widen both, or the wider search is cut off.
-        options = dataclasses.replace(options, alternative_candidates=candidates, alternative_budget_s=budget,
-                                      selection_budget_s=budget)  # fmt: skip
+        options = dataclasses.replace(
+            options, alternative_candidates=candidates, alternative_budget_s=budget, selection_budget_s=budget
+        )
     sc = _scenarios(path)
     clock = (lambda: 0.0) if frozen else time.perf_counter
     try:
@@ -153,15 +154,34 @@ def main() -> None:
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenarios", required=True, action="append", help="scenarios file (repeat for several)")
-    ap.add_argument("--ceiling", action="append", default=[],
-                    help="benchmarks/ceiling.py output of each --scenarios, in the same order (optional)")
-    ap.add_argument("--methods", default="dvae,dvae+oracle", help=f"comma list of graph methods, {TRUTH_AT_ANSWER} or {TWO_CAMERAS}")
-    ap.add_argument("--second-camera", default=None, help=f"EYE:LOOK_AT, m, 'x,y,z:x,y,z': the camera {TWO_CAMERAS} adds")
+    ap.add_argument(
+        "--ceiling",
+        action="append",
+        default=[],
+        help="benchmarks/ceiling.py output of each --scenarios, in the same order (optional)",
+    )
+    ap.add_argument(
+        "--methods", default="dvae,dvae+oracle", help=f"comma list of graph methods, {TRUTH_AT_ANSWER} or {TWO_CAMERAS}"
+    )
+    ap.add_argument(
+        "--second-camera", default=None, help=f"EYE:LOOK_AT, m, 'x,y,z:x,y,z': the camera {TWO_CAMERAS} adds"
+    )
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--alternative-candidates", type=int, default=None, help="frozen runs: candidates with other IK solutions")
-    ap.add_argument("--goal-alternatives", type=int, default=SpaceTimePlannerOptions().goal_alternatives,
-                    help="frozen runs: IK seeds per point (with the above; default the loop's)")
-    ap.add_argument("--alternative-budget", type=float, default=1.0, help="frozen runs: s of wall time for the choice and for its other IK solutions (with the above)")
+    ap.add_argument(
+        "--alternative-candidates", type=int, default=None, help="frozen runs: candidates with other IK solutions"
+    )
+    ap.add_argument(
+        "--goal-alternatives",
+        type=int,
+        default=SpaceTimePlannerOptions().goal_alternatives,
+        help="frozen runs: IK seeds per point (with the above; default the loop's)",
+    )
+    ap.add_argument(
+        "--alternative-budget",
+        type=float,
+        default=1.0,
+        help="frozen runs: s of wall time for the choice and for its other IK solutions (with the above)",
+    )
     args = ap.parse_args()
     pose2 = None
     if TWO_CAMERAS in args.methods.split(","):
@@ -170,14 +190,20 @@ def main() -> None:
         if args.second_camera is None:
             ap.error(f"{TWO_CAMERAS} needs --second-camera")
         pose2 = parse_pose(args.second_camera, ap)
-    wider = None if args.alternative_candidates is None else (args.alternative_candidates, args.goal_alternatives,
-                                                              args.alternative_budget)  # fmt: skip
+    wider = (
+        None
+        if args.alternative_candidates is None
+        else (args.alternative_candidates, args.goal_alternatives, args.alternative_budget)
+    )
     try:
         throws, solved = dev_throws(args.scenarios, args.ceiling)
     except (ValueError, ArtifactError) as e:
         ap.error(str(e))
     t0 = time.perf_counter()
-    print(f"{len(throws)} throws of {', '.join(args.scenarios)}" + (f"; frozen runs search wider: {wider}" if wider else ""))
+    print(
+        f"{len(throws)} throws of {', '.join(args.scenarios)}"
+        + (f"; frozen runs search wider: {wider}" if wider else "")
+    )
     with mp.get_context("fork").Pool(args.workers) as pool:
         for method in args.methods.split(","):
             row = []

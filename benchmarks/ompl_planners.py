@@ -72,10 +72,14 @@ def main() -> None:
     world = PandaWorld()
     queries = make_queries(args.queries, args.seed, world)
     n_obs = [len(o) for _, _, o in queries]
-    print(f"{len(queries)} queries, obstacles per query: {np.bincount(n_obs, minlength=4)[1:]} (1/2/3), "
-          f"budget {args.budget:g} s, range {args.range:g} rad, seed {args.seed}")
-    header = f"{'algorithm':<11} {'success':>8} {'plan ms med':>11} {'p95':>7} {'succ ms med':>11} " \
-             f"{'traj s med':>10} {'expans med':>10}  failures"
+    print(
+        f"{len(queries)} queries, obstacles per query: {np.bincount(n_obs, minlength=4)[1:]} (1/2/3), "
+        f"budget {args.budget:g} s, range {args.range:g} rad, seed {args.seed}"
+    )
+    header = (
+        f"{'algorithm':<11} {'success':>8} {'plan ms med':>11} {'p95':>7} {'succ ms med':>11} "
+        f"{'traj s med':>10} {'expans med':>10}  failures"
+    )
     print(header)
     print("-" * len(header))
     for algorithm in args.algorithms.split(","):
@@ -97,8 +101,10 @@ def main() -> None:
         succ_ms = f"{np.median(ms[ok]):11.1f}" if ok.any() else f"{'-':>11}"
         traj = f"{np.median(dur):10.2f}" if dur else f"{'-':>10}"
         fails = "; ".join(f"{k}: {v}" for k, v in reasons.items())
-        print(f"{algorithm:<11} {ok.sum():>4d}/{len(ok):<3d} {np.median(ms):11.1f} {np.percentile(ms, 95):7.1f} "
-              f"{succ_ms} {traj} {np.median(exp):10.0f}  {fails}  [{time.perf_counter() - t0:.0f} s]")
+        print(
+            f"{algorithm:<11} {ok.sum():>4d}/{len(ok):<3d} {np.median(ms):11.1f} {np.percentile(ms, 95):7.1f} "
+            f"{succ_ms} {traj} {np.median(exp):10.0f}  {fails}  [{time.perf_counter() - t0:.0f} s]"
+        )
 
 
 if __name__ == "__main__":

@@ -53,8 +53,12 @@ def main() -> None:
     ap.add_argument("--embedding", default="")
     ap.add_argument("--ablation-size", type=int, default=50000)
     ap.add_argument("--tasks", type=int, default=60)
-    ap.add_argument("--h-weight", type=float, default=LatentGraphOptions.h_weight,
-                    help="A* heuristic inflation (1 = plain A*; default: the planner's)")
+    ap.add_argument(
+        "--h-weight",
+        type=float,
+        default=LatentGraphOptions.h_weight,
+        help="A* heuristic inflation (1 = plain A*; default: the planner's)",
+    )
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args()
     sizes = [int(s) for s in a.sizes.split(",")]
@@ -69,8 +73,10 @@ def main() -> None:
         emb = pca_embedding(samples.data)
     world = PandaWorld()
     sc = random_static_tasks(a.queries, seed=a.seed + 100)
-    print(f"\n{'nodes':>8} {'edges':>9} | mask+search ms (med p95) | edges+IK ms (med p95) | validate ms (med p95)"
-          " | total ms (med p95) | solved")
+    print(
+        f"\n{'nodes':>8} {'edges':>9} | mask+search ms (med p95) | edges+IK ms (med p95) | validate ms (med p95)"
+        " | total ms (med p95) | solved"
+    )
     for n in sizes:
         sub = samples.__class__(samples.data[:n], samples.obstacle_radius, samples.seed)
         e = Embedding(z=emb.z[:n], collision=emb.collision[:n])
@@ -79,10 +85,12 @@ def main() -> None:
         planner = LatentGraphPlanner(g, LatentGraphOptions(direct_first=False, h_weight=a.h_weight), world=world)
         run_tasks(planner, random_static_tasks(2, seed=1))  # warm up the compiled kernels
         res = run_tasks(planner, sc)
-        ms = lambda *keys: [sum(r.timings.get(k, 0.0) for k in keys) for r in res]  # noqa: E731
-        print(f"{n:8d} {g.n_edges:9d} | {stats(ms('mask', 'search', 'exact'))}        | {stats(ms('edges', 'goal'))}"
-              f"       | {stats(ms('validate'))}       | {stats([r.plan_ms for r in res])} | "
-              f"{sum(r.success for r in res)}/{len(res)}")
+        ms = lambda *keys, res=res: [sum(r.timings.get(k, 0.0) for k in keys) for r in res]  # noqa: E731
+        print(
+            f"{n:8d} {g.n_edges:9d} | {stats(ms('mask', 'search', 'exact'))}        | {stats(ms('edges', 'goal'))}"
+            f"       | {stats(ms('validate'))}       | {stats([r.plan_ms for r in res])} | "
+            f"{sum(r.success for r in res)}/{len(res)}"
+        )
 
     n = min(a.ablation_size, len(samples.data))
     sub = samples.__class__(samples.data[:n], samples.obstacle_radius, samples.seed)
@@ -99,13 +107,24 @@ def main() -> None:
             run_tasks(planner, random_static_tasks(2, seed=1))
             res = run_tasks(planner, tasks)
             ok = [r for r in res if r.success]
-            rows.append((space, direct, g.x.shape[1], len(ok) / len(res), np.median([r.plan_ms for r in res]),
-                         np.median([r.t[-1] for r in ok]) if ok else np.nan, build_s))
-    print(f"{'graph':>8} {'direct first':>12} {'D':>3} {'success':>8} {'plan ms (med)':>14} {'motion s (med)':>15}"
-          f" {'build s':>8}   | paper: success, time")
+            rows.append(
+                (
+                    space,
+                    direct,
+                    g.x.shape[1],
+                    len(ok) / len(res),
+                    np.median([r.plan_ms for r in res]),
+                    np.median([r.t[-1] for r in ok]) if ok else np.nan,
+                    build_s,
+                )
+            )
+    print(
+        f"{'graph':>8} {'direct first':>12} {'D':>3} {'success':>8} {'plan ms (med)':>14} {'motion s (med)':>15}"
+        f" {'build s':>8}   | paper: success, time"
+    )
     paper = {"latent": "97.23%, 5.36 s", "ambient": "32.38%, 47.61 s"}
     for space, direct, d, succ, pm, motion, bs in rows:
-        print(f"{space:>8} {str(direct):>12} {d:3d} {succ:8.1%} {pm:14.1f} {motion:15.2f} {bs:8.1f}   | {paper[space]}")
+        print(f"{space:>8} {direct!s:>12} {d:3d} {succ:8.1%} {pm:14.1f} {motion:15.2f} {bs:8.1f}   | {paper[space]}")
     print("(the paper's time is its whole computation per task; ours is the planning call and the planned motion)")
 
 

@@ -25,8 +25,9 @@ from dvi.world.ik import solve_ik
 from dvi.world.obstacles import Obstacles
 
 
-def frozen_swept(c: np.ndarray, r: np.ndarray, v: np.ndarray, margin: float = 0.02, sweep_s: float = 0.25,
-                 step: float = 0.04) -> Obstacles:  # fmt: skip
+def frozen_swept(
+    c: np.ndarray, r: np.ndarray, v: np.ndarray, margin: float = 0.02, sweep_s: float = 0.25, step: float = 0.04
+) -> Obstacles:
     """The OMPL baselines' view: each obstacle now, inflated, plus its motion over sweep_s as extra spheres."""
     centres, radii = [], []
     for k in range(len(r)):
@@ -46,8 +47,10 @@ def main() -> None:
     from dvi.evaluation.methods import PlannerSettings, build_planner, parse_method
 
     sc = read_scenarios(args.scenarios)
-    planners = {name: build_planner(parse_method(name), {"dvae": args.graph}, PlannerSettings())
-                for name in ("dvae", "rrtconnect-st", "rrtconnect")}  # fmt: skip
+    planners = {
+        name: build_planner(parse_method(name), {"dvae": args.graph}, PlannerSettings())
+        for name in ("dvae", "rrtconnect-st", "rrtconnect")
+    }
     tasks = np.flatnonzero(np.asarray(sc.kind) == 0)
     queries = []
     for i in tasks:
@@ -71,8 +74,10 @@ def main() -> None:
         med, p95, ok = (float(np.median([r[k] for r in runs])) for k in range(3))
         print(f"  {name:14s} median {med:7.1f} ms  p95 {p95:7.1f} ms  plans returned {ok:.0f}/{len(queries)}")
     ratio = [(a[0] / b[0], a[1] / b[1]) for a, b in zip(stats["dvae"], stats["rrtconnect"])]
-    print(f"  dvae / rrtconnect (same runs): median x{np.median([x[0] for x in ratio]):.2f}, "
-          f"p95 x{np.median([x[1] for x in ratio]):.2f}")
+    print(
+        f"  dvae / rrtconnect (same runs): median x{np.median([x[0] for x in ratio]):.2f}, "
+        f"p95 x{np.median([x[1] for x in ratio]):.2f}"
+    )
 
 
 if __name__ == "__main__":

@@ -14,9 +14,9 @@ import warnings
 
 import numpy as np
 
+from dvi.tasks.scenarios import ScenarioConfig, generate
 from dvi.tracking.camera import Camera, camera_frames
 from dvi.tracking.estimators import ESTIMATORS, make_estimator
-from dvi.tasks.scenarios import ScenarioConfig, generate
 
 
 def _best_of(fn, repeats: int = 5, number: int = 2000) -> float:
@@ -39,8 +39,10 @@ def main() -> None:
     t0 = time.perf_counter()
     sc = generate(ScenarioConfig(kind="mixed", count=args.tasks, seed=99))
     gen_s = time.perf_counter() - t0
-    print(f"scenarios: {args.tasks} mixed tasks generated and checked in {gen_s:.1f} s "
-          f"({gen_s / args.tasks * 1000:.0f} ms per task)")  # fmt: skip
+    print(
+        f"scenarios: {args.tasks} mixed tasks generated and checked in {gen_s:.1f} s "
+        f"({gen_s / args.tasks * 1000:.0f} ms per task)"
+    )
 
     i = int(np.flatnonzero(sc.kind == 1)[0])
     frames = [f for f in camera_frames(sc, i) if f.valid]
@@ -61,8 +63,10 @@ def main() -> None:
     ekf.x = x0
     update_us = _best_of(lambda: (setattr(ekf, "x", x0), setattr(ekf, "P", p0), ekf.update(z))) * 1e6
     both_us = _best_of(step) * 1e6
-    print(f"EKF: predict {predict_us:.1f} us, update {update_us:.1f} us, predict+update {both_us:.1f} us "
-          f"(bound 2000 us of the 16,667 us between 60 Hz frames)")  # fmt: skip
+    print(
+        f"EKF: predict {predict_us:.1f} us, update {update_us:.1f} us, predict+update {both_us:.1f} us "
+        f"(bound 2000 us of the 16,667 us between 60 Hz frames)"
+    )
     del cam
 
     flying = np.flatnonzero(sc.kind == 1)
@@ -82,8 +86,10 @@ def main() -> None:
                     t_predict += time.perf_counter() - t1
                 t_update += t1 - t0
                 n += 1
-        print(f"{name:8s}: update {t_update / n * 1e6:7.1f} us/frame, predict 5 horizons {t_predict / n * 1e6:7.1f} "
-              f"us/frame over {n} frames of {len(flying)} throws; {1 / 60 / ((t_update + t_predict) / n):.0f}x real time")  # fmt: skip
+        print(
+            f"{name:8s}: update {t_update / n * 1e6:7.1f} us/frame, predict 5 horizons {t_predict / n * 1e6:7.1f} "
+            f"us/frame over {n} frames of {len(flying)} throws; {1 / 60 / ((t_update + t_predict) / n):.0f}x real time"
+        )
 
 
 if __name__ == "__main__":

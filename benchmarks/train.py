@@ -52,9 +52,7 @@ def main() -> None:
         per_epoch = float(np.mean(m.history["seconds"]))
         knn = float(m.info.get("knn_seconds", 0.0))
         other = wall - knn - float(np.sum(m.history["seconds"]))  # standardise, calibrate, set-up
-        full = ", ".join(
-            f"{e} epochs {(knn + other + e * per_epoch) / 60:.1f} min" for e in full_epochs
-        )
+        full = ", ".join(f"{e} epochs {(knn + other + e * per_epoch) / 60:.1f} min" for e in full_epochs)
         print(
             f"threads {threads}: k-NN {knn:.1f} s, {per_epoch:.2f} s/epoch "
             f"({len(samples.data) // cfg.batch_size} steps of {cfg.batch_size}), other {other:.1f} s; "

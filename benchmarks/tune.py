@@ -77,11 +77,16 @@ def tune_estimators(args) -> list[Tuned]:
     t0 = time.perf_counter()
     tune = ThrowSet(dev_throws(args.seeds, args.count))
     check = ThrowSet(dev_throws(args.check_seeds, args.count))
-    print(f"dev throws: {len(tune)} to tune (seeds {_seeds(args.seeds)}), {len(check)} to check "
-          f"(seeds {_seeds(args.check_seeds)}), generated in {time.perf_counter() - t0:.0f} s")  # fmt: skip
+    print(
+        f"dev throws: {len(tune)} to tune (seeds {_seeds(args.seeds)}), {len(check)} to check "
+        f"(seeds {_seeds(args.check_seeds)}), generated in {time.perf_counter() - t0:.0f} s"
+    )
     # The original defaults (the EKF's start clamped to the release frame, so that it answers there too).
-    old = {"ekf": {"n_init": min(6, RELEASE_FRAMES), "q": 0.01}, "ols": {"degree": 1, "window": 20},
-           "poly": {"degree": 2, "window": 20}}
+    old = {
+        "ekf": {"n_init": min(6, RELEASE_FRAMES), "q": 0.01},
+        "ols": {"degree": 1, "window": 20},
+        "poly": {"degree": 2, "window": 20},
+    }
     out = []
     for name in names:
         t0 = time.perf_counter()
@@ -109,8 +114,8 @@ def tune_ompl(args) -> list[Tuned]:
     from dvi.data.schema import write_scenarios
     from dvi.evaluation.methods import OMPL_BUDGETS
     from dvi.evaluation.run import EvaluateConfig, evaluate
-    from dvi.tuning.estimators import dev_throws
     from dvi.tuning import Grid, run_grid
+    from dvi.tuning.estimators import dev_throws
 
     names = [n for n in args.tuners if n in OMPL_BUDGETS and n != "rrtconnect-st"]
     if not names:
@@ -127,16 +132,29 @@ def tune_ompl(args) -> list[Tuned]:
         def catches(params: dict, name=name) -> np.ndarray:
             got = []
             for f in files:
-                cfg = EvaluateConfig(scenarios=f, methods=(name,), workers=args.workers, seed=0,
-                                     ompl_budget_s=float(params["budget_s"]), recheck=False)  # fmt: skip
+                cfg = EvaluateConfig(
+                    scenarios=f,
+                    methods=(name,),
+                    workers=args.workers,
+                    seed=0,
+                    ompl_budget_s=float(params["budget_s"]),
+                    recheck=False,
+                )
                 got.append(evaluate(cfg)[name].success.astype(float))
             return np.concatenate(got)
 
-        grid = Grid(f"{name} budget", tuple({"budget_s": b} for b in OMPL_GRID), "smallest budget first",
-                    higher_is_better=True, rel_tol=0.0)  # fmt: skip
+        grid = Grid(
+            f"{name} budget",
+            tuple({"budget_s": b} for b in OMPL_GRID),
+            "smallest budget first",
+            higher_is_better=True,
+            rel_tol=0.0,
+        )
         result = run_grid(grid, catches)
-        crit = (f"catches per throw, closed loop with the EKF, {len(result.scores[0])} dev throws "
-                f"(seeds {_seeds(args.ompl_seeds)}); {time.perf_counter() - t0:.0f} s")  # fmt: skip
+        crit = (
+            f"catches per throw, closed loop with the EKF, {len(result.scores[0])} dev throws "
+            f"(seeds {_seeds(args.ompl_seeds)}); {time.perf_counter() - t0:.0f} s"
+        )
         out.append(Tuned(result, crit, {"budget_s": OMPL_BUDGETS[name]}))
         print_grid(out[-1])
     return out
@@ -181,8 +199,10 @@ def main() -> None:
     print("\n== summary (choices; `matches` = the default in the code)")
     for t in results:
         same = t.result.chosen == t.defaults
-        print(f"   {t.result.grid.name:8s} {_fmt_params(t.result.chosen):50s} "
-              f"{t.result.mean[t.result.choice]:.4f}  {'matches' if same else 'DIFFERS from ' + _fmt_params(t.defaults)}")
+        print(
+            f"   {t.result.grid.name:8s} {_fmt_params(t.result.chosen):50s} "
+            f"{t.result.mean[t.result.choice]:.4f}  {'matches' if same else 'DIFFERS from ' + _fmt_params(t.defaults)}"
+        )
     print(f"total {time.perf_counter() - t0:.0f} s")
     sys.exit(0 if all(t.result.chosen == t.defaults for t in results) else 1)
 

@@ -112,8 +112,12 @@ def main() -> None:
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenarios", required=True, action="append", help="scenarios file (repeat for several)")
-    ap.add_argument("--ceiling", action="append", default=[],
-                    help="benchmarks/ceiling.py output of each --scenarios, in the same order (optional)")
+    ap.add_argument(
+        "--ceiling",
+        action="append",
+        default=[],
+        help="benchmarks/ceiling.py output of each --scenarios, in the same order (optional)",
+    )
     ap.add_argument("--variant", action="append", required=True, help="'base' or key=value,... (repeat)")
     ap.add_argument("--graph", default=str(GRAPH), help="the latent graph `dvae` plans on")
     ap.add_argument("--workers", type=int, default=2)

@@ -29,8 +29,9 @@ def main() -> None:
     cid = p.connect(p.DIRECT)
     p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=cid)
     robot = p.loadURDF("franka_panda/panda.urdf", useFixedBase=True, physicsClientId=cid)
-    ball = p.createMultiBody(0, p.createCollisionShape(p.GEOM_SPHERE, radius=radius, physicsClientId=cid),
-                             physicsClientId=cid)
+    ball = p.createMultiBody(
+        0, p.createCollisionShape(p.GEOM_SPHERE, radius=radius, physicsClientId=cid), physicsClientId=cid
+    )
     ee_err, quat_err, agree = [], [], 0
     for row in rows:
         for j in range(7):

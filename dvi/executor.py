@@ -82,12 +82,11 @@ def cpu_model() -> str:
     """The CPU's model name (Linux /proc/cpuinfo; else what `platform` knows)."""
     import platform
 
-    with contextlib.suppress(OSError):
-        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
-            for line in f:
-                key, _, value = line.partition(":")
-                if key.strip() in ("model name", "Hardware", "Processor", "cpu model") and value.strip():
-                    return " ".join(value.split())
+    with contextlib.suppress(OSError), open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+        for line in f:
+            key, _, value = line.partition(":")
+            if key.strip() in ("model name", "Hardware", "Processor", "cpu model") and value.strip():
+                return " ".join(value.split())
     return platform.processor() or platform.machine() or "unknown"
 
 
@@ -226,8 +225,9 @@ class _Ray:
                 if address:
                     ray.init(address=address, logging_level=logging.ERROR, log_to_driver=False)
                 else:
-                    ray.init(num_cpus=workers, include_dashboard=False, logging_level=logging.ERROR,
-                             log_to_driver=False)  # fmt: skip
+                    ray.init(
+                        num_cpus=workers, include_dashboard=False, logging_level=logging.ERROR, log_to_driver=False
+                    )
             except (ConnectionError, RuntimeError, ValueError, TimeoutError) as exc:
                 where = f"the Ray cluster at {address}" if address else "a local Ray instance"
                 raise ExecutorError(f"cannot start or reach {where}: {' '.join(str(exc).split())[:200]}") from None
@@ -294,8 +294,11 @@ def _use_token_if_there() -> None:
     there is one (RAY_AUTH_TOKEN, RAY_AUTH_TOKEN_PATH or Ray's default ~/.ray/auth_token) and the mode is unset."""
     if os.environ.get("RAY_AUTH_MODE"):
         return
-    if os.environ.get("RAY_AUTH_TOKEN") or os.environ.get("RAY_AUTH_TOKEN_PATH") or \
-            (Path.home() / ".ray" / "auth_token").is_file():  # fmt: skip
+    if (
+        os.environ.get("RAY_AUTH_TOKEN")
+        or os.environ.get("RAY_AUTH_TOKEN_PATH")
+        or (Path.home() / ".ray" / "auth_token").is_file()
+    ):
         os.environ["RAY_AUTH_MODE"] = "token"
 
 
@@ -307,8 +310,10 @@ def _probe(address: str) -> None:
     try:
         socket.create_connection((host.strip("[]"), int(port)), timeout=5).close()
     except OSError as exc:
-        raise ExecutorError(f"cannot reach the Ray cluster at {address} ({exc.strerror or exc}); start it with "
-                            "`ray start --head` or fix --ray-address / RAY_ADDRESS") from None  # fmt: skip
+        raise ExecutorError(
+            f"cannot reach the Ray cluster at {address} ({exc.strerror or exc}); start it with "
+            "`ray start --head` or fix --ray-address / RAY_ADDRESS"
+        ) from None
 
 
 def _ray_failure(exc: Exception, retries: int) -> str:
@@ -382,15 +387,20 @@ def _watchdog() -> subprocess.Popen | None:
         return None
     procs = [f"{p}:{s}" for p in _descendants(os.getpid()) if (s := _proc_start(p)) is not None]
     try:
-        return subprocess.Popen([sys.executable, "-c", _WATCHDOG, *procs], stdin=subprocess.PIPE,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+        return subprocess.Popen(
+            [sys.executable, "-c", _WATCHDOG, *procs],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
     except OSError:  # pragma: no cover - Ray's own fate-sharing still ends the workers
         return None
 
 
 @contextlib.contextmanager
-def open_executor(config: ExecutorConfig, start_method: str = "fork",
-                  initializer: Callable[[], None] | None = None) -> Iterator[Any]:  # fmt: skip
+def open_executor(
+    config: ExecutorConfig, start_method: str = "fork", initializer: Callable[[], None] | None = None
+) -> Iterator[Any]:
     """An executor for `config` (see the module doc); `initializer` runs once in every worker process
     (pool workers started by `start_method`, Ray workers before their first task). On leaving the block with
     an exception (an error, Ctrl-C, SIGTERM) every unit still running is stopped at once."""

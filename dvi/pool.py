@@ -39,15 +39,18 @@ def _init_worker(parent_pid: int, initializer: Callable[..., Any] | None, initar
         initializer(*initargs)
 
 
-def process_pool(workers: int, start_method: str, initializer: Callable[..., Any] | None = None,
-                 initargs: tuple = ()) -> ProcessPoolExecutor:  # fmt: skip
+def process_pool(
+    workers: int, start_method: str, initializer: Callable[..., Any] | None = None, initargs: tuple = ()
+) -> ProcessPoolExecutor:
     """A pool of `workers` processes started by `start_method` ('fork' | 'spawn') that die with this process."""
     import multiprocessing as mp
 
     return ProcessPoolExecutor(
-        max_workers=workers, mp_context=mp.get_context(start_method), initializer=_init_worker,
+        max_workers=workers,
+        mp_context=mp.get_context(start_method),
+        initializer=_init_worker,
         initargs=(os.getpid(), initializer, initargs),
-    )  # fmt: skip
+    )
 
 
 def stop_pool(pool: ProcessPoolExecutor, kill: bool) -> None:

@@ -27,10 +27,18 @@ def few_static_tasks(k: int):
     from dvi.world.kinematics import catch_point
     from tests.control.helpers import Q_GOAL, static_task
 
-    one = [static_task(target=catch_point((Q_GOAL + 0.04 * i * np.array([1, 0, 0, 0, 0, 0, 0.0]))[None])[0])
-           for i in range(k)]  # fmt: skip
-    return Scenarios(**{name: np.concatenate([getattr(o, name) for o in one]) if name in SCENARIO_DATASETS
-                        else getattr(one[0], name) for name in one[0].__dataclass_fields__})  # fmt: skip
+    one = [
+        static_task(target=catch_point((Q_GOAL + 0.04 * i * np.array([1, 0, 0, 0, 0, 0, 0.0]))[None])[0])
+        for i in range(k)
+    ]
+    return Scenarios(
+        **{
+            name: np.concatenate([getattr(o, name) for o in one])
+            if name in SCENARIO_DATASETS
+            else getattr(one[0], name)
+            for name in one[0].__dataclass_fields__
+        }
+    )
 
 
 @pytest.mark.parametrize("workers", [1, 2])
@@ -42,9 +50,8 @@ def test_local_executors_give_every_item_once(workers):
 
 
 def test_a_failing_unit_stops_the_pool_and_raises_its_error():
-    with pytest.raises(InputError, match="bad item"):
-        with open_executor(ExecutorConfig("local", 2)) as ex:
-            list(ex.run(_fail, [(1,), (2,)]))
+    with pytest.raises(InputError, match="bad item"), open_executor(ExecutorConfig("local", 2)) as ex:
+        list(ex.run(_fail, [(1,), (2,)]))
 
 
 def test_host_info_names_the_machine():
@@ -113,8 +120,24 @@ def test_ray_evaluate_gives_the_same_contract_fields_as_local(ray_local, tmp_pat
     files = {}
     for ex in ("local", "ray"):
         files[ex] = tmp_path / f"{ex}.h5"
-        r = runner.invoke(app, ["evaluate", "--scenarios", str(tmp_path / "sc.h5"), "--methods", "direct,direct+oracle",
-                                "--executor", ex, "--workers", "2", "--seed", "7", "--out", str(files[ex])])  # fmt: skip
+        r = runner.invoke(
+            app,
+            [
+                "evaluate",
+                "--scenarios",
+                str(tmp_path / "sc.h5"),
+                "--methods",
+                "direct,direct+oracle",
+                "--executor",
+                ex,
+                "--workers",
+                "2",
+                "--seed",
+                "7",
+                "--out",
+                str(files[ex]),
+            ],
+        )
         assert r.exit_code == 0, r.output
     with h5py.File(files["local"]) as a, h5py.File(files["ray"]) as b:
         assert a.attrs["scenarios_sha256"] == b.attrs["scenarios_sha256"]

@@ -8,17 +8,23 @@ import dvi
 
 #: Rank of each top-level package or module of dvi; imports go from higher to lower ranks only.
 RANK = {
-    "__init__": 0, "errors": 0, "pool": 0.1, "executor": 0.2,
+    "__init__": 0,
+    "errors": 0,
+    "pool": 0.1,
+    "executor": 0.2,
     "world": 1,
     "data": 2,
-    "model": 3, "graph": 3, "tracking": 3, "tasks": 3,
+    "model": 3,
+    "graph": 3,
+    "tracking": 3,
+    "tasks": 3,
     "tuning": 4,
     "planners": 5,
     "control": 6,
     "evaluation": 7,
     "commands": 8,
     "cli": 9,
-}  # fmt: skip
+}
 #: Imports allowed inside one rank (one way only).
 SIDEWAYS = {("tasks", "tracking")}
 
@@ -38,11 +44,16 @@ def _edges():
 
 def test_every_package_has_a_rank():
     root = Path(dvi.__file__).parent
-    names = {p.stem if p.is_file() else p.name for p in root.iterdir() if p.suffix == ".py" or (p / "__init__.py").exists()}
+    names = {
+        p.stem if p.is_file() else p.name for p in root.iterdir() if p.suffix == ".py" or (p / "__init__.py").exists()
+    }
     assert names <= set(RANK), sorted(names - set(RANK))
 
 
 def test_imports_point_down():
-    wrong = [f"{where}: {src} imports {dst}" for src, dst, where in _edges()
-             if src != dst and not (RANK[dst] < RANK[src] or (src, dst) in SIDEWAYS)]  # fmt: skip
+    wrong = [
+        f"{where}: {src} imports {dst}"
+        for src, dst, where in _edges()
+        if src != dst and not (RANK[dst] < RANK[src] or (src, dst) in SIDEWAYS)
+    ]
     assert not wrong, "\n".join(wrong)

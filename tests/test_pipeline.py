@@ -20,16 +20,36 @@ def test_make_all_on_a_tiny_preset(tmp_path):
     d, a = tmp_path / "data", tmp_path / "artifacts"
     env = {**os.environ, "DVI_NO_PROGRESS": "1"}
     cmd = [
-        "make", "-C", str(ROOT), "all", f"D={d}", f"A={a}", "SAMPLES=3000", "EPOCHS=2", "TASKS=4",
-        "METHODS=dvae,rrtconnect", "WORKERS=1", "OMPL_BUDGET=0.2", f"PYTHON={sys.executable}",
+        "make",
+        "-C",
+        str(ROOT),
+        "all",
+        f"D={d}",
+        f"A={a}",
+        "SAMPLES=3000",
+        "EPOCHS=2",
+        "TASKS=4",
+        "METHODS=dvae,rrtconnect",
+        "WORKERS=1",
+        "OMPL_BUDGET=0.2",
+        f"PYTHON={sys.executable}",
     ]
     subprocess.run(cmd, check=True, env=env, timeout=1800)
     for name in ("samples.h5", "scenarios-eval.h5"):
         assert (d / name).is_file()
-    for name in ("dvae.h5", "embedding.h5", "graph.h5", "graph-vae.h5", "graph-ambient.h5", "tracks.h5",
-                 "plan.h5", "evaluation.h5", "report/report.md"):
+    for name in (
+        "dvae.h5",
+        "embedding.h5",
+        "graph.h5",
+        "graph-vae.h5",
+        "graph-ambient.h5",
+        "tracks.h5",
+        "plan.h5",
+        "evaluation.h5",
+        "report/report.md",
+    ):
         assert (a / name).is_file(), name
-    attrs, methods = read_evaluation(a / "evaluation.h5")
+    _attrs, methods = read_evaluation(a / "evaluation.h5")
     sc = read_scenarios(d / "scenarios-eval.h5")
     for result in methods.values():
         for i, (t, q) in result.episodes.items():

@@ -30,7 +30,7 @@ class Terminated(KeyboardInterrupt):
 _STOPPED_BY: list[int] = []
 
 
-def _on_signal(signum, frame):  # noqa: ARG001
+def _on_signal(signum, frame):
     """First SIGINT / SIGTERM: stop the stage (KeyboardInterrupt); later ones are ignored so cleanup can finish."""
     _STOPPED_BY.append(signum)
     for s in (signal.SIGINT, signal.SIGTERM):
@@ -67,8 +67,9 @@ def interrupted_message() -> str:
     if not done:
         return "nothing was written" + (f"; {kept}" if kept else "")
     names = ", ".join(str(p) for p in done)
-    return (f"{names} {'was' if len(done) == 1 else 'were'} already written; the rest of the stage was not"
-            + (f"; {kept}" if kept else ""))  # fmt: skip
+    return f"{names} {'was' if len(done) == 1 else 'were'} already written; the rest of the stage was not" + (
+        f"; {kept}" if kept else ""
+    )
 
 
 def stage(func: F) -> F:
@@ -85,10 +86,8 @@ def stage(func: F) -> F:
         _STOPPED_BY.clear()
         previous = {}
         for s in (signal.SIGINT, signal.SIGTERM):
-            try:
+            with contextlib.suppress(ValueError, OSError):  # not the main thread: leave the signals alone
                 previous[s] = signal.signal(s, _on_signal)
-            except (ValueError, OSError):  # not the main thread: leave the signals alone
-                pass
         try:
             return func(*args, **kwargs)
         except DviError as exc:

@@ -26,9 +26,7 @@ def main(
     space: str = typer.Option(
         "latent", "--space", help="latent: neighbours in the latent space; ambient: in the standardised 18-D samples."
     ),
-    samples: Path = typer.Option(
-        None, "--samples", help="The samples file (default: the one the embedding names)."
-    ),
+    samples: Path = typer.Option(None, "--samples", help="The samples file (default: the one the embedding names)."),
     max_edge_rad: float = typer.Option(
         float("inf"), "--max-edge-rad", help="Drop edges longer than this in joint space (rad, L2); default keeps all."
     ),

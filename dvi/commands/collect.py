@@ -24,19 +24,27 @@ def main(
     ),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
     executor: str = typer.Option(
-        "local", "--executor",
+        "local",
+        "--executor",
         help="Where sample chunks run: local (--workers processes) or ray (one Ray task of one CPU per chunk, "
         "retried if its worker dies); the samples are the same either way.",
-    ),  # fmt: skip
+    ),
     ray_address: str = typer.Option(
-        None, "--ray-address",
+        None,
+        "--ray-address",
         help="Ray cluster to run on with --executor ray (default: $RAY_ADDRESS, else a local instance of "
         "--workers CPUs).",
-    ),  # fmt: skip
+    ),
 ) -> None:
     """Draw uniform collision-free Panda configurations with a point obstacle and an exact mesh collision flag."""
-    config = CollectConfig(samples=samples, seed=seed, workers=workers, obstacle_radius=obstacle_radius,
-                           executor=executor, ray_address=ray_address or None)  # fmt: skip
+    config = CollectConfig(
+        samples=samples,
+        seed=seed,
+        workers=workers,
+        obstacle_radius=obstacle_radius,
+        executor=executor,
+        ray_address=ray_address or None,
+    )
     check_writable(out, force)
     with progress_bar() as bar:
         task = bar.add_task("collect", total=config.samples, info="")

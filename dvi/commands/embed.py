@@ -14,7 +14,9 @@ def main(
     model: Path = typer.Option(Path("artifacts/dvae.h5"), "--model", "-m", help="Input dvi.model/1 file."),
     samples: Path = typer.Option(Path("data/samples.h5"), "--samples", "-s", help="Input dvi.samples/1 file."),
     out: Path = typer.Option(
-        Path("artifacts/embedding.h5"), "--out", "-o",
+        Path("artifacts/embedding.h5"),
+        "--out",
+        "-o",
         help="Output dvi.embedding/1 file; the figure goes to <out dir>/figures/<out stem>.png (embedding.png).",
     ),
     latent_dim: int = typer.Option(0, "--latent-dim", help="If > 0, refuse a model of another latent dimension."),
@@ -41,11 +43,18 @@ def main(
         raise ArtifactError(f"{model} has latent_dim {trained.latent_dim}, but --latent-dim {latent_dim} was asked for")
     data = read_samples(samples)
     emb = embed(trained, data, config, model_path=str(model), samples_path=str(samples))
-    emb = type(emb)(z=emb.z, collision=emb.collision, z_logvar=emb.z_logvar, model=trained.arch.kind,
-                    samples=str(samples), quality=emb.quality)
+    emb = type(emb)(
+        z=emb.z,
+        collision=emb.collision,
+        z_logvar=emb.z_logvar,
+        model=trained.arch.kind,
+        samples=str(samples),
+        quality=emb.quality,
+    )
     with together():  # the embedding and its figure appear together or not at all
-        write_embedding(out, emb, config={"embed": config, "model": str(model), "samples": str(samples)},
-                        inputs=inputs, force=force)
+        write_embedding(
+            out, emb, config={"embed": config, "model": str(model), "samples": str(samples)}, inputs=inputs, force=force
+        )
         title = f"{trained.arch.kind} latent codes (D={trained.latent_dim}), {len(emb.z)} samples"
         figure = embedding_figure(figure_path, emb.z, emb.collision, force=force, title=title)
     table = Table(title=f"embedding quality ({trained.arch.kind}, D={trained.latent_dim})")

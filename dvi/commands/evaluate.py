@@ -15,12 +15,16 @@ from dvi.evaluation.methods import methods_help, names
 def main(
     scenarios: Path = typer.Option(..., "--scenarios", "-s", help="Input dvi.scenarios/1 file (the tasks)."),
     methods: str = typer.Option(
-        "dvae", "--methods", "-m",
+        "dvae",
+        "--methods",
+        "-m",
         help=methods_help(),
-    ),  # fmt: skip
+    ),
     graph: Path = typer.Option(None, "--graph", "-g", help="The D-VAE graph (dvi.graph/1) for method 'dvae'."),
     graphs: Path = typer.Option(
-        None, "--graphs", help="Folder with graph-vae.h5, graph-ambient.h5, graph-dvae-<D>.h5 for the other graph methods."
+        None,
+        "--graphs",
+        help="Folder with graph-vae.h5, graph-ambient.h5, graph-dvae-<D>.h5 for the other graph methods.",
     ),
     extra_graph: list[str] = typer.Option(
         [], "--extra-graph", help="NAME=PATH graph for a graph method (vae, ambient, dvae-3, ...); repeatable."
@@ -29,42 +33,53 @@ def main(
     workers: int = typer.Option(1, "--workers", "-w", help="Episode worker processes (>= 1; they share the cores)."),
     tasks: int = typer.Option(0, "--tasks", help="Evaluate only the first N tasks (0 = all)."),
     ompl_budget: float = typer.Option(
-        None, "--ompl-budget",
+        None,
+        "--ompl-budget",
         help="Wall-clock budget per OMPL planning call, s (default: each planner's tuned budget, benchmarks/tune.py).",
-    ),  # fmt: skip
+    ),
     graph_budget: float = typer.Option(
-        0.0, "--graph-budget",
+        0.0,
+        "--graph-budget",
         help=f"Wall-clock budget per graph planning call ({', '.join(names('graph'))}), s; 0 = none.",
     ),
-    lambda_obs: float = typer.Option(0.05, "--lambda-obs", help="GJK robot-obstacle distance that triggers a replan, m."),
+    lambda_obs: float = typer.Option(
+        0.05, "--lambda-obs", help="GJK robot-obstacle distance that triggers a replan, m."
+    ),
     lambda_obj: float = typer.Option(0.03, "--lambda-obj", help="Interception-point move that triggers a replan, m."),
     seed: int = typer.Option(0, "--seed", help="Seed of the stochastic planners (OMPL)."),
     report: Path = typer.Option(None, "--report", help="Also build the report (report.md + figures) in this folder."),
-    no_gif: bool = typer.Option(False, "--no-gif", help="Skip the animated GIFs of the report (a success and a failure; ~10 s)."),
+    no_gif: bool = typer.Option(
+        False, "--no-gif", help="Skip the animated GIFs of the report (a success and a failure; ~10 s)."
+    ),
     beside: Path = typer.Option(
         None, "--beside", help="Another dvi.evaluation/1 file whose success the report shows beside this one's."
     ),
     label: str = typer.Option("blocking", "--label", help="Name of these tasks in the side-by-side table."),
     ceiling: Path = typer.Option(
-        None, "--ceiling", help="Labels of benchmarks/ceiling.py for these tasks: the report gives success over them too."
+        None,
+        "--ceiling",
+        help="Labels of benchmarks/ceiling.py for these tasks: the report gives success over them too.",
     ),
     beside_label: str = typer.Option("easy", "--beside-label", help="Name of the --beside tasks in that table."),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
     executor: str = typer.Option(
-        "local", "--executor",
+        "local",
+        "--executor",
         help="Where episodes run: local (this process, or --workers processes) or ray (one Ray task of one CPU "
         "per episode, retried if its worker dies; the results do not depend on it).",
-    ),  # fmt: skip
+    ),
     ray_address: str = typer.Option(
-        None, "--ray-address",
+        None,
+        "--ray-address",
         help="Ray cluster to run on with --executor ray (default: $RAY_ADDRESS, else a local instance of "
         "--workers CPUs).",
-    ),  # fmt: skip
+    ),
     resume: bool = typer.Option(
-        False, "--resume",
+        False,
+        "--resume",
         help="Finish an interrupted run: finished episodes are kept in <out>.partial as they complete; run "
         "only the missing ones and write the same output (nothing to resume: run all).",
-    ),  # fmt: skip
+    ),
 ) -> None:
     """Run the unified control loop (Algorithm 1) in closed-loop simulation for every method on every task; each success is re-checked from the stored t, q and the scenario alone."""
     from dvi.control.loop import ControlOptions
@@ -72,8 +87,12 @@ def main(
     from dvi.data.schema import read_scenarios, write_evaluation
     from dvi.errors import InputError
     from dvi.evaluation.report import (
-        ReportConfig, ReportError, check_report_folder, check_report_inputs, write_report,
-    )  # fmt: skip
+        ReportConfig,
+        ReportError,
+        check_report_folder,
+        check_report_inputs,
+        write_report,
+    )
     from dvi.evaluation.resume import partial_dir
     from dvi.evaluation.run import EvaluateConfig, evaluate, open_store, prepare, summary_rows
 
@@ -86,11 +105,20 @@ def main(
     if not (lambda_obs >= 0 and lambda_obj > 0):
         raise InputError("--lambda-obs must be >= 0 m and --lambda-obj > 0 m")
     config = EvaluateConfig(
-        scenarios=scenarios, methods=tuple(m.strip() for m in methods.split(",") if m.strip()), graph=graph,
-        graphs_dir=graphs, extra_graphs=tuple(pairs), workers=workers, tasks=tasks, ompl_budget_s=ompl_budget,
-        graph_budget_s=graph_budget, seed=seed, control=ControlOptions(lambda_obs=lambda_obs, lambda_obj=lambda_obj),
-        executor=executor, ray_address=ray_address or None,
-    )  # fmt: skip
+        scenarios=scenarios,
+        methods=tuple(m.strip() for m in methods.split(",") if m.strip()),
+        graph=graph,
+        graphs_dir=graphs,
+        extra_graphs=tuple(pairs),
+        workers=workers,
+        tasks=tasks,
+        ompl_budget_s=ompl_budget,
+        graph_budget_s=graph_budget,
+        seed=seed,
+        control=ControlOptions(lambda_obs=lambda_obs, lambda_obj=lambda_obj),
+        executor=executor,
+        ray_address=ray_address or None,
+    )
     sc = read_scenarios(scenarios)  # refuses another schema or invalid tasks before anything runs
     _, graph_paths = prepare(config)  # refuses unknown methods, missing graphs or models
     inputs = {"scenarios": scenarios, **{f"graph_{k}": p for k, p in graph_paths.items()}}
@@ -112,7 +140,9 @@ def main(
                 ids[name] = (bar.add_task(name, total=n, info=""), done, time.monotonic())
             task, resumed, t0 = ids[name]
             rate = (done - resumed) / max(time.monotonic() - t0, 1e-9)
-            info = " ".join(([f"{rate:.2f} ep/s"] if done > resumed else []) + ([f"({resumed} resumed)"] if resumed else []))
+            info = " ".join(
+                ([f"{rate:.2f} ep/s"] if done > resumed else []) + ([f"({resumed} resumed)"] if resumed else [])
+            )
             bar.update(task, completed=done, info=info)
 
         results = evaluate(config, progress, keep=store)
@@ -134,10 +164,16 @@ def main(
     for col in ("method", "static", "flying", "plan ms p50", "p95", "calls/ep", "re-check"):
         table.add_column(col, justify="right" if col != "method" else "left")
     for row in summary_rows(results, sc.kind):
-        fmt = lambda v, k: "-" if row[f"{k}_n"] == 0 else f"{v:.1%} of {row[f'{k}_n']}"  # noqa: E731
-        table.add_row(row["method"], fmt(row["static_success"], "static"), fmt(row["flying_success"], "flying"),
-                      f"{row['plan_ms_median']:.2f}", f"{row['plan_ms_p95']:.2f}", f"{row['replans_mean']:.1f}",
-                      f"{row['recheck_agree']}/{row['judged_successes']}")  # fmt: skip
+        fmt = lambda v, k, row=row: "-" if row[f"{k}_n"] == 0 else f"{v:.1%} of {row[f'{k}_n']}"  # noqa: E731
+        table.add_row(
+            row["method"],
+            fmt(row["static_success"], "static"),
+            fmt(row["flying_success"], "flying"),
+            f"{row['plan_ms_median']:.2f}",
+            f"{row['plan_ms_p95']:.2f}",
+            f"{row['replans_mean']:.1f}",
+            f"{row['recheck_agree']}/{row['judged_successes']}",
+        )
     console.print(table)
     if report_path is not None:
         console.print(f"wrote {report_path}")

@@ -33,8 +33,8 @@ def main(
     from dvi.data.artifact import check_writable
     from dvi.data.schema import PlanRecord, read_scenarios, write_plan, write_plan_batch
     from dvi.errors import InputError, PlanningError
-    from dvi.planners.queries import Query, plan_query, plan_static_tasks
     from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
+    from dvi.planners.queries import Query, plan_query, plan_static_tasks
 
     single = start_q is not None or target is not None or bool(obstacle)
     if scenarios is not None and single:
@@ -61,7 +61,9 @@ def main(
         res = plan_query(planner, query)
         if not res.success:
             raise PlanningError(f"no plan: {res.reason}")
-        write_plan(out, PlanRecord(res.q, res.t, True, res.plan_ms), config=config, inputs={"graph": graph}, force=force)
+        write_plan(
+            out, PlanRecord(res.q, res.t, True, res.plan_ms), config=config, inputs={"graph": graph}, force=force
+        )
         parts = ", ".join(f"{k} {v:.1f}" for k, v in res.timings.items() if v > 0)
         console.print(
             f"wrote {out}: {len(res.q)} samples over {res.t[-1]:.2f} s, planned in {res.plan_ms:.1f} ms ({parts}; ms)"

@@ -12,9 +12,17 @@ from dvi.commands._common import console, stage
 @stage
 def main(
     evaluation: Path = typer.Option(..., "--evaluation", "-e", help="Input dvi.evaluation/1 file."),
-    out: Path = typer.Option(Path("artifacts/report"), "--out", "-o", help="Output folder (report.md, PNG figures, GIFs, episodes.csv, calls.csv)."),
+    out: Path = typer.Option(
+        Path("artifacts/report"),
+        "--out",
+        "-o",
+        help="Output folder (report.md, PNG figures, GIFs, episodes.csv, calls.csv).",
+    ),
     scenarios: Path = typer.Option(
-        None, "--scenarios", "-s", help="The scenarios file, when it is not at the path the evaluation names (same SHA-256)."
+        None,
+        "--scenarios",
+        "-s",
+        help="The scenarios file, when it is not at the path the evaluation names (same SHA-256).",
     ),
     no_gif: bool = typer.Option(False, "--no-gif", help="Skip the animated GIFs (a success and a failure; ~10 s)."),
     beside: Path = typer.Option(
@@ -23,17 +31,22 @@ def main(
     label: str = typer.Option("blocking", "--label", help="Name of these tasks in the side-by-side table."),
     beside_label: str = typer.Option("easy", "--beside-label", help="Name of the --beside tasks in that table."),
     ceiling: Path = typer.Option(
-        None, "--ceiling", help="Labels of benchmarks/ceiling.py for these tasks: the report gives success over them too."
+        None,
+        "--ceiling",
+        help="Labels of benchmarks/ceiling.py for these tasks: the report gives success over them too.",
     ),
-    force: bool = typer.Option(False, "--force", help="Replace an existing report folder (only one that holds a report)."),
+    force: bool = typer.Option(
+        False, "--force", help="Replace an existing report folder (only one that holds a report)."
+    ),
 ) -> None:
     """Build the report of an evaluation that has already run (what `dvi evaluate --report` writes): success per method and kind, planning times, ablations, failure classes, figures and GIFs. The folder appears whole or not at all."""
     from dvi.data.artifact import open_h5
     from dvi.data.schema import EVALUATION
     from dvi.evaluation.report import ReportConfig, check_report_folder, check_report_inputs, write_report
 
-    config = ReportConfig(gif=not no_gif, beside=beside, label=label, beside_label=beside_label, ceiling=ceiling,
-                          scenarios=scenarios)  # fmt: skip
+    config = ReportConfig(
+        gif=not no_gif, beside=beside, label=label, beside_label=beside_label, ceiling=ceiling, scenarios=scenarios
+    )
     with open_h5(evaluation, EVALUATION, check_stale=False):  # refuses a missing file or another schema first
         pass
     check_report_inputs(config)

@@ -29,14 +29,24 @@ def main(
     kind: str = typer.Option(D.kind, "--kind", help=f"Task kind: {' | '.join(KINDS)} (mixed: half each)."),
     seed: int = typer.Option(D.seed, "--seed", help="Random seed; task i depends only on (seed, i)."),
     obstacles: str = typer.Option(_text(D.obstacles), "--obstacles", help="Obstacle count range per task, 'min,max'."),
-    moving_fraction: float = typer.Option(D.moving_fraction, "--moving-fraction", help="Chance (0-1) that an obstacle moves."),
-    obstacle_speed: str = typer.Option(_text(D.obstacle_speed), "--obstacle-speed", help="Moving obstacle speed range, m/s."),
-    obstacle_radius: str = typer.Option(_text(D.obstacle_radius), "--obstacle-radius", help="Obstacle radius range, m."),
+    moving_fraction: float = typer.Option(
+        D.moving_fraction, "--moving-fraction", help="Chance (0-1) that an obstacle moves."
+    ),
+    obstacle_speed: str = typer.Option(
+        _text(D.obstacle_speed), "--obstacle-speed", help="Moving obstacle speed range, m/s."
+    ),
+    obstacle_radius: str = typer.Option(
+        _text(D.obstacle_radius), "--obstacle-radius", help="Obstacle radius range, m."
+    ),
     obstacle_offset: float = typer.Option(
-        D.obstacle_offset, "--obstacle-offset", help="Largest distance (m) of an obstacle centre from the direct start-goal line."
+        D.obstacle_offset,
+        "--obstacle-offset",
+        help="Largest distance (m) of an obstacle centre from the direct start-goal line.",
     ),
     ball_speed: str = typer.Option(_text(D.ball_speed), "--ball-speed", help="Throw speed range at release, m/s."),
-    throw_distance: str = typer.Option(_text(D.throw_distance), "--throw-distance", help="Release distance range from the base, m."),
+    throw_distance: str = typer.Option(
+        _text(D.throw_distance), "--throw-distance", help="Release distance range from the base, m."
+    ),
     throw_azimuth: float = typer.Option(
         D.throw_azimuth_deg, "--throw-azimuth", help="Release direction within +- this angle of the +x axis, degrees."
     ),
@@ -45,26 +55,36 @@ def main(
         _text(D.flight_time), "--flight-time", help="Time range from release to the aimed catch point, s."
     ),
     reaction_time: float = typer.Option(
-        D.reaction_time, "--reaction-time", help="Time (s) the solvability witness waits before moving (the camera sees first)."
+        D.reaction_time,
+        "--reaction-time",
+        help="Time (s) the solvability witness waits before moving (the camera sees first).",
     ),
-    static_time_limit: float = typer.Option(D.static_time_limit, "--static-time-limit", help="Time limit of static tasks, s."),
+    static_time_limit: float = typer.Option(
+        D.static_time_limit, "--static-time-limit", help="Time limit of static tasks, s."
+    ),
     catch_radius: float = typer.Option(D.catch_radius, "--catch-radius", help="Catch / reach tolerance, m."),
     clearance: float = typer.Option(D.clearance, "--clearance", help="Robot-obstacle margin of the witness motion, m."),
     camera_position: str = typer.Option(_text(D.camera_eye), "--camera-position", help="Camera centre 'x,y,z', m."),
-    camera_look_at: str = typer.Option(_text(D.camera_look_at), "--camera-look-at", help="Point the camera faces 'x,y,z', m."),
+    camera_look_at: str = typer.Option(
+        _text(D.camera_look_at), "--camera-look-at", help="Point the camera faces 'x,y,z', m."
+    ),
     camera_rate: float = typer.Option(D.camera_rate, "--camera-rate", help="Camera frame rate, Hz."),
-    camera_latency: float = typer.Option(D.camera_latency, "--camera-latency", help="Delay from capture to availability, s."),
+    camera_latency: float = typer.Option(
+        D.camera_latency, "--camera-latency", help="Delay from capture to availability, s."
+    ),
     pixel_noise: float = typer.Option(D.pixel_noise, "--pixel-noise", help="Pixel noise std of the ball centre, px."),
     depth_noise: str = typer.Option(_text(D.depth_noise), "--depth-noise", help="Depth std a + b*Z^2: 'a,b' (m, 1/m)."),
     blocking: bool = typer.Option(
-        D.blocking, "--blocking",
+        D.blocking,
+        "--blocking",
         help="Blocking tasks: the first obstacle crosses the straight joint-space motion to the goal when the arm "
-             f"would pass there (a fraction {D.blocked_fraction[0]:g}-{D.blocked_fraction[1]:g} of the way, aimed at "
-             "link 4..hand); tasks stay feasible and every throw catchable by that motion with no obstacles.",
-    ),  # fmt: skip
+        f"would pass there (a fraction {D.blocked_fraction[0]:g}-{D.blocked_fraction[1]:g} of the way, aimed at "
+        "link 4..hand); tasks stay feasible and every throw catchable by that motion with no obstacles.",
+    ),
     side_throws: float = typer.Option(
-        D.side_fraction, "--side-throws",
-        help=f"Chance (0-1) that a throw comes from the side (azimuth {D.side_azimuth_deg[0]:g}-{D.side_azimuth_deg[1]:g} degrees)."
+        D.side_fraction,
+        "--side-throws",
+        help=f"Chance (0-1) that a throw comes from the side (azimuth {D.side_azimuth_deg[0]:g}-{D.side_azimuth_deg[1]:g} degrees).",
     ),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
 ) -> None:
@@ -78,18 +98,32 @@ def main(
     if lo != int(lo) or hi != int(hi):
         raise InputError(f"--obstacles must be two whole numbers 'min,max', got {obstacles!r}")
     config = ScenarioConfig(
-        kind=kind, count=count, seed=seed, obstacles=(int(lo), int(hi)), moving_fraction=moving_fraction,
+        kind=kind,
+        count=count,
+        seed=seed,
+        obstacles=(int(lo), int(hi)),
+        moving_fraction=moving_fraction,
         obstacle_speed=_range(obstacle_speed, "--obstacle-speed"),
-        obstacle_radius=_range(obstacle_radius, "--obstacle-radius"), obstacle_offset=obstacle_offset,
-        ball_speed=_range(ball_speed, "--ball-speed"), throw_distance=_range(throw_distance, "--throw-distance"),
-        throw_azimuth_deg=throw_azimuth, release_height=_range(release_height, "--release-height"),
-        flight_time=_range(flight_time, "--flight-time"), reaction_time=reaction_time,
-        static_time_limit=static_time_limit, catch_radius=catch_radius, clearance=clearance,
+        obstacle_radius=_range(obstacle_radius, "--obstacle-radius"),
+        obstacle_offset=obstacle_offset,
+        ball_speed=_range(ball_speed, "--ball-speed"),
+        throw_distance=_range(throw_distance, "--throw-distance"),
+        throw_azimuth_deg=throw_azimuth,
+        release_height=_range(release_height, "--release-height"),
+        flight_time=_range(flight_time, "--flight-time"),
+        reaction_time=reaction_time,
+        static_time_limit=static_time_limit,
+        catch_radius=catch_radius,
+        clearance=clearance,
         camera_eye=tuple(parse_floats(camera_position, 3, "--camera-position").tolist()),
         camera_look_at=tuple(parse_floats(camera_look_at, 3, "--camera-look-at").tolist()),
-        camera_rate=camera_rate, camera_latency=camera_latency, pixel_noise=pixel_noise,
-        depth_noise=_range(depth_noise, "--depth-noise"), blocking=blocking, side_fraction=side_throws,
-    )  # fmt: skip
+        camera_rate=camera_rate,
+        camera_latency=camera_latency,
+        pixel_noise=pixel_noise,
+        depth_noise=_range(depth_noise, "--depth-noise"),
+        blocking=blocking,
+        side_fraction=side_throws,
+    )
     check_writable(out, force)
     with progress_bar() as bar:
         task = bar.add_task("scenarios", total=config.count, info="")

@@ -24,21 +24,34 @@ def _size(text: str) -> tuple[int, int]:
 @stage
 def main(
     evaluation: Path = typer.Option(..., "--evaluation", "-e", help="Input dvi.evaluation/1 file."),
-    method: str = typer.Option(..., "--method", "-m", help="Method name in that file (dvae, rrtconnect, dvae+ols, ...)."),
+    method: str = typer.Option(
+        ..., "--method", "-m", help="Method name in that file (dvae, rrtconnect, dvae+ols, ...)."
+    ),
     task: int = typer.Option(..., "--task", "-t", help="Task index in the scenarios file (as in episodes/<i>)."),
     out: Path = typer.Option(
-        None, "--out", "-o",
+        None,
+        "--out",
+        "-o",
         help="Output .gif, .mp4 (needs ffmpeg) or .png (one frame); default <evaluation>-<method>-task<i>.gif "
         "beside the evaluation file. The timeline goes beside it as <name>-timeline.png.",
-    ),  # fmt: skip
-    gui: bool = typer.Option(False, "--gui", help="Play the episode in pybullet's GUI instead of writing files (needs a display)."),
+    ),
+    gui: bool = typer.Option(
+        False, "--gui", help="Play the episode in pybullet's GUI instead of writing files (needs a display)."
+    ),
     scenarios: Path = typer.Option(
-        None, "--scenarios", "-s", help="The scenarios file, when it is not at the path the evaluation names (same SHA-256)."
+        None,
+        "--scenarios",
+        "-s",
+        help="The scenarios file, when it is not at the path the evaluation names (same SHA-256).",
     ),
     size: str = typer.Option("640x480", "--size", help="Frame size WIDTHxHEIGHT, pixels."),
     fps: float = typer.Option(25.0, "--fps", help="Frames per second of the animation."),
-    speed: float = typer.Option(0.5, "--speed", help="Playback speed: 1 = real time, 0.5 = half speed (the throws last < 1 s)."),
-    at: float = typer.Option(None, "--at", help="Time of the frame of a .png, s (default: the catch, else the closest approach)."),
+    speed: float = typer.Option(
+        0.5, "--speed", help="Playback speed: 1 = real time, 0.5 = half speed (the throws last < 1 s)."
+    ),
+    at: float = typer.Option(
+        None, "--at", help="Time of the frame of a .png, s (default: the catch, else the closest approach)."
+    ),
     no_timeline: bool = typer.Option(False, "--no-timeline", help="Do not write the timeline figure."),
     force: bool = typer.Option(False, "--force", help="Overwrite existing outputs."),
 ) -> None:
@@ -48,9 +61,17 @@ def main(
 
     w, h = _size(size)
     config = ShowConfig(
-        evaluation=evaluation, method=method, task=task, out=out, scenarios=scenarios, gui=gui,
-        render=RenderOptions(width=w, height=h, fps=fps, speed=speed), at=at, timeline=not no_timeline, force=force,
-    )  # fmt: skip
+        evaluation=evaluation,
+        method=method,
+        task=task,
+        out=out,
+        scenarios=scenarios,
+        gui=gui,
+        render=RenderOptions(width=w, height=h, fps=fps, speed=speed),
+        at=at,
+        timeline=not no_timeline,
+        force=force,
+    )
     with progress_bar(transient=True) as bar:
         ids = {}
 
@@ -64,8 +85,10 @@ def main(
     for note in result.notes:
         err_console.print(f"[yellow]note:[/yellow] {note}", soft_wrap=True)
     if result.animation is not None:
-        console.print(f"wrote {result.animation} ({result.frames} frame{'s' * (result.frames != 1)}, "
-                      f"{result.width}x{result.height})")  # fmt: skip
+        console.print(
+            f"wrote {result.animation} ({result.frames} frame{'s' * (result.frames != 1)}, "
+            f"{result.width}x{result.height})"
+        )
     if result.timeline is not None:
         console.print(f"wrote {result.timeline}")
     if gui:

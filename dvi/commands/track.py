@@ -14,17 +14,21 @@ def main(
     scenarios: Path = typer.Option(..., "--scenarios", "-s", help="Input dvi.scenarios/1 file."),
     out: Path = typer.Option(Path("artifacts/tracks.h5"), "--out", "-o", help="Output dvi.tracks/1 file."),
     estimator: str = typer.Option(
-        "all", "--estimator", "-e",
+        "all",
+        "--estimator",
+        "-e",
         help="ekf | ols | poly | bspline | oracle, a comma list of them, or all (= ekf,ols,poly,bspline).",
     ),
     lookahead: str = typer.Option("0.1,0.2,0.3,0.5", "--lookahead", help="Prediction horizons, s (comma list)."),
     window: int | None = typer.Option(
-        None, "--window",
+        None,
+        "--window",
         help="Frames every regression baseline fits (0 = all so far). Default: each one's own tuned window "
-             "(`estimator_parameters`, docs/tracking.md).",
+        "(`estimator_parameters`, docs/tracking.md).",
     ),
     process_noise: float | None = typer.Option(
-        None, "--process-noise",
+        None,
+        "--process-noise",
         help="EKF white-acceleration spectral density, (m/s^2)^2 s. Default: the tuned value (docs/tracking.md).",
     ),
     outlier_rate: float = typer.Option(0.0, "--outlier-rate", help="Fraction (0-1) of camera frames corrupted."),
@@ -45,8 +49,9 @@ def main(
     la = parse_floats(lookahead, len(parts), "--lookahead") if parts else np.array([])
     if len(la) == 0:
         raise InputError("--lookahead needs at least one time (s)")
-    config = TrackConfig(estimators=names, lookahead=tuple(la.tolist()), window=window, q=process_noise,
-                         outlier_rate=outlier_rate)  # fmt: skip
+    config = TrackConfig(
+        estimators=names, lookahead=tuple(la.tolist()), window=window, q=process_noise, outlier_rate=outlier_rate
+    )
     figure = out.parent / "figures" / "tracking.png"
     check_writable(out, force, {"scenarios": scenarios})
     check_writable(figure, force, {"scenarios": scenarios}, what="figure")
@@ -64,8 +69,9 @@ def main(
         extra[f"D_{n}"] = result.D[n]
         extra[f"err_now_{n}"] = result.err_now[n]
     with together():  # the tracks and the figure appear together or not at all
-        write_tracks(out, la, result.tracks, config=config, inputs={"scenarios": scenarios}, force=force,
-                     extra_attrs=extra)  # fmt: skip
+        write_tracks(
+            out, la, result.tracks, config=config, inputs={"scenarios": scenarios}, force=force, extra_attrs=extra
+        )
         with atomic_path(figure, force, suffix=".png") as tmp:
             plot_tracking(sc, result, tmp)
 

@@ -31,8 +31,13 @@ def main(
     from dvi.model.train import TrainConfig, check_finite, resolve_device, train
 
     config = TrainConfig(
-        model=model, latent_dim=latent_dim, epochs=epochs, seed=seed, device=device,
-        batch_size=batch_size, threads=threads,
+        model=model,
+        latent_dim=latent_dim,
+        epochs=epochs,
+        seed=seed,
+        device=device,
+        batch_size=batch_size,
+        threads=threads,
     )
     check_writable(out, force, {"samples": samples})
     resolved = resolve_device(config.device)

@@ -33,9 +33,16 @@ NO_CHOICE = "no interception point to plan for: the current motion is kept"
 class Controller(Simulation, InterceptionChoice, EvasionMixin):
     """Runs one episode of the unified control loop; see the module docstring."""
 
-    def __init__(self, scenarios, task: int, planner, estimator=None, frames=None,
-                 options: ControlOptions = ControlOptions(),
-                 clock: Callable[[], float] = time.perf_counter) -> None:  # fmt: skip
+    def __init__(
+        self,
+        scenarios,
+        task: int,
+        planner,
+        estimator=None,
+        frames=None,
+        options: ControlOptions = ControlOptions(),
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
         super().__init__(scenarios, task, estimator, frames, options, clock)
         self.planner = planner
         # Goal state
@@ -52,7 +59,6 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
         self.choice_deadline = math.inf  # time.perf_counter() value that ends the current interception choice
         self.camera = Camera.of(scenarios) if self.flying else None  # the calibrated camera, for `face_throw`
         self.rng = np.random.default_rng(int(scenarios.seed[task]) if scenarios.seed is not None else 0)
-
 
     def planner_obstacles(self, t_start: float, q_start: np.ndarray) -> Obstacles:
         """The obstacles as the planner sees them: at t_start (constant velocity), inflated, swept ahead;
@@ -82,8 +88,9 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
                 vels.append(v0[m])
         return Obstacles(np.array(centres), np.array(radii), np.array(vels))
 
-    def plan_once(self, goal: Goal | None, reason: str, blocked_at: float | None = None,
-                  select: Callable | None = None) -> PlanResult | None:  # fmt: skip
+    def plan_once(
+        self, goal: Goal | None, reason: str, blocked_at: float | None = None, select: Callable | None = None
+    ) -> PlanResult | None:
         """One timed planning call; the arm moves on meanwhile; switches to the new path if it succeeded.
 
         `select(q_start, t_start, obstacles) -> Candidate | None` picks the goal inside the timed section
@@ -118,8 +125,9 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
         wall = max(0.0, self.clock() - w0)
         self.last_attempt = t_call
         if goal is None:  # nothing to plan for: the selection's time was spent, and is a call of its own
-            self.ep.calls.append(PlanCall(t_call, wall * 1e3, reason, False, np.full(3, np.nan), math.nan,
-                                          NO_CHOICE, t_start))  # fmt: skip
+            self.ep.calls.append(
+                PlanCall(t_call, wall * 1e3, reason, False, np.full(3, np.nan), math.nan, NO_CHOICE, t_start)
+            )
             self.advance(int(math.ceil(wall / self.dt - 1e-9)))
             return None
         self.walls.append(wall)
@@ -132,16 +140,22 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
             keep = np.concatenate([[True], np.diff(t) > 1e-9])  # tolerate repeated time stamps
             path = SampledPath(q[keep], t[keep], t_start, timed=self.spacetime or route == Route.SPACETIME_SEGMENT)
             checks = len(self.obstacles) > 0
-            if self.motion.follow(path, self.arm, self.t, self.blend_free if checks else None,
-                                  self.shift_free if checks else (lambda p, s: True)):  # fmt: skip
+            if self.motion.follow(
+                path,
+                self.arm,
+                self.t,
+                self.blend_free if checks else None,
+                self.shift_free if checks else (lambda p, s: True),
+            ):
                 arrival = path.end
                 self.have_plan = True
             else:
                 ok, route = False, "every blend onto the new path meets an obstacle"
         elif ok:
             arrival = t_start + float(result.t[-1])
-        self.ep.calls.append(PlanCall(t_call, wall * 1e3, reason, ok, np.asarray(goal.point, float), arrival, route,
-                                      t_start))  # fmt: skip
+        self.ep.calls.append(
+            PlanCall(t_call, wall * 1e3, reason, ok, np.asarray(goal.point, float), arrival, route, t_start)
+        )
         return result if ok else None
 
     def replan(self, reason: str, blocked_at: float | None = None) -> None:
@@ -216,9 +230,15 @@ class Controller(Simulation, InterceptionChoice, EvasionMixin):
         return self.ep
 
 
-def run_episode(scenarios, task: int, planner, estimator=None, frames=None,
-                options: ControlOptions = ControlOptions(),
-                clock: Callable[[], float] = time.perf_counter) -> Episode:  # fmt: skip
+def run_episode(
+    scenarios,
+    task: int,
+    planner,
+    estimator=None,
+    frames=None,
+    options: ControlOptions = ControlOptions(),
+    clock: Callable[[], float] = time.perf_counter,
+) -> Episode:
     """Simulate task `task` under the unified control loop with `planner` (and, for a flying task,
     `estimator` fed with `frames`); returns the executed t, q at every step and the planning calls."""
     return Controller(scenarios, task, planner, estimator, frames, options, clock).run()

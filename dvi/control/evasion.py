@@ -61,7 +61,9 @@ def _away_steps(q: np.ndarray, obstacles: Obstacles, n: int, scale: float) -> np
 
     def gap(qs):
         w = sphere_world(qs)
-        return (np.linalg.norm(w[:, :, None] - c[None, None], axis=-1) - radius[None, :, None] - r[None, None]).min(axis=(1, 2))
+        return (np.linalg.norm(w[:, :, None] - c[None, None], axis=-1) - radius[None, :, None] - r[None, None]).min(
+            axis=(1, 2)
+        )
 
     h = 1e-3
     probe = np.vstack([q, q + h * np.eye(7)])
@@ -74,8 +76,17 @@ def _away_steps(q: np.ndarray, obstacles: Obstacles, n: int, scale: float) -> np
     return np.outer(np.linspace(0.3, 1.0, n) * scale, unit)
 
 
-def find_escape(q: np.ndarray, v: np.ndarray, a: np.ndarray, t: float, obstacles: Obstacles, ruckig, itself,
-                rng: np.random.Generator, options: EvasionOptions = EvasionOptions()) -> Escape | None:  # fmt: skip
+def find_escape(
+    q: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    t: float,
+    obstacles: Obstacles,
+    ruckig,
+    itself,
+    rng: np.random.Generator,
+    options: EvasionOptions = EvasionOptions(),
+) -> Escape | None:
     """The quickest clear escape from the arm's state (q, v, a) at absolute time t, or None.
 
     `obstacles` are the obstacles at time t with their velocities; `ruckig` is the arm's `_Ruckig`;
@@ -91,8 +102,11 @@ def find_escape(q: np.ndarray, v: np.ndarray, a: np.ndarray, t: float, obstacles
     cap = start_caps(q, obstacles, timing)  # an arm already inside the margin may still leave
     # Quickest first: ruckig's time is cheap, the checks are not, and the first clear escape free of
     # self-collision wins; the gaps of the unclear ones are needed only when none does.
-    moves = [(target, traj) for target in targets
-             if (traj := ruckig.to_state(q, v, a, target, np.zeros(7), None)) is not None]  # fmt: skip
+    moves = [
+        (target, traj)
+        for target in targets
+        if (traj := ruckig.to_state(q, v, a, target, np.zeros(7), None)) is not None
+    ]
     moves.sort(key=lambda m: float(m[1].duration))
     unclear = []
     for target, traj in moves:
@@ -124,8 +138,13 @@ def _self_free(itself, qs: np.ndarray) -> bool:
     return bool(itself.configs_free(qs[:: max(1, len(qs) // 40)]).all() and itself.configs_free(qs[-1:]).all())
 
 
-def moving_gap(qs: np.ndarray, ts: np.ndarray, obstacles: Obstacles, dense: float | None = None,
-               sphere_centres: np.ndarray | None = None) -> float:  # fmt: skip
+def moving_gap(
+    qs: np.ndarray,
+    ts: np.ndarray,
+    obstacles: Obstacles,
+    dense: float | None = None,
+    sphere_centres: np.ndarray | None = None,
+) -> float:
     """Smallest sphere-model gap (m) between the arm at qs (N, 7) at times ts (N,) s and the moving obstacles
     (positions at time 0); with `dense`, a configuration held from ts[0] to ts[-1] sampled every dense s.
     `sphere_centres` (N, S, 3): the arm's sphere centres at qs, when already computed."""
@@ -162,8 +181,17 @@ class EvasionMixin:
         o = self.o
         t_call = self.t
         w0 = self.clock()
-        escape = find_escape(self.arm.q, self.arm.v, self.arm.a, t_call, self.obstacles_now(t_call), self.motion._ruckig,
-                             self.itself, self.rng, EvasionOptions(horizon_s=o.threat_horizon_s))  # fmt: skip
+        escape = find_escape(
+            self.arm.q,
+            self.arm.v,
+            self.arm.a,
+            t_call,
+            self.obstacles_now(t_call),
+            self.motion._ruckig,
+            self.itself,
+            self.rng,
+            EvasionOptions(horizon_s=o.threat_horizon_s),
+        )
         wall = max(0.0, self.clock() - w0)
         self.walls.append(wall)
         self.advance(int(math.ceil(wall / self.dt - 1e-9)))
@@ -177,8 +205,11 @@ class EvasionMixin:
                 self.have_plan = False  # plan again from where the escape ends
                 self.arrival = math.inf
         point = catch_point((escape.target if escape is not None else self.arm.q)[None])[0]
-        self.ep.calls.append(PlanCall(t_call, wall * 1e3, reason, ok, point, arrival, str(Route.EVASION) if ok else
-                                      "no clear escape", t_call))  # fmt: skip
+        self.ep.calls.append(
+            PlanCall(
+                t_call, wall * 1e3, reason, ok, point, arrival, str(Route.EVASION) if ok else "no clear escape", t_call
+            )
+        )
         self.last_attempt = t_call
         return ok
 

@@ -36,8 +36,14 @@ class Candidate:
     route: str = Route.SPACETIME_SEGMENT  # what found `plan`
 
 
-def interception_candidates(estimator, t_from: float, t_limit: float, q_from: np.ndarray,
-                            options: ControlOptions, q_held: np.ndarray | None = None) -> list[Candidate]:  # fmt: skip
+def interception_candidates(
+    estimator,
+    t_from: float,
+    t_limit: float,
+    q_from: np.ndarray,
+    options: ControlOptions,
+    q_held: np.ndarray | None = None,
+) -> list[Candidate]:
     """Predicted ball positions inside the catch region at grid times in [t_from, t_limit), with IK seeded
     from q_from and the straight-line time from q_from; when none is inside, the predicted positions moved
     into the region (`into_reach`) by at most options.hedge_m m. With `q_held` (the goal configuration of a plan
@@ -59,8 +65,11 @@ def interception_candidates(estimator, t_from: float, t_limit: float, q_from: np
     idx = np.flatnonzero(ok)
     seeds = [np.asarray(q_held, float).reshape(7)] if q_held is not None else []
     seeds.append(np.asarray(q_from, float).reshape(7))
-    q_ik, err = solve_ik(np.concatenate([np.repeat(s[None], len(idx), axis=0) for s in seeds]),
-                         np.tile(points[idx], (len(seeds), 1)), iterations=40)  # fmt: skip
+    q_ik, err = solve_ik(
+        np.concatenate([np.repeat(s[None], len(idx), axis=0) for s in seeds]),
+        np.tile(points[idx], (len(seeds), 1)),
+        iterations=40,
+    )
     q_ik, err = q_ik.reshape(len(seeds), len(idx), 7), err.reshape(len(seeds), len(idx))
     found: list[tuple[int, np.ndarray | None]] = []  # (point index, IK solution or None), in the points' order
     for n, j in enumerate(idx):
@@ -74,8 +83,9 @@ def interception_candidates(estimator, t_from: float, t_limit: float, q_from: np
     return [Candidate(float(taus[j]), points[j], q, math.inf if q is None else float(next(lb))) for j, q in found]
 
 
-def rank(cands: list[Candidate], need: np.ndarray, t_start: float, options: ControlOptions,
-         held_point: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+def rank(
+    cands: list[Candidate], need: np.ndarray, t_start: float, options: ControlOptions, held_point: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Order (indices), slack (s) and class of `cands` given the time `need` (s) to reach each from t_start.
 
     Class 0: slack >= the slack wanted (correction_slack_s while a goal is held, else preferred_slack_s),
@@ -100,8 +110,14 @@ class InterceptionChoice:
     obstacles for a space-time planner), planned inside the timed planning call, retried at later points
     when a plan comes out slower than the selection assumed."""
 
-    def select_candidate(self, cands: list[Candidate], q_start: np.ndarray, t_start: float, obstacles: Obstacles,
-                         duration: float | None = None) -> Candidate | None:  # fmt: skip
+    def select_candidate(
+        self,
+        cands: list[Candidate],
+        q_start: np.ndarray,
+        t_start: float,
+        obstacles: Obstacles,
+        duration: float | None = None,
+    ) -> Candidate | None:
         """The interception candidate to plan for (None when no candidate has an IK solution).
 
         Ranked by `rank` (the time to reach each: the ruckig time from the arm's moving state, or
@@ -152,8 +168,16 @@ class InterceptionChoice:
             return None  # keep the current motion; the next frame or obstacle move may free a line
         return take(order[0])
 
-    def select_spacetime(self, good: list[Candidate], order: np.ndarray, ranked: np.ndarray, q_start: np.ndarray,
-                         t_start: float, obstacles: Obstacles, take: Callable) -> Candidate | None:  # fmt: skip
+    def select_spacetime(
+        self,
+        good: list[Candidate],
+        order: np.ndarray,
+        ranked: np.ndarray,
+        q_start: np.ndarray,
+        t_start: float,
+        obstacles: Obstacles,
+        take: Callable,
+    ) -> Candidate | None:
         """Selection for a space-time planner: the best-ranked candidate whose straight segment, timed with
         a wait where one helps, arrives in time; else the soonest straight segment to another IK solution
         of one of the best `alternative_candidates`; else the planner's graph routes for the best
@@ -170,8 +194,12 @@ class InterceptionChoice:
         for n, j in enumerate(screen):
             c = good[j]
             if n == 1:  # the best candidate's segment was not taken: time the others' in one batch
-                self.planner.time_ahead(q_start, np.array([good[k].q for k in screen[1:]]), obstacles,
-                                        np.array([good[k].time - t_start for k in screen[1:]]))  # fmt: skip
+                self.planner.time_ahead(
+                    q_start,
+                    np.array([good[k].q for k in screen[1:]]),
+                    obstacles,
+                    np.array([good[k].time - t_start for k in screen[1:]]),
+                )
             timed = self.planner.straight(q_start, c.q, obstacles, hold_s=c.time - t_start)
             if timed is not None:
                 route = Route.DIRECT if timed.waited == 0 else Route.WAIT_DIRECT
@@ -189,8 +217,14 @@ class InterceptionChoice:
         deadline = min(time.perf_counter() + o.alternative_budget_s, t_end)
         for j, configs in zip(near, self.planner.alternatives(q_start, np.array([good[j].point for j in near]))):
             c = good[j]
-            timed = self.planner.soonest_straight(q_start, configs, obstacles, c.time - t_start,
-                                                  before=c.time - t_start - o.arrival_margin_s, deadline=deadline)  # fmt: skip
+            timed = self.planner.soonest_straight(
+                q_start,
+                configs,
+                obstacles,
+                c.time - t_start,
+                before=c.time - t_start - o.arrival_margin_s,
+                deadline=deadline,
+            )
             if timed is not None:
                 return take(j, timed.trajectory(), Route.OTHER_IK)
         failed = set()  # candidates whose plan failed before the deadline: more time would find nothing else
@@ -198,8 +232,9 @@ class InterceptionChoice:
             c = good[j]
             if time.perf_counter() > t_end:
                 break
-            result = self.planner.plan(q_start, Goal(c.point, o.goal_tolerance, c.q, c.time - t_start), obstacles,
-                                       deadline=t_end)  # fmt: skip
+            result = self.planner.plan(
+                q_start, Goal(c.point, o.goal_tolerance, c.q, c.time - t_start), obstacles, deadline=t_end
+            )
             if not result.success and time.perf_counter() < t_end:
                 failed.add(int(j))
             if result.success:

@@ -53,5 +53,13 @@ from dvi.control.interception import Candidate, interception_candidates
 from dvi.control.options import ControlOptions
 from dvi.control.simulation import Episode, PlanCall, _world_tools
 
-__all__ = ["Candidate", "ControlOptions", "Controller", "Episode", "PlanCall", "interception_candidates",
-           "run_episode", "_world_tools"]  # fmt: skip
+__all__ = [
+    "Candidate",
+    "ControlOptions",
+    "Controller",
+    "Episode",
+    "PlanCall",
+    "_world_tools",
+    "interception_candidates",
+    "run_episode",
+]

@@ -103,8 +103,12 @@ class SampledPath:
         j, s = self._locate(t)
         h = self.t[j + 1] - self.t[j]
         s2, s3 = s * s, s * s * s
-        return ((2 * s3 - 3 * s2 + 1) * self.q[j] + (s3 - 2 * s2 + s) * h * self.v[j]
-                + (3 * s2 - 2 * s3) * self.q[j + 1] + (s3 - s2) * h * self.v[j + 1])  # fmt: skip
+        return (
+            (2 * s3 - 3 * s2 + 1) * self.q[j]
+            + (s3 - 2 * s2 + s) * h * self.v[j]
+            + (3 * s2 - 2 * s3) * self.q[j + 1]
+            + (s3 - s2) * h * self.v[j + 1]
+        )
 
     def velocity(self, t: float) -> np.ndarray:
         """Velocity (7,) rad/s at absolute time t (zero outside the path)."""
@@ -113,8 +117,11 @@ class SampledPath:
         j, s = self._locate(t)
         h = self.t[j + 1] - self.t[j]
         s2 = s * s
-        return ((6 * s2 - 6 * s) * (self.q[j] - self.q[j + 1]) / h + (3 * s2 - 4 * s + 1) * self.v[j]
-                + (3 * s2 - 2 * s) * self.v[j + 1])  # fmt: skip
+        return (
+            (6 * s2 - 6 * s) * (self.q[j] - self.q[j + 1]) / h
+            + (3 * s2 - 4 * s + 1) * self.v[j]
+            + (3 * s2 - 2 * s) * self.v[j + 1]
+        )
 
     def initial_wait(self) -> float:
         """How long (s) the path stays at its first configuration before it moves."""
@@ -330,10 +337,14 @@ class Motion:
         # the path), and the path is re-timed to continue from there. Joining at a later point than
         # t keeps the arm's momentum instead of restarting the path from rest.
         first_end = path.first_stop_after(t)
-        joins = np.unique(np.concatenate([
-            t + np.array(BLEND_HORIZONS),
-            np.linspace(t + BLEND_HORIZONS[0], first_end, JOIN_CANDIDATES),
-        ]))  # fmt: skip
+        joins = np.unique(
+            np.concatenate(
+                [
+                    t + np.array(BLEND_HORIZONS),
+                    np.linspace(t + BLEND_HORIZONS[0], first_end, JOIN_CANDIDATES),
+                ]
+            )
+        )
         joins = joins[joins <= max(first_end, t + BLEND_HORIZONS[0]) + 1e-9]
         options = []
         for tau in joins:

@@ -59,8 +59,8 @@ class Episode:
 @functools.cache
 def _world_tools():
     """One pybullet world and one fcl robot per process, reused by every episode."""
-    from dvi.world.collision import FclRobot
     from dvi.world.checker import CollisionChecker
+    from dvi.world.collision import FclRobot
     from dvi.world.ik import solve_ik
     from dvi.world.limits import Q_READY
     from dvi.world.panda import shared_world
@@ -79,8 +79,15 @@ def _world_tools():
 class Simulation:
     """One task's simulated world and arm; see the module docstring."""
 
-    def __init__(self, scenarios, task: int, estimator=None, frames=None, options: ControlOptions = ControlOptions(),
-                 clock: Callable[[], float] = time.perf_counter) -> None:  # fmt: skip
+    def __init__(
+        self,
+        scenarios,
+        task: int,
+        estimator=None,
+        frames=None,
+        options: ControlOptions = ControlOptions(),
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
         from dvi.control.truth import target_positions
 
         self.s, self.i, self.est, self.o, self.clock = scenarios, task, estimator, options, clock
@@ -152,8 +159,9 @@ class Simulation:
                 self.caught = True
             self._feed()
 
-    def first_contact(self, ts: np.ndarray, qs: np.ndarray, margin: float = 0.0,
-                      horizon: float = math.inf) -> float | None:  # fmt: skip
+    def first_contact(
+        self, ts: np.ndarray, qs: np.ndarray, margin: float = 0.0, horizon: float = math.inf
+    ) -> float | None:
         """Time (s) of the first instant of the motion qs (N, 7) at absolute times ts (N,) s that comes within
         `margin` m of an obstacle where it is then (constant velocity, extrapolated at most `horizon` s past
         now); the conservative sphere bound first, the mesh where it is unsure. None when clear. Among moving
@@ -201,8 +209,9 @@ class Simulation:
         until = self.goal_time if self.flying and math.isfinite(self.goal_time) else -math.inf
         return self.first_contact(*held(ts + shift, qs, until), margin=self.o.plan_margin) is None
 
-    def timed_segment(self, q_start: np.ndarray, t_start: float, q_goal: np.ndarray,
-                      hold_until: float) -> tuple[np.ndarray, np.ndarray] | None:  # fmt: skip
+    def timed_segment(
+        self, q_start: np.ndarray, t_start: float, q_goal: np.ndarray, hold_until: float
+    ) -> tuple[np.ndarray, np.ndarray] | None:
         """The straight segment q_start -> q_goal timed from rest at t_start, as (q (K, 7), t (K,) s from
         t_start), when it is free of self-collision and stays `plan_margin` clear of every obstacle where
         that obstacle IS at each instant (constant velocity, as the arm sees it), holding q_goal until

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 
+
 class Reason(StrEnum):
     """Why a planning call was made."""
 
@@ -60,8 +61,13 @@ class BallSeen:
     to face the ball as seen (`Controller.face_throw`). Options: face_throw."""
 
     def __call__(self, c):
-        if (c.flying and c.o.face_throw and c.last_sight is not None and c.last_sight is not c.faced
-                and not c.est.ready()):  # fmt: skip
+        if (
+            c.flying
+            and c.o.face_throw
+            and c.last_sight is not None
+            and c.last_sight is not c.faced
+            and not c.est.ready()
+        ):
             return Fired(Reason.BALL_SEEN)
         return None
 
@@ -157,8 +163,17 @@ class PathBlocked:
 
 
 #: The order in which the controller asks the triggers.
-TRIGGERS = (ObstacleApproaching(), BallSeen(), FirstGoal(), TargetMoved(), InterceptionMissed(), PlanLate(),
-            ResumeAfterStop(), ObstacleNear(), PathBlocked())  # fmt: skip
+TRIGGERS = (
+    ObstacleApproaching(),
+    BallSeen(),
+    FirstGoal(),
+    TargetMoved(),
+    InterceptionMissed(),
+    PlanLate(),
+    ResumeAfterStop(),
+    ObstacleNear(),
+    PathBlocked(),
+)
 
 
 def decide(controller) -> Fired | None:

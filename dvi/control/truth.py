@@ -117,5 +117,15 @@ def judge(scenarios, task: int, t: np.ndarray, q: np.ndarray, world: PandaWorld 
     else:
         reason = f"no catch by t={min(t[-1], limit):.2f} s (closest {d.min():.3f} m)"
     hit_time = float(tt[first_hit[0]]) if first_hit is not None else float("nan")
-    return Verdict(success, caught, collided, self_hit is not None, not limits, catch_time, min_clear,
-                   float(d.min()), reason, hit_time)  # fmt: skip
+    return Verdict(
+        success,
+        caught,
+        collided,
+        self_hit is not None,
+        not limits,
+        catch_time,
+        min_clear,
+        float(d.min()),
+        reason,
+        hit_time,
+    )

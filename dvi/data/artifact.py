@@ -52,7 +52,9 @@ def git_commit() -> str:
         ).stdout.strip()
         dirty = subprocess.run(
             ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True, text=True, timeout=5,
+            capture_output=True,
+            text=True,
+            timeout=5,
         ).stdout.strip()
         return commit + ("+dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
@@ -132,7 +134,9 @@ def same_file(a: str | Path, b: str | Path) -> bool:
 
 
 def check_writable(
-    path: str | Path, force: bool, inputs: Mapping[str, str | Path] | Iterable[str | Path] | None = None,
+    path: str | Path,
+    force: bool,
+    inputs: Mapping[str, str | Path] | Iterable[str | Path] | None = None,
     what: str = "",
 ) -> Path:
     """Refuse an output that exists without `force`, that is not a regular file (a folder, FIFO, device,
@@ -141,7 +145,7 @@ def check_writable(
     path = Path(path)
     label = f"{what} {path}" if what else str(path)
     for name, inp in _input_paths(inputs):
-        if os.path.lexists(inp) and os.path.lexists(path) and same_file(path, inp) or (
+        if (os.path.lexists(inp) and os.path.lexists(path) and same_file(path, inp)) or (
             Path(os.path.abspath(path)) == Path(os.path.abspath(inp))
         ):
             who = f"the input {name}" if name != str(inp) else "an input"
@@ -154,8 +158,15 @@ def check_writable(
         if stat.S_ISDIR(mode):
             raise InputError(f"{label} is a directory, not a file path")
         if not stat.S_ISREG(mode):
-            kind = "FIFO" if stat.S_ISFIFO(mode) else "device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else \
-                "socket" if stat.S_ISSOCK(mode) else "special file"
+            kind = (
+                "FIFO"
+                if stat.S_ISFIFO(mode)
+                else "device"
+                if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+                else "socket"
+                if stat.S_ISSOCK(mode)
+                else "special file"
+            )
             raise InputError(f"{label} is a {kind}, not a regular file; dvi writes only regular files")
         if not force:
             raise OutputExistsError(f"{label} exists; pass --force to overwrite it")
@@ -217,7 +228,9 @@ def _rename(tmp: Path, path: Path) -> None:
 
 @contextlib.contextmanager
 def atomic_path(
-    path: str | Path, force: bool = False, inputs: Mapping[str, str | Path] | Iterable[str | Path] | None = None,
+    path: str | Path,
+    force: bool = False,
+    inputs: Mapping[str, str | Path] | Iterable[str | Path] | None = None,
     suffix: str = "",
 ) -> Iterator[Path]:
     """Yield a temporary path beside `path`; rename it onto `path` only if the block succeeds
@@ -260,7 +273,7 @@ def together() -> Iterator[None]:
     finally:
         _DEFERRED.remove(batch)
     try:
-        for i, (tmp, path, _) in enumerate(batch):
+        for i, (tmp, path, _) in enumerate(batch):  # noqa: B007 (i names the first not renamed)
             _rename(tmp, path)
     except BaseException as exc:
         _discard(batch[i:])
@@ -376,7 +389,7 @@ def write_h5(
             f.attrs["git_commit"] = git_commit()
             f.attrs["command_line"] = " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])
             f.attrs["config"] = config_json(config if config is not None else {})
-            f.attrs["created"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+            f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
             f.attrs["inputs"] = json.dumps(records, sort_keys=True)
             yield f
             validate(f, schema, str(path))
@@ -465,7 +478,9 @@ def open_h5(path: str | Path, schema: str | tuple[str, ...], check_stale: bool =
         if isinstance(found, bytes):
             found = found.decode(errors="replace")
         if found is None:
-            raise ArtifactError(f"{path} is not a dvi artifact (no 'schema' attribute); expected {' or '.join(accepted)}")
+            raise ArtifactError(
+                f"{path} is not a dvi artifact (no 'schema' attribute); expected {' or '.join(accepted)}"
+            )
         if not isinstance(found, str) or found not in accepted:
             raise ArtifactError(f"{path} has schema {found!r}; expected {' or '.join(accepted)}")
         validate(f, str(found), str(path))
@@ -479,8 +494,9 @@ def open_h5(path: str | Path, schema: str | tuple[str, ...], check_stale: bool =
         yield f
 
 
-def read_header(path: str | Path, schema: str | tuple[str, ...],
-                check_stale: bool = False) -> tuple[dict[str, Any], dict[str, dict[str, str]]]:  # fmt: skip
+def read_header(
+    path: str | Path, schema: str | tuple[str, ...], check_stale: bool = False
+) -> tuple[dict[str, Any], dict[str, dict[str, str]]]:
     """(root attributes, input records) of an artifact, through `open_h5` (schema and layout checked; no
     dataset is read). Staleness is not checked unless asked: the readers of the datasets check it."""
     with open_h5(path, schema, check_stale=check_stale) as f:

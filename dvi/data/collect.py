@@ -24,9 +24,9 @@ import numpy as np
 from dvi.data.schema import Samples
 from dvi.data.validate import MAX_ROWS, MAX_WORKERS, check_count, check_seed
 from dvi.errors import InputError
+from dvi.world.checker import self_collision_candidates
 from dvi.world.kinematics import catch_point, hand_quaternion
 from dvi.world.limits import SAMPLING_MARGIN, sample_uniform
-from dvi.world.checker import self_collision_candidates
 from dvi.world.panda import shared_world
 from dvi.world.spheres import panda_spheres
 
@@ -59,8 +59,6 @@ class CollectConfig:
         from dvi.executor import check_executor
 
         check_executor(self.executor)
-
-
 
 
 def free_configurations(rng: np.random.Generator, n: int, margin: float = SAMPLING_MARGIN) -> np.ndarray:

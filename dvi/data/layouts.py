@@ -34,13 +34,30 @@ PLAN = "dvi.plan/1"
 EVALUATION = "dvi.evaluation/1"
 
 SCENARIO_ATTRS = (
-    "gravity", "ball_radius", "ball_drag", "catch_radius", "camera_pose", "camera_intrinsics",
-    "camera_resolution", "camera_rate", "camera_latency", "pixel_noise", "depth_noise",
-)  # fmt: skip
+    "gravity",
+    "ball_radius",
+    "ball_drag",
+    "catch_radius",
+    "camera_pose",
+    "camera_intrinsics",
+    "camera_resolution",
+    "camera_rate",
+    "camera_latency",
+    "pixel_noise",
+    "depth_noise",
+)
 SCENARIO_DATASETS = (
-    "kind", "start_q", "target", "ball_p0", "ball_v0", "obstacle_p0", "obstacle_v", "obstacle_radius",
-    "time_limit", "seed",
-)  # fmt: skip
+    "kind",
+    "start_q",
+    "target",
+    "ball_p0",
+    "ball_v0",
+    "obstacle_p0",
+    "obstacle_v",
+    "obstacle_radius",
+    "time_limit",
+    "seed",
+)
 
 SCHEMAS: dict[str, Schema] = {
     s.name: s

@@ -18,8 +18,19 @@ import numpy as np
 
 from dvi.data.artifact import open_any, open_h5, put, write_h5
 from dvi.data.layouts import (  # noqa: F401 - re-exported: the one schema module's names
-    EMBEDDING, EVALUATION, GRAPH, MODEL, PLAN, SAMPLES, SCENARIO_ATTRS, SCENARIO_DATASETS, SCENARIOS, SCHEMAS,
-    TRACKS, Schema, validate,
+    EMBEDDING,
+    EVALUATION,
+    GRAPH,
+    MODEL,
+    PLAN,
+    SAMPLES,
+    SCENARIO_ATTRS,
+    SCENARIO_DATASETS,
+    SCENARIOS,
+    SCHEMAS,
+    TRACKS,
+    Schema,
+    validate,
 )
 from dvi.data.validate import MAX_EDGES, MAX_ROWS, MAX_SLOTS, MAX_TASKS, MAX_TIME_LIMIT, FileCheck
 from dvi.errors import ArtifactError
@@ -29,19 +40,30 @@ _ROW_LIMIT = {"N": (MAX_ROWS, "the documented limit of rows a dvi file may hold"
 
 
 SAMPLE_COLUMNS = (
-    "q1", "q2", "q3", "q4", "q5", "q6", "q7",
-    "ee_x", "ee_y", "ee_z",
-    "ee_qx", "ee_qy", "ee_qz", "ee_qw",
-    "obs_x", "obs_y", "obs_z",
+    "q1",
+    "q2",
+    "q3",
+    "q4",
+    "q5",
+    "q6",
+    "q7",
+    "ee_x",
+    "ee_y",
+    "ee_z",
+    "ee_qx",
+    "ee_qy",
+    "ee_qz",
+    "ee_qw",
+    "obs_x",
+    "obs_y",
+    "obs_z",
     "collision",
-)  # fmt: skip
+)
 Q_COLS = slice(0, 7)
 EE_COLS = slice(7, 10)
 QUAT_COLS = slice(10, 14)
 OBS_COLS = slice(14, 17)
 FLAG_COL = 17
-
-
 
 
 # --------------------------------------------------------------------------- samples
@@ -171,8 +193,10 @@ def read_scenarios(path) -> Scenarios:
     time limits, camera), so `track`, `plan` and `evaluate` refuse the same files with the same line."""
     with open_h5(path, SCENARIOS) as f:
         c = FileCheck(f, path)
-        limits = {"S": (MAX_TASKS, "the documented limit of tasks in a scenarios file"),
-                  "M": (MAX_SLOTS, "the documented limit of obstacle slots per task")}  # fmt: skip
+        limits = {
+            "S": (MAX_TASKS, "the documented limit of tasks in a scenarios file"),
+            "M": (MAX_SLOTS, "the documented limit of obstacle slots per task"),
+        }
         kw: dict[str, Any] = {
             "kind": c.read("kind", ("S",), "iu", limits),
             "start_q": c.read("start_q", ("S", 7), "f", limits),
@@ -219,8 +243,11 @@ def _check_scenarios(c: FileCheck, kw: dict[str, Any]) -> None:
         bad = ~np.isfinite(kw[name]).all(axis=1) & rows
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            what = "a static task needs a finite target" if name == "target" else \
-                "a flying task needs a finite ball_p0 and ball_v0"
+            what = (
+                "a static task needs a finite target"
+                if name == "target"
+                else "a flying task needs a finite ball_p0 and ball_v0"
+            )
             c.fail(f"task {i}: {what}")
     r = kw["obstacle_radius"]
     used = ~np.isnan(r)
@@ -228,8 +255,10 @@ def _check_scenarios(c: FileCheck, kw: dict[str, Any]) -> None:
     bad = used & ~((r > 0) & np.isfinite(r) & finite)
     if bad.any():
         i, m = (int(v) for v in np.argwhere(bad)[0])
-        c.fail(f"task {i}: obstacle slot {m} has a non-finite centre or velocity, or a radius <= 0 "
-               "(NaN radius marks an empty slot)")  # fmt: skip
+        c.fail(
+            f"task {i}: obstacle slot {m} has a non-finite centre or velocity, or a radius <= 0 "
+            "(NaN radius marks an empty slot)"
+        )
     pose = kw["camera_pose"]
     rot = pose[:3, :3]
     if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or not np.allclose(pose[3], [0, 0, 0, 1]):
@@ -285,7 +314,7 @@ def read_embedding(path) -> Embedding:
         quality = {}
         for k in f.attrs:
             if k.startswith("quality_"):
-                quality[k[len("quality_"):]] = c.number(k)
+                quality[k[len("quality_") :]] = c.number(k)
         model, samples = c.text("model"), c.text("samples")
     if len(z) == 0:
         c.fail("dataset 'z' holds no rows")
@@ -361,8 +390,13 @@ class Track:
 
 
 def write_tracks(
-    path, lookahead: np.ndarray, tracks: Mapping[str, Mapping[int, Track]], config: Any = None, inputs=None,
-    force: bool = False, extra_attrs: Mapping[str, Any] | None = None,
+    path,
+    lookahead: np.ndarray,
+    tracks: Mapping[str, Mapping[int, Track]],
+    config: Any = None,
+    inputs=None,
+    force: bool = False,
+    extra_attrs: Mapping[str, Any] | None = None,
 ) -> None:
     with write_h5(path, TRACKS, config, inputs, force) as f:
         f.attrs["lookahead"] = np.asarray(lookahead, dtype=float)
@@ -452,9 +486,7 @@ def read_evaluation(path, with_episodes: bool = True) -> tuple[dict[str, Any], d
                 for k in g
                 if k not in _METHOD_ARRAYS and k != "episodes"
             }
-            episodes = (
-                {int(i): (e["t"][()], e["q"][()]) for i, e in g["episodes"].items()} if with_episodes else {}
-            )
+            episodes = {int(i): (e["t"][()], e["q"][()]) for i, e in g["episodes"].items()} if with_episodes else {}
             out[name] = MethodResult(**arrays, episodes=episodes, attrs=dict(g.attrs), extra=extra)
     return attrs, out
 
@@ -561,8 +593,10 @@ def read_graph(path, check_stale: bool = True) -> Graph:
         k = c.number("k", lo=0, integer=True, default=0)
         attrs = {name: c.text(name) for name in ("embedding", "samples", "model")}
         if "latent_dim" in f.attrs and c.number("latent_dim", integer=True) != nodes["x"].shape[1]:
-            c.fail(f"attribute 'latent_dim' is {int(f.attrs['latent_dim'])} but 'nodes/x' has "
-                   f"{nodes['x'].shape[1]} columns")  # fmt: skip
+            c.fail(
+                f"attribute 'latent_dim' is {int(f.attrs['latent_dim'])} but 'nodes/x' has "
+                f"{nodes['x'].shape[1]} columns"
+            )
     e = len(indices)
     if n == 0:
         c.fail("holds no nodes")

@@ -46,8 +46,15 @@ Q_TOLERANCE = 1e-3
 _MAX_COMPRESSION = 1100.0
 _PASSIVE_FILTERS = {h5py.h5z.FILTER_FLETCHER32, h5py.h5z.FILTER_SHUFFLE}
 
-_KINDS = {"f": "floating-point", "i": "integer", "u": "integer", "b": "boolean", "O": "string", "S": "string",
-          "U": "string"}  # fmt: skip
+_KINDS = {
+    "f": "floating-point",
+    "i": "integer",
+    "u": "integer",
+    "b": "boolean",
+    "O": "string",
+    "S": "string",
+    "U": "string",
+}
 
 
 def check_seed(seed: Any, what: str = "--seed") -> int:
@@ -102,8 +109,13 @@ class FileCheck:
 
     # ------------------------------------------------------------------ datasets
 
-    def dataset(self, name: str, shape: Sequence[int | str | None], kinds: str = "f",
-                limits: dict[str, tuple[int, str]] | None = None) -> h5py.Dataset:  # fmt: skip
+    def dataset(
+        self,
+        name: str,
+        shape: Sequence[int | str | None],
+        kinds: str = "f",
+        limits: dict[str, tuple[int, str]] | None = None,
+    ) -> h5py.Dataset:
         """The dataset `name`, after checking its dtype kind and shape (ints fixed, strings bound, None free)."""
         try:
             obj = self.f.get(name)
@@ -147,11 +159,18 @@ class FileCheck:
             return
         floor = nbytes / _MAX_COMPRESSION if filters - _PASSIVE_FILTERS else nbytes
         if stored < floor:
-            self.fail(f"dataset {name!r} declares shape {ds.shape} ({nbytes:,} bytes) but stores only "
-                      f"{stored:,} bytes; the file is truncated or forged")  # fmt: skip
+            self.fail(
+                f"dataset {name!r} declares shape {ds.shape} ({nbytes:,} bytes) but stores only "
+                f"{stored:,} bytes; the file is truncated or forged"
+            )
 
-    def read(self, name: str, shape: Sequence[int | str | None], kinds: str = "f",
-             limits: dict[str, tuple[int, str]] | None = None) -> np.ndarray:  # fmt: skip
+    def read(
+        self,
+        name: str,
+        shape: Sequence[int | str | None],
+        kinds: str = "f",
+        limits: dict[str, tuple[int, str]] | None = None,
+    ) -> np.ndarray:
         """`dataset(...)` then its values, with a damaged chunk (checksum, gzip) as one line."""
         ds = self.dataset(name, shape, kinds, limits)
         try:
@@ -172,8 +191,15 @@ class FileCheck:
         except (OSError, RuntimeError, KeyError, TypeError) as exc:
             self.fail(f"attribute {name!r} cannot be read ({_short(exc)}); the file is damaged")
 
-    def number(self, name: str, lo: float | None = None, hi: float | None = None, lo_open: bool = False,
-               default: Any = ArtifactError, integer: bool = False) -> float:  # fmt: skip
+    def number(
+        self,
+        name: str,
+        lo: float | None = None,
+        hi: float | None = None,
+        lo_open: bool = False,
+        default: Any = ArtifactError,
+        integer: bool = False,
+    ) -> float:
         """A finite scalar attribute inside [lo, hi] ((lo, hi] with `lo_open`)."""
         raw = self.attr(name, default)
         try:
@@ -183,8 +209,11 @@ class FileCheck:
             value = float(arr)
         except (TypeError, ValueError):
             self.fail(f"attribute {name!r} must be a number, got {_shown(raw)}")
-        bad = not np.isfinite(value) or (lo is not None and (value <= lo if lo_open else value < lo)) or (
-            hi is not None and value > hi)  # fmt: skip
+        bad = (
+            not np.isfinite(value)
+            or (lo is not None and (value <= lo if lo_open else value < lo))
+            or (hi is not None and value > hi)
+        )
         if integer and not bad and value != int(value):
             bad = True
         if bad:
@@ -229,8 +258,15 @@ class FileCheck:
             n = int(bad.reshape(len(bad), -1).any(axis=1).sum()) if bad.ndim else 1
             self.fail(f"dataset {name!r} holds NaN or inf in {n} row(s) (first: {_at(_first(bad))})")
 
-    def within(self, name: str, arr: np.ndarray, lo: float | None = None, hi: float | None = None,
-               lo_open: bool = False, unit: str = "") -> None:  # fmt: skip
+    def within(
+        self,
+        name: str,
+        arr: np.ndarray,
+        lo: float | None = None,
+        hi: float | None = None,
+        lo_open: bool = False,
+        unit: str = "",
+    ) -> None:
         """Refuse values below `lo` (<= with `lo_open`) or above `hi`; NaN is checked by `finite`."""
         bad = np.zeros(arr.shape, bool)
         with np.errstate(invalid="ignore"):
@@ -240,8 +276,14 @@ class FileCheck:
                 bad |= arr > hi
         if bad.any():
             idx = _first(bad)
-            rule = " and ".join(s for s in ((f"> {lo:g}" if lo_open else f">= {lo:g}") if lo is not None else "",
-                                            f"<= {hi:g}" if hi is not None else "") if s)  # fmt: skip
+            rule = " and ".join(
+                s
+                for s in (
+                    (f"> {lo:g}" if lo_open else f">= {lo:g}") if lo is not None else "",
+                    f"<= {hi:g}" if hi is not None else "",
+                )
+                if s
+            )
             self.fail(f"dataset {name!r} {_at(idx)} is {arr[idx]:g}{unit}; values must be {rule}{unit}")
 
     def flags(self, name: str, arr: np.ndarray) -> None:
@@ -259,8 +301,10 @@ class FileCheck:
             bad &= np.asarray(rows, bool)[:, None]
         if bad.any():
             r, j = _first(bad)[0], _first(bad)[-1]
-            self.fail(f"dataset {name!r} row {r}: q{j + 1} = {q[r, j]:.4g} rad is outside its limits "
-                      f"[{Q_MIN[j]:.4f}, {Q_MAX[j]:.4f}]")  # fmt: skip
+            self.fail(
+                f"dataset {name!r} row {r}: q{j + 1} = {q[r, j]:.4g} rad is outside its limits "
+                f"[{Q_MIN[j]:.4f}, {Q_MAX[j]:.4f}]"
+            )
 
 
 def _short(exc: BaseException) -> str:

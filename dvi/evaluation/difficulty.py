@@ -15,7 +15,6 @@ import numpy as np
 
 from dvi.data.schema import MethodResult, Scenarios
 
-
 #: A quantile bin holds at least this many tasks (fewer bins for a small evaluation).
 MIN_PER_BIN = 5
 
@@ -95,7 +94,7 @@ def difficulty_panels(results: dict[str, MethodResult], sc: Scenarios, bins: int
         labels += sub_labels
     panels.append(_panel("fastest obstacle speed (all tasks)", idx, labels, results))
     counts = m["obstacles"]
-    values = sorted(set(int(c) for c in counts))
+    values = sorted({int(c) for c in counts})
     idx = np.array([values.index(int(c)) for c in counts])
     panels.append(_panel("number of obstacles (all tasks)", idx, [str(v) for v in values], results))
     return panels

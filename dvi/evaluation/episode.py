@@ -121,8 +121,14 @@ def plan_calls(r: MethodResult, task: int) -> PlanCalls:
         goal = np.full((int(sel.sum()), 3), np.nan)
     ms = np.asarray(r.plan_ms, float)[sel] if len(r.plan_ms) == n else np.full(int(sel.sum()), np.nan)
     order = np.argsort(np.where(np.isfinite(t), t, np.inf), kind="stable")
-    return PlanCalls(t[order], tuple(str(x) for x in reason[order]), tuple(str(x) for x in route[order]),
-                     ok[order], goal[order], ms[order])  # fmt: skip
+    return PlanCalls(
+        t[order],
+        tuple(str(x) for x in reason[order]),
+        tuple(str(x) for x in route[order]),
+        ok[order],
+        goal[order],
+        ms[order],
+    )
 
 
 def episode_from_result(sc: Scenarios, name: str, r: MethodResult, task: int) -> EpisodeView:
@@ -133,11 +139,18 @@ def episode_from_result(sc: Scenarios, name: str, r: MethodResult, task: int) ->
     reasons = r.extra.get("failure_reason")
     reason = str(reasons[task]) if reasons is not None and len(reasons) > task else ""
     return EpisodeView(
-        method=name, task=int(task), scenarios=sc, t=np.asarray(t, float).reshape(-1),
-        q=np.asarray(q, float).reshape(-1, 7), success=bool(r.success[task]), collided=bool(r.collided[task]),
-        catch_time=float(r.catch_time[task]), failure_reason=reason, calls=plan_calls(r, task),
+        method=name,
+        task=int(task),
+        scenarios=sc,
+        t=np.asarray(t, float).reshape(-1),
+        q=np.asarray(q, float).reshape(-1, 7),
+        success=bool(r.success[task]),
+        collided=bool(r.collided[task]),
+        catch_time=float(r.catch_time[task]),
+        failure_reason=reason,
+        calls=plan_calls(r, task),
         method_attrs=dict(r.attrs),
-    )  # fmt: skip
+    )
 
 
 def resolve_scenarios(evaluation: Path, named: str, override: Path | None, sha256: str) -> Path:
@@ -149,12 +162,16 @@ def resolve_scenarios(evaluation: Path, named: str, override: Path | None, sha25
         candidates = [Path(override)]
     else:
         p = Path(named)
-        candidates = [p] if p.is_absolute() else [p, evaluation.parent / p, evaluation.parent.parent / p,
-                                                  evaluation.parent / p.name]  # fmt: skip
+        candidates = (
+            [p]
+            if p.is_absolute()
+            else [p, evaluation.parent / p, evaluation.parent.parent / p, evaluation.parent / p.name]
+        )
     found = next((c for c in candidates if c.is_file()), None)
     if found is None:
-        raise ArtifactError(f"the scenarios file {candidates[0]} that {evaluation} names is missing; "
-                            "pass it with --scenarios")  # fmt: skip
+        raise ArtifactError(
+            f"the scenarios file {candidates[0]} that {evaluation} names is missing; pass it with --scenarios"
+        )
     if sha256 and sha256_file(found) != sha256:
         raise ArtifactError(f"{found} is not the scenarios file {evaluation} was made from (its SHA-256 differs)")
     return found
@@ -182,8 +199,10 @@ def load_episode(evaluation, method: str, task: int, scenarios=None) -> EpisodeV
             d = g[key]
             return d.asstr()[()] if d.dtype.kind == "O" else d[()]
 
-        arrays = {k: read(k) for k in ("success", "collided", "catch_time", "min_clearance", "replans",
-                                       "plan_ms", "plan_episode")}  # fmt: skip
+        arrays = {
+            k: read(k)
+            for k in ("success", "collided", "catch_time", "min_clearance", "replans", "plan_ms", "plan_episode")
+        }
         extra = {k: read(k) for k in g if k not in arrays and k != "episodes" and hasattr(g[k], "dtype")}
         e = g["episodes"][str(task)]
         result = MethodResult(**arrays, episodes={task: (e["t"][()], e["q"][()])}, attrs=dict(g.attrs), extra=extra)
@@ -199,8 +218,11 @@ def load_episode(evaluation, method: str, task: int, scenarios=None) -> EpisodeV
 def pick_failure(r: MethodResult, kind: np.ndarray) -> int | None:
     """A failed episode that ran (a flying one if any; the one with the most planning calls), else None."""
     reasons = np.asarray(r.extra.get("failure_reason", np.array([""] * len(r.success))), dtype=str)
-    failed = [int(i) for i in np.flatnonzero(~np.asarray(r.success, bool) & (reasons != "not run"))
-              if int(i) in r.episodes and len(r.episodes[int(i)][0]) > 1]  # fmt: skip
+    failed = [
+        int(i)
+        for i in np.flatnonzero(~np.asarray(r.success, bool) & (reasons != "not run"))
+        if int(i) in r.episodes and len(r.episodes[int(i)][0]) > 1
+    ]
     if not failed:
         return None
     return max(failed, key=lambda i: (int(kind[i]) == 1, min(int(r.replans[i]), 8), -i))

@@ -35,8 +35,11 @@ def machines_lines(results: dict) -> list[str]:
         if not all(k in extra for k in HOST_FIELDS):
             continue
         ran = np.asarray(extra.get("failure_reason", np.array([""] * len(r.success)))) != "not run"
-        for h, c, n in zip(np.asarray(extra["episode_host"])[ran], np.asarray(extra["episode_cpu"])[ran],
-                           np.asarray(extra["episode_cpus"])[ran]):  # fmt: skip
+        for h, c, n in zip(
+            np.asarray(extra["episode_host"])[ran],
+            np.asarray(extra["episode_cpu"])[ran],
+            np.asarray(extra["episode_cpus"])[ran],
+        ):
             if str(h):
                 counts[(str(h), str(c), int(n))] += 1
     if not counts:
@@ -45,9 +48,13 @@ def machines_lines(results: dict) -> list[str]:
     cpus = sorted({c for _, c, _ in counts})
     total = sum(counts.values())
     machines = "1 machine" if len(hosts) == 1 else f"{len(hosts)} machines"
-    lines = [f"The {total} episodes ran on {machines} ({', '.join(f'`{c}`' for c in cpus)}); planning times are "
-             "wall times on these CPUs.", "", "| host | CPU | CPUs per worker | episodes |",
-             "| --- | --- | ---: | ---: |"]  # fmt: skip
+    lines = [
+        f"The {total} episodes ran on {machines} ({', '.join(f'`{c}`' for c in cpus)}); planning times are "
+        "wall times on these CPUs.",
+        "",
+        "| host | CPU | CPUs per worker | episodes |",
+        "| --- | --- | ---: | ---: |",
+    ]
     for (h, c, n), k in sorted(counts.items()):
         lines.append(f"| {h} | {c} | {n} | {k} |")
     return lines

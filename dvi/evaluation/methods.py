@@ -77,24 +77,31 @@ def _graph_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerS
     from dvi.planners.spacetime import SpaceTimeGraphPlanner
 
     # The space-time planner sets the routes' margins and sweeps; it times them among the moving obstacles.
-    opts = LatentGraphOptions(margin=0.0, sweep_s=0.0, edge_cost=settings.graph_edge_cost,
-                              time_budget_s=settings.graph_budget_s)  # fmt: skip
+    opts = LatentGraphOptions(
+        margin=0.0, sweep_s=0.0, edge_cost=settings.graph_edge_cost, time_budget_s=settings.graph_budget_s
+    )
     return SpaceTimeGraphPlanner(LatentGraphPlanner.from_file(graphs[spec.graph_key], opts, name=spec.base))
 
 
 def _ompl_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
     from dvi.planners.ompl_planners import OmplOptions, OmplPlanner
 
-    return OmplPlanner(OmplOptions(algorithm=spec.base, time_budget_s=ompl_budget(spec, settings), margin=0.0,
-                                   seed=settings.seed))  # fmt: skip
+    return OmplPlanner(
+        OmplOptions(algorithm=spec.base, time_budget_s=ompl_budget(spec, settings), margin=0.0, seed=settings.seed)
+    )
 
 
 def _ompl_spacetime_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
     from dvi.planners.ompl_planners import OmplOptions
     from dvi.planners.ompl_spacetime import OmplSpaceTimeOptions, OmplSpaceTimePlanner
 
-    return OmplSpaceTimePlanner(OmplSpaceTimeOptions(ompl=OmplOptions(
-        algorithm="rrtconnect", time_budget_s=ompl_budget(spec, settings), margin=0.0, seed=settings.seed)))  # fmt: skip
+    return OmplSpaceTimePlanner(
+        OmplSpaceTimeOptions(
+            ompl=OmplOptions(
+                algorithm="rrtconnect", time_budget_s=ompl_budget(spec, settings), margin=0.0, seed=settings.seed
+            )
+        )
+    )
 
 
 def _direct_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
@@ -106,25 +113,27 @@ def _direct_planner(spec: MethodSpec, graphs: dict[str, Path], settings: Planner
 #: Every method name `dvi evaluate` accepts, in the order help and errors list them. The OMPL budgets
 #: (`budget_s`, s per call) maximise closed-loop catches of dev throws (`benchmarks/tune.py --tuners
 #: rrt,rrtstar,rrtconnect,bitstar`); rrtconnect-st is not tuned (0.5 s).
-METHODS: dict[str, Method] = {m.base: m for m in (
-    Method("dvae", "graph", "D-VAE latent graph (ours)", _graph_planner, takes_dim=True),
-    Method("vae", "graph", "plain-VAE latent graph (DAMON-like)", _graph_planner),
-    Method("ambient", "graph", "graph in the 18-D sample space", _graph_planner, dim=18),
-    Method("rrt", "ompl", "OMPL RRT, replanning", _ompl_planner, budget_s=0.05),
-    Method("rrtstar", "ompl", "OMPL RRT*, replanning", _ompl_planner, budget_s=0.05),
-    Method("rrtconnect", "ompl", "OMPL RRTConnect, replanning", _ompl_planner, budget_s=0.05),
-    Method("bitstar", "ompl", "OMPL BIT*, replanning", _ompl_planner, budget_s=0.05),
-    Method("rrtconnect-st", "ompl-st", "OMPL RRTConnect in space-time", _ompl_spacetime_planner, budget_s=0.5),
-    Method("direct", "direct", "IK + one straight joint-space line, blind to obstacles", _direct_planner),
-)}  # fmt: skip
+METHODS: dict[str, Method] = {
+    m.base: m
+    for m in (
+        Method("dvae", "graph", "D-VAE latent graph (ours)", _graph_planner, takes_dim=True),
+        Method("vae", "graph", "plain-VAE latent graph (DAMON-like)", _graph_planner),
+        Method("ambient", "graph", "graph in the 18-D sample space", _graph_planner, dim=18),
+        Method("rrt", "ompl", "OMPL RRT, replanning", _ompl_planner, budget_s=0.05),
+        Method("rrtstar", "ompl", "OMPL RRT*, replanning", _ompl_planner, budget_s=0.05),
+        Method("rrtconnect", "ompl", "OMPL RRTConnect, replanning", _ompl_planner, budget_s=0.05),
+        Method("bitstar", "ompl", "OMPL BIT*, replanning", _ompl_planner, budget_s=0.05),
+        Method("rrtconnect-st", "ompl-st", "OMPL RRTConnect in space-time", _ompl_spacetime_planner, budget_s=0.5),
+        Method("direct", "direct", "IK + one straight joint-space line, blind to obstacles", _direct_planner),
+    )
+}
 #: Per-call wall-clock budget (s) of each OMPL method when `--ompl-budget` is not given (from METHODS).
 OMPL_BUDGETS = {b: m.budget_s for b, m in METHODS.items() if m.budget_s is not None}
 
 
 def names(kind: str | None = None) -> list[str]:
     """The method names of the registry (of one planner kind), '<base>-<D>' standing for a dimension."""
-    return [n for b, m in METHODS.items() if kind in (None, m.kind)
-            for n in ((b, f"{b}-<D>") if m.takes_dim else (b,))]  # fmt: skip
+    return [n for b, m in METHODS.items() if kind in (None, m.kind) for n in ((b, f"{b}-<D>") if m.takes_dim else (b,))]
 
 
 def valid_names() -> str:
@@ -190,8 +199,9 @@ class PlannerSettings:
     extra: dict = field(default_factory=dict)
 
 
-def resolve_graphs(specs: list[MethodSpec], graph: Path | None, graphs_dir: Path | None,
-                   extra: dict[str, Path]) -> dict[str, Path]:  # fmt: skip
+def resolve_graphs(
+    specs: list[MethodSpec], graph: Path | None, graphs_dir: Path | None, extra: dict[str, Path]
+) -> dict[str, Path]:
     """graph key -> file for every graph method in `specs`; missing files and missing models are refused."""
     out: dict[str, Path] = {}
     for s in specs:
@@ -207,8 +217,10 @@ def resolve_graphs(specs: list[MethodSpec], graph: Path | None, graphs_dir: Path
         elif key == "dvae":
             raise InputError("method 'dvae' needs --graph PATH")
         else:
-            raise InputError(f"method {s.name!r} needs its graph: pass --graphs DIR (with graph-{key}.h5) "
-                             f"or --extra-graph {key}=PATH")  # fmt: skip
+            raise InputError(
+                f"method {s.name!r} needs its graph: pass --graphs DIR (with graph-{key}.h5) "
+                f"or --extra-graph {key}=PATH"
+            )
         if not path.is_file():
             raise ArtifactError(f"graph for method {s.name!r} not found: {path}")
         check_graph_model(path)
@@ -261,8 +273,11 @@ def build_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSe
 
 def method_attrs(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings) -> dict:
     """Attributes describing planner and estimator, stored on /methods/<name>."""
-    attrs = {"planner": spec.base if spec.kind != "graph" else f"latent-graph:{spec.graph_key}",
-             "planner_kind": spec.kind, "estimator": spec.estimator}  # fmt: skip
+    attrs = {
+        "planner": spec.base if spec.kind != "graph" else f"latent-graph:{spec.graph_key}",
+        "planner_kind": spec.kind,
+        "estimator": spec.estimator,
+    }
     if spec.kind == "graph":
         attrs["graph"] = str(graphs[spec.graph_key])
         attrs["edge_cost"] = settings.graph_edge_cost

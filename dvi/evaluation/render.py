@@ -16,6 +16,7 @@ fill most of the picture, from a three-quarter view across the throw.
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 import os
 import shutil
@@ -39,9 +40,24 @@ MOVING_RGBA = (0.95, 0.45, 0.10, 1.0)
 TARGET_RGBA = (0.10, 0.75, 0.25, 1.0)
 GROUND_RGBA = (0.82, 0.84, 0.86, 1.0)
 #: Overlay colours that every GIF palette keeps (ball, obstacles, trails, markers, caption).
-PALETTE_SWATCH = ((200, 160, 0), (242, 217, 25), (190, 50, 0), (217, 51, 51), (242, 115, 25), (30, 90, 220),
-                  (150, 40, 200), (20, 130, 40), (20, 170, 40), (200, 30, 30), (210, 90, 0), (230, 40, 40),
-                  (255, 255, 255), (0, 0, 0), (60, 60, 60), (25, 191, 64))  # fmt: skip
+PALETTE_SWATCH = (
+    (200, 160, 0),
+    (242, 217, 25),
+    (190, 50, 0),
+    (217, 51, 51),
+    (242, 115, 25),
+    (30, 90, 220),
+    (150, 40, 200),
+    (20, 130, 40),
+    (20, 170, 40),
+    (200, 30, 30),
+    (210, 90, 0),
+    (230, 40, 40),
+    (255, 255, 255),
+    (0, 0, 0),
+    (60, 60, 60),
+    (25, 191, 64),
+)
 #: Half the side of the square ground (m) and the spacing of its grid lines (m).
 GROUND_HALF = 3.0
 GRID_STEP = 0.25
@@ -120,8 +136,9 @@ class Camera:
         f = 1.0 / math.tan(math.radians(self.fov_deg) / 2)
         a = self.width / self.height
         n, fa = self.near, self.far
-        return np.array([[f / a, 0, 0, 0], [0, f, 0, 0], [0, 0, (fa + n) / (n - fa), 2 * fa * n / (n - fa)],
-                         [0, 0, -1, 0]])  # fmt: skip
+        return np.array(
+            [[f / a, 0, 0, 0], [0, f, 0, 0], [0, 0, (fa + n) / (n - fa), 2 * fa * n / (n - fa)], [0, 0, -1, 0]]
+        )
 
     def gl(self, m: np.ndarray) -> list[float]:
         """A 4x4 matrix as the column-major list of 16 floats pybullet takes."""
@@ -190,9 +207,16 @@ def interest_points(ep: EpisodeView, n: int = 40) -> np.ndarray:
     return np.vstack(pts)
 
 
-def frame_camera(ep: EpisodeView, width: int = 640, height: int = 480, fov_deg: float = 40.0,
-                 elevation_deg: float = 22.0, fill: float = 0.92, top: float | None = None,
-                 bottom: float | None = None) -> Camera:  # fmt: skip
+def frame_camera(
+    ep: EpisodeView,
+    width: int = 640,
+    height: int = 480,
+    fov_deg: float = 40.0,
+    elevation_deg: float = 22.0,
+    fill: float = 0.92,
+    top: float | None = None,
+    bottom: float | None = None,
+) -> Camera:
     """A camera that frames the arm and the interception region of `ep` (they fill ~`fill` of the frame
     between `top` and `bottom` px, by default the caption's and the time bar's height).
 
@@ -227,8 +251,9 @@ def frame_camera(ep: EpisodeView, width: int = 640, height: int = 480, fov_deg: 
     band = 1.0 - (top + bottom) / height  # the part of the height left to the scene
     ty = math.tan(math.radians(fov_deg) / 2) * fill * band
     tx = math.tan(math.radians(fov_deg) / 2) * fill * width / height
-    dist = max(float(np.max(np.abs(rel @ right) / tx + rel @ back)), float(np.max(np.abs(rel @ up) / ty + rel @ back)),
-               0.5)  # fmt: skip
+    dist = max(
+        float(np.max(np.abs(rel @ right) / tx + rel @ back)), float(np.max(np.abs(rel @ up) / ty + rel @ back)), 0.5
+    )
     # Shift the view so the scene sits in the middle of the band between the caption and the time bar.
     shift_px = 0.5 * (top - bottom)
     target = centre + up * shift_px * 2 * dist * math.tan(math.radians(fov_deg) / 2) / height
@@ -256,8 +281,9 @@ class EpisodeScene:
         c.setAdditionalSearchPath(pybullet_data.getDataPath())
         if gui:
             c.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 0)
-        ground = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=[GROUND_HALF, GROUND_HALF, 0.002],
-                                     rgbaColor=GROUND_RGBA)  # fmt: skip
+        ground = c.createVisualShape(
+            pybullet.GEOM_BOX, halfExtents=[GROUND_HALF, GROUND_HALF, 0.002], rgbaColor=GROUND_RGBA
+        )
         self.ground = c.createMultiBody(baseMass=0, baseVisualShapeIndex=ground, basePosition=[0, 0, -0.002])
         self.robot = c.loadURDF("franka_panda/panda.urdf", useFixedBase=True)
         for link in range(-1, 11):
@@ -284,8 +310,9 @@ class EpisodeScene:
 
         c, ep = self.client, self.ep
         q = ep.q_at(np.array([time]))[0]
-        c.resetJointStatesMultiDof(self.robot, list(range(7)) + [9, 10],
-                                   [[float(x)] for x in q] + [[FINGER_OPENING], [FINGER_OPENING]])  # fmt: skip
+        c.resetJointStatesMultiDof(
+            self.robot, list(range(7)) + [9, 10], [[float(x)] for x in q] + [[FINGER_OPENING], [FINGER_OPENING]]
+        )
         c.resetBasePositionAndOrientation(self.robot, [0, 0, 0] if show_arm else [0, 0, -50], [0, 0, 0, 1])
         if self.ball is not None:
             b = target_positions(ep.scenarios, ep.task, np.array([time]))[0]
@@ -299,9 +326,14 @@ class EpisodeScene:
         """(H, W, 3) uint8 picture of the scene as posed, and (H, W) bool: where it shows the ground."""
         w, h = camera.width, camera.height
         img = self.client.getCameraImage(
-            w, h, camera.gl(camera.view), camera.gl(camera.projection), renderer=self.p.ER_TINY_RENDERER,
-            shadow=int(shadows), lightDirection=[0.4, 0.3, 1.0],
-        )  # fmt: skip
+            w,
+            h,
+            camera.gl(camera.view),
+            camera.gl(camera.projection),
+            renderer=self.p.ER_TINY_RENDERER,
+            shadow=int(shadows),
+            lightDirection=[0.4, 0.3, 1.0],
+        )
         rgb = np.asarray(img[2], dtype=np.uint8).reshape(h, w, 4)[:, :, :3].copy()
         seg = np.asarray(img[4]).reshape(h, w)
         return rgb, (seg & ((1 << 24) - 1)) == self.ground
@@ -312,7 +344,7 @@ class EpisodeScene:
         try:
             with quiet_stdout():  # the GUI's threads say goodbye on stdout
                 self.client.disconnect()
-        except Exception:  # noqa: BLE001 - already gone (a closed GUI window)
+        except Exception:
             pass
 
 
@@ -357,8 +389,16 @@ def _track(ep: EpisodeView, cam: Camera) -> _Track:
     centres = obstacles.centres_at(to)
     vel = obstacles.velocities
     obs_px = [cam.project(centres[:, m])[0] for m in range(centres.shape[1])]
-    return _Track(tb, ball_px, ball_ok, ee_t, ee_px, obs_px, [vel[m] for m in range(len(vel))],
-                  [bool(np.linalg.norm(v) > 1e-9) for v in vel])  # fmt: skip
+    return _Track(
+        tb,
+        ball_px,
+        ball_ok,
+        ee_t,
+        ee_px,
+        obs_px,
+        [vel[m] for m in range(len(vel))],
+        [bool(np.linalg.norm(v) > 1e-9) for v in vel],
+    )
 
 
 def _grid_layer(cam: Camera):
@@ -370,8 +410,10 @@ def _grid_layer(cam: Camera):
     ticks = np.arange(-GROUND_HALF, GROUND_HALF + 1e-9, GRID_STEP)
     ends = np.linspace(-GROUND_HALF, GROUND_HALF, 25)
     for v in ticks:
-        for line in (np.stack([ends, np.full_like(ends, v), np.zeros_like(ends)], 1),
-                     np.stack([np.full_like(ends, v), ends, np.zeros_like(ends)], 1)):  # fmt: skip
+        for line in (
+            np.stack([ends, np.full_like(ends, v), np.zeros_like(ends)], 1),
+            np.stack([np.full_like(ends, v), ends, np.zeros_like(ends)], 1),
+        ):
             px, front = cam.project(line)
             px = px[front]
             if len(px) > 1:
@@ -379,8 +421,7 @@ def _grid_layer(cam: Camera):
     return layer
 
 
-def _ground_marks(img: np.ndarray, ground: np.ndarray, ep: EpisodeView, cam: Camera, time: float,
-                  grid) -> np.ndarray:  # fmt: skip
+def _ground_marks(img: np.ndarray, ground: np.ndarray, ep: EpisodeView, cam: Camera, time: float, grid) -> np.ndarray:
     """The grid layer and drop shadows of the ball and obstacles, drawn only where the ground is visible
     (so the arm and the spheres stay in front of them)."""
     from PIL import Image, ImageDraw
@@ -416,6 +457,7 @@ def _dotted(draw, pts: np.ndarray, fill, width: int = 1, every: int = 2) -> None
 
 def _overlay(img: np.ndarray, ep: EpisodeView, cam: Camera, tr: _Track, time: float) -> np.ndarray:
     from PIL import Image, ImageDraw
+
     from dvi.world.kinematics import catch_point
 
     W, H = cam.width, cam.height
@@ -463,8 +505,10 @@ def _overlay(img: np.ndarray, ep: EpisodeView, cam: Camera, tr: _Track, time: fl
             draw.line([tuple(start), tuple(tip)], fill=(190, 50, 0, 255), width=lw + 1)
             e = np.array([-d[1], d[0]])
             head = 6 * s
-            draw.polygon([tuple(tip + head * d), tuple(tip - head * d + head * e), tuple(tip - head * d - head * e)],
-                         fill=(190, 50, 0, 255))  # fmt: skip
+            draw.polygon(
+                [tuple(tip + head * d), tuple(tip - head * d + head * e), tuple(tip - head * d - head * e)],
+                fill=(190, 50, 0, 255),
+            )
     # Catch-point trail with a dot at each planning call so far.
     sel = tr.ee_t <= time + 1e-9
     if sel.sum() > 1:
@@ -473,7 +517,7 @@ def _overlay(img: np.ndarray, ep: EpisodeView, cam: Camera, tr: _Track, time: fl
     done = np.flatnonzero(np.isfinite(calls.t) & (calls.t <= time + 1e-9))
     if len(done):
         cp = catch_point(ep.q_at(calls.t[done]))
-        pts, front = cam.project(cp)
+        pts, _front = cam.project(cp)
         r = 3.5 * s
         for k, p in zip(done, pts):
             color = (255, 255, 255, 255) if calls.success[k] else (230, 40, 40, 255)
@@ -554,9 +598,13 @@ def default_still_time(ep: EpisodeView) -> float:
     return float(ep.t[int(np.argmin(d))])
 
 
-def render_frames(ep: EpisodeView, opts: RenderOptions = RenderOptions(), times: np.ndarray | None = None,
-                  camera: Camera | None = None,
-                  progress: Callable[[int, int], None] | None = None) -> list[np.ndarray]:  # fmt: skip
+def render_frames(
+    ep: EpisodeView,
+    opts: RenderOptions = RenderOptions(),
+    times: np.ndarray | None = None,
+    camera: Camera | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[np.ndarray]:
     """(H, W, 3) uint8 frames of `ep` at `times` (default `frame_times`); `progress(done, total)` per frame."""
     times = frame_times(ep, opts) if times is None else np.asarray(times, float).reshape(-1)
     cam = camera or frame_camera(ep, opts.width, opts.height)
@@ -586,7 +634,7 @@ def find_ffmpeg() -> str | None:
         import imageio_ffmpeg
 
         return imageio_ffmpeg.get_ffmpeg_exe()
-    except Exception:  # noqa: BLE001 - not installed, or no binary for this platform
+    except Exception:
         return None
 
 
@@ -599,7 +647,8 @@ def write_frames(frames: list[np.ndarray], path: Path, suffix: str, fps: float, 
         raise InputError("no frames to write")
     if suffix == ".png":  # 255 colours are plenty for a flat-shaded frame, and a third of the bytes
         Image.fromarray(frames[0]).quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(
-            path, format="PNG", optimize=True)  # fmt: skip
+            path, format="PNG", optimize=True
+        )
     elif suffix == ".gif":
         ms = max(20, int(round(1000 / fps)))
         durations = [ms] * len(frames)
@@ -619,11 +668,36 @@ def write_frames(frames: list[np.ndarray], path: Path, suffix: str, fps: float, 
             raise EncoderError("writing .mp4 needs ffmpeg (on PATH, or pip install imageio-ffmpeg); use a .gif")
         h, w = frames[0].shape[:2]
         hold = max(0, int(round(hold_s * fps)))
-        cmd = [exe, "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}",
-               "-r", f"{fps:g}", "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264",
-               "-pix_fmt", "yuv420p", "-movflags", "+faststart", "-f", "mp4", str(path)]  # fmt: skip
-        proc = subprocess.run(cmd, input=b"".join(f.tobytes() for f in frames + [frames[-1]] * hold),
-                              capture_output=True)  # fmt: skip
+        cmd = [
+            exe,
+            "-loglevel",
+            "error",
+            "-y",
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-s",
+            f"{w}x{h}",
+            "-r",
+            f"{fps:g}",
+            "-i",
+            "-",
+            "-vf",
+            "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+            "-c:v",
+            "libx264",
+            "-pix_fmt",
+            "yuv420p",
+            "-movflags",
+            "+faststart",
+            "-f",
+            "mp4",
+            str(path),
+        ]
+        proc = subprocess.run(
+            cmd, input=b"".join(f.tobytes() for f in frames + [frames[-1]] * hold), capture_output=True
+        )
         if proc.returncode != 0:
             msg = proc.stderr.decode(errors="replace").strip().splitlines()
             raise EncoderError(f"ffmpeg failed: {msg[-1] if msg else f'exit {proc.returncode}'}")
@@ -655,7 +729,7 @@ def play_gui(ep: EpisodeView, opts: RenderOptions = RenderOptions(), loops: int 
         raise NoDisplayError(why)
     try:
         scene = EpisodeScene(ep, gui=True)
-    except Exception as exc:  # noqa: BLE001 - pybullet cannot open a window
+    except Exception as exc:
         raise NoDisplayError(f"--gui could not open a pybullet window: {exc}") from None
     c, p = scene.client, scene.p
     plays = 0
@@ -667,14 +741,14 @@ def play_gui(ep: EpisodeView, opts: RenderOptions = RenderOptions(), loops: int 
         if ep.flying:
             tb = np.linspace(0, ep.time_limit, 120)
             ball = target_positions(sc, i, tb)
-            for a, b in zip(ball[:-1], ball[1:]):
+            for a, b in itertools.pairwise(ball):
                 c.addUserDebugLine(a.tolist(), b.tolist(), [0.8, 0.65, 0.0], 1.5)
         obstacles = sc.obstacles(i)
         centres = obstacles.centres_at(np.array([0.0, max(ep.duration, 1e-3)]))
         for m in range(centres.shape[1]):
             c.addUserDebugLine(centres[0, m].tolist(), centres[1, m].tolist(), [0.9, 0.4, 0.1], 1.5)
         ee = catch_point(ep.q_at(np.linspace(0, ep.duration, 120)))
-        for a, b in zip(ee[:-1], ee[1:]):
+        for a, b in itertools.pairwise(ee):
             c.addUserDebugLine(a.tolist(), b.tolist(), [0.1, 0.35, 0.9], 2.0)
         text = -1
         while loops is None or plays < loops:

@@ -34,8 +34,14 @@ from dvi.errors import DviError, InputError
 from dvi.evaluation.episode import resolve_scenarios
 from dvi.evaluation.methods import DEFAULT_ESTIMATOR, spec_of
 from dvi.evaluation.tables import (
-    KINDS, calls_frame, episodes_frame, markdown, method_summary, success_rates, write_frames,
-)  # fmt: skip
+    KINDS,
+    calls_frame,
+    episodes_frame,
+    markdown,
+    method_summary,
+    success_rates,
+    write_frames,
+)
 from dvi.planners.base import Route
 from dvi.tasks.scenarios import SIDE_FROM_DEG, throw_directions
 from dvi.tracking.estimators import describe_parameters
@@ -179,8 +185,14 @@ def embedding_figure(results: dict[str, MethodResult], out: Path) -> str:
 def _pick_episode(results: dict[str, MethodResult], kind: np.ndarray) -> tuple[str, int] | None:
     """A successful flying episode (with replans, if any) of the first graph method, else of any method."""
     specs = {n: spec_of(n) for n in results}
-    order = sorted(results, key=lambda n: (specs[n] is None or specs[n].base != "dvae",
-                                           specs[n] is not None and specs[n].estimator != DEFAULT_ESTIMATOR, n))  # fmt: skip
+    order = sorted(
+        results,
+        key=lambda n: (
+            specs[n] is None or specs[n].base != "dvae",
+            specs[n] is not None and specs[n].estimator != DEFAULT_ESTIMATOR,
+            n,
+        ),
+    )
     for name in order:
         r = results[name]
         ok = np.flatnonzero(r.success & (kind == 1))
@@ -227,8 +239,7 @@ def interception_figure(sc, name: str, r: MethodResult, i: int, path: Path) -> N
         tb = np.linspace(0, float(sc.time_limit[i]), 300)
         ball = target_positions(sc, i, tb)
         ax.plot(*inside(ball).T, "--", color="goldenrod", lw=1.2, label="ball (truth)")
-        ax.scatter(*target_positions(sc, i, np.array([t_key]))[0], color="gold", edgecolors="k", s=60,
-                   depthshade=False)  # fmt: skip
+        ax.scatter(*target_positions(sc, i, np.array([t_key]))[0], color="gold", edgecolors="k", s=60, depthshade=False)
     else:
         ax.scatter(*sc.target[i], c="g", s=40, label="target")
     obstacles = sc.obstacles(i)
@@ -237,8 +248,13 @@ def interception_figure(sc, name: str, r: MethodResult, i: int, path: Path) -> N
     u, v = np.mgrid[0 : 2 * np.pi : 16j, 0 : np.pi : 8j]
     for m, rad in enumerate(radii):
         c = centres[1, m]
-        ax.plot_wireframe(c[0] + rad * np.cos(u) * np.sin(v), c[1] + rad * np.sin(u) * np.sin(v),
-                          c[2] + rad * np.cos(v), color="r", lw=0.4)  # fmt: skip
+        ax.plot_wireframe(
+            c[0] + rad * np.cos(u) * np.sin(v),
+            c[1] + rad * np.sin(u) * np.sin(v),
+            c[2] + rad * np.cos(v),
+            color="r",
+            lw=0.4,
+        )
         ax.plot(*centres[[0, 2], m].T, "r:", lw=1.2)
     if timed.any():
         cp = catch_point(ep.q_at(calls.t[timed]))
@@ -287,23 +303,30 @@ def failure_class_section(episodes: pd.DataFrame) -> list[str]:
     e = episodes[episodes["run"] & episodes["failure_class"].notna()]
     failed = e[~e["success"]]
     counts = pd.crosstab([failed["method"], failed["kind"]], failed["failure_class"].astype(str))
-    counts = counts.reindex(columns=list(FAILURE_CLASSES) + [c for c in counts.columns if c not in FAILURE_CLASSES],
-                            fill_value=0)  # fmt: skip
+    counts = counts.reindex(
+        columns=list(FAILURE_CLASSES) + [c for c in counts.columns if c not in FAILURE_CLASSES], fill_value=0
+    )
     keys = e.groupby(["method", "kind"], observed=True).size().index  # the (method, kind) pairs that were run
     counts = counts.reindex(keys, fill_value=0)
     if counts.empty:
         return []
-    table = pd.DataFrame({"method": keys.get_level_values(0), "kind": keys.get_level_values(1),
-                          "failed": counts.sum(axis=1).to_numpy()})  # fmt: skip
+    table = pd.DataFrame(
+        {"method": keys.get_level_values(0), "kind": keys.get_level_values(1), "failed": counts.sum(axis=1).to_numpy()}
+    )
     for c in FAILURE_CLASSES:
         table[c] = counts[c].to_numpy()
     table["other"] = counts.drop(columns=list(FAILURE_CLASSES)).sum(axis=1).to_numpy(int)
-    return ["## Why episodes failed", "",
-            "Failed episodes by class (`dvi.evaluation.run.failure_class`): a hit is 'standing' when no joint "
-            "moved faster than 0.05 rad/s at the contact and 'evading' during an escape; a miss is 'goal occupied' "
-            "when the last failed planning call found the goal configuration occupied, 'no path' when no call to "
-            "the goal ever succeeded, else 'too slow'.", "",
-            markdown(table), ""]  # fmt: skip
+    return [
+        "## Why episodes failed",
+        "",
+        "Failed episodes by class (`dvi.evaluation.run.failure_class`): a hit is 'standing' when no joint "
+        "moved faster than 0.05 rad/s at the contact and 'evading' during an escape; a miss is 'goal occupied' "
+        "when the last failed planning call found the goal configuration occupied, 'no path' when no call to "
+        "the goal ever succeeded, else 'too slow'.",
+        "",
+        markdown(table),
+        "",
+    ]
 
 
 def _rates_with_hits(episodes: pd.DataFrame) -> pd.DataFrame:
@@ -330,11 +353,18 @@ def beside_section(episodes: pd.DataFrame, other_path, label: str, other_label: 
                 row = table.loc[(name, k)]
                 cells.append(_cell(row["rate"], int(row["n"]), f", {int(row['hit'])} hit"))
         rows.append(cells)
-    return [f"## {label.capitalize()} and {other_label} tasks side by side", "",
-            f"This evaluation ({label}) and `{other_path}` ({other_label}); success, task count and episodes with a "
-            "robot-obstacle contact.", "",
-            _table(["method", f"static ({label})", f"flying ({label})", f"static ({other_label})",
-                    f"flying ({other_label})"], rows), ""]  # fmt: skip
+    return [
+        f"## {label.capitalize()} and {other_label} tasks side by side",
+        "",
+        f"This evaluation ({label}) and `{other_path}` ({other_label}); success, task count and episodes with a "
+        "robot-obstacle contact.",
+        "",
+        _table(
+            ["method", f"static ({label})", f"flying ({label})", f"static ({other_label})", f"flying ({other_label})"],
+            rows,
+        ),
+        "",
+    ]
 
 
 def ceiling_solved(ceiling_path, n_tasks: int, scenarios_sha256: str) -> np.ndarray:
@@ -365,31 +395,44 @@ def direction_section(episodes: pd.DataFrame, directions: np.ndarray, solved: np
     if solved is not None:
         columns += [(f"{d} (ceiling solves)", (directions == d) & solved) for d in ("front", "side")]
     rates = [success_rates(episodes, pd.Series(mask[episodes["task"]], episodes.index)) for _, mask in columns]
-    rows = [[name, *[_cell(r.at[(name, "flying"), "rate"], int(r.at[(name, "flying"), "n"])) for r in rates]]
-            for name in episodes["method"].cat.categories]  # fmt: skip
+    rows = [
+        [name, *[_cell(r.at[(name, "flying"), "rate"], int(r.at[(name, "flying"), "n"])) for r in rates]]
+        for name in episodes["method"].cat.categories
+    ]
     header = ["method"] + [label for label, _ in columns]
-    return ["## Throws from the front and from the side", "",
-            f"Success on the throws released within {SIDE_FROM_DEG:g} degrees of the +x axis (seen from the base) "
-            "and on those from farther round (`dvi.tasks.scenarios.throw_directions`). How well the camera sees "
-            "a throw depends on its direction: its depth, the noisiest of its three measurements, may run along "
-            "the flight or across it.", "",
-            _table(header, rows), ""]  # fmt: skip
+    return [
+        "## Throws from the front and from the side",
+        "",
+        f"Success on the throws released within {SIDE_FROM_DEG:g} degrees of the +x axis (seen from the base) "
+        "and on those from farther round (`dvi.tasks.scenarios.throw_directions`). How well the camera sees "
+        "a throw depends on its direction: its depth, the noisiest of its three measurements, may run along "
+        "the flight or across it.",
+        "",
+        _table(header, rows),
+        "",
+    ]
 
 
 def ceiling_section(episodes: pd.DataFrame, kind: np.ndarray, ceiling_path, full: np.ndarray) -> list[str]:
     """Markdown lines: success per method over all tasks and over those `benchmarks/ceiling.py` solves
     (`full` (N,) bool, from `ceiling_solved` of the file `ceiling_path`)."""
     every, within = success_rates(episodes), success_rates(episodes, pd.Series(full[episodes["task"]], episodes.index))
-    rows = [[name, *[_cell(t.at[(name, k), "rate"], int(t.at[(name, k), "n"])) for k in KINDS
-                     for t in (every, within)]] for name in episodes["method"].cat.categories]  # fmt: skip
-    return ["## Against what is possible", "",
-            f"`{ceiling_path}` (`benchmarks/ceiling.py`: the true ball, unlimited planning time, every route the "
-            "space-time planner knows, from rest when the arm can first act; a lower bound of what is possible) "
-            f"solves {int((full & (kind == 0)).sum())} of {int((kind == 0).sum())} static and "
-            f"{int((full & (kind == 1)).sum())} of {int((kind == 1).sum())} flying tasks. The closed loop can do "
-            "better than it (it replans as the obstacles move, keeps momentum, and catches on the way).", "",
-            _table(["method", "static (all)", "static (ceiling solves)", "flying (all)", "flying (ceiling solves)"],
-                   rows), ""]  # fmt: skip
+    rows = [
+        [name, *[_cell(t.at[(name, k), "rate"], int(t.at[(name, k), "n"])) for k in KINDS for t in (every, within)]]
+        for name in episodes["method"].cat.categories
+    ]
+    return [
+        "## Against what is possible",
+        "",
+        f"`{ceiling_path}` (`benchmarks/ceiling.py`: the true ball, unlimited planning time, every route the "
+        "space-time planner knows, from rest when the arm can first act; a lower bound of what is possible) "
+        f"solves {int((full & (kind == 0)).sum())} of {int((kind == 0).sum())} static and "
+        f"{int((full & (kind == 1)).sum())} of {int((kind == 1).sum())} flying tasks. The closed loop can do "
+        "better than it (it replans as the obstacles move, keeps momentum, and catches on the way).",
+        "",
+        _table(["method", "static (all)", "static (ceiling solves)", "flying (all)", "flying (ceiling solves)"], rows),
+        "",
+    ]
 
 
 def routes_table(calls: pd.DataFrame) -> pd.DataFrame:
@@ -401,7 +444,7 @@ def routes_table(calls: pd.DataFrame) -> pd.DataFrame:
     out = pd.DataFrame({"calls": by.size()})
     answered = pd.crosstab(c.loc[ok, "method"], c.loc[ok, "route"]).reindex(out.index, fill_value=0)
     for how in ROUTES:
-        out[str(how)] = answered[str(how)] if str(how) in answered else 0
+        out[str(how)] = answered.get(str(how), 0)
     out["other"] = answered.sum(axis=1) - out[[str(h) for h in ROUTES]].sum(axis=1)
     nothing = ~ok & (c["route"] == NO_CHOICE)
     out["no point to plan for"] = nothing.groupby(c["method"], observed=True).sum()
@@ -425,8 +468,9 @@ class ReportConfig:
 
 def _scenarios_of(evaluation: Path, attrs: dict, override: Path | None = None) -> Path:
     """The scenarios file an evaluation was made from (`override`, else the path it names; same SHA-256)."""
-    return resolve_scenarios(evaluation, str(attrs.get("scenarios", "")), override,
-                             str(attrs.get("scenarios_sha256", "")))  # fmt: skip
+    return resolve_scenarios(
+        evaluation, str(attrs.get("scenarios", "")), override, str(attrs.get("scenarios_sha256", ""))
+    )
 
 
 def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()) -> Path:
@@ -442,14 +486,20 @@ def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()
     episodes, calls = episodes_frame(results, kind), calls_frame(results)
     write_frames(results, kind, out_dir)
     summary = method_summary(episodes, calls)
-    lines = ["# dvi evaluation report", "", f"Evaluation `{evaluation_path}`; scenarios `{attrs['scenarios']}` "
-             f"({int((kind == 0).sum())} static, {int((kind == 1).sum())} flying tasks)."]  # fmt: skip
+    lines = [
+        "# dvi evaluation report",
+        "",
+        f"Evaluation `{evaluation_path}`; scenarios `{attrs['scenarios']}` "
+        f"({int((kind == 0).sum())} static, {int((kind == 1).sum())} flying tasks).",
+    ]
     cfg = json.loads(str(attrs.get("config", "{}")) or "{}")
     ctl = cfg.get("control", {})
     if ctl:
-        lines.append(f"Control loop: dt = {ctl.get('dt', 0):.5f} s, lambda_obs = {ctl.get('lambda_obs')} m, "
-                     f"lambda_obj = {ctl.get('lambda_obj')} m; planning time is real wall time "
-                     f"(workers: {cfg.get('workers', 1)}).")  # fmt: skip
+        lines.append(
+            f"Control loop: dt = {ctl.get('dt', 0):.5f} s, lambda_obs = {ctl.get('lambda_obs')} m, "
+            f"lambda_obj = {ctl.get('lambda_obj')} m; planning time is real wall time "
+            f"(workers: {cfg.get('workers', 1)})."
+        )
     lines.append("")
     if beside is not None:
         lines += beside_section(episodes, beside, config.label, config.beside_label)
@@ -467,41 +517,82 @@ def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()
         paper = ("-", "-")
         if spec is not None and spec.estimator == DEFAULT_ESTIMATOR:
             paper = PAPER_SUCCESS.get(spec.stem, paper)
-        rows.append([name, f"{_pct(row['static_success'])} (n={int(row['static_n'])})", paper[0],
-                     f"{_pct(row['flying_success'])} (n={int(row['flying_n'])})", paper[1]])  # fmt: skip
-    lines += ["## Success ratio per method", "", _table(["method", "static (ours)", "static (paper)",
-              "flying (ours)", "flying (paper)"], rows), "", "![success](success.png)", ""]  # fmt: skip
+        rows.append(
+            [
+                name,
+                f"{_pct(row['static_success'])} (n={int(row['static_n'])})",
+                paper[0],
+                f"{_pct(row['flying_success'])} (n={int(row['flying_n'])})",
+                paper[1],
+            ]
+        )
+    lines += [
+        "## Success ratio per method",
+        "",
+        _table(["method", "static (ours)", "static (paper)", "flying (ours)", "flying (paper)"], rows),
+        "",
+        "![success](success.png)",
+        "",
+    ]
     from dvi.evaluation.difficulty import difficulty_figure
 
     difficulty_figure(results, sc, out_dir / "difficulty.png")
-    lines += ["## Success against task difficulty", "", "Success ratio per bin of throw speed, fastest obstacle "
-              "speed and number of obstacles (n = tasks in the bin), one line per method.", "",
-              "![difficulty](difficulty.png)", ""]  # fmt: skip
+    lines += [
+        "## Success against task difficulty",
+        "",
+        "Success ratio per bin of throw speed, fastest obstacle "
+        "speed and number of obstacles (n = tasks in the bin), one line per method.",
+        "",
+        "![difficulty](difficulty.png)",
+        "",
+    ]
 
     # Planning time.
     timing_figure(calls, out_dir / "planning_time.png")
     fmt = lambda v, spec=".2f": "-" if pd.isna(v) else f"{v:{spec}}"  # noqa: E731
-    rows = [[name, int(row["calls"]), fmt(row["plan_ms_median"]), fmt(row["plan_ms_p95"]),
-             fmt(row["replans_mean"], ".1f"), fmt(row["catch_time_median_s"]),
-             "lowest of all (no number)" if _is_paper_method(name, "dvae") else "-"]
-            for name, row in summary.iterrows()]  # fmt: skip
-    lines += ["## Planning time", "", "Wall time of every planning call (ms); the arm kept moving meanwhile.", "",
-              _table(["method", "calls", "median ms", "p95 ms", "calls/episode", "median task time s (successes)",
-                      "paper"], rows), "", "![planning time](planning_time.png)", ""]  # fmt: skip
+    rows = [
+        [
+            name,
+            int(row["calls"]),
+            fmt(row["plan_ms_median"]),
+            fmt(row["plan_ms_p95"]),
+            fmt(row["replans_mean"], ".1f"),
+            fmt(row["catch_time_median_s"]),
+            "lowest of all (no number)" if _is_paper_method(name, "dvae") else "-",
+        ]
+        for name, row in summary.iterrows()
+    ]
+    lines += [
+        "## Planning time",
+        "",
+        "Wall time of every planning call (ms); the arm kept moving meanwhile.",
+        "",
+        _table(
+            ["method", "calls", "median ms", "p95 ms", "calls/episode", "median task time s (successes)", "paper"], rows
+        ),
+        "",
+        "![planning time](planning_time.png)",
+        "",
+    ]
 
     # What answered the planning calls: the graph methods try one straight segment first.
     routes = routes_table(calls)
     if len(routes):
-        lines += ["## How the plans were found", "",
-                  "Successful planning calls by what answered them (`dvi.planners.base.Route`): the straight "
-                  "joint-space segment free as it is; the straight segment after a wait for the moving obstacles "
-                  "to pass; the straight segment (timed, with waits) to another IK solution of the goal point; "
-                  "the control loop's own timed straight segment (OMPL methods); two straight segments "
-                  "through one graph node, timed among the moving obstacles (space-time detour); a graph route "
-                  "timed among them (space-time search); the planner's own search among the obstacles "
-                  "as handed over (OMPL, frozen and swept); an escape from an approaching obstacle (evasion). "
-                  "A throw's choice that found no point to plan for (the arm kept its motion) is a call too.", "",
-                  markdown(routes), ""]  # fmt: skip
+        lines += [
+            "## How the plans were found",
+            "",
+            "Successful planning calls by what answered them (`dvi.planners.base.Route`): the straight "
+            "joint-space segment free as it is; the straight segment after a wait for the moving obstacles "
+            "to pass; the straight segment (timed, with waits) to another IK solution of the goal point; "
+            "the control loop's own timed straight segment (OMPL methods); two straight segments "
+            "through one graph node, timed among the moving obstacles (space-time detour); a graph route "
+            "timed among them (space-time search); the planner's own search among the obstacles "
+            "as handed over (OMPL, frozen and swept); an escape from an approaching obstacle (evasion). "
+            "A throw's choice that found no point to plan for (the arm kept its motion) is a call too.",
+            "",
+            markdown(routes),
+            "",
+        ]
 
     # Dimension ablation: the graph's dimension from the name (dvae-3, ambient), else from the graph file.
     every = episodes[episodes["run"]].groupby("method", observed=False)["success"].mean().astype(float)
@@ -517,33 +608,65 @@ def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()
     lines += ["## Embedding dimension ablation", ""]
     if points:
         dimension_figure(points, out_dir / "dimension.png")
-        rows = [[d, name, _pct(rate), f"{ms:.2f}", PAPER_DIMENSION.get(d, ("-", "-"))[0],
-                 PAPER_DIMENSION.get(d, ("-", "-"))[1]] for d, name, rate, ms in sorted(points)]  # fmt: skip
-        lines += ["Success over all tasks and median planning time per call, by the graph's dimension "
-                  "(18 = the ambient graph). The paper's time is its experiment time T, not a per-call time.", "",
-                  _table(["D", "method", "success (ours)", "median plan ms (ours)", "success (paper)",
-                          "time (paper)"], rows), "", "![dimension](dimension.png)", ""]  # fmt: skip
+        rows = [
+            [
+                d,
+                name,
+                _pct(rate),
+                f"{ms:.2f}",
+                PAPER_DIMENSION.get(d, ("-", "-"))[0],
+                PAPER_DIMENSION.get(d, ("-", "-"))[1],
+            ]
+            for d, name, rate, ms in sorted(points)
+        ]
+        lines += [
+            "Success over all tasks and median planning time per call, by the graph's dimension "
+            "(18 = the ambient graph). The paper's time is its experiment time T, not a per-call time.",
+            "",
+            _table(["D", "method", "success (ours)", "median plan ms (ours)", "success (paper)", "time (paper)"], rows),
+            "",
+            "![dimension](dimension.png)",
+            "",
+        ]
     else:
         lines += ["(no dvae-<D> / ambient methods in this evaluation)", ""]
 
     # Estimator ablation: planners run with more than one estimator.
-    per = summary.assign(planner=episodes.groupby("method", observed=False)["planner"].first(),
-                         estimator=[(s.estimator if s else DEFAULT_ESTIMATOR) for s in map(spec_of, summary.index)])
+    per = summary.assign(
+        planner=episodes.groupby("method", observed=False)["planner"].first(),
+        estimator=[(s.estimator if s else DEFAULT_ESTIMATOR) for s in map(spec_of, summary.index)],
+    )
     per = per.reset_index().drop_duplicates(["planner", "estimator"], keep="last")
     per = per[per.groupby("planner")["estimator"].transform("size") >= 2]
     rows = []
     for planner in dict.fromkeys(per["planner"]):  # in the evaluation's order
         for _, row in per[per["planner"] == planner].iterrows():
             r = results[row["method"]]
-            params = {k[len("estimator_"):]: v for k, v in r.attrs.items()
-                      if k.startswith("estimator_") and k != "estimator_source"}  # fmt: skip
-            rows.append([planner, row["estimator"], f"{_pct(row['flying_success'])} (n={int(row['flying_n'])})",
-                         PAPER_ESTIMATOR.get(row["estimator"], "-"), describe_parameters(params) if params else "-"])
+            params = {
+                k[len("estimator_") :]: v
+                for k, v in r.attrs.items()
+                if k.startswith("estimator_") and k != "estimator_source"
+            }
+            rows.append(
+                [
+                    planner,
+                    row["estimator"],
+                    f"{_pct(row['flying_success'])} (n={int(row['flying_n'])})",
+                    PAPER_ESTIMATOR.get(row["estimator"], "-"),
+                    describe_parameters(params) if params else "-",
+                ]
+            )
     lines += ["## Estimator ablation (flying tasks)", ""]
-    lines += ["Each estimator's parameters as run (defaults from `benchmarks/tune.py` on dev throws; "
-              "docs/tracking.md).", "",
-              _table(["planner", "estimator", "success (ours)", "success (paper)", "parameters"], rows), ""] if rows else [
-        "(no method was run with more than one estimator)", ""]  # fmt: skip
+    lines += (
+        [
+            "Each estimator's parameters as run (defaults from `benchmarks/tune.py` on dev throws; docs/tracking.md).",
+            "",
+            _table(["planner", "estimator", "success (ours)", "success (paper)", "parameters"], rows),
+            "",
+        ]
+        if rows
+        else ["(no method was run with more than one estimator)", ""]
+    )
 
     # Embedding.
     note = embedding_figure(results, out_dir / "embedding.png")
@@ -556,9 +679,13 @@ def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()
     if pick is not None:
         name, i = pick
         interception_figure(sc, name, results[name], i, out_dir / "interception.png")
-        lines += [f"Method `{name}`, task {i} ({'flying' if kind[i] == 1 else 'static'}): "
-                  f"{'success' if results[name].success[i] else 'failure'}, {results[name].replans[i]} planning calls.",
-                  "", "![interception](interception.png)", ""]  # fmt: skip
+        lines += [
+            f"Method `{name}`, task {i} ({'flying' if kind[i] == 1 else 'static'}): "
+            f"{'success' if results[name].success[i] else 'failure'}, {results[name].replans[i]} planning calls.",
+            "",
+            "![interception](interception.png)",
+            "",
+        ]
         from dvi.evaluation.episode import episode_from_result, pick_failure
         from dvi.evaluation.timeline import timeline_figure
 
@@ -568,9 +695,13 @@ def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()
         for gname, gi, tag in shown:
             ep = episode_from_result(sc, gname, results[gname], gi)
             timeline_figure(ep, out_dir / f"timeline{tag}.png")
-            lines += [f"`{gname}`, task {gi} ({'flying' if ep.flying else 'static'}): {ep.outcome()} "
-                      f"(`dvi show -e {evaluation_path} -m {gname} -t {gi}`).", "",
-                      f"![timeline](timeline{tag}.png)", ""]  # fmt: skip
+            lines += [
+                f"`{gname}`, task {gi} ({'flying' if ep.flying else 'static'}): {ep.outcome()} "
+                f"(`dvi show -e {evaluation_path} -m {gname} -t {gi}`).",
+                "",
+                f"![timeline](timeline{tag}.png)",
+                "",
+            ]
             if gif:
                 try:
                     episode_gif(sc, results[gname], gi, out_dir / f"episode{tag}.gif", name=gname)
@@ -581,14 +712,22 @@ def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()
         lines += ["(no episode recorded)", ""]
 
     # Re-check and failures.
-    rows = [[name, int(row["judged_successes"]), int(row["recheck_agree"]), int(row["successes"])]
-            for name, row in summary.iterrows()]  # fmt: skip
+    rows = [
+        [name, int(row["judged_successes"]), int(row["recheck_agree"]), int(row["successes"])]
+        for name, row in summary.iterrows()
+    ]
     from dvi.evaluation.machines import machines_lines
 
     lines += ["## Where the episodes ran", "", *machines_lines(results), ""]
-    lines += ["## Independent re-check", "", "Every success of the loop's judge re-checked from the stored t, q and "
-              "the scenario alone (`dvi.evaluation.recheck`); only confirmed ones count as successes.", "",
-              _table(["method", "successes (judge)", "confirmed by re-check", "recorded successes"], rows), ""]  # fmt: skip
+    lines += [
+        "## Independent re-check",
+        "",
+        "Every success of the loop's judge re-checked from the stored t, q and "
+        "the scenario alone (`dvi.evaluation.recheck`); only confirmed ones count as successes.",
+        "",
+        _table(["method", "successes (judge)", "confirmed by re-check", "recorded successes"], rows),
+        "",
+    ]
     lines += failure_class_section(episodes)
     lines += ["## Failure reasons", ""]
     failed = episodes[episodes["run"] & ~episodes["success"] & episodes["failure_reason"].notna()]
@@ -630,8 +769,9 @@ def check_report_folder(folder: Path, force: bool, keep_out: dict[str, Path], wh
     if Path(folder).is_dir():
         other = [p.name for p in Path(folder).iterdir() if not (p.is_file() and p.suffix in REPORT_SUFFIXES)]
         if other:
-            raise InputError(f"{what} {folder} holds files that are not a report ({other[0]}); "
-                             "give the report its own folder")  # fmt: skip
+            raise InputError(
+                f"{what} {folder} holds files that are not a report ({other[0]}); give the report its own folder"
+            )
 
 
 class ReportError(DviError):
@@ -640,8 +780,9 @@ class ReportError(DviError):
     exit_code = 2
 
 
-def write_report(evaluation: Path, folder: Path, config: ReportConfig, force: bool = False,
-                 what: str = "--report") -> Path:  # fmt: skip
+def write_report(
+    evaluation: Path, folder: Path, config: ReportConfig, force: bool = False, what: str = "--report"
+) -> Path:
     """Build the report of `evaluation` into `folder`, which appears complete or not at all (an old report
     is replaced only by a whole new one); returns report.md's path. Any failure that is not a `DviError` is a
     `ReportError` of one line."""
@@ -652,6 +793,6 @@ def write_report(evaluation: Path, folder: Path, config: ReportConfig, force: bo
             build_report(evaluation, tmp, config)
         except (DviError, KeyboardInterrupt):
             raise
-        except Exception as exc:  # noqa: BLE001 - one line, and no half-built folder
+        except Exception as exc:
             raise ReportError(f"the report could not be built ({type(exc).__name__}: {exc})") from None
     return Path(folder) / "report.md"

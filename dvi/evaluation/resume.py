@@ -78,24 +78,30 @@ class EpisodeStore:
         self.created: list[Path] = []  # parent folders this store made (removed again if it keeps nothing)
         if os.path.lexists(self.folder):
             if not self.folder.is_dir():
-                raise InputError(f"{self.folder} exists and is not a folder; dvi evaluate keeps finished episodes "
-                                 "there: remove it")  # fmt: skip
+                raise InputError(
+                    f"{self.folder} exists and is not a folder; dvi evaluate keeps finished episodes there: remove it"
+                )
             found = self.count()
             if found == 0:  # nothing finished: nothing to resume or to lose
                 shutil.rmtree(self.folder, ignore_errors=True)
             elif not resume:
-                raise InputError(f"{self.folder} holds {found} finished episodes of an interrupted run; pass "
-                                 "--resume to run only the rest, or remove the folder to start over")  # fmt: skip
+                raise InputError(
+                    f"{self.folder} holds {found} finished episodes of an interrupted run; pass "
+                    "--resume to run only the rest, or remove the folder to start over"
+                )
             else:
                 try:
                     old = json.loads((self.folder / RUN_FILE).read_text())
                 except (OSError, ValueError):
-                    raise InputError(f"--resume: {self.folder / RUN_FILE} is missing or damaged; remove "
-                                     f"{self.folder} to start over") from None  # fmt: skip
+                    raise InputError(
+                        f"--resume: {self.folder / RUN_FILE} is missing or damaged; remove {self.folder} to start over"
+                    ) from None
                 if old != json.loads(json.dumps(run)):
-                    raise InputError(f"--resume: {self.folder} was made by another run "
-                                     f"({_first_difference(old, run)}); run the command that made it, "
-                                     "or remove the folder to start over")  # fmt: skip
+                    raise InputError(
+                        f"--resume: {self.folder} was made by another run "
+                        f"({_first_difference(old, run)}); run the command that made it, "
+                        "or remove the folder to start over"
+                    )
 
     # ------------------------------------------------------------------ reading
 
@@ -122,7 +128,7 @@ class EpisodeStore:
                 continue
             try:
                 rec = read_record(p)
-            except Exception:  # noqa: BLE001 - a damaged record is run again, never trusted
+            except Exception:
                 with contextlib.suppress(OSError):
                     p.unlink()
                 continue

@@ -32,7 +32,7 @@ import numpy as np
 
 from dvi.control.loop import ControlOptions
 from dvi.data.schema import MethodResult, read_graph, read_scenarios
-from dvi.evaluation.records import EpisodeRecord  # noqa: F401 - part of this module's interface
+from dvi.errors import InputError
 from dvi.evaluation.methods import (
     MethodSpec,
     PlannerSettings,
@@ -41,7 +41,7 @@ from dvi.evaluation.methods import (
     parse_methods,
     resolve_graphs,
 )
-from dvi.errors import InputError
+from dvi.evaluation.records import EpisodeRecord
 
 
 @dataclass(frozen=True)
@@ -80,8 +80,16 @@ class EvaluateConfig:
             raise InputError(f"--graph-budget must be >= 0 s (0 = none), got {self.graph_budget_s}")
 
 
-FAILURE_CLASSES = ("too slow", "no path", "goal occupied", "hit while moving", "hit while standing",
-                   "hit while evading", "limits or self-collision", "crashed")  # fmt: skip
+FAILURE_CLASSES = (
+    "too slow",
+    "no path",
+    "goal occupied",
+    "hit while moving",
+    "hit while standing",
+    "hit while evading",
+    "limits or self-collision",
+    "crashed",
+)
 #: Joint speed (rad/s) below which an arm that is hit counts as standing.
 STANDING_SPEED = 0.05
 
@@ -139,8 +147,15 @@ def _planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSetting
     return _PLANNERS[spec.stem]
 
 
-def run_one(scenarios_path: str, task: int, spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings,
-            control: ControlOptions, do_recheck: bool = True) -> EpisodeRecord:  # fmt: skip
+def run_one(
+    scenarios_path: str,
+    task: int,
+    spec: MethodSpec,
+    graphs: dict[str, Path],
+    settings: PlannerSettings,
+    control: ControlOptions,
+    do_recheck: bool = True,
+) -> EpisodeRecord:
     """One episode of one method, judged and (if it succeeded) re-checked; never raises."""
     from dvi.control.loop import run_episode
     from dvi.control.truth import judge
@@ -166,19 +181,52 @@ def run_one(scenarios_path: str, task: int, spec: MethodSpec, graphs: dict[str, 
         success = verdict.success and ok
         reason = verdict.reason if ok or not verdict.success else f"re-check refused: {why}"
         return EpisodeRecord(
-            task, success, verdict.collided, verdict.catch_time, verdict.min_clearance, verdict.closest,
-            ep.t, ep.q, np.array([c.wall_ms for c in calls], float), np.array([c.t for c in calls], float),
-            [c.reason for c in calls], np.array([c.success for c in calls], bool), reason, ok, why,
-            time.perf_counter() - w0, False, verdict.success, [c.route for c in calls],
-            "" if success else (failure_class(verdict, ep.t, ep.q, calls) if ok or not verdict.success
-                                else "re-check refused"),
+            task,
+            success,
+            verdict.collided,
+            verdict.catch_time,
+            verdict.min_clearance,
+            verdict.closest,
+            ep.t,
+            ep.q,
+            np.array([c.wall_ms for c in calls], float),
+            np.array([c.t for c in calls], float),
+            [c.reason for c in calls],
+            np.array([c.success for c in calls], bool),
+            reason,
+            ok,
+            why,
+            time.perf_counter() - w0,
+            False,
+            verdict.success,
+            [c.route for c in calls],
+            ""
+            if success
+            else (failure_class(verdict, ep.t, ep.q, calls) if ok or not verdict.success else "re-check refused"),
             np.array([c.goal for c in calls], float).reshape(-1, 3),
-        )  # fmt: skip
+        )
     except Exception as exc:  # an episode that crashes is a failure with its reason, never dropped
         reason = f"crashed: {type(exc).__name__}: {exc}".replace("\n", " ")[:300]
-        return EpisodeRecord(task, False, False, float("nan"), float("nan"), float("nan"), np.zeros(1), q0[None],
-                             np.zeros(0), np.zeros(0), [], np.zeros(0, bool), reason, False, reason,
-                             time.perf_counter() - w0, crashed=True, failure_class="crashed")  # fmt: skip
+        return EpisodeRecord(
+            task,
+            False,
+            False,
+            float("nan"),
+            float("nan"),
+            float("nan"),
+            np.zeros(1),
+            q0[None],
+            np.zeros(0),
+            np.zeros(0),
+            [],
+            np.zeros(0, bool),
+            reason,
+            False,
+            reason,
+            time.perf_counter() - w0,
+            crashed=True,
+            failure_class="crashed",
+        )
 
 
 def _run_one_args(args) -> EpisodeRecord:
@@ -188,8 +236,15 @@ def _run_one_args(args) -> EpisodeRecord:
 _CONTEXT: list = []  # the files (paths, stats) and settings this process's cached tasks and planners are for
 
 
-def _episode(scenarios, task: int, spec: MethodSpec, graphs: dict, settings: PlannerSettings,
-             control: ControlOptions, do_recheck: bool = True) -> EpisodeRecord:  # fmt: skip
+def _episode(
+    scenarios,
+    task: int,
+    spec: MethodSpec,
+    graphs: dict,
+    settings: PlannerSettings,
+    control: ControlOptions,
+    do_recheck: bool = True,
+) -> EpisodeRecord:
     """`run_one` in any worker (files given as paths or `dvi.executor` handles), stamped with where it ran."""
     from dvi.executor import host_info, local_path
 
@@ -198,7 +253,7 @@ def _episode(scenarios, task: int, spec: MethodSpec, graphs: dict, settings: Pla
     files = [path, *sorted((k, os.path.abspath(p)) for k, p in graphs.items())]
     stats = [(st.st_ino, st.st_size, st.st_mtime_ns) for st in map(os.stat, [path, *map(str, graphs.values())])]
     context = [files, stats, settings]
-    if _CONTEXT != context:  # a process reused by another evaluation must not keep the last one's tasks and planners
+    if context != _CONTEXT:  # a process reused by another evaluation must not keep the last one's tasks and planners
         _PLANNERS.clear()
         _scenarios.cache_clear()
         _CONTEXT[:] = context
@@ -239,7 +294,12 @@ def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> M
     episodes = {}
     for i, r in sorted(by_task.items()):
         success[i], collided[i], catch_time[i], min_clear[i], closest[i] = (
-            r.success, r.collided, r.catch_time, r.min_clearance, r.closest)  # fmt: skip
+            r.success,
+            r.collided,
+            r.catch_time,
+            r.min_clearance,
+            r.closest,
+        )
         replans[i] = len(r.plan_ms)
         reasons[i] = r.failure_reason
         classes[i] = r.failure_class
@@ -255,16 +315,31 @@ def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> M
         episodes[i] = (r.t, r.q)
     cat = lambda xs, dt: np.concatenate(xs).astype(dt) if xs else np.zeros(0, dt)  # noqa: E731
     return MethodResult(
-        success=success, collided=collided, catch_time=catch_time, min_clearance=min_clear, replans=replans,
-        plan_ms=cat(plan_ms, float), plan_episode=cat(plan_ep, np.int64), episodes=episodes, attrs=attrs,
+        success=success,
+        collided=collided,
+        catch_time=catch_time,
+        min_clearance=min_clear,
+        replans=replans,
+        plan_ms=cat(plan_ms, float),
+        plan_episode=cat(plan_ep, np.int64),
+        episodes=episodes,
+        attrs=attrs,
         extra={
-            "failure_reason": reasons.astype(str), "failure_class": classes.astype(str), "closest": closest, "recheck_success": rc_ok, "judge_success": judged,
-            "recheck_reason": rc_reason.astype(str), "episode_wall_s": wall, "episode_sim_s": sim,
-            "plan_t": cat(plan_t, float), "plan_reason": np.array(plan_reason, dtype=str),
-            "plan_success": cat(plan_ok, bool), "plan_route": np.array(plan_route, dtype=str),
+            "failure_reason": reasons.astype(str),
+            "failure_class": classes.astype(str),
+            "closest": closest,
+            "recheck_success": rc_ok,
+            "judge_success": judged,
+            "recheck_reason": rc_reason.astype(str),
+            "episode_wall_s": wall,
+            "episode_sim_s": sim,
+            "plan_t": cat(plan_t, float),
+            "plan_reason": np.array(plan_reason, dtype=str),
+            "plan_success": cat(plan_ok, bool),
+            "plan_route": np.array(plan_route, dtype=str),
             "plan_goal": np.vstack(plan_goal).reshape(-1, 3) if plan_goal else np.zeros((0, 3)),
         },
-    )  # fmt: skip
+    )
 
 
 def open_store(config: EvaluateConfig, keep: Path, resume: bool):
@@ -278,8 +353,9 @@ def open_store(config: EvaluateConfig, keep: Path, resume: bool):
     return EpisodeStore(keep, fingerprint(config, graphs, n), resume)
 
 
-def evaluate(config: EvaluateConfig, progress: Callable[[str, int], None] | None = None,
-             keep=None, resume: bool = False) -> dict[str, MethodResult]:  # fmt: skip
+def evaluate(
+    config: EvaluateConfig, progress: Callable[[str, int], None] | None = None, keep=None, resume: bool = False
+) -> dict[str, MethodResult]:
     """Run every method of `config` over the tasks; `progress(method, episodes_done)` as episodes finish.
 
     With `keep` (a folder, or an `EpisodeStore` from `open_store`), finished episodes are kept there as they
@@ -292,14 +368,16 @@ def evaluate(config: EvaluateConfig, progress: Callable[[str, int], None] | None
     for path in graphs.values():  # so are invalid graphs (the compiled search must never see one)
         read_graph(path)
     n = len(sc) if config.tasks == 0 else min(config.tasks, len(sc))
-    settings = PlannerSettings(ompl_budget_s=config.ompl_budget_s, graph_budget_s=config.graph_budget_s or None,
-                               seed=config.seed)  # fmt: skip
+    settings = PlannerSettings(
+        ompl_budget_s=config.ompl_budget_s, graph_budget_s=config.graph_budget_s or None, seed=config.seed
+    )
     control_attrs = {f"control_{k}": v for k, v in dataclasses.asdict(config.control).items()}
     from dvi.evaluation.resume import EpisodeStore
 
     store = keep if isinstance(keep, EpisodeStore) or keep is None else open_store(config, Path(keep), resume)
     done: dict[str, dict[int, EpisodeRecord]] = {
-        spec.name: (store.load(spec.name, n) if store is not None else {}) for spec in specs}  # fmt: skip
+        spec.name: (store.load(spec.name, n) if store is not None else {}) for spec in specs
+    }
     if progress:
         for spec in specs:  # every bar from the start, in the order of the methods (resumed episodes done)
             progress(spec.name, len(done[spec.name]))
@@ -309,8 +387,9 @@ def evaluate(config: EvaluateConfig, progress: Callable[[str, int], None] | None
         if todo:
             # spawned pool workers ignore SIGINT and die with this process (also after SIGKILL of it); on an
             # error, Ctrl-C or SIGTERM every worker is stopped at once, whichever executor
-            with open_executor(ExecutorConfig(config.executor, workers, config.ray_address), "spawn",
-                               initializer=_worker_init) as ex:  # fmt: skip
+            with open_executor(
+                ExecutorConfig(config.executor, workers, config.ray_address), "spawn", initializer=_worker_init
+            ) as ex:
                 scen = ex.share(config.scenarios)
                 shared = {k: ex.share(p) for k, p in graphs.items()}
                 items = [(scen, i, spec, shared, settings, config.control, config.recheck) for spec, i in todo]

@@ -88,8 +88,10 @@ def show(config: ShowConfig, progress: Callable[[int, int], None] | None = None)
     ep = load_episode(config.evaluation, config.method, config.task, config.scenarios)
     opts = config.render
     kind = "flying" if ep.flying else "static"
-    summary = (f"{ep.method}, task {ep.task} ({kind}): {ep.outcome()}; {len(ep.calls)} planning calls, "
-               f"{ep.duration:.2f} s recorded")  # fmt: skip
+    summary = (
+        f"{ep.method}, task {ep.task} ({kind}): {ep.outcome()}; {len(ep.calls)} planning calls, "
+        f"{ep.duration:.2f} s recorded"
+    )
     if config.gui:
         plays = play_gui(ep, opts)
         return ShowResult(None, None, 0, opts.width, opts.height, summary, plays=plays)
@@ -106,8 +108,9 @@ def show(config: ShowConfig, progress: Callable[[int, int], None] | None = None)
     if suffix == ".png":
         at = default_still_time(ep) if config.at is None else min(config.at, ep.duration)
         if config.at is not None and config.at > ep.duration:
-            notes.append(f"--at {config.at:g} s is after the episode's end; showing its last instant "
-                         f"{ep.duration:.2f} s")
+            notes.append(
+                f"--at {config.at:g} s is after the episode's end; showing its last instant {ep.duration:.2f} s"
+            )
         frames = render_frames(ep, opts, times=[at], progress=progress)
     else:
         if config.at is not None:

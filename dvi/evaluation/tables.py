@@ -43,19 +43,30 @@ def episodes_frame(results: dict[str, MethodResult], kind: np.ndarray) -> pd.Dat
         s = len(r.success)
         spec = spec_of(name)
         reason = _extra(r, "failure_reason", s)
-        parts.append(pd.DataFrame({
-            "method": name, "task": np.arange(s), "kind": np.asarray(KINDS)[kind[:s].astype(int)],
-            "planner": spec.stem if spec else name, "estimator": spec.estimator if spec else None,
-            "run": reason != "not run", "success": np.asarray(r.success, bool),
-            "collided": np.asarray(r.collided, bool), "catch_time_s": np.asarray(r.catch_time, float),
-            "min_clearance_m": np.asarray(r.min_clearance, float), "closest_m": _extra(r, "closest", s, float),
-            "plans": np.asarray(r.replans, np.int64), "failure_class": _extra(r, "failure_class", s),
-            "failure_reason": reason,
-            "judge_success": np.asarray(r.extra.get("judge_success", r.success), bool),
-            "recheck_success": np.asarray(r.extra.get("recheck_success", r.success), bool),
-            "episode_wall_s": _extra(r, "episode_wall_s", s, float),
-            "episode_sim_s": _extra(r, "episode_sim_s", s, float),
-        }))  # fmt: skip
+        parts.append(
+            pd.DataFrame(
+                {
+                    "method": name,
+                    "task": np.arange(s),
+                    "kind": np.asarray(KINDS)[kind[:s].astype(int)],
+                    "planner": spec.stem if spec else name,
+                    "estimator": spec.estimator if spec else None,
+                    "run": reason != "not run",
+                    "success": np.asarray(r.success, bool),
+                    "collided": np.asarray(r.collided, bool),
+                    "catch_time_s": np.asarray(r.catch_time, float),
+                    "min_clearance_m": np.asarray(r.min_clearance, float),
+                    "closest_m": _extra(r, "closest", s, float),
+                    "plans": np.asarray(r.replans, np.int64),
+                    "failure_class": _extra(r, "failure_class", s),
+                    "failure_reason": reason,
+                    "judge_success": np.asarray(r.extra.get("judge_success", r.success), bool),
+                    "recheck_success": np.asarray(r.extra.get("recheck_success", r.success), bool),
+                    "episode_wall_s": _extra(r, "episode_wall_s", s, float),
+                    "episode_sim_s": _extra(r, "episode_sim_s", s, float),
+                }
+            )
+        )
     out = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=["method", "task", "kind"])
     out["method"] = out["method"].astype(_methods(results))
     out["kind"] = out["kind"].astype(pd.CategoricalDtype(KINDS, ordered=True))
@@ -70,13 +81,21 @@ def calls_frame(results: dict[str, MethodResult]) -> pd.DataFrame:
     for name, r in results.items():
         n = len(r.plan_ms)
         ok = r.extra.get("plan_success")
-        parts.append(pd.DataFrame({
-            "method": name, "task": np.asarray(r.plan_episode, np.int64), "t_s": _extra(r, "plan_t", n, float),
-            "plan_ms": np.asarray(r.plan_ms, float), "reason": _extra(r, "plan_reason", n),
-            "route": _extra(r, "plan_route", n),
-            "success": pd.array(np.asarray(ok, bool) if ok is not None and len(ok) == n else [pd.NA] * n,
-                                dtype="boolean"),
-        }))  # fmt: skip
+        parts.append(
+            pd.DataFrame(
+                {
+                    "method": name,
+                    "task": np.asarray(r.plan_episode, np.int64),
+                    "t_s": _extra(r, "plan_t", n, float),
+                    "plan_ms": np.asarray(r.plan_ms, float),
+                    "reason": _extra(r, "plan_reason", n),
+                    "route": _extra(r, "plan_route", n),
+                    "success": pd.array(
+                        np.asarray(ok, bool) if ok is not None and len(ok) == n else [pd.NA] * n, dtype="boolean"
+                    ),
+                }
+            )
+        )
     out = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=["method", "task", "plan_ms"])
     out["method"] = out["method"].astype(_methods(results))
     return out
@@ -107,8 +126,9 @@ def method_summary(episodes: pd.DataFrame, calls: pd.DataFrame) -> pd.DataFrame:
     out["collided"] = run["collided"].sum().astype(int)
     caught = episodes[episodes["run"] & episodes["success"]].groupby("method", observed=False)
     out["catch_time_median_s"] = caught["catch_time_s"].median()
-    by = episodes.assign(agree=episodes["judge_success"] & episodes["recheck_success"]).groupby("method",
-                                                                                               observed=False)  # fmt: skip
+    by = episodes.assign(agree=episodes["judge_success"] & episodes["recheck_success"]).groupby(
+        "method", observed=False
+    )
     out["judged_successes"] = by["judge_success"].sum().astype(int)
     out["recheck_agree"] = by["agree"].sum().astype(int)  # successes by the loop's judge the re-check confirms
     out["successes"] = by["success"].sum().astype(int)

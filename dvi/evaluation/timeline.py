@@ -85,8 +85,16 @@ def timeline_figure(ep: EpisodeView, path, series: TimelineSeries | None = None,
     list_in = 0.15 * n_rows + 0.15  # inches under the plots for the list of calls
     height = 6.0 + list_in
     fig = plt.figure(figsize=(9, height))
-    gs = fig.add_gridspec(3, 1, height_ratios=[1.15, 1, 1], hspace=0.12, left=0.1, right=0.98,
-                          top=1 - 0.55 / height, bottom=(list_in + 0.5) / height)  # fmt: skip
+    gs = fig.add_gridspec(
+        3,
+        1,
+        height_ratios=[1.15, 1, 1],
+        hspace=0.12,
+        left=0.1,
+        right=0.98,
+        top=1 - 0.55 / height,
+        bottom=(list_in + 0.5) / height,
+    )
     axes = [fig.add_subplot(gs[k]) for k in range(3)]
     for ax in axes[1:]:
         ax.sharex(axes[0])
@@ -104,8 +112,14 @@ def timeline_figure(ep: EpisodeView, path, series: TimelineSeries | None = None,
     a.set_ylabel(f"distance to {what} (m)")
     if np.isfinite(ep.catch_time):
         a.axvline(ep.catch_time, color="tab:green", lw=2, alpha=0.6)
-        a.plot([ep.catch_time], [max(float(np.interp(ep.catch_time, s.t, s.distance)), 1e-3)], "*", ms=14,
-               color="tab:green", label=f"catch at {ep.catch_time:.2f} s")  # fmt: skip
+        a.plot(
+            [ep.catch_time],
+            [max(float(np.interp(ep.catch_time, s.t, s.distance)), 1e-3)],
+            "*",
+            ms=14,
+            color="tab:green",
+            label=f"catch at {ep.catch_time:.2f} s",
+        )
     a.legend(loc="upper right", fontsize=8)
 
     b = axes[1]
@@ -148,23 +162,42 @@ def timeline_figure(ep: EpisodeView, path, series: TimelineSeries | None = None,
     if len(timed):  # numbers above the top plot, staggered where calls come close together
         rows = _stagger(calls.t[timed], 0.035 * t_end)
         for k, row in zip(timed, rows):
-            axes[0].annotate(str(k + 1), (calls.t[k], 1.0), xycoords=("data", "axes fraction"),
-                             xytext=(0, 2 + 9 * row), textcoords="offset points", ha="center", va="bottom",
-                             fontsize=7, color="tab:orange" if calls.success[k] else "tab:red")  # fmt: skip
+            axes[0].annotate(
+                str(k + 1),
+                (calls.t[k], 1.0),
+                xycoords=("data", "axes fraction"),
+                xytext=(0, 2 + 9 * row),
+                textcoords="offset points",
+                ha="center",
+                va="bottom",
+                fontsize=7,
+                color="tab:orange" if calls.success[k] else "tab:red",
+            )
     kind = "flying ball" if ep.flying else "static target"
     fig.suptitle(f"{ep.method}, task {ep.task} ({kind}): {ep.outcome()}", fontsize=11, y=0.995)
 
     if len(calls):
-        entries = [f"{k + 1:>2}  {calls.t[k]:5.2f} s  {calls.label(k)}" if np.isfinite(calls.t[k])
-                   else f"{k + 1:>2}  (time not stored)  {calls.label(k)}" for k in range(listed)]  # fmt: skip
+        entries = [
+            f"{k + 1:>2}  {calls.t[k]:5.2f} s  {calls.label(k)}"
+            if np.isfinite(calls.t[k])
+            else f"{k + 1:>2}  (time not stored)  {calls.label(k)}"
+            for k in range(listed)
+        ]
         if len(calls) > listed:
             entries.append(f"... and {len(calls) - listed} more calls")
         half = (len(entries) + 1) // 2
         y = list_in / height
         fig.text(0.02, y, f"planning calls ({len(calls)}): time, reason -> route", fontsize=9, va="bottom")
         for col, chunk in enumerate((entries[:half], entries[half:])):
-            fig.text(0.02 + 0.49 * col, y - 0.05 / height, "\n".join(chunk), va="top", ha="left", fontsize=7.5,
-                     family="monospace")  # fmt: skip
+            fig.text(
+                0.02 + 0.49 * col,
+                y - 0.05 / height,
+                "\n".join(chunk),
+                va="top",
+                ha="left",
+                fontsize=7.5,
+                family="monospace",
+            )
     else:
         fig.text(0.02, list_in / height, "no planning calls recorded", fontsize=9, va="bottom")
     fig.savefig(path, dpi=100, format=fmt)

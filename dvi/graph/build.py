@@ -85,8 +85,10 @@ def build_graph(
         raise InputError(f"a graph needs at least 2 samples, got {n}")
     differ = int(((np.asarray(embedding.collision) > 0.5) != (np.asarray(samples.collision) > 0.5)).sum())
     if differ:
-        raise ArtifactError(f"the embedding's collision flags differ from its samples file's in {differ} rows: "
-                            "it was made from other samples")  # fmt: skip
+        raise ArtifactError(
+            f"the embedding's collision flags differ from its samples file's in {differ} rows: "
+            "it was made from other samples"
+        )
     x = graph_coordinates(embedding, samples, config.space)
     if not np.all(np.isfinite(x)):
         raise ArtifactError("the embedding holds non-finite latent codes")

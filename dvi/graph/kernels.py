@@ -45,14 +45,14 @@ def sphere_bound(q, obs_a, obs_b, obs_r, parent, kind, origins, s_link, s_centre
     _frames(q, parent, kind, origins, frames)
     best = np.inf
     for s in range(s_link.shape[0]):
-        l = s_link[s]
+        link = s_link[s]
         cx, cy, cz = s_centre[s, 0], s_centre[s, 1], s_centre[s, 2]
-        if l < 0:
+        if link < 0:
             x, y, z = cx, cy, cz
         else:
-            x = frames[l, 0, 0] * cx + frames[l, 0, 1] * cy + frames[l, 0, 2] * cz + frames[l, 0, 3]
-            y = frames[l, 1, 0] * cx + frames[l, 1, 1] * cy + frames[l, 1, 2] * cz + frames[l, 1, 3]
-            z = frames[l, 2, 0] * cx + frames[l, 2, 1] * cy + frames[l, 2, 2] * cz + frames[l, 2, 3]
+            x = frames[link, 0, 0] * cx + frames[link, 0, 1] * cy + frames[link, 0, 2] * cz + frames[link, 0, 3]
+            y = frames[link, 1, 0] * cx + frames[link, 1, 1] * cy + frames[link, 1, 2] * cz + frames[link, 1, 3]
+            z = frames[link, 2, 0] * cx + frames[link, 2, 1] * cy + frames[link, 2, 2] * cz + frames[link, 2, 3]
         for m in range(obs_r.shape[0]):
             d = _seg_dist(x, y, z, obs_a[m], obs_b[m]) - s_radius[s] - obs_r[m]
             if d < best:
@@ -78,8 +78,9 @@ def node_states(qs, obs_a, obs_b, obs_r, parent, kind, origins, s_link, s_centre
     out = np.empty(qs.shape[0], dtype=np.int8)
     frames = np.empty((12, 4, 4))
     for i in range(qs.shape[0]):
-        out[i] = _node_state(qs[i], q_min, q_max, obs_a, obs_b, obs_r, parent, kind, origins, s_link, s_centre,
-                             s_radius, frames)
+        out[i] = _node_state(
+            qs[i], q_min, q_max, obs_a, obs_b, obs_r, parent, kind, origins, s_link, s_centre, s_radius, frames
+        )
     return out
 
 
@@ -98,8 +99,30 @@ def _heuristic(x, n, goal_x):
 
 @numba.njit(cache=True)
 def astar(
-    indptr, indices, weights, x, qs, state, edge_blocked, sources, source_cost, is_goal, goal_cost, goal_x,
-    obs_a, obs_b, obs_r, parent_t, kind, origins, s_link, s_centre, s_radius, q_min, q_max, max_expansions,
+    indptr,
+    indices,
+    weights,
+    x,
+    qs,
+    state,
+    edge_blocked,
+    sources,
+    source_cost,
+    is_goal,
+    goal_cost,
+    goal_x,
+    obs_a,
+    obs_b,
+    obs_r,
+    parent_t,
+    kind,
+    origins,
+    s_link,
+    s_centre,
+    s_radius,
+    q_min,
+    q_max,
+    max_expansions,
     h_weight=1.0,
 ):
     """Multi-source, multi-goal (weighted) A* with lazy node checks.
@@ -128,15 +151,16 @@ def astar(
     expansions = 0
     end = -1
     while len(heap) > 0 and expansions < max_expansions:
-        f, u = heapq.heappop(heap)
+        _f, u = heapq.heappop(heap)
         if u >= n:  # a terminal entry: goal node u - n, reached at its optimal total cost
             end = u - n
             break
         if closed[u]:
             continue
         if state[u] == UNKNOWN:
-            state[u] = _node_state(qs[u], q_min, q_max, obs_a, obs_b, obs_r, parent_t, kind, origins, s_link,
-                                   s_centre, s_radius, frames)
+            state[u] = _node_state(
+                qs[u], q_min, q_max, obs_a, obs_b, obs_r, parent_t, kind, origins, s_link, s_centre, s_radius, frames
+            )
         if state[u] != FREE:
             closed[u] = True
             continue
@@ -176,5 +200,17 @@ def astar(
 def states_of(qs: np.ndarray, a: np.ndarray, b: np.ndarray, r: np.ndarray) -> np.ndarray:
     """(N,) int8 node states of configurations qs (N, 7) against capsules (vectorised full mask)."""
     parent, kind, origins, s_link, s_centre, s_radius = robot_tables()
-    return node_states(np.ascontiguousarray(qs, dtype=np.float64), a, b, r, parent, kind, origins, s_link, s_centre,
-                       s_radius, Q_MIN, Q_MAX)
+    return node_states(
+        np.ascontiguousarray(qs, dtype=np.float64),
+        a,
+        b,
+        r,
+        parent,
+        kind,
+        origins,
+        s_link,
+        s_centre,
+        s_radius,
+        Q_MIN,
+        Q_MAX,
+    )

@@ -86,8 +86,13 @@ def quality(model: TrainedModel, samples: Samples, z: np.ndarray, config: EmbedC
     return out
 
 
-def embed(model: TrainedModel, samples: Samples, config: EmbedConfig = EmbedConfig(),
-          model_path: str = "", samples_path: str = "") -> Embedding:
+def embed(
+    model: TrainedModel,
+    samples: Samples,
+    config: EmbedConfig = EmbedConfig(),
+    model_path: str = "",
+    samples_path: str = "",
+) -> Embedding:
     """Latent means and log-variances of every sample row, in order, with the quality figures."""
     data = np.asarray(samples.data)
     check_finite(data, samples_path or "samples")
@@ -96,13 +101,24 @@ def embed(model: TrainedModel, samples: Samples, config: EmbedConfig = EmbedConf
     mu, logvar = model.encode(data)
     q = quality(model, samples, mu, config)
     return Embedding(
-        z=mu, collision=data[:, FLAG_COL].astype(np.float32), z_logvar=logvar,
-        model=model_path, samples=samples_path, quality=q,
+        z=mu,
+        collision=data[:, FLAG_COL].astype(np.float32),
+        z_logvar=logvar,
+        model=model_path,
+        samples=samples_path,
+        quality=q,
     )
 
 
-def embedding_figure(path: str | Path, z: np.ndarray, collision: np.ndarray, title: str = "",
-                     max_points: int = 60000, seed: int = 0, force: bool = True) -> Path:
+def embedding_figure(
+    path: str | Path,
+    z: np.ndarray,
+    collision: np.ndarray,
+    title: str = "",
+    max_points: int = 60000,
+    seed: int = 0,
+    force: bool = True,
+) -> Path:
     """Scatter of the 2-D codes (or the first two dimensions) coloured free/colliding; written atomically as PNG."""
     import matplotlib
 

@@ -21,12 +21,11 @@ import h5py
 import numpy as np
 
 from dvi.data.artifact import open_h5, put, write_h5
-from dvi.data.validate import FileCheck
 from dvi.data.schema import MODEL, SAMPLE_COLUMNS
+from dvi.data.validate import FileCheck
 from dvi.errors import ArtifactError, InputError
 from dvi.model.dvae import INPUT_DIM, MODEL_KINDS, Architecture
 from dvi.model.train import TrainConfig, TrainedModel
-
 
 #: No trained weight or buffer comes near this; a larger one is damage (files without checksums).
 WEIGHT_BOUND = 1e6
@@ -63,7 +62,7 @@ def save_model(
         f.attrs["model"] = model.arch.kind
         f.attrs["latent_dim"] = int(model.arch.latent_dim)
         f.attrs["columns"] = json.dumps(list(SAMPLE_COLUMNS))
-        f.attrs["info"] = json.dumps({k: v for k, v in model.info.items()}, sort_keys=True)
+        f.attrs["info"] = json.dumps(dict(model.info.items()), sort_keys=True)
         g = f.create_group("weights")
         for key, tensor in state.items():
             put(g, key, tensor.detach().cpu().numpy(), compress=False)
@@ -145,8 +144,9 @@ def load_model(path: str | Path, check_stale: bool = True) -> TrainedModel:
             if not np.isfinite(arr).all():
                 raise ArtifactError(f"{where}: weights {key!r} contain NaN or inf")
             if arr.size and np.abs(arr).max() > WEIGHT_BOUND:  # files from before checksums: damage shows here
-                raise ArtifactError(f"{where}: weights {key!r} hold values up to {np.abs(arr).max():.3g}; "
-                                    "the file is damaged")  # fmt: skip
+                raise ArtifactError(
+                    f"{where}: weights {key!r} hold values up to {np.abs(arr).max():.3g}; the file is damaged"
+                )
             state[key] = torch.from_numpy(np.ascontiguousarray(arr, dtype=np.float32))
         net.load_state_dict(state)
         net.eval()

@@ -63,7 +63,7 @@ class PlanResult:
     timings: dict[str, float] = field(default_factory=dict)
 
     @staticmethod
-    def failure(q_start: np.ndarray, plan_ms: float, reason: str, **kw) -> "PlanResult":
+    def failure(q_start: np.ndarray, plan_ms: float, reason: str, **kw) -> PlanResult:
         q = np.asarray(q_start, dtype=float).reshape(1, 7)
         return PlanResult(False, q, np.zeros(1), plan_ms, reason=reason, **kw)
 

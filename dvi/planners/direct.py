@@ -27,6 +27,8 @@ class DirectPlanner:
         seed = q_start if goal.q is None else np.asarray(goal.q, dtype=float).reshape(7)
         q_goal, err = solve_ik(seed[None], np.asarray(goal.point, dtype=float)[None], iterations=100)
         if err[0] > goal.tolerance:
-            return PlanResult.failure(q_start, (time.perf_counter() - t0) * 1e3, f"IK missed the goal by {err[0]:.3f} m")
+            return PlanResult.failure(
+                q_start, (time.perf_counter() - t0) * 1e3, f"IK missed the goal by {err[0]:.3f} m"
+            )
         q, t = time_parameterize(np.vstack([q_start, q_goal[0]]))
         return PlanResult(True, q, t, (time.perf_counter() - t0) * 1e3, 1)

@@ -27,6 +27,7 @@ A colliding path is never returned as a success: any failure gives
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass
 
@@ -121,7 +122,10 @@ class LatentGraphPlanner:
     name = "latent-graph"
 
     def __init__(
-        self, graph: Graph, options: LatentGraphOptions = LatentGraphOptions(), world: PandaWorld | None = None,
+        self,
+        graph: Graph,
+        options: LatentGraphOptions = LatentGraphOptions(),
+        world: PandaWorld | None = None,
         name: str = "latent-graph",
     ):
         self.name = name
@@ -191,9 +195,31 @@ class LatentGraphPlanner:
         """One A* round of at most `cap` expansions."""
         p, kind, origins, s_link, s_centre, s_radius = self.tables
         return K.astar(
-            self.indptr, self.indices, self.weights, self.x, self.q, state, edge_blocked, sources, source_cost,
-            is_goal, goal_cost, goal_x, caps[0], caps[1], caps[2], p, kind, origins, s_link, s_centre, s_radius,
-            Q_MIN, Q_MAX, cap, float(self.options.h_weight),
+            self.indptr,
+            self.indices,
+            self.weights,
+            self.x,
+            self.q,
+            state,
+            edge_blocked,
+            sources,
+            source_cost,
+            is_goal,
+            goal_cost,
+            goal_x,
+            caps[0],
+            caps[1],
+            caps[2],
+            p,
+            kind,
+            origins,
+            s_link,
+            s_centre,
+            s_radius,
+            Q_MIN,
+            Q_MAX,
+            cap,
+            float(self.options.h_weight),
         )
 
     def _edge_index(self, u: int, v: int) -> int:
@@ -212,13 +238,18 @@ class LatentGraphPlanner:
             found.plan_ms = _ms(t_all)
             return found
         t0 = time.perf_counter()
-        q, t = time_parameterize(found.q, dt=self.options.dt, checker=checker,
-                                 resolution=self.options.resolution)  # fmt: skip
+        q, t = time_parameterize(found.q, dt=self.options.dt, checker=checker, resolution=self.options.resolution)
         found.timings["timing"] = _ms(t0)
         return PlanResult(True, q, t, _ms(t_all), found.expansions, found.reason, found.timings)
 
-    def route(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles, checker: CollisionChecker | None = None,
-              deadline: float = np.inf) -> PlanResult:  # fmt: skip
+    def route(
+        self,
+        q_start: np.ndarray,
+        goal: Goal,
+        obstacles: Obstacles,
+        checker: CollisionChecker | None = None,
+        deadline: float = np.inf,
+    ) -> PlanResult:
         """The validated waypoints (K, 7) of a route to `goal` (steps 1-6 above; `t` left zero), or a failure.
         `checker`: `self.checker(obstacles)` when the caller has built it already. `deadline`: a
         `time.perf_counter()` value that shortens `time_budget_s` (a caller's own budget; inf: none)."""
@@ -227,11 +258,17 @@ class LatentGraphPlanner:
         budget = o.time_budget_s
         if deadline < np.inf:
             budget = max(0.0, min(np.inf if budget is None else budget, deadline - t_all))
-        timings = {k: 0.0 for k in ("mask", "search", "edges", "exact", "goal", "validate", "timing")}
+        timings = dict.fromkeys(("mask", "search", "edges", "exact", "goal", "validate", "timing"), 0.0)
         q_start = np.asarray(q_start, dtype=float).reshape(-1)
         point = np.asarray(goal.point, dtype=float).reshape(-1)
-        if q_start.shape != (7,) or point.shape != (3,) or not (np.all(np.isfinite(q_start)) and np.all(np.isfinite(point))):
-            raise InputError(f"q_start must be 7 finite angles and the goal 3 finite coordinates, got {q_start.shape}, {point.shape}")
+        if (
+            q_start.shape != (7,)
+            or point.shape != (3,)
+            or not (np.all(np.isfinite(q_start)) and np.all(np.isfinite(point)))
+        ):
+            raise InputError(
+                f"q_start must be 7 finite angles and the goal 3 finite coordinates, got {q_start.shape}, {point.shape}"
+            )
 
         def fail(reason: str, expansions: int = 0) -> PlanResult:
             return PlanResult.failure(q_start, _ms(t_all), reason, expansions=expansions, timings=timings)
@@ -255,7 +292,7 @@ class LatentGraphPlanner:
                 timings["mask"] = _ms(t0) - timings["goal"]
                 path = np.vstack([q_start, q_ik[0]])
                 return PlanResult(True, path, np.zeros(2), _ms(t_all), 0, "direct segment", timings)
-        goals, radius = self.goal_nodes(point)
+        goals, _radius = self.goal_nodes(point)
         if not len(goals):
             timings["mask"] = _ms(t0)
             return fail(f"target out of reach: no graph node's catch point lies within {o.goal_radius_max} m of it")
@@ -297,7 +334,8 @@ class LatentGraphPlanner:
                     t0 = time.perf_counter()
                     unsure = np.flatnonzero(state == K.UNSURE)
                     near = np.linalg.norm(self.q[unsure] - q_start, axis=1) + np.linalg.norm(
-                        self.q[unsure] - self.q[goals].mean(axis=0), axis=1)  # fmt: skip
+                        self.q[unsure] - self.q[goals].mean(axis=0), axis=1
+                    )
                     unsure = unsure[np.argsort(near, kind="stable")]
                     freed = False
                     for chunk in np.array_split(unsure, max(1, -(-len(unsure) // EXACT_CHUNK))):
@@ -314,7 +352,9 @@ class LatentGraphPlanner:
             g = int(nodes[-1])
             t0 = time.perf_counter()
             if ("g", g) not in known:
-                q_ik, err = solve_ik(self.q[g][None], point[None], iterations=o.ik_iterations, tolerance=min(1e-4, tol / 10))
+                q_ik, err = solve_ik(
+                    self.q[g][None], point[None], iterations=o.ik_iterations, tolerance=min(1e-4, tol / 10)
+                )
                 known[("ik", g)] = q_ik[0]
                 known[("g", g)] = bool(err[0] <= 0.5 * tol)
             timings["goal"] += _ms(t0)
@@ -326,7 +366,7 @@ class LatentGraphPlanner:
             # The pieces of this route: start edge, graph edges, goal refinement.
             route = np.vstack([q_start, self.q[nodes], known[("ik", g)]])
             pieces = [("s", int(nodes[0]))]
-            pieces += [("e", self._edge_index(int(u), int(v))) for u, v in zip(nodes[:-1], nodes[1:])]
+            pieces += [("e", self._edge_index(int(u), int(v))) for u, v in itertools.pairwise(nodes)]
             pieces.append(("g", g, "seg"))
             t0 = time.perf_counter()
             kept, blocked = self._check_route(route, pieces, known, checker)

@@ -131,10 +131,7 @@ def motion_free(checker: CollisionChecker, q0: np.ndarray, q1: np.ndarray, resol
     at the first blocked configuration (exact mesh checks cost ~0.3 ms each, so early exit pays)."""
     q = interpolate(q0, q1, resolution)[1:]  # q0 is a tree vertex, already valid
     q = q[_bisection_order(len(q))]
-    for k in range(0, len(q), chunk):
-        if not checker.configs_free(q[k : k + chunk]).all():
-            return False
-    return True
+    return all(checker.configs_free(q[k : k + chunk]).all() for k in range(0, len(q), chunk))
 
 
 def joint_space():
@@ -170,9 +167,7 @@ class OmplPlanner:
         self._world = world or shared_world()
         _seed_ompl_once(options.seed)
 
-    def goal_configurations(
-        self, q_start: np.ndarray, goal: Goal, checker: CollisionChecker
-    ) -> np.ndarray:
+    def goal_configurations(self, q_start: np.ndarray, goal: Goal, checker: CollisionChecker) -> np.ndarray:
         """(G, 7) collision-free IK solutions reaching goal.point within goal.tolerance, nearest q_start first."""
         o = self.options
         rng = np.random.default_rng(o.seed)

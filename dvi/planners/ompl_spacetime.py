@@ -24,8 +24,7 @@ import numpy as np
 
 from dvi.planners.base import Goal, PlanResult, Route
 from dvi.planners.ompl_planners import OmplOptions, OmplPlanner, _seed_ompl_once, joint_space
-from dvi.planners.spacetime import (SpaceTimeBase, SpaceTimeOptions, TimedRoute, departures_clear,
-                                    start_caps)
+from dvi.planners.spacetime import SpaceTimeBase, SpaceTimeOptions, TimedRoute, departures_clear, start_caps
 from dvi.world.fast import sphere_world
 from dvi.world.limits import V_MAX
 from dvi.world.obstacles import Obstacles
@@ -89,8 +88,7 @@ class OmplSpaceTimePlanner(SpaceTimeBase):
             return self.result(straight, Route.DIRECT if straight.waited == 0 else Route.WAIT_DIRECT, t0, timings)
 
         standing, mov = obstacles.split()
-        still = self._checker(standing.centres, standing.radii, margin=o.static_margin, world=self.world,
-                              exact=False)  # fmt: skip
+        still = self._checker(standing.centres, standing.radii, margin=o.static_margin, world=self.world, exact=False)
         horizon = o.timing.horizon
         space = joint_space()
         # vMax bounds the Euclidean joint speed: the fastest straight motion has |dq|/dt <= |V_MAX|.
@@ -168,8 +166,16 @@ class OmplSpaceTimePlanner(SpaceTimeBase):
         return self.result(timed, Route.SPACETIME_SEARCH, t0, timings)
 
 
-def timed_motion_free(qa: np.ndarray, qb: np.ndarray, ta: float, tb: float, still, moving: Obstacles,
-                      timing: SpaceTimeOptions, cap: np.ndarray | None = None) -> bool:  # fmt: skip
+def timed_motion_free(
+    qa: np.ndarray,
+    qb: np.ndarray,
+    ta: float,
+    tb: float,
+    still,
+    moving: Obstacles,
+    timing: SpaceTimeOptions,
+    cap: np.ndarray | None = None,
+) -> bool:
     """The straight rest-to-rest move qa -> qb from time ta, then a wait at qb until tb: fits (tb - ta >= its
     duration), clear of the static obstacles (`still`, a CollisionChecker) and of the moving ones in time."""
     if not tb > ta:

@@ -15,7 +15,6 @@ from dvi.world.obstacles import Obstacles
 from dvi.world.workspace import MAX_REACH, SHOULDER
 
 
-
 @dataclass(frozen=True)
 class Query:
     """One query: start q (7,) rad, target (3,) m, obstacle spheres (M, 4) rows x, y, z, r (m)."""
@@ -45,7 +44,9 @@ def check_query(planner: LatentGraphPlanner, query: Query) -> tuple[Goal, Obstac
     obstacles = Obstacles(obs[:, :3], obs[:, 3], np.zeros((len(obs), 3)))
     checker = planner.checker(Obstacles(obs[:, :3], obs[:, 3]))
     if not checker.config_free(q):
-        what = "an obstacle covers the start configuration" if len(obs) else "the start configuration collides with itself"
+        what = (
+            "an obstacle covers the start configuration" if len(obs) else "the start configuration collides with itself"
+        )
         raise InputError(f"{what} (clearance margin {planner.options.margin} m)")
     return Goal(target, tolerance=0.01), obstacles
 
@@ -55,7 +56,9 @@ def plan_query(planner: LatentGraphPlanner, query: Query) -> PlanResult:
     return planner.plan(np.asarray(query.start_q, float), goal, obstacles)
 
 
-def plan_static_tasks(planner: LatentGraphPlanner, sc: Scenarios, progress=None) -> tuple[dict[int, PlanRecord], dict[int, str]]:
+def plan_static_tasks(
+    planner: LatentGraphPlanner, sc: Scenarios, progress=None
+) -> tuple[dict[int, PlanRecord], dict[int, str]]:
     """Plan every static task of `sc` with its obstacles frozen at t = 0: ({i: plan}, {i: failure reason})."""
     plans, reasons = {}, {}
     for i in np.flatnonzero(sc.kind == 0):
@@ -92,8 +95,14 @@ def random_static_tasks(count: int, seed: int, n_obstacles: int = 2, clearance: 
                     p0[i, j], rad[i, j] = c, r
                     break
     return Scenarios(
-        kind=np.zeros(count, np.int8), start_q=starts, target=catch_point(ends),
-        ball_p0=np.full((count, 3), np.nan), ball_v0=np.full((count, 3), np.nan),
-        obstacle_p0=p0, obstacle_v=np.zeros((count, n_obstacles, 3)), obstacle_radius=rad,
-        time_limit=np.full(count, 5.0), seed=np.arange(count, dtype=np.int64),
-    )  # fmt: skip
+        kind=np.zeros(count, np.int8),
+        start_q=starts,
+        target=catch_point(ends),
+        ball_p0=np.full((count, 3), np.nan),
+        ball_v0=np.full((count, 3), np.nan),
+        obstacle_p0=p0,
+        obstacle_v=np.zeros((count, n_obstacles, 3)),
+        obstacle_radius=rad,
+        time_limit=np.full(count, 5.0),
+        seed=np.arange(count, dtype=np.int64),
+    )

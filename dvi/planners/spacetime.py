@@ -64,8 +64,14 @@ class SpaceTimeOptions:
         return np.minimum(self.margin + self.margin_rate * np.maximum(t, 0.0), self.margin_max)
 
 
-def departures_clear(world: np.ndarray, u: np.ndarray, taus: np.ndarray, obstacles: Obstacles,
-                     options: SpaceTimeOptions, cap: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+def departures_clear(
+    world: np.ndarray,
+    u: np.ndarray,
+    taus: np.ndarray,
+    obstacles: Obstacles,
+    options: SpaceTimeOptions,
+    cap: np.ndarray | None = None,
+) -> np.ndarray:
     """For each departure time taus[j] (J,) s: does the motion whose sample i has its robot spheres at
     world[i] (n, S, 3) at time taus[j] + u[i] keep `options.margin_at` clear of every obstacle (moving at
     constant velocity from its position at time 0)? `cap` (M,) m bounds each obstacle's margin at time 0 (a
@@ -75,10 +81,20 @@ def departures_clear(world: np.ndarray, u: np.ndarray, taus: np.ndarray, obstacl
     if not len(obstacles) or not len(taus):
         return np.ones(len(taus), bool)
     caps = np.full(len(obstacles), np.inf) if cap is None else np.asarray(cap, float).reshape(-1)
-    return moving_clear(np.ascontiguousarray(world, dtype=np.float64), panda_spheres().radius,
-                        np.ascontiguousarray(np.asarray(u, float).reshape(-1)), taus, obstacles.centres,
-                        obstacles.velocities, obstacles.radii, float(options.margin), float(options.margin_rate),
-                        float(options.margin_max), np.ascontiguousarray(caps), float(options.cap_rate))  # fmt: skip
+    return moving_clear(
+        np.ascontiguousarray(world, dtype=np.float64),
+        panda_spheres().radius,
+        np.ascontiguousarray(np.asarray(u, float).reshape(-1)),
+        taus,
+        obstacles.centres,
+        obstacles.velocities,
+        obstacles.radii,
+        float(options.margin),
+        float(options.margin_rate),
+        float(options.margin_max),
+        np.ascontiguousarray(caps),
+        float(options.cap_rate),
+    )
 
 
 def start_caps(q_start: np.ndarray, obstacles: Obstacles, options: SpaceTimeOptions) -> np.ndarray:
@@ -112,8 +128,9 @@ class TimedRoute:
         """Total time (s) spent waiting before departures."""
         return float(np.sum(self.depart - self.arrive[:-1])) if len(self.depart) else 0.0
 
-    def trajectory(self, hold_step: float = 0.05, options: SpaceTimeOptions = SpaceTimeOptions(),
-                   final_hold: bool = False):  # fmt: skip
+    def trajectory(
+        self, hold_step: float = 0.05, options: SpaceTimeOptions = SpaceTimeOptions(), final_hold: bool = False
+    ):
         """Samples (q (T, 7) rad, t (T,) s) of the timed motion to its arrival (and, with `final_hold`, on
         to hold_until); waits are runs of equal samples."""
         qs, ts = [self.waypoints[:1]], [np.zeros(1)]
@@ -135,8 +152,13 @@ def _append_hold(qs: list, ts: list, q: np.ndarray, t0: float, t1: float, step: 
     qs.append(np.repeat(q[None], n, axis=0))
 
 
-def time_route(route: np.ndarray, obstacles: Obstacles, options: SpaceTimeOptions = SpaceTimeOptions(),
-               hold_until: float = 0.0, deadline: float | None = None) -> TimedRoute | None:  # fmt: skip
+def time_route(
+    route: np.ndarray,
+    obstacles: Obstacles,
+    options: SpaceTimeOptions = SpaceTimeOptions(),
+    hold_until: float = 0.0,
+    deadline: float | None = None,
+) -> TimedRoute | None:
     """The soonest timing of `route` (K, 7) among the moving `obstacles` (positions at time 0 = the plan's
     start), or None when no departure schedule on the grid keeps clear.
 
@@ -190,9 +212,14 @@ def time_route(route: np.ndarray, obstacles: Obstacles, options: SpaceTimeOption
     return None  # pragma: no cover (the loop returns at the last waypoint)
 
 
-def time_straights(q_start: np.ndarray, goals: np.ndarray, obstacles: Obstacles,
-                   options: SpaceTimeOptions = SpaceTimeOptions(), hold_until: float | np.ndarray = 0.0,
-                   by: float = np.inf) -> list[TimedRoute | None]:  # fmt: skip
+def time_straights(
+    q_start: np.ndarray,
+    goals: np.ndarray,
+    obstacles: Obstacles,
+    options: SpaceTimeOptions = SpaceTimeOptions(),
+    hold_until: float | np.ndarray = 0.0,
+    by: float = np.inf,
+) -> list[TimedRoute | None]:
     """`time_route` of each straight route [q_start, goals[k]] (goals (K, 7) rad), the same answers in one
     compiled pass (`dvi.world.fast.straight_departures`): the start's caps and its rest check are shared, and
     each goal's rest is checked only at the instants an arrival asks about. hold_until: s, one or (K,).
@@ -217,15 +244,38 @@ def time_straights(q_start: np.ndarray, goals: np.ndarray, obstacles: Obstacles,
     deps = np.concatenate([[0.0], grid[(grid > 1e-9) & (grid < until - 1e-9)]])
     vs, acc, duration = move_profiles(q0, goals)
     depart, arrive = straight_departures(
-        q0, goals, vs, acc, duration, float(o.resolution), float(o.sample_dt), deps, fine, float(o.rest_dt), holds,
-        float(min(o.horizon, by)), obstacles.centres, obstacles.velocities, obstacles.radii, float(o.margin),
-        float(o.margin_rate), float(o.margin_max), np.ascontiguousarray(cap, dtype=float), float(o.cap_rate),
-        robot_tables())  # fmt: skip
+        q0,
+        goals,
+        vs,
+        acc,
+        duration,
+        float(o.resolution),
+        float(o.sample_dt),
+        deps,
+        fine,
+        float(o.rest_dt),
+        holds,
+        float(min(o.horizon, by)),
+        obstacles.centres,
+        obstacles.velocities,
+        obstacles.radii,
+        float(o.margin),
+        float(o.margin_rate),
+        float(o.margin_max),
+        np.ascontiguousarray(cap, dtype=float),
+        float(o.cap_rate),
+        robot_tables(),
+    )
     out: list[TimedRoute | None] = []
     for k, (d, a) in enumerate(zip(depart, arrive)):
         arrival = round(float(a), 9)  # as `time_route` keys its arrivals
-        out.append(None if d < 0 else TimedRoute(np.vstack([q0, goals[k]]), np.array([float(d)]),
-                                                 np.array([0.0, arrival]), max(float(holds[k]), arrival)))  # fmt: skip
+        out.append(
+            None
+            if d < 0
+            else TimedRoute(
+                np.vstack([q0, goals[k]]), np.array([float(d)]), np.array([0.0, arrival]), max(float(holds[k]), arrival)
+            )
+        )
     return out
 
 
@@ -253,8 +303,13 @@ class TimedSamples:
         return np.vstack([np.repeat(self.q[:1], n, axis=0), self.q]), np.concatenate([hold_t, self.depart + self.t])
 
 
-def time_samples(q: np.ndarray, t: np.ndarray, obstacles: Obstacles, options: SpaceTimeOptions = SpaceTimeOptions(),
-                 hold_until: float = 0.0) -> TimedSamples | None:  # fmt: skip
+def time_samples(
+    q: np.ndarray,
+    t: np.ndarray,
+    obstacles: Obstacles,
+    options: SpaceTimeOptions = SpaceTimeOptions(),
+    hold_until: float = 0.0,
+) -> TimedSamples | None:
     """The earliest departure (a wait at q[0] on the `wait_step` grid) of a fixed sampled motion q (T, 7) at
     t (T,) s that keeps clear of the moving obstacles, the goal held until `hold_until`; None if none."""
     o = options
@@ -285,8 +340,9 @@ def _backtrack(route: np.ndarray, parents: list, arrival: float, hold_until: flo
     return TimedRoute(route.copy(), depart, arrive, float(hold_until))
 
 
-def motion_clear(ts: np.ndarray, qs: np.ndarray, obstacles: Obstacles, options: SpaceTimeOptions,
-                 cap: np.ndarray | None = None) -> bool:  # fmt: skip
+def motion_clear(
+    ts: np.ndarray, qs: np.ndarray, obstacles: Obstacles, options: SpaceTimeOptions, cap: np.ndarray | None = None
+) -> bool:
     """Whether configurations qs (N, 7) at times ts (N,) s (from the obstacles' time 0) keep the margin."""
     world = sphere_world(np.asarray(qs, float).reshape(-1, 7))
     return bool(departures_clear(world, np.asarray(ts, float).reshape(-1), np.zeros(1), obstacles, options, cap)[0])
@@ -339,9 +395,14 @@ class SpaceTimeBase:
 
     spacetime = True
 
-    def __init__(self, timing: SpaceTimeOptions, static_margin: float, world, goal_alternatives: int = 0,
-                 alternative_spread: float | tuple[float, ...] = SpaceTimePlannerOptions.alternative_spread,
-                 ) -> None:  # fmt: skip
+    def __init__(
+        self,
+        timing: SpaceTimeOptions,
+        static_margin: float,
+        world,
+        goal_alternatives: int = 0,
+        alternative_spread: float | tuple[float, ...] = SpaceTimePlannerOptions.alternative_spread,
+    ) -> None:
         from dvi.world.checker import CollisionChecker
 
         self._timing = timing
@@ -374,8 +435,16 @@ class SpaceTimeBase:
             self._alternatives.update((p.tobytes(), qs) for p, qs in zip(new, solved))
         return [self._alternatives[p.tobytes()] for p in points]
 
-    def soonest_straight(self, q_start: np.ndarray, configs: np.ndarray, obstacles: Obstacles, hold_s: float,
-                         before: float = np.inf, checker=None, deadline: float = np.inf) -> TimedRoute | None:  # fmt: skip
+    def soonest_straight(
+        self,
+        q_start: np.ndarray,
+        configs: np.ndarray,
+        obstacles: Obstacles,
+        hold_s: float,
+        before: float = np.inf,
+        checker=None,
+        deadline: float = np.inf,
+    ) -> TimedRoute | None:
         """The straight segment (timed with waits, as `straight`) to whichever of `configs` (K, 7) rad it
         reaches soonest, arriving before `before` s; None when every one is blocked or later. Those whose
         rest-to-rest time is shorter than `before` are timed among the moving obstacles at once
@@ -404,8 +473,9 @@ class SpaceTimeBase:
         standing = obstacles.subset(still)
         return self._checker(standing.centres, standing.radii, margin=self._static_margin, world=self.world), ~still
 
-    def timed(self, q_start: np.ndarray, route: np.ndarray, obstacles: Obstacles, hold_s: float,
-              deadline: float = np.inf):  # fmt: skip
+    def timed(
+        self, q_start: np.ndarray, route: np.ndarray, obstacles: Obstacles, hold_s: float, deadline: float = np.inf
+    ):
         """The sooner of `time_route` (rest at every waypoint, waits anywhere) and, for routes with corners,
         the corner-blended jerk-limited trajectory with a wait at the start (`time_samples`; not begun after
         the `time.perf_counter()` value `deadline`), for a route already checked against the static
@@ -426,8 +496,9 @@ class SpaceTimeBase:
         if len(route) >= 3 and time.perf_counter() <= deadline:
             blended = blend_waypoints(route)
             if blended is not None:
-                checker = self._checker(standing.centres, standing.radii, margin=self._static_margin,
-                                        world=self.world, exact=False)  # fmt: skip
+                checker = self._checker(
+                    standing.centres, standing.radii, margin=self._static_margin, world=self.world, exact=False
+                )
                 if checker.configs_free(blended[0]).all():
                     smooth = time_samples(blended[0], blended[1], mov, self._timing, hold_s)
                     if smooth is not None and (best is None or smooth.arrival < best.arrival) and clear(smooth):
@@ -454,13 +525,20 @@ class SpaceTimeBase:
 
     def _scope(self, q_start: np.ndarray, obstacles: Obstacles) -> None:
         """Forget the kept straight-segment answers unless they are for this q_start and these obstacles."""
-        scope = b"".join(np.asarray(a, float).tobytes() for a in (q_start, obstacles.centres, obstacles.radii,
-                                                                  obstacles.velocities))  # fmt: skip
+        scope = b"".join(
+            np.asarray(a, float).tobytes() for a in (q_start, obstacles.centres, obstacles.radii, obstacles.velocities)
+        )
         if scope != self._straight_scope:
             self._straight_scope, self._straight, self._moving = scope, {}, {}
 
-    def _moving_timings(self, q_start: np.ndarray, configs: np.ndarray, obstacles: Obstacles,
-                        hold_s: float | np.ndarray, by: float = np.inf) -> list[TimedRoute | None]:  # fmt: skip
+    def _moving_timings(
+        self,
+        q_start: np.ndarray,
+        configs: np.ndarray,
+        obstacles: Obstacles,
+        hold_s: float | np.ndarray,
+        by: float = np.inf,
+    ) -> list[TimedRoute | None]:
         """`time_straights` of the straight segments q_start -> configs (K, 7) among the moving obstacles only
         (goals held to hold_s, one or (K,) s), arriving by `by` s; kept like the answers of `straight`, and
         those not kept yet are timed in one batch. A timing found is the soonest whatever `by` was; a None
@@ -482,14 +560,16 @@ class SpaceTimeBase:
         out = [self._moving[key][0] for key in keys]
         return [a if a is not None and a.arrival <= by + 1e-9 else None for a in out]
 
-    def time_ahead(self, q_start: np.ndarray, configs: np.ndarray, obstacles: Obstacles,
-                   hold_s: float | np.ndarray) -> None:  # fmt: skip
+    def time_ahead(
+        self, q_start: np.ndarray, configs: np.ndarray, obstacles: Obstacles, hold_s: float | np.ndarray
+    ) -> None:
         """Time the straight segments to configs (K, 7) among the moving obstacles in one batch now, for the
         `straight` calls that follow (a caller that will ask about several)."""
         self._moving_timings(q_start, configs, obstacles, hold_s)
 
-    def straight(self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles,
-                 hold_s: float = 0.0, checker=None) -> TimedRoute | None:  # fmt: skip
+    def straight(
+        self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles, hold_s: float = 0.0, checker=None
+    ) -> TimedRoute | None:
         """The straight segment q_start -> q_goal, timed with a wait where needed; None when blocked.
         `checker`: the static obstacles' checker when the caller has built it already.
 
@@ -544,23 +624,30 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         import copy
         import dataclasses
 
-        super().__init__(options.timing, options.static_margin, graph_planner.world, options.goal_alternatives,
-                         options.alternative_spread)  # fmt: skip
+        super().__init__(
+            options.timing,
+            options.static_margin,
+            graph_planner.world,
+            options.goal_alternatives,
+            options.alternative_spread,
+        )
         self.graph = graph_planner
         self.name = graph_planner.name
         self.options = options
         # Route searches see the obstacles sampled along their sweep, already inflated and trimmed around
         # the start (`route_obstacles`), and check on the sphere model within a budget.
         self.router = copy.copy(graph_planner)
-        self.router.options = dataclasses.replace(graph_planner.options, sweep_s=0.0, margin=0.0, exact_checks=False,
-                                                  time_budget_s=options.route_budget_s)  # fmt: skip
+        self.router.options = dataclasses.replace(
+            graph_planner.options, sweep_s=0.0, margin=0.0, exact_checks=False, time_budget_s=options.route_budget_s
+        )
         # The last resort gets its own budget: a call that finds nothing should end, so the loop asks again
         # once the obstacles have moved (how it was chosen: docs/evaluation.md).
         self.exact_router = copy.copy(graph_planner)
         self.exact_router.options = dataclasses.replace(graph_planner.options, sweep_s=0.0, margin=0.0)
         if options.exact_budget_s is not None:
-            self.exact_router.options = dataclasses.replace(self.exact_router.options,
-                                                            time_budget_s=options.exact_budget_s)  # fmt: skip
+            self.exact_router.options = dataclasses.replace(
+                self.exact_router.options, time_budget_s=options.exact_budget_s
+            )
         self._warm_up()
 
     def _warm_up(self) -> None:
@@ -606,9 +693,9 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         would (a caller with a budget of its own, such as the loop's interception choice)."""
         import time
 
-        from dvi.world.timing import trajectory_duration
         from dvi.world.ik import solve_ik
         from dvi.world.kinematics import catch_point
+        from dvi.world.timing import trajectory_duration
 
         t_all = time.perf_counter()
         o = self.options
@@ -630,7 +717,9 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
             return PlanResult(True, q_start[None].copy(), np.zeros(1), ms(t_all), 0, Route.ALREADY, timings)
         t0 = time.perf_counter()
         seed = q_start if goal.q is None else np.asarray(goal.q, float).reshape(7)
-        q_ik, err = solve_ik(seed[None], point[None], iterations=o.ik_iterations, tolerance=min(1e-4, goal.tolerance / 10))
+        q_ik, err = solve_ik(
+            seed[None], point[None], iterations=o.ik_iterations, tolerance=min(1e-4, goal.tolerance / 10)
+        )
         q_goal = q_ik[0] if err[0] <= 0.5 * goal.tolerance else None
         timings["goal"] = ms(t0)
         best: tuple[TimedRoute, str] | None = None
@@ -658,9 +747,18 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
             # The catch point is a position: another IK solution's straight segment may pass the obstacle.
             t0 = time.perf_counter()
             others = self.alternatives(q_start, point[None])[0]
-            keep(self.soonest_straight(q_start, others, obstacles, goal.hold_s,
-                                       best[0].arrival if best is not None else np.inf, checker,
-                                       deadline=deadline), Route.OTHER_IK)  # fmt: skip
+            keep(
+                self.soonest_straight(
+                    q_start,
+                    others,
+                    obstacles,
+                    goal.hold_s,
+                    best[0].arrival if best is not None else np.inf,
+                    checker,
+                    deadline=deadline,
+                ),
+                Route.OTHER_IK,
+            )
             timings["alternatives"] = ms(t0)
             if best is not None and good_enough(best[0]):
                 return self.result(*best, t_all, timings)
@@ -688,8 +786,11 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
                 reasons.append(f"time budget of {o.time_budget_s:g} s spent")
                 continue
             t0 = time.perf_counter()
-            keep(self._timed_route(router, q_start, sub_goal, obstacles, sweep, reasons,
-                                   np.inf if last_resort else deadline))  # fmt: skip
+            keep(
+                self._timed_route(
+                    router, q_start, sub_goal, obstacles, sweep, reasons, np.inf if last_resort else deadline
+                )
+            )
             key = "exact" if last_resort else "routes"
             timings[key] = timings.get(key, 0.0) + ms(t0)
         if best is None and q_goal is not None and self.occupied(q_goal, obstacles, floor, goal.hold_s):
@@ -699,14 +800,26 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
             return fail(why + "; ".join(dict.fromkeys(reasons)) if reasons else why.rstrip("; "))
         return self.result(*best, t_all, timings)
 
-    def _timed_route(self, router, q_start: np.ndarray, goal, obstacles: Obstacles, sweep: float,
-                     reasons: list[str], deadline: float = np.inf) -> TimedRoute | None:  # fmt: skip
+    def _timed_route(
+        self,
+        router,
+        q_start: np.ndarray,
+        goal,
+        obstacles: Obstacles,
+        sweep: float,
+        reasons: list[str],
+        deadline: float = np.inf,
+    ) -> TimedRoute | None:
         """A graph route (`router`, among `route_obstacles` of `sweep` s, its search ended by the
         `time.perf_counter()` value `deadline` if sooner than its own budget), re-checked on the meshes against
         the obstacles that do not move (the route search may have seen them shrunk near the start) and timed
         among the moving ones; None, with the reason appended, when there is none."""
         found = router.route(q_start, goal, self.route_obstacles(q_start, obstacles, sweep), deadline=deadline)
-        what = "the exactly checked route" if router is self.exact_router else f"the route around the obstacles swept {sweep:g} s"
+        what = (
+            "the exactly checked route"
+            if router is self.exact_router
+            else f"the route around the obstacles swept {sweep:g} s"
+        )
         if not found.success or len(found.q) < 2:
             reasons.append(found.reason)
             return None
@@ -719,8 +832,9 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
             reasons.append(f"{what} meets the moving obstacles when timed")
         return timed
 
-    def _via_routes(self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles, hold_s: float,
-                    deadline: float = np.inf):  # fmt: skip
+    def _via_routes(
+        self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles, hold_s: float, deadline: float = np.inf
+    ):
         """Timed two-segment detours through the graph nodes nearest the straight segment's midpoint (shortest
         detour first), each checked on the sphere model against the obstacles that do not move; none is
         begun after the `time.perf_counter()` value `deadline`."""
@@ -733,8 +847,9 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         nodes = g.q[np.atleast_1d(idx)]
         length = np.linalg.norm(nodes - q_start, axis=1) + np.linalg.norm(q_goal - nodes, axis=1)
         standing = obstacles.split()[0]
-        checker = self._checker(standing.centres, standing.radii, margin=self.options.static_margin,
-                                world=self.world, exact=False)  # fmt: skip
+        checker = self._checker(
+            standing.centres, standing.radii, margin=self.options.static_margin, world=self.world, exact=False
+        )
         tried = 0
         for j in np.argsort(length):
             if tried >= self.options.via_nodes or time.perf_counter() > deadline:
@@ -744,4 +859,3 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
                 continue
             tried += 1
             yield self.timed(q_start, np.vstack([q_start, via, q_goal]), obstacles, hold_s, deadline)
-

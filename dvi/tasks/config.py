@@ -10,8 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dvi.errors import InputError
-from dvi.tracking.camera import (DEFAULT_EYE, DEFAULT_INTRINSICS, DEFAULT_LOOK_AT, DEFAULT_RESOLUTION, Camera,
-                                 look_at)
+from dvi.tracking.camera import DEFAULT_EYE, DEFAULT_INTRINSICS, DEFAULT_LOOK_AT, DEFAULT_RESOLUTION, Camera, look_at
 
 KINDS = ("static", "flying", "mixed")
 #: Box (m) from which catch points and static targets are drawn (then kept if `in_reach`).
@@ -22,8 +21,9 @@ TARGET_HI = np.array([0.75, 0.45, 0.95])
 def _pair(value, what: str, lo: float = 0.0, strict: bool = False) -> tuple[float, float]:
     a, b = (float(x) for x in value)
     if not (np.isfinite(a) and np.isfinite(b)) or a > b or a < lo or (strict and a <= lo):
-        raise InputError(f"{what} must be a range 'min,max' with {lo} {'<' if strict else '<='} min <= max, "
-                         f"got {a},{b}")  # fmt: skip
+        raise InputError(
+            f"{what} must be a range 'min,max' with {lo} {'<' if strict else '<='} min <= max, got {a},{b}"
+        )
     return a, b
 
 
@@ -88,10 +88,12 @@ class ScenarioConfig:
         _pair(self.release_height, "--release-height (m)", strict=True)
         _pair(self.flight_time, "--flight-time (s)", strict=True)
         # upper bounds: beyond them no throw passes through the Panda's reach and generation only spins
-        for what, (_, hi), top in (("--ball-speed (m/s)", self.ball_speed, 30.0),
-                                   ("--throw-distance (m)", self.throw_distance, 10.0),
-                                   ("--release-height (m)", self.release_height, 5.0),
-                                   ("--flight-time (s)", self.flight_time, 3.0)):  # fmt: skip
+        for what, (_, hi), top in (
+            ("--ball-speed (m/s)", self.ball_speed, 30.0),
+            ("--throw-distance (m)", self.throw_distance, 10.0),
+            ("--release-height (m)", self.release_height, 5.0),
+            ("--flight-time (s)", self.flight_time, 3.0),
+        ):
             if hi > top:
                 raise InputError(f"{what} must be at most {top:g} (a throw that can reach the arm), got max {hi:g}")
         if self.kind != "static":
@@ -134,8 +136,15 @@ class ScenarioConfig:
 
     def camera(self) -> Camera:
         """The camera these tasks are seen by (the one their scenarios file records)."""
-        return Camera(look_at(self.camera_eye, self.camera_look_at), self.camera_intrinsics, self.camera_resolution,
-                      self.camera_rate, self.camera_latency, self.pixel_noise, self.depth_noise)  # fmt: skip
+        return Camera(
+            look_at(self.camera_eye, self.camera_look_at),
+            self.camera_intrinsics,
+            self.camera_resolution,
+            self.camera_rate,
+            self.camera_latency,
+            self.pixel_noise,
+            self.depth_noise,
+        )
 
 
 def _throw_speed_bounds(cfg: ScenarioConfig) -> tuple[float, float]:

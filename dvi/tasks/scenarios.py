@@ -34,7 +34,8 @@ from dvi.tasks.config import TARGET_HI, TARGET_LO, ScenarioConfig
 from dvi.tracking.camera import look_at
 from dvi.tracking.flight import Flight, shoot
 from dvi.world import timing
-from dvi.world.clearance import clearance as mesh_clearance, sphere_bound
+from dvi.world.clearance import clearance as mesh_clearance
+from dvi.world.clearance import sphere_bound
 from dvi.world.ik import solve_ik
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, Q_READY, V_MAX, within_limits
@@ -107,8 +108,14 @@ def _self_free(qs: np.ndarray) -> bool:
     return True
 
 
-def obstacle_clearance(q: np.ndarray, times: np.ndarray, p0: np.ndarray, v: np.ndarray, r: np.ndarray,
-                       sphere_centres: np.ndarray | None = None) -> np.ndarray:
+def obstacle_clearance(
+    q: np.ndarray,
+    times: np.ndarray,
+    p0: np.ndarray,
+    v: np.ndarray,
+    r: np.ndarray,
+    sphere_centres: np.ndarray | None = None,
+) -> np.ndarray:
     """Sphere-model lower bound of the robot-obstacle distance (T,) m: robot at q (T, 7) at times (T,).
 
     `sphere_centres` (T, S, 3), the model's world centres at q, may be passed to save recomputing them.
@@ -118,18 +125,27 @@ def obstacle_clearance(q: np.ndarray, times: np.ndarray, p0: np.ndarray, v: np.n
     return sphere_bound(q, Obstacles(p0, r, v).centres_at(times), r, sphere_centres).min(axis=1)
 
 
-def robot_clearance(q: np.ndarray, times: np.ndarray, p0: np.ndarray, v: np.ndarray, r: np.ndarray,
-                    need: float, sphere_centres: np.ndarray | None = None) -> float:
+def robot_clearance(
+    q: np.ndarray,
+    times: np.ndarray,
+    p0: np.ndarray,
+    v: np.ndarray,
+    r: np.ndarray,
+    need: float,
+    sphere_centres: np.ndarray | None = None,
+) -> float:
     """Smallest robot-obstacle distance (m) over times (T,) with the robot at q (T, 7), as far as `need`:
     exact on the meshes wherever it is below `need` (`dvi.world.clearance`)."""
     if len(r) == 0:
         return np.inf
-    return mesh_clearance(q, Obstacles(p0, r, v).centres_at(times), r, need, sphere_centres=sphere_centres,
-                          stop_below_need=True).distance  # fmt: skip
+    return mesh_clearance(
+        q, Obstacles(p0, r, v).centres_at(times), r, need, sphere_centres=sphere_centres, stop_below_need=True
+    ).distance
 
 
-def check_witness(sc: Scenarios, i: int, w: Witness, exact: bool = False, clearance: float = 0.0,
-                  obstacles: bool = True) -> list[str]:  # fmt: skip
+def check_witness(
+    sc: Scenarios, i: int, w: Witness, exact: bool = False, clearance: float = 0.0, obstacles: bool = True
+) -> list[str]:
     """Problems (empty = none) of witness `w` for task i, checked at `CHECK_DT` (exact: 5 ms, pybullet meshes).
 
     Checks: joint limits, joint speeds (finite differences), arrival and catch within the time
@@ -152,7 +168,8 @@ def check_witness(sc: Scenarios, i: int, w: Witness, exact: bool = False, cleara
     q_catch = w.at(np.array([w.t_catch]))
     if int(sc.kind[i]) == 1:
         goal = Flight(sc.ball_p0[i], sc.ball_v0[i], sc.gravity, sc.ball_drag, horizon=limit + 0.1).state(
-            np.array([w.t_catch]))[0][0]  # fmt: skip
+            np.array([w.t_catch])
+        )[0][0]
     else:
         goal = sc.target[i]
     miss = float(np.linalg.norm(catch_point(q_catch)[0] - goal))
@@ -284,8 +301,13 @@ def _witness_candidates(rng, cfg, task: _Task, points: np.ndarray, catch_times: 
         if slack >= 0:
             out.append((slack, qi, j))
     out.sort(key=lambda c: -c[0])
-    return [(Witness(np.stack([task.start_q, task.start_q, qi]), np.array([0.0, depart, depart]),
-                     float(catch_times[j])), qi) for _, qi, j in out]  # fmt: skip
+    return [
+        (
+            Witness(np.stack([task.start_q, task.start_q, qi]), np.array([0.0, depart, depart]), float(catch_times[j])),
+            qi,
+        )
+        for _, qi, j in out
+    ]
 
 
 def _obstacle_clear_of_goal(cfg, task: _Task, p0, v, r, times, ball_path) -> bool:
@@ -438,10 +460,14 @@ def _generate_blocking_task(rng, cfg: ScenarioConfig, kind: int) -> _Task:
         a = catch_point(task.start_q[None])[0]
         b = catch_point(q_goal[None])[0]
 
-        def feasible(p0, v, r) -> bool:
-            return (_obstacle_clear_of_goal(cfg, task, p0, v, r, times, ball_path)
-                    and _pose_clear(task.start_q, 0.0, task.time_limit, p0, v, r, cfg.clearance)
-                    and _pose_clear(q_goal, arrival, goal_until, p0, v, r, cfg.clearance))  # fmt: skip
+        def feasible(
+            p0, v, r, task=task, times=times, q_goal=q_goal, arrival=arrival, goal_until=goal_until, ball_path=ball_path
+        ) -> bool:
+            return (
+                _obstacle_clear_of_goal(cfg, task, p0, v, r, times, ball_path)
+                and _pose_clear(task.start_q, 0.0, task.time_limit, p0, v, r, cfg.clearance)
+                and _pose_clear(q_goal, arrival, goal_until, p0, v, r, cfg.clearance)
+            )
 
         for _ in range(25):
             p0, v, r = _crossing_obstacle(rng, cfg, task.start_q, q_goal, depart)
@@ -479,17 +505,23 @@ def _scenarios(cfg: ScenarioConfig, tasks: list[_Task], seeds: np.ndarray) -> Sc
         target=np.array([t.target for t in tasks]),
         ball_p0=np.array([t.ball_p0 for t in tasks]),
         ball_v0=np.array([t.ball_v0 for t in tasks]),
-        obstacle_p0=obs_p0, obstacle_v=obs_v, obstacle_radius=obs_r,
+        obstacle_p0=obs_p0,
+        obstacle_v=obs_v,
+        obstacle_radius=obs_r,
         time_limit=np.array([t.time_limit for t in tasks]),
         seed=seeds,
-        gravity=float(cfg.gravity), ball_radius=float(cfg.ball_radius), ball_drag=float(cfg.ball_drag),
+        gravity=float(cfg.gravity),
+        ball_radius=float(cfg.ball_radius),
+        ball_drag=float(cfg.ball_drag),
         catch_radius=float(cfg.catch_radius),
         camera_pose=look_at(cfg.camera_eye, cfg.camera_look_at),
         camera_intrinsics=np.asarray(cfg.camera_intrinsics, dtype=float),
         camera_resolution=np.asarray(cfg.camera_resolution, dtype=np.int64),
-        camera_rate=float(cfg.camera_rate), camera_latency=float(cfg.camera_latency),
-        pixel_noise=float(cfg.pixel_noise), depth_noise=np.asarray(cfg.depth_noise, dtype=float),
-    )  # fmt: skip
+        camera_rate=float(cfg.camera_rate),
+        camera_latency=float(cfg.camera_latency),
+        pixel_noise=float(cfg.pixel_noise),
+        depth_noise=np.asarray(cfg.depth_noise, dtype=float),
+    )
 
 
 def generate_with_witnesses(cfg: ScenarioConfig, progress=None) -> tuple[Scenarios, list[Witness]]:

@@ -11,10 +11,15 @@ need) does not pull in the estimators and filterpy.
 import importlib
 
 _HOME = {
-    "Camera": "camera", "Frame": "camera", "camera_frames": "camera", "ESTIMATORS": "estimators",
-    "Estimator": "estimators", "make_estimator": "estimators", "predicted_crossing": "estimators",
+    "Camera": "camera",
+    "Frame": "camera",
+    "camera_frames": "camera",
+    "ESTIMATORS": "estimators",
+    "Estimator": "estimators",
+    "make_estimator": "estimators",
+    "predicted_crossing": "estimators",
     "ball_state": "flight",
-}  # fmt: skip
+}
 
 __all__ = sorted(_HOME)
 

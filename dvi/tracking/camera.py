@@ -87,8 +87,18 @@ class Camera:
         self.rate, self.latency = float(rate), float(latency)
         self.pixel_noise = float(pixel_noise)
         self.depth_a, self.depth_b = (float(a) for a in np.asarray(depth_noise, dtype=float).reshape(2))
-        values = [*self.pose.ravel(), self.fx, self.fy, self.cx, self.cy, self.rate, self.latency,
-                  self.pixel_noise, self.depth_a, self.depth_b]  # fmt: skip
+        values = [
+            *self.pose.ravel(),
+            self.fx,
+            self.fy,
+            self.cx,
+            self.cy,
+            self.rate,
+            self.latency,
+            self.pixel_noise,
+            self.depth_a,
+            self.depth_b,
+        ]
         if not np.all(np.isfinite(values)):
             raise InputError("camera attributes must be finite")
         if self.rate <= 0 or self.latency < 0 or self.pixel_noise < 0 or min(self.depth_a, self.depth_b) < 0:
@@ -103,8 +113,15 @@ class Camera:
     @classmethod
     def of(cls, scenarios) -> Camera:
         s = scenarios
-        return cls(s.camera_pose, s.camera_intrinsics, s.camera_resolution, s.camera_rate, s.camera_latency,
-                   s.pixel_noise, s.depth_noise)  # fmt: skip
+        return cls(
+            s.camera_pose,
+            s.camera_intrinsics,
+            s.camera_resolution,
+            s.camera_rate,
+            s.camera_latency,
+            s.pixel_noise,
+            s.depth_noise,
+        )
 
     def to_camera(self, p: np.ndarray) -> np.ndarray:
         """World points (..., 3) -> camera-frame points (..., 3), m."""
@@ -157,9 +174,13 @@ class Camera:
         """World points (..., 3) -> (...) bool: inside the image and the depth range."""
         f = self.project(p)
         return (
-            (f[..., 2] > MIN_DEPTH) & (f[..., 2] <= MAX_DEPTH)
-            & (f[..., 0] >= 0) & (f[..., 0] < self.width) & (f[..., 1] >= 0) & (f[..., 1] < self.height)
-        )  # fmt: skip
+            (f[..., 2] > MIN_DEPTH)
+            & (f[..., 2] <= MAX_DEPTH)
+            & (f[..., 0] >= 0)
+            & (f[..., 0] < self.width)
+            & (f[..., 1] >= 0)
+            & (f[..., 1] < self.height)
+        )
 
 
 def frame_times(scenarios, task: int) -> np.ndarray:

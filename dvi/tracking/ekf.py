@@ -54,8 +54,13 @@ def process_step(v: np.ndarray, dt: float, g: float, k: float):
     sm, mxx, myy, mzz, mxy, mxz, myz = _drag_jac(am, bm, cm, k)
     d = ((mxx, mxy, mxz), (mxy, myy, myz), (mxz, myz, mzz))
     dv = (a + dt * (-k * sm * am) - a, b + dt * (-k * sm * bm) - b, c + dt * (-k * sm * cm - g) - c)
-    jv = [[(1.0 if r == col else 0.0) + dt * (d[r][0] * j[0][col] + d[r][1] * j[1][col] + d[r][2] * j[2][col])
-           for col in range(3)] for r in range(3)]  # fmt: skip
+    jv = [
+        [
+            (1.0 if r == col else 0.0) + dt * (d[r][0] * j[0][col] + d[r][1] * j[1][col] + d[r][2] * j[2][col])
+            for col in range(3)
+        ]
+        for r in range(3)
+    ]
     jp = [[dt * j[r][col] for col in range(3)] for r in range(3)]
     return (dt * am, dt * bm, dt * cm), (a + dv[0], b + dv[1], c + dv[2]), jp, jv
 

@@ -52,8 +52,10 @@ DEFAULTS: dict[str, dict] = {
     "oracle": {},
 }
 #: Where the defaults come from (for the records beside `estimator_parameters`).
-PARAMETER_SOURCE = ("benchmarks/tune.py: dev throws dvi scenarios --kind flying --count 40 --seed 5..9, "
-                    "mean per-throw D at 0.3 s, simplest candidate within one standard error or 1% of the best")
+PARAMETER_SOURCE = (
+    "benchmarks/tune.py: dev throws dvi scenarios --kind flying --count 40 --seed 5..9, "
+    "mean per-throw D at 0.3 s, simplest candidate within one standard error or 1% of the best"
+)
 
 
 def estimator_parameters(name: str) -> dict:
@@ -117,9 +119,18 @@ class EkfEstimator:
 
     name = "ekf"
 
-    def __init__(self, camera: Camera, g: float, k: float, q: float | None = None, n_init: int | None = None,
-                 gate: float = GATE, max_rejects: int = 5, max_step: float = 0.02,
-                 release_frames: int = RELEASE_FRAMES) -> None:  # fmt: skip
+    def __init__(
+        self,
+        camera: Camera,
+        g: float,
+        k: float,
+        q: float | None = None,
+        n_init: int | None = None,
+        gate: float = GATE,
+        max_rejects: int = 5,
+        max_step: float = 0.02,
+        release_frames: int = RELEASE_FRAMES,
+    ) -> None:
         self.camera, self.g, self.k = camera, float(g), float(k)
         q = DEFAULTS["ekf"]["q"] if q is None else float(q)
         n_init = DEFAULTS["ekf"]["n_init"] if n_init is None else int(n_init)
@@ -191,7 +202,7 @@ class EkfEstimator:
         self.seen += 1
         if not self.initialised:
             self._pending.append(frame)
-            self._pending = self._pending[-2 * self.n_init:]  # only recent frames describe the ball now
+            self._pending = self._pending[-2 * self.n_init :]  # only recent frames describe the ball now
             if len(self._pending) >= self.n_init:
                 self._initialise(self._pending)
             return
@@ -208,7 +219,7 @@ class EkfEstimator:
         self.rejections += 1
         self._rejected.append(frame)
         if self.rejections >= self.max_rejects:  # the track is lost: start again from what we see now
-            frames, seen = self._rejected[-self.n_init:], self.seen
+            frames, seen = self._rejected[-self.n_init :], self.seen
             self.reset()
             self._pending, self.seen = list(frames), seen
             if len(self._pending) >= self.n_init:
@@ -253,17 +264,30 @@ class RegressionEstimator:
     Ready after `release_frames` valid frames (and at least degree + 1 points in the window).
     """
 
-    def __init__(self, name: str, camera: Camera, degree: int | None = None, window: int | None = None,
-                 release_frames: int = RELEASE_FRAMES) -> None:  # fmt: skip
+    def __init__(
+        self,
+        name: str,
+        camera: Camera,
+        degree: int | None = None,
+        window: int | None = None,
+        release_frames: int = RELEASE_FRAMES,
+    ) -> None:
         defaults = DEFAULTS.get(name, DEFAULTS["poly"])
         degree = defaults["degree"] if degree is None else int(degree)
         window = defaults["window"] if window is None else int(window)
         if not 1 <= degree <= 10:
             raise InputError(f"{name}: degree must be in 1..10, got {degree}")
         if window != 0 and not degree + 1 <= window <= 100_000:
-            raise InputError(f"{name}: window must be 0 (all frames) or >= degree + 1 = {degree + 1} frames, "
-                             f"got {window}")  # fmt: skip
-        self.name, self.camera, self.degree, self.window, self.release = name, camera, degree, window, int(release_frames)
+            raise InputError(
+                f"{name}: window must be 0 (all frames) or >= degree + 1 = {degree + 1} frames, got {window}"
+            )
+        self.name, self.camera, self.degree, self.window, self.release = (
+            name,
+            camera,
+            degree,
+            window,
+            int(release_frames),
+        )
         self.reset()
 
     @property
@@ -365,7 +389,7 @@ def end_derivatives(knots: np.ndarray, coef: np.ndarray, degree: int, order: int
     for d in range(1, order + 1):
         if k == 0:
             break
-        c = k * (c[1:] - c[:-1]) / (t[k + 1: k + len(c)] - t[1: len(c)])[:, None]
+        c = k * (c[1:] - c[:-1]) / (t[k + 1 : k + len(c)] - t[1 : len(c)])[:, None]
         t, k = t[1:-1], k - 1
         out[d] = c[-1]
     return out
@@ -381,8 +405,14 @@ class BsplineEstimator(RegressionEstimator):
     bounded (it grows at most quadratically, like a ballistic flight). Defaults: `DEFAULTS["bspline"]`.
     """
 
-    def __init__(self, camera: Camera, degree: int | None = None, knot_spacing: float | None = None,
-                 window: int | None = None, release_frames: int = RELEASE_FRAMES) -> None:  # fmt: skip
+    def __init__(
+        self,
+        camera: Camera,
+        degree: int | None = None,
+        knot_spacing: float | None = None,
+        window: int | None = None,
+        release_frames: int = RELEASE_FRAMES,
+    ) -> None:
         d = DEFAULTS["bspline"]
         degree = d["degree"] if degree is None else int(degree)
         spacing = d["knot_spacing"] if knot_spacing is None else float(knot_spacing)
@@ -395,8 +425,12 @@ class BsplineEstimator(RegressionEstimator):
 
     @property
     def params(self) -> dict:
-        return {"degree": self.degree, "knot_spacing": self.knot_spacing, "window": self.window,
-                "release_frames": self.release}  # fmt: skip
+        return {
+            "degree": self.degree,
+            "knot_spacing": self.knot_spacing,
+            "window": self.window,
+            "release_frames": self.release,
+        }
 
     def reset(self) -> None:
         super().reset()
@@ -475,8 +509,9 @@ class OracleEstimator:
         return self.flight.state(np.maximum(t, 0.0))[0]
 
 
-def make_estimator(name: str, scenarios, task: int, window: int | None = None, q: float | None = None,
-                   **params) -> Estimator:  # fmt: skip
+def make_estimator(
+    name: str, scenarios, task: int, window: int | None = None, q: float | None = None, **params
+) -> Estimator:
     """A fresh estimator `name` (one of `ESTIMATORS`) for flying task `task` of `scenarios`.
 
     Parameters not given take their tuned defaults (`DEFAULTS`, `estimator_parameters`): `window`
@@ -499,8 +534,10 @@ def make_estimator(name: str, scenarios, task: int, window: int | None = None, q
     allowed = set(DEFAULTS[name]) | ({"release_frames"} if name != "oracle" else set())
     unknown = sorted(set(params) - allowed)
     if unknown:
-        raise InputError(f"estimator {name!r} has no parameter {', '.join(map(repr, unknown))}; "
-                         f"valid: {', '.join(sorted(allowed)) or 'none'}")  # fmt: skip
+        raise InputError(
+            f"estimator {name!r} has no parameter {', '.join(map(repr, unknown))}; "
+            f"valid: {', '.join(sorted(allowed)) or 'none'}"
+        )
     camera = Camera.of(scenarios)
     if name == "ekf":
         return EkfEstimator(camera, float(scenarios.gravity), float(scenarios.ball_drag), **params)

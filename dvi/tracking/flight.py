@@ -125,8 +125,9 @@ class Flight:
         p0, p1, v0, v1 = self.p[j], self.p[j + 1], self.v[j] * h, self.v[j + 1] * h
         s2, s3 = s * s, s * s * s
         p_out[inside] = (2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * v0 + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * v1
-        v_out[inside] = ((6 * s2 - 6 * s) * p0 + (3 * s2 - 4 * s + 1) * v0 + (-6 * s2 + 6 * s) * p1
-                         + (3 * s2 - 2 * s) * v1) / h  # fmt: skip
+        v_out[inside] = (
+            (6 * s2 - 6 * s) * p0 + (3 * s2 - 4 * s + 1) * v0 + (-6 * s2 + 6 * s) * p1 + (3 * s2 - 2 * s) * v1
+        ) / h
         for m in np.flatnonzero(~inside):
             p_out[m], v_out[m] = propagate(self.p[-1], self.v[-1], t[m] - self.horizon, self.g, self.k)
         return p_out, v_out
@@ -160,9 +161,7 @@ def ball_state(scenarios, task: int, t) -> tuple[np.ndarray, np.ndarray]:
     return (p[0], v[0]) if scalar else (p, v)
 
 
-def shoot(
-    p0: np.ndarray, target: np.ndarray, t_hit: float, g: float, k: float, iterations: int = 8
-) -> np.ndarray:
+def shoot(p0: np.ndarray, target: np.ndarray, t_hit: float, g: float, k: float, iterations: int = 8) -> np.ndarray:
     """Initial velocity (3,) m/s whose drag-ballistic path from p0 passes through `target` at `t_hit` s.
 
     Starts from the drag-free answer and corrects by the miss (a fixed-point iteration: the

@@ -89,8 +89,12 @@ def validate_scenarios(sc: Scenarios) -> list[int]:
             raise InputError(f"task {i}: start_q and time_limit must be finite (time_limit > 0 s)")
         r = sc.obstacle_radius[i]
         used = ~np.isnan(r)
-        if not (np.all(np.isfinite(sc.obstacle_p0[i][used])) and np.all(np.isfinite(sc.obstacle_v[i][used]))
-                and np.all(r[used] > 0) and np.all(np.isfinite(r[used]))):  # fmt: skip
+        if not (
+            np.all(np.isfinite(sc.obstacle_p0[i][used]))
+            and np.all(np.isfinite(sc.obstacle_v[i][used]))
+            and np.all(r[used] > 0)
+            and np.all(np.isfinite(r[used]))
+        ):
             raise InputError(f"task {i}: an obstacle has a non-finite centre, velocity or radius")
         if kind[i] == 0 and not np.all(np.isfinite(sc.target[i])):
             raise InputError(f"task {i}: a static task needs a finite target")

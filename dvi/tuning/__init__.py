@@ -96,8 +96,11 @@ def one_se_choice(scores: Sequence[np.ndarray], higher_is_better: bool = False, 
     return choice, best, sign * mean, se, tied
 
 
-def run_grid(grid: Grid, score: Callable[[dict], np.ndarray], progress: Callable[[str], None] | None = None,
-             ) -> GridResult:  # fmt: skip
+def run_grid(
+    grid: Grid,
+    score: Callable[[dict], np.ndarray],
+    progress: Callable[[str], None] | None = None,
+) -> GridResult:
     """Score every candidate and reference of `grid` with `score(params) -> (n_items,)` and choose."""
     scores = []
     for params in grid.candidates:

@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dvi.data.schema import Scenarios
-from dvi.tasks.scenarios import ScenarioConfig, generate
 from dvi.errors import InputError
+from dvi.tasks.scenarios import ScenarioConfig, generate
 from dvi.tracking.camera import Frame, camera_frames
 from dvi.tracking.estimators import DEFAULTS, RELEASE_FRAMES, make_estimator
 from dvi.tracking.track import TrackResult, score, track_frames
@@ -51,32 +51,41 @@ def _product(**axes) -> tuple[dict, ...]:
 
 GRIDS: dict[str, Grid] = {
     "ekf": Grid(
-        "ekf", _product(n_init=tuple(range(RELEASE_FRAMES, 2, -1)), q=(0.1, 0.03, 0.01, 0.003, 0.001, 0.0001)),
+        "ekf",
+        _product(n_init=tuple(range(RELEASE_FRAMES, 2, -1)), q=(0.1, 0.03, 0.01, 0.003, 0.001, 0.0001)),
         order="more start frames first, then more process noise (trusts the model less)",
         note=f"n_init <= {RELEASE_FRAMES}: the filter must have started by the release frame",
     ),
     "ols": Grid(
-        "ols", _product(degree=(1,), window=(0, 30, 20, 15, 10, 8, 6, 5, 4, 3)),
+        "ols",
+        _product(degree=(1,), window=(0, 30, 20, 15, 10, 8, 6, 5, 4, 3)),
         order="longer window first (0 = all frames)",
         note="degree 1 by definition (degree >= 2 is poly)",
     ),
     "poly": Grid(
-        "poly", _product(degree=(2, 3, 4), window=(0, 30, 20, 15, 10, 8, 6)),
+        "poly",
+        _product(degree=(2, 3, 4), window=(0, 30, 20, 15, 10, 8, 6)),
         order="lower degree first, then longer window (0 = all frames)",
         note="degree >= 2 (degree 1 is ols)",
     ),
     "bspline": Grid(
-        "bspline", _product(degree=(2, 3), knot_spacing=(0.8, 0.4, 0.2, 0.1, 0.05), window=(0, 30, 20, 10)),
+        "bspline",
+        _product(degree=(2, 3), knot_spacing=(0.8, 0.4, 0.2, 0.1, 0.05), window=(0, 30, 20, 10)),
         order="lower degree first, then fewer knots (wider spacing), then longer window",
         note="degree >= 2: a spline must be able to represent constant gravity",
-        references=(("degree 1, knots every 0.1 s", {"degree": 1, "knot_spacing": 0.1, "window": 0}),
-                    ("degree 1, knots every 0.05 s", {"degree": 1, "knot_spacing": 0.05, "window": 0})),
+        references=(
+            ("degree 1, knots every 0.1 s", {"degree": 1, "knot_spacing": 0.1, "window": 0}),
+            ("degree 1, knots every 0.05 s", {"degree": 1, "knot_spacing": 0.05, "window": 0}),
+        ),
     ),
 }
 
 
-def dev_throws(seeds: Sequence[int], count: int = DEV_COUNT, progress: Callable[[int], None] | None = None,
-               ) -> list[Scenarios]:  # fmt: skip
+def dev_throws(
+    seeds: Sequence[int],
+    count: int = DEV_COUNT,
+    progress: Callable[[int], None] | None = None,
+) -> list[Scenarios]:
     """The tasks of `dvi scenarios --kind flying --count {count} --seed S` for each S (generated, not read)."""
     bad = sorted(set(seeds) & set(EVALUATION_SEEDS))
     if bad:
@@ -98,8 +107,9 @@ class ThrowSet:
 
     def __post_init__(self) -> None:
         if not self.frames:
-            self.frames = [{int(i): camera_frames(sc, int(i)) for i in np.flatnonzero(sc.kind == 1)}
-                           for sc in self.scenarios]  # fmt: skip
+            self.frames = [
+                {int(i): camera_frames(sc, int(i)) for i in np.flatnonzero(sc.kind == 1)} for sc in self.scenarios
+            ]
 
     def __len__(self) -> int:
         return sum(len(f) for f in self.frames)

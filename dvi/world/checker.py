@@ -21,7 +21,6 @@ from dvi.world.paths import interpolate
 from dvi.world.spheres import panda_spheres
 from dvi.world.wrist import WRIST_BASE, WRIST_LINKS, wrist_clear
 
-
 _WRIST_PAIRS = tuple((WRIST_BASE, link) for link in WRIST_LINKS)
 _OTHER_PAIRS = tuple(p for p in SELF_COLLISION_PAIRS if p not in _WRIST_PAIRS)
 

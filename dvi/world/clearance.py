@@ -21,8 +21,9 @@ from dvi.world.panda import PandaWorld, shared_world
 from dvi.world.spheres import panda_spheres
 
 
-def sphere_bound(qs: np.ndarray, centres: np.ndarray, radii: np.ndarray,
-                 sphere_centres: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+def sphere_bound(
+    qs: np.ndarray, centres: np.ndarray, radii: np.ndarray, sphere_centres: np.ndarray | None = None
+) -> np.ndarray:
     """(N, M) m: lower bound of the mesh distance from the arm at each of qs (N, 7) to each obstacle sphere.
 
     `sphere_centres` (N, S, 3), the model's world centres at qs, may be passed to save recomputing them.
@@ -49,8 +50,13 @@ def touches(world: PandaWorld, q: np.ndarray, centres: np.ndarray, radii: np.nda
     return any(world.sphere_collides(c, float(r)) for c, r in zip(centres, radii))
 
 
-def first_contact(qs: np.ndarray, centres: np.ndarray, radii: np.ndarray, world: PandaWorld | None = None,
-                  sphere_centres: np.ndarray | None = None) -> int | None:  # fmt: skip
+def first_contact(
+    qs: np.ndarray,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    world: PandaWorld | None = None,
+    sphere_centres: np.ndarray | None = None,
+) -> int | None:
     """Index of the first of qs (N, 7) whose meshes come within radii (M,) m of the obstacle centres
     ((M, 3) or (N, M, 3) m); None when every configuration is clear."""
     qs = np.atleast_2d(np.asarray(qs, dtype=float))
@@ -76,9 +82,15 @@ class Clearance:
     hit: tuple[int, int] | None = None
 
 
-def clearance(qs: np.ndarray, centres: np.ndarray, radii: np.ndarray, need: float = np.inf,
-              world: PandaWorld | None = None, sphere_centres: np.ndarray | None = None,
-              stop_below_need: bool = False) -> Clearance:  # fmt: skip
+def clearance(
+    qs: np.ndarray,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    need: float = np.inf,
+    world: PandaWorld | None = None,
+    sphere_centres: np.ndarray | None = None,
+    stop_below_need: bool = False,
+) -> Clearance:
     """Smallest mesh distance from the arm at qs (N, 7) to the obstacle spheres (centres (M, 3) or (N, M, 3) m,
     radii (M,) m), and the first penetration.
 
@@ -100,8 +112,9 @@ def clearance(qs: np.ndarray, centres: np.ndarray, radii: np.ndarray, need: floa
         if bound[k, m] >= min(need, max(best, 0.0)):
             break  # no later pair can be closer, nor touch
         world.set_q(qs[k])
-        d = world.sphere_distance(_centres_of(centres, k)[m], float(radii[m]),
-                                  max_distance=10.0 if np.isinf(need) else need + 0.01)  # fmt: skip
+        d = world.sphere_distance(
+            _centres_of(centres, k)[m], float(radii[m]), max_distance=10.0 if np.isinf(need) else need + 0.01
+        )
         checked += 1
         best = min(best, d)
         if d < 0 and (hit is None or k < hit[0]):

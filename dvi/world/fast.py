@@ -46,8 +46,11 @@ def frames_into(q, parent, kind, origins, out):
                 if p < 0:
                     acc = origins[i, r, c]
                 else:
-                    acc = (out[p, r, 0] * origins[i, 0, c] + out[p, r, 1] * origins[i, 1, c]
-                           + out[p, r, 2] * origins[i, 2, c])  # fmt: skip
+                    acc = (
+                        out[p, r, 0] * origins[i, 0, c]
+                        + out[p, r, 1] * origins[i, 1, c]
+                        + out[p, r, 2] * origins[i, 2, c]
+                    )
                     if c == 3:
                         acc += out[p, r, 3]
                 out[i, r, c] = acc
@@ -68,21 +71,24 @@ def _sphere_world(qs, parent, kind, origins, s_link, s_centre):
     for i in range(n):
         frames_into(qs[i], parent, kind, origins, frames)
         for s in range(s_count):
-            l = s_link[s]
+            link = s_link[s]
             cx, cy, cz = s_centre[s, 0], s_centre[s, 1], s_centre[s, 2]
-            if l < 0:
+            if link < 0:
                 out[i, s, 0], out[i, s, 1], out[i, s, 2] = cx, cy, cz
             else:
                 for r in range(3):
-                    out[i, s, r] = frames[l, r, 0] * cx + frames[l, r, 1] * cy + frames[l, r, 2] * cz + frames[l, r, 3]
+                    out[i, s, r] = (
+                        frames[link, r, 0] * cx + frames[link, r, 1] * cy + frames[link, r, 2] * cz + frames[link, r, 3]
+                    )
     return out
 
 
 def sphere_world(qs: np.ndarray) -> np.ndarray:
     """(N, 7) rad -> (N, S, 3) m: world centres of the sphere model (as SphereModel.world_centres)."""
     parent, kind, origins, s_link, s_centre, _ = robot_tables()
-    return _sphere_world(np.ascontiguousarray(qs, dtype=np.float64).reshape(-1, 7), parent, kind, origins, s_link,
-                         s_centre)
+    return _sphere_world(
+        np.ascontiguousarray(qs, dtype=np.float64).reshape(-1, 7), parent, kind, origins, s_link, s_centre
+    )
 
 
 @numba.njit(cache=True)
@@ -184,8 +190,30 @@ STRIDE = 16
 
 
 @numba.njit(cache=True)
-def straight_departures(q0, goals, vs, acc, duration, resolution, max_dt, deps, fine, rest_dt, hold, horizon,
-                        c, v, r, margin, margin_rate, margin_max, cap, cap_rate, tables, stride=STRIDE):  # fmt: skip
+def straight_departures(
+    q0,
+    goals,
+    vs,
+    acc,
+    duration,
+    resolution,
+    max_dt,
+    deps,
+    fine,
+    rest_dt,
+    hold,
+    horizon,
+    c,
+    v,
+    r,
+    margin,
+    margin_rate,
+    margin_max,
+    cap,
+    cap_rate,
+    tables,
+    stride=STRIDE,
+):
     """Per goal k of goals (K, 7): the earliest of the departure times deps (J,) s, ascending, at which the
     straight rest-to-rest move q0 -> goals[k] (trapezoid vs, acc, duration (K,) of `segment_profiles`,
     sampled as `dvi.world.timing.straight_samples`) keeps clear of the moving obstacles (as `moving_clear`,
@@ -239,15 +267,17 @@ def straight_departures(q0, goals, vs, acc, duration, resolution, max_dt, deps, 
         rest_near = _near_pairs(rest, s_radius, fine[0], fine[-1], c, v, r, margin_max)
         rest_ok = np.zeros(f_count, dtype=np.int8)  # 0 unknown, 1 clear, -1 blocked
         for j in range(last):
-            if coarse and not _clear_at(world_c, s_radius, u_c, deps[j], near_c, c, v, r, margin, margin_rate,
-                                        margin_max, cap, cap_rate):  # fmt: skip
+            if coarse and not _clear_at(
+                world_c, s_radius, u_c, deps[j], near_c, c, v, r, margin, margin_rate, margin_max, cap, cap_rate
+            ):
                 continue
             if not full:
                 world = _sphere_world(q, parent, kind, origins, s_link, s_centre)
                 near = _near_pairs(world, s_radius, t_lo, t_hi, c, v, r, margin_max)
                 full = True
-            if not _clear_at(world, s_radius, u, deps[j], near, c, v, r, margin, margin_rate, margin_max, cap,
-                             cap_rate):  # fmt: skip
+            if not _clear_at(
+                world, s_radius, u, deps[j], near, c, v, r, margin, margin_rate, margin_max, cap, cap_rate
+            ):
                 continue
             arrival = deps[j] + move
             until = max(hold[k], arrival) + 1e-9
@@ -255,8 +285,21 @@ def straight_departures(q0, goals, vs, acc, duration, resolution, max_dt, deps, 
             f = int(np.floor(arrival / rest_dt + 1e-9))
             while f < f_count and fine[f] <= until:
                 if rest_ok[f] == 0:
-                    clear = _clear_at(rest, s_radius, zero, fine[f], rest_near, c, v, r, margin, margin_rate,
-                                      margin_max, no_cap, cap_rate)  # fmt: skip
+                    clear = _clear_at(
+                        rest,
+                        s_radius,
+                        zero,
+                        fine[f],
+                        rest_near,
+                        c,
+                        v,
+                        r,
+                        margin,
+                        margin_rate,
+                        margin_max,
+                        no_cap,
+                        cap_rate,
+                    )
                     rest_ok[f] = 1 if clear else -1
                 if rest_ok[f] < 0:
                     ok = False

@@ -69,9 +69,15 @@ def _solve(q0s, targets, iterations, tolerance, damping, lo, hi, parent, kind, o
     return qs, errors
 
 
-def solve_ik(q0: np.ndarray, target: np.ndarray, iterations: int = 50, tolerance: float = 1e-4,
-             damping: float = 1e-2, q_min: np.ndarray | None = None,
-             q_max: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def solve_ik(
+    q0: np.ndarray,
+    target: np.ndarray,
+    iterations: int = 50,
+    tolerance: float = 1e-4,
+    damping: float = 1e-2,
+    q_min: np.ndarray | None = None,
+    q_max: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Damped least-squares IK on the catch point, batched, clamped to the joint limits: each row takes at
     most `iterations` steps of at most 0.5 rad and stops once within `tolerance` m.
 
@@ -82,17 +88,25 @@ def solve_ik(q0: np.ndarray, target: np.ndarray, iterations: int = 50, tolerance
     target = np.ascontiguousarray(np.atleast_2d(np.asarray(target, dtype=np.float64)))
     lo = np.asarray(Q_MIN if q_min is None else q_min, dtype=np.float64)
     hi = np.asarray(Q_MAX if q_max is None else q_max, dtype=np.float64)
-    return _solve(q0, target, int(iterations), float(tolerance), float(damping), lo, hi, parent, kind, origins,
-                  CATCH_LINK)
+    return _solve(
+        q0, target, int(iterations), float(tolerance), float(damping), lo, hi, parent, kind, origins, CATCH_LINK
+    )
 
 
 #: rad (max-norm): IK solutions closer than this count as one.
 DISTINCT = 0.05
 
 
-def ik_alternatives(q_from: np.ndarray, points: np.ndarray, count: int, spread: float | tuple[float, ...],
-                    seed: int = 0, iterations: int = 40, tolerance: float = 5e-3,
-                    distinct: float = DISTINCT) -> list[np.ndarray]:  # fmt: skip
+def ik_alternatives(
+    q_from: np.ndarray,
+    points: np.ndarray,
+    count: int,
+    spread: float | tuple[float, ...],
+    seed: int = 0,
+    iterations: int = 40,
+    tolerance: float = 5e-3,
+    distinct: float = DISTINCT,
+) -> list[np.ndarray]:
     """Other configurations that put the catch point on each of `points` (P, 3) m: IK from `count` seeds drawn
     around q_from (7,) rad (normal, `spread` rad per joint, a fixed `seed`), clamped to the joint limits.
     A tuple `spread` takes its scales in turn (seed k: spread[k % len]), near and far solutions together.
@@ -109,16 +123,20 @@ def ik_alternatives(q_from: np.ndarray, points: np.ndarray, count: int, spread: 
     scales = np.resize(np.asarray(spread, dtype=float).reshape(-1), count)[:, None]
     noise = np.random.default_rng(seed).normal(0.0, 1.0, (count, 7)) * scales
     seeds = np.clip(q_from[None] + noise, Q_MIN, Q_MAX)
-    q, err = solve_ik(np.tile(seeds, (len(points), 1)), np.repeat(points, count, axis=0), iterations=iterations,
-                      tolerance=tolerance / 10)  # fmt: skip
+    q, err = solve_ik(
+        np.tile(seeds, (len(points), 1)),
+        np.repeat(points, count, axis=0),
+        iterations=iterations,
+        tolerance=tolerance / 10,
+    )
     out = []
     for p in range(len(points)):
-        qs, ok = q[p * count:(p + 1) * count], err[p * count:(p + 1) * count] <= tolerance
+        qs, ok = q[p * count : (p + 1) * count], err[p * count : (p + 1) * count] <= tolerance
         qs = qs[ok][np.argsort(np.abs(qs[ok] - q_from).max(axis=1))]
         near = np.abs(qs[:, None] - qs[None]).max(axis=2) < distinct  # (K, K)
         keep = np.ones(len(qs), dtype=bool)
         for k in range(len(qs)):  # greedy, nearest first: drop the later ones a kept solution duplicates
             if keep[k]:
-                keep[k + 1:] &= ~near[k, k + 1:]
+                keep[k + 1 :] &= ~near[k, k + 1 :]
         out.append(qs[keep].reshape(-1, 7))
     return out

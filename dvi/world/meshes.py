@@ -11,6 +11,7 @@ import functools
 from pathlib import Path
 
 import numpy as np
+
 from dvi.world._quiet import quiet_stdout
 
 with quiet_stdout():

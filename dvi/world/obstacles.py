@@ -34,11 +34,11 @@ class Obstacles:
         object.__setattr__(self, "velocities", v)
 
     @staticmethod
-    def none() -> "Obstacles":
+    def none() -> Obstacles:
         return Obstacles(np.zeros((0, 3)), np.zeros(0))
 
     @staticmethod
-    def from_rows(rows: np.ndarray) -> "Obstacles":
+    def from_rows(rows: np.ndarray) -> Obstacles:
         """Static spheres from rows (M, 4) x, y, z, r in m (the `dvi plan --obstacle` form)."""
         rows = np.asarray(rows, dtype=float).reshape(-1, 4)
         return Obstacles(rows[:, :3], rows[:, 3])
@@ -55,12 +55,12 @@ class Obstacles:
     def moving(self) -> bool:
         return not self.still.all()
 
-    def split(self) -> tuple["Obstacles", "Obstacles"]:
+    def split(self) -> tuple[Obstacles, Obstacles]:
         """(the spheres that stand still, the ones that move)."""
         still = self.still
         return self.subset(still), self.subset(~still)
 
-    def at(self, dt: float) -> "Obstacles":
+    def at(self, dt: float) -> Obstacles:
         """The obstacles moved on for dt seconds at their constant velocities."""
         if dt == 0 or not self.moving:
             return self
@@ -71,15 +71,15 @@ class Obstacles:
         times = np.asarray(times, dtype=float).reshape(-1)
         return self.centres[None] + times[:, None, None] * self.velocities[None]
 
-    def frozen(self) -> "Obstacles":
+    def frozen(self) -> Obstacles:
         """The same spheres standing still where they are now."""
         return Obstacles(self.centres, self.radii)
 
-    def inflated(self, margin: float) -> "Obstacles":
+    def inflated(self, margin: float) -> Obstacles:
         """Every radius grown by `margin` m."""
         return Obstacles(self.centres, self.radii + margin, self.velocities)
 
-    def subset(self, keep: np.ndarray) -> "Obstacles":
+    def subset(self, keep: np.ndarray) -> Obstacles:
         """The obstacles selected by a boolean mask or index array."""
         return Obstacles(self.centres[keep], self.radii[keep], self.velocities[keep])
 

@@ -18,12 +18,15 @@ with quiet_stdout():
     import pybullet_data
     from pybullet_utils.bullet_client import BulletClient
 
+import contextlib
+
 from dvi.world.limits import FINGER_OPENING
 from dvi.world.meshes import COLLISION_LINKS
 
 ARM_JOINTS = list(range(7))
 FINGER_JOINTS = [9, 10]
 PROBE_RADIUS = 1e-4  # m; the probe sphere that stands for a point obstacle
+
 
 def _chain_distance(a: int, b: int) -> int:
     """Joints between links a and b along the chain (both fingers hang off the hand)."""
@@ -32,18 +35,36 @@ def _chain_distance(a: int, b: int) -> int:
 
 
 #: Non-adjacent link pairs (more than one joint apart along the chain).
-NON_ADJACENT_PAIRS = tuple(
-    (a, b) for a, b in itertools.combinations(COLLISION_LINKS, 2) if _chain_distance(a, b) >= 2
-)
+NON_ADJACENT_PAIRS = tuple((a, b) for a, b in itertools.combinations(COLLISION_LINKS, 2) if _chain_distance(a, b) >= 2)
 
 #: Non-adjacent pairs that never touched in 20,000 uniform configurations over the whole
 #: datasheet range (MoveIt Setup Assistant's "never in collision" rule, 4 us a query
 #: saved for each): link3 and link4 reach nothing, link7 never meets the fingers, ...
 #: Adjacent links touch at every configuration and are left out too.
 NEVER_COLLIDING_PAIRS = (
-    (-1, 1), (-1, 2), (-1, 3), (0, 2), (0, 3), (1, 3), (2, 4), (2, 5), (2, 6), (2, 8), (2, 9),
-    (2, 10), (3, 5), (3, 6), (3, 8), (3, 9), (3, 10), (5, 8), (5, 9), (5, 10), (6, 9), (6, 10),
-)  # fmt: skip
+    (-1, 1),
+    (-1, 2),
+    (-1, 3),
+    (0, 2),
+    (0, 3),
+    (1, 3),
+    (2, 4),
+    (2, 5),
+    (2, 6),
+    (2, 8),
+    (2, 9),
+    (2, 10),
+    (3, 5),
+    (3, 6),
+    (3, 8),
+    (3, 9),
+    (3, 10),
+    (5, 8),
+    (5, 9),
+    (5, 10),
+    (6, 9),
+    (6, 10),
+)
 
 #: The link pairs checked for self-collision (22 of the 44 non-adjacent ones).
 SELF_COLLISION_PAIRS = tuple(p for p in NON_ADJACENT_PAIRS if p not in NEVER_COLLIDING_PAIRS)
@@ -63,10 +84,8 @@ class PandaWorld:
         self.set_q(np.zeros(7))
 
     def close(self) -> None:
-        try:
+        with contextlib.suppress(pybullet.error):
             self.client.disconnect()
-        except pybullet.error:
-            pass
 
     def set_q(self, q: np.ndarray) -> None:
         """Place the arm at q (7,) rad, fingers open."""

@@ -12,6 +12,7 @@ distance, and "free" by spheres means free by meshes.
 from __future__ import annotations
 
 import functools
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,11 +58,13 @@ def _link_spheres(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarr
     s = (vertices - mean) @ axis
     count = max(1, int(np.ceil((s.max() - s.min()) / SPACING)))
     bounds = np.linspace(s.min(), s.max(), count + 1)
-    edges = np.unique(np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]), axis=1), axis=0)
+    edges = np.unique(
+        np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]), axis=1), axis=0
+    )
     ea, eb = vertices[edges[:, 0]], vertices[edges[:, 1]]
     sa, sb = s[edges[:, 0]], s[edges[:, 1]]
     centres, radii = [], []
-    for lo, hi in zip(bounds[:-1], bounds[1:]):
+    for lo, hi in itertools.pairwise(bounds):
         pts = [vertices[(s >= lo) & (s <= hi)]]
         for plane in (lo, hi):  # crossings of hull edges with the slab's planes
             cross = (np.minimum(sa, sb) <= plane) & (np.maximum(sa, sb) >= plane) & (sa != sb)

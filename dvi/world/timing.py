@@ -65,8 +65,9 @@ def _profiles(d: np.ndarray, v_max: np.ndarray, a_max: np.ndarray) -> tuple[np.n
     return vs, acc, duration
 
 
-def move_profiles(q_a: np.ndarray, q_b: np.ndarray, v_max: np.ndarray = V_SAFE,
-                  a_max: np.ndarray = A_SAFE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+def move_profiles(
+    q_a: np.ndarray, q_b: np.ndarray, v_max: np.ndarray = V_SAFE, a_max: np.ndarray = A_SAFE
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """`segment_profiles` of the straight moves from q_a (7,) to each of q_b (N, 7) rad: (N,) each."""
     d = np.abs(np.atleast_2d(np.asarray(q_b, float)) - np.asarray(q_a, float).reshape(1, 7))
     vs, acc, duration = np.zeros(len(d)), np.zeros(len(d)), np.zeros(len(d))
@@ -118,8 +119,9 @@ def move_times(q_a: np.ndarray, q_b: np.ndarray, v_max: np.ndarray = V_SAFE, a_m
     return move_profiles(q_a, q_b, v_max, a_max)[2]
 
 
-def straight_at(tau: np.ndarray, q_a: np.ndarray, q_b: np.ndarray, v_max: np.ndarray = V_SAFE,
-                a_max: np.ndarray = A_SAFE) -> np.ndarray:  # fmt: skip
+def straight_at(
+    tau: np.ndarray, q_a: np.ndarray, q_b: np.ndarray, v_max: np.ndarray = V_SAFE, a_max: np.ndarray = A_SAFE
+) -> np.ndarray:
     """Positions (T, 7) rad of the straight rest-to-rest move q_a -> q_b at local times tau (T,) s
     (clipped to the move: before it the arm is at q_a, after it at q_b)."""
     q_a, q_b = np.asarray(q_a, float).reshape(7), np.asarray(q_b, float).reshape(7)
@@ -131,7 +133,9 @@ def straight_at(tau: np.ndarray, q_a: np.ndarray, q_b: np.ndarray, v_max: np.nda
     return q_a + s[:, None] * (q_b - q_a)
 
 
-def reach_time_bound(q0: np.ndarray, q1: np.ndarray, v_max: np.ndarray = V_MAX, a_max: np.ndarray = A_MAX) -> np.ndarray:
+def reach_time_bound(
+    q0: np.ndarray, q1: np.ndarray, v_max: np.ndarray = V_MAX, a_max: np.ndarray = A_MAX
+) -> np.ndarray:
     """Lower bound (N,) s of any rest-to-rest motion from q0 (7,) to each of q1 (N, 7): the slowest joint
     moving alone on its own time-optimal trapezoid (the straight move is never faster)."""
     d = np.abs(np.atleast_2d(q1) - np.asarray(q0)[None])
@@ -280,8 +284,14 @@ def finite_difference_limits(q: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, 
     return np.abs(v).max(axis=0), np.abs(np.vstack([a, a_ends])).max(axis=0)
 
 
-def straight_samples(q0: np.ndarray, q1: np.ndarray, resolution: float = 0.02, max_dt: float = 0.01,
-                     v_max: np.ndarray = V_SAFE, a_max: np.ndarray = A_SAFE) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def straight_samples(
+    q0: np.ndarray,
+    q1: np.ndarray,
+    resolution: float = 0.02,
+    max_dt: float = 0.01,
+    v_max: np.ndarray = V_SAFE,
+    a_max: np.ndarray = A_SAFE,
+) -> tuple[np.ndarray, np.ndarray]:
     """The straight rest-to-rest move q0 -> q1 (the synchronised trapezoid of `time_parameterize`), sampled so
     no joint moves more than `resolution` rad and no more than `max_dt` s pass between samples.
 

@@ -67,8 +67,9 @@ def _compute_table() -> np.ndarray:
             world.set_q(q)
             best = 1.0
             for link in WRIST_LINKS:
-                for c in world.client.getClosestPoints(world.robot, world.robot, 1.0, linkIndexA=WRIST_BASE,
-                                                       linkIndexB=link):
+                for c in world.client.getClosestPoints(
+                    world.robot, world.robot, 1.0, linkIndexA=WRIST_BASE, linkIndexB=link
+                ):
                     best = min(best, c[8])
             table[i, j] = best
     return table

@@ -57,7 +57,9 @@ def test_ctrl_c_leaves_no_partial_output(tmp_path):
     out = tmp_path / "s.h5"
     proc = subprocess.Popen(
         [sys.executable, "-m", "dvi.cli", "collect", "--samples", "400000", "--workers", "1", "--out", str(out)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, env={**os.environ, "DVI_NO_PROGRESS": "1"},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env={**os.environ, "DVI_NO_PROGRESS": "1"},
     )
     time.sleep(4)
     proc.send_signal(signal.SIGINT)
@@ -67,7 +69,18 @@ def test_ctrl_c_leaves_no_partial_output(tmp_path):
 
 
 def test_every_stage_has_help_with_units():
-    for stage in ("collect", "train", "embed", "build-graph", "scenarios", "track", "plan", "evaluate", "report", "inspect"):
+    for stage in (
+        "collect",
+        "train",
+        "embed",
+        "build-graph",
+        "scenarios",
+        "track",
+        "plan",
+        "evaluate",
+        "report",
+        "inspect",
+    ):
         res = runner.invoke(app, [stage, "--help"])
         assert res.exit_code == 0, stage
     assert "(m)" in runner.invoke(app, ["collect", "--help"]).output

@@ -64,11 +64,16 @@ def test_tiny_run(scen):
     assert r.exit_code == 2 and "exists" in r.output
 
 
-@pytest.mark.parametrize("setup, text", [
-    (lambda d: (d / "rep.txt").write_text("x"), "error: --report {d}/rep.txt exists and is not a folder"),
-    (lambda d: (d / "rep.txt").mkdir() or (d / "rep.txt" / "report.md").write_text("old"),
-     "error: --report {d}/rep.txt exists; pass --force to overwrite it"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "setup, text",
+    [
+        (lambda d: (d / "rep.txt").write_text("x"), "error: --report {d}/rep.txt exists and is not a folder"),
+        (
+            lambda d: (d / "rep.txt").mkdir() or (d / "rep.txt" / "report.md").write_text("old"),
+            "error: --report {d}/rep.txt exists; pass --force to overwrite it",
+        ),
+    ],
+)
 def test_the_report_folder_is_checked_before_any_episode(scen, tmp_path, setup, text):
     setup(tmp_path)
     out = tmp_path / "e.h5"
@@ -87,7 +92,10 @@ def test_force_replaces_a_report_folder_only(scen, tmp_path):
     (rep / "notes.txt").write_text("mine")
     r = _run("--scenarios", scen / "sc.h5", "--methods", "direct", "--out", out, "--report", rep, "--force")
     assert r.exit_code == 2 and not out.exists() and (rep / "notes.txt").read_text() == "mine"
-    assert r.output.strip() == f"error: --report {rep} holds files that are not a report (notes.txt); give the report its own folder"
+    assert (
+        r.output.strip()
+        == f"error: --report {rep} holds files that are not a report (notes.txt); give the report its own folder"
+    )
 
 
 def test_a_report_that_fails_takes_the_evaluation_with_it(scen, tmp_path, monkeypatch):
@@ -96,12 +104,23 @@ def test_a_report_that_fails_takes_the_evaluation_with_it(scen, tmp_path, monkey
     out = tmp_path / "e.h5"
     out.write_bytes(b"the previous evaluation")
     monkeypatch.setattr(report, "build_report", lambda *a, **k: (_ for _ in ()).throw(PermissionError("read-only")))
-    r = _run("--scenarios", scen / "sc.h5", "--methods", "direct", "--out", out, "--report", tmp_path / "rep",
-             "--force", "--no-gif")  # fmt: skip
+    r = _run(
+        "--scenarios",
+        scen / "sc.h5",
+        "--methods",
+        "direct",
+        "--out",
+        out,
+        "--report",
+        tmp_path / "rep",
+        "--force",
+        "--no-gif",
+    )
     assert r.exit_code == 2
     assert r.output.strip().splitlines()[-1] == (
         f"error: the report could not be built (PermissionError: read-only); neither {out} nor {tmp_path / 'rep'} "
-        f"was written; 1 finished episode kept in {out}.partial; the same command with --resume runs the rest")  # fmt: skip
+        f"was written; 1 finished episode kept in {out}.partial; the same command with --resume runs the rest"
+    )
     # the finished episodes are kept for --resume (never as an output)
     assert out.read_bytes() == b"the previous evaluation"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["e.h5", "e.h5.partial"]
@@ -109,10 +128,9 @@ def test_a_report_that_fails_takes_the_evaluation_with_it(scen, tmp_path, monkey
 
 def test_invalid_graphs_are_refused_before_any_episode(scen, tmp_path):
     """A graph whose CSR indices point outside its nodes is one line, not 'crashed' episodes and exit 0."""
-    from dvi.data.schema import Samples, write_graph
+    from dvi.data.schema import Embedding, Samples, write_graph
     from dvi.graph.build import GraphConfig, build_graph
     from tests.data.test_schema import valid_samples
-    from dvi.data.schema import Embedding
 
     s = Samples(valid_samples(60), 0.05, 0)
     g = build_graph(Embedding(s.data[:, :2].copy(), s.collision.copy()), s, GraphConfig(k=4, space="ambient"))
@@ -123,9 +141,18 @@ def test_invalid_graphs_are_refused_before_any_episode(scen, tmp_path):
         idx[0] = 10_000_000
         f["indices"][...] = idx
     out = tmp_path / "e.h5"
-    r = _run("--scenarios", scen / "sc.h5", "--methods", "ambient", "--extra-graph", f"ambient={tmp_path / 'g.h5'}",
-             "--out", out)  # fmt: skip
+    r = _run(
+        "--scenarios",
+        scen / "sc.h5",
+        "--methods",
+        "ambient",
+        "--extra-graph",
+        f"ambient={tmp_path / 'g.h5'}",
+        "--out",
+        out,
+    )
     assert r.exit_code == 2, r.output
-    assert r.output.strip() == (f"error: {tmp_path / 'g.h5'}: dataset 'indices' row 0 is 10000000; node indices "
-                                "must be in [0, 60)")  # fmt: skip
+    assert r.output.strip() == (
+        f"error: {tmp_path / 'g.h5'}: dataset 'indices' row 0 is 10000000; node indices must be in [0, 60)"
+    )
     assert not out.exists()

@@ -71,8 +71,10 @@ def test_ctrl_c_keeps_finished_episodes_and_resume_runs_only_the_rest(tmp_path, 
     monkeypatch.setattr(run, "run_one", interrupted)
     r = runner.invoke(app, args)
     assert r.exit_code == 130
-    assert r.output.strip() == ("interrupted: nothing was written; 3 finished episodes kept in out/e.h5.partial; "
-                                "the same command with --resume runs the rest")  # fmt: skip
+    assert r.output.strip() == (
+        "interrupted: nothing was written; 3 finished episodes kept in out/e.h5.partial; "
+        "the same command with --resume runs the rest"
+    )
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["e.h5.partial"]
     kept = _records(tmp_path / "out" / "e.h5.partial" / "direct")
     assert sorted(kept) == [0, 1, 2]
@@ -81,7 +83,8 @@ def test_ctrl_c_keeps_finished_episodes_and_resume_runs_only_the_rest(tmp_path, 
     r = runner.invoke(app, [*args, "--force"])  # --force replaces outputs, never silently a partial run
     assert r.exit_code == 2 and r.output.strip() == (
         "error: out/e.h5.partial holds 3 finished episodes of an interrupted run; pass --resume to run only the "
-        "rest, or remove the folder to start over")  # fmt: skip
+        "rest, or remove the folder to start over"
+    )
     r = runner.invoke(app, [*args, "--resume", "--ompl-budget", "0.7"])
     assert r.exit_code == 2 and "was made by another run (config.ompl_budget_s: None then, 0.7 now)" in r.output
 
@@ -95,8 +98,19 @@ def test_ctrl_c_keeps_finished_episodes_and_resume_runs_only_the_rest(tmp_path, 
 
 def test_resume_with_nothing_to_resume_runs_everything(tmp_path, counted):
     write_scenarios(tmp_path / "sc.h5", few_static_tasks(2))
-    r = runner.invoke(app, ["evaluate", "--scenarios", str(tmp_path / "sc.h5"), "--methods", "direct", "--out",
-                            str(tmp_path / "e.h5"), "--resume"])  # fmt: skip
+    r = runner.invoke(
+        app,
+        [
+            "evaluate",
+            "--scenarios",
+            str(tmp_path / "sc.h5"),
+            "--methods",
+            "direct",
+            "--out",
+            str(tmp_path / "e.h5"),
+            "--resume",
+        ],
+    )
     assert r.exit_code == 0, r.output
     assert sorted(counted) == [0, 1] and sorted(p.name for p in tmp_path.iterdir()) == ["e.h5", "sc.h5"]
 
@@ -108,9 +122,13 @@ def test_sigkill_on_ray_then_resume_gives_every_task_once(tmp_path, monkeypatch,
     write_scenarios(tmp_path / "sc.h5", few_static_tasks(TASKS))
     args = ["evaluate", "--scenarios", "sc.h5", "--methods", "direct", "--out", "out/e.h5"]
     env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
-    proc = subprocess.Popen([sys.executable, "-m", "dvi.cli", *args, "--executor", "ray", "--workers", "2"],
-                            cwd=tmp_path, env={**env, "DVI_NO_PROGRESS": "1"}, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE)  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "dvi.cli", *args, "--executor", "ray", "--workers", "2"],
+        cwd=tmp_path,
+        env={**env, "DVI_NO_PROGRESS": "1"},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     folder = tmp_path / "out" / "e.h5.partial" / "direct"
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline and proc.poll() is None:

@@ -18,6 +18,7 @@ def text(res) -> str:
     """The output with rich's line wrapping undone."""
     return " ".join(res.output.split())
 
+
 READY = ",".join(f"{v:.6f}" for v in Q_READY)
 
 
@@ -41,8 +42,22 @@ def test_graph_records_its_inputs(graph_file):
 def test_single_query_writes_a_plan(graph_file, tmp_path):
     target = catch_point((Q_READY + np.array([0.8, 0.3, 0, 0.3, 0, 0, 0]))[None])[0]
     out = tmp_path / "p.h5"
-    res = runner.invoke(app, ["plan", "--graph", str(graph_file), "--start-q", READY,
-                              "--target", ",".join(map(str, target)), "--obstacle", "0.3,-0.5,0.6,0.05", "--out", str(out)])
+    res = runner.invoke(
+        app,
+        [
+            "plan",
+            "--graph",
+            str(graph_file),
+            "--start-q",
+            READY,
+            "--target",
+            ",".join(map(str, target)),
+            "--obstacle",
+            "0.3,-0.5,0.6,0.05",
+            "--out",
+            str(out),
+        ],
+    )
     assert res.exit_code == 0, res.output
     p = read_plan(out)
     assert p.success and p.q.shape[1] == 7 and len(p.t) == len(p.q) and p.plan_ms > 0
@@ -52,18 +67,41 @@ def test_single_query_writes_a_plan(graph_file, tmp_path):
 def test_no_path_exits_3_with_the_reason(graph_file, tmp_path):
     target = catch_point((Q_READY + np.array([1.2, 0.4, 0, 0.4, 0, 0, 0]))[None])[0]
     out = tmp_path / "p.h5"
-    res = runner.invoke(app, ["plan", "--graph", str(graph_file), "--start-q", READY, "--target",
-                              ",".join(map(str, target)), "--obstacle", ",".join(map(str, [*target, 0.12])), "--out", str(out)])
+    res = runner.invoke(
+        app,
+        [
+            "plan",
+            "--graph",
+            str(graph_file),
+            "--start-q",
+            READY,
+            "--target",
+            ",".join(map(str, target)),
+            "--obstacle",
+            ",".join(map(str, [*target, 0.12])),
+            "--out",
+            str(out),
+        ],
+    )
     assert res.exit_code == 3 and "no plan:" in text(res) and not out.exists()
 
 
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--start-q", "0,0,0,0,0,0,0", "--target", "0.5,0,0.4"], "--start-q joint 4 = 0.0000 rad is outside its limits"),
+        (
+            ["--start-q", "0,0,0,0,0,0,0", "--target", "0.5,0,0.4"],
+            "--start-q joint 4 = 0.0000 rad is outside its limits",
+        ),
         (["--start-q", READY, "--target", "0.5,zero,0.4"], "--target must be 3 comma-separated numbers"),
-        (["--start-q", READY, "--target", "0.5,0,0.4", "--obstacle", "0.3,0,0.5"], "--obstacle must be 4 comma-separated"),
-        (["--start-q", READY, "--target", "0.5,0,0.4", "--obstacle", "0.3,0,0.5,-1"], "--obstacle radius must be > 0 m"),
+        (
+            ["--start-q", READY, "--target", "0.5,0,0.4", "--obstacle", "0.3,0,0.5"],
+            "--obstacle must be 4 comma-separated",
+        ),
+        (
+            ["--start-q", READY, "--target", "0.5,0,0.4", "--obstacle", "0.3,0,0.5,-1"],
+            "--obstacle radius must be > 0 m",
+        ),
         (["--start-q", READY, "--target", "0.5,0,0.4", "--obstacle", "0.3,0,0.48,0.1"], "an obstacle covers the start"),
         (["--target", "0.5,0,0.4"], "give --start-q and --target (single query) or --scenarios (batch)"),
     ],
@@ -77,8 +115,9 @@ def test_bad_input_is_refused_with_one_line(graph_file, tmp_path, args, message)
 
 def test_an_unreachable_target_exits_3_with_a_rounded_radius(graph_file, tmp_path):
     out = tmp_path / "p.h5"
-    res = runner.invoke(app, ["plan", "--graph", str(graph_file), "--start-q", READY, "--target", "3,0,0.4",
-                              "--out", str(out)])
+    res = runner.invoke(
+        app, ["plan", "--graph", str(graph_file), "--start-q", READY, "--target", "3,0,0.4", "--out", str(out)]
+    )
     assert res.exit_code == 3 and "--target 3,0,0.4 is out of reach" in text(res), res.output
     assert "within 0.15 m of it" in text(res) and not out.exists()
 
@@ -86,7 +125,9 @@ def test_an_unreachable_target_exits_3_with_a_rounded_radius(graph_file, tmp_pat
 def test_wrong_schema_graph_is_refused(graph_file, tmp_path):
     emb = graph_file.parent / "emb.h5"
     out = tmp_path / "p.h5"
-    res = runner.invoke(app, ["plan", "--graph", str(emb), "--start-q", READY, "--target", "0.5,0,0.4", "--out", str(out)])
+    res = runner.invoke(
+        app, ["plan", "--graph", str(emb), "--start-q", READY, "--target", "0.5,0,0.4", "--out", str(out)]
+    )
     assert res.exit_code == 2 and "has schema 'dvi.embedding/1'; expected dvi.graph/1" in text(res)
     assert not out.exists()
     res = runner.invoke(app, ["build-graph", "--embedding", str(graph_file), "--out", str(out)])
@@ -103,7 +144,9 @@ def test_batch_plans_static_tasks_only(graph_file, tmp_path):
     sc = sc.__class__(**{**sc.__dict__, "kind": kind, "target": target, "ball_p0": p0, "ball_v0": v0})
     write_scenarios(tmp_path / "sc.h5", sc)
     out = tmp_path / "p.h5"
-    res = runner.invoke(app, ["plan", "--graph", str(graph_file), "--scenarios", str(tmp_path / "sc.h5"), "--out", str(out)])
+    res = runner.invoke(
+        app, ["plan", "--graph", str(graph_file), "--scenarios", str(tmp_path / "sc.h5"), "--out", str(out)]
+    )
     assert res.exit_code == 0, res.output
     assert "static tasks solved" in text(res) and "1 flying task(s) not planned" in text(res)
     with h5py.File(out) as f:
@@ -126,14 +169,20 @@ def test_build_graph_refuses_an_embedding_of_other_samples_and_nan_samples(graph
         data[:5, 17] = 1 - data[:5, 17]
         f["samples"][...] = data
     out = tmp_path / "g.h5"
-    res = runner.invoke(app, ["build-graph", "--embedding", str(d / "emb.h5"), "--samples", str(other), "--out", str(out)])
+    res = runner.invoke(
+        app, ["build-graph", "--embedding", str(d / "emb.h5"), "--samples", str(other), "--out", str(out)]
+    )
     assert res.exit_code == 2 and not out.exists()
-    assert text(res) == ("error: the embedding's collision flags differ from its samples file's in 5 rows: it was "
-                         "made from other samples")  # fmt: skip
+    assert text(res) == (
+        "error: the embedding's collision flags differ from its samples file's in 5 rows: it was "
+        "made from other samples"
+    )
     with h5py.File(other, "r+") as f:
         data[7, 12] = np.nan
         f["samples"][...] = data
-    res = runner.invoke(app, ["build-graph", "--embedding", str(d / "emb.h5"), "--samples", str(other), "--out", str(out)])
+    res = runner.invoke(
+        app, ["build-graph", "--embedding", str(d / "emb.h5"), "--samples", str(other), "--out", str(out)]
+    )
     assert res.exit_code == 2 and not out.exists()
     assert text(res) == f"error: {other}: 1 sample rows contain NaN or inf (first: row 7); re-collect the samples"
 

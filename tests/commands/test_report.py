@@ -20,7 +20,9 @@ def evaluated(tmp_path_factory):
 
     d = tmp_path_factory.mktemp("report")
     write_scenarios(d / "sc.h5", static_task())
-    r = runner.invoke(app, ["evaluate", "--scenarios", str(d / "sc.h5"), "--methods", "direct", "--out", str(d / "e.h5")])
+    r = runner.invoke(
+        app, ["evaluate", "--scenarios", str(d / "sc.h5"), "--methods", "direct", "--out", str(d / "e.h5")]
+    )
     assert r.exit_code == 0, r.output
     return d
 
@@ -56,14 +58,18 @@ def test_a_missing_or_foreign_evaluation_is_one_line(evaluated, tmp_path):
 def test_a_folder_that_would_hold_an_input_or_other_files_is_refused(evaluated, tmp_path):
     r = _report("--evaluation", evaluated / "e.h5", "--out", evaluated, "--force")
     assert r.exit_code == 2
-    assert r.output.strip() == (f"error: --out {evaluated} would hold --evaluation ({evaluated / 'e.h5'}); "
-                                "give the report its own folder")  # fmt: skip
+    assert r.output.strip() == (
+        f"error: --out {evaluated} would hold --evaluation ({evaluated / 'e.h5'}); give the report its own folder"
+    )
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "notes.txt").write_text("mine")
     r = _report("--evaluation", evaluated / "e.h5", "--out", mine, "--force")
     assert r.exit_code == 2 and (mine / "notes.txt").read_text() == "mine"
-    assert r.output.strip() == f"error: --out {mine} holds files that are not a report (notes.txt); give the report its own folder"
+    assert (
+        r.output.strip()
+        == f"error: --out {mine} holds files that are not a report (notes.txt); give the report its own folder"
+    )
     r = _report("--evaluation", evaluated / "e.h5", "--out", tmp_path / "rep", "--ceiling", tmp_path / "c.json")
     assert r.exit_code == 2 and r.output.strip() == f"error: --ceiling file not found: {tmp_path / 'c.json'}"
 
@@ -77,10 +83,13 @@ def test_moved_scenarios_are_named_and_can_be_given(evaluated, tmp_path):
     try:
         r = _report("--evaluation", d / "e.h5", "--out", tmp_path / "rep", "--no-gif")
         assert r.exit_code == 2 and not (tmp_path / "rep").exists()
-        assert r.output.strip() == (f"error: the scenarios file {evaluated / 'sc.h5'} that {d / 'e.h5'} names is "
-                                    "missing; pass it with --scenarios")  # fmt: skip
-        r = _report("--evaluation", d / "e.h5", "--out", tmp_path / "rep", "--no-gif",
-                    "--scenarios", tmp_path / "elsewhere.h5")  # fmt: skip
+        assert r.output.strip() == (
+            f"error: the scenarios file {evaluated / 'sc.h5'} that {d / 'e.h5'} names is "
+            "missing; pass it with --scenarios"
+        )
+        r = _report(
+            "--evaluation", d / "e.h5", "--out", tmp_path / "rep", "--no-gif", "--scenarios", tmp_path / "elsewhere.h5"
+        )
         assert r.exit_code == 0, r.output
         assert (tmp_path / "rep" / "report.md").is_file()
     finally:

@@ -9,8 +9,8 @@ from typer.testing import CliRunner
 
 from dvi.cli import app
 from dvi.data.schema import read_scenarios, read_tracks, write_scenarios
-from dvi.tracking.camera import look_at
 from dvi.tasks.scenarios import ScenarioConfig, generate
+from dvi.tracking.camera import look_at
 
 runner = CliRunner()
 
@@ -31,8 +31,22 @@ def scenario_file(tmp_path_factory):
 def test_scenario_file_round_trip(scenario_file, tmp_path):
     sc = read_scenarios(scenario_file)
     again = generate(ScenarioConfig(kind="mixed", count=4, seed=8))
-    for name in ("kind", "start_q", "target", "ball_p0", "ball_v0", "obstacle_p0", "obstacle_v", "obstacle_radius",
-                 "time_limit", "seed", "camera_pose", "camera_intrinsics", "camera_resolution", "depth_noise"):  # fmt: skip
+    for name in (
+        "kind",
+        "start_q",
+        "target",
+        "ball_p0",
+        "ball_v0",
+        "obstacle_p0",
+        "obstacle_v",
+        "obstacle_radius",
+        "time_limit",
+        "seed",
+        "camera_pose",
+        "camera_intrinsics",
+        "camera_resolution",
+        "depth_noise",
+    ):
         np.testing.assert_array_equal(getattr(sc, name), getattr(again, name), err_msg=name)
     for name in ("gravity", "ball_radius", "ball_drag", "catch_radius", "camera_rate", "camera_latency", "pixel_noise"):
         assert getattr(sc, name) == getattr(again, name)
@@ -139,7 +153,10 @@ def test_the_figure_obeys_force_and_is_checked_before_the_tracks(scenario_file, 
     (tmp_path / "a" / "figures" / "tracking.png").write_bytes(b"keep me")
     r = _run("track", "--scenarios", scenario_file, "--out", out, "--estimator", "ekf")
     assert r.exit_code == 2
-    assert _error_line(r) == f"error: figure {tmp_path / 'a' / 'figures' / 'tracking.png'} exists; pass --force to overwrite it"
+    assert (
+        _error_line(r)
+        == f"error: figure {tmp_path / 'a' / 'figures' / 'tracking.png'} exists; pass --force to overwrite it"
+    )
     assert not out.exists() and (tmp_path / "a" / "figures" / "tracking.png").read_bytes() == b"keep me"
     r = _run("track", "--scenarios", scenario_file, "--out", out, "--estimator", "ekf", "--force")
     assert r.exit_code == 0, r.output
@@ -163,11 +180,14 @@ def test_out_onto_its_own_input_is_refused(scenario_file, tmp_path):
     assert copy.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["sc.h5"]
 
 
-@pytest.mark.parametrize("edit, text", [
-    ({"kind": 7}, "dataset 'kind' row 0 is 7; expected 0 (static) or 1 (flying)"),
-    ({"time_limit": -1.0}, "dataset 'time_limit' row 0 is -1 s; values must be > 0 and <= 120 s"),
-    ({"camera_rate": 0.0}, "attribute 'camera_rate' must be a finite number > 0 and <= 1000, got 0.0"),
-])
+@pytest.mark.parametrize(
+    "edit, text",
+    [
+        ({"kind": 7}, "dataset 'kind' row 0 is 7; expected 0 (static) or 1 (flying)"),
+        ({"time_limit": -1.0}, "dataset 'time_limit' row 0 is -1 s; values must be > 0 and <= 120 s"),
+        ({"camera_rate": 0.0}, "attribute 'camera_rate' must be a finite number > 0 and <= 1000, got 0.0"),
+    ],
+)
 def test_track_plan_and_evaluate_refuse_the_same_invalid_tasks_with_one_line(scenario_file, tmp_path, edit, text):
     import shutil
 
@@ -182,8 +202,11 @@ def test_track_plan_and_evaluate_refuse_the_same_invalid_tasks_with_one_line(sce
             else:
                 f.attrs[name] = value
     graph = tmp_path / "no-graph.h5"  # plan reads the scenarios before the graph
-    for args in (["track", "--scenarios", bad], ["plan", "--graph", graph, "--scenarios", bad],
-                 ["evaluate", "--scenarios", bad, "--methods", "direct"]):  # fmt: skip
+    for args in (
+        ["track", "--scenarios", bad],
+        ["plan", "--graph", graph, "--scenarios", bad],
+        ["evaluate", "--scenarios", bad, "--methods", "direct"],
+    ):
         r = _run(*args, "--out", tmp_path / "out" / "o.h5")
         assert r.exit_code == 2, r.output
         assert _error_line(r) == f"error: {bad}: {text}"

@@ -45,8 +45,13 @@ def _alive(pid: int) -> bool:
 
 
 def _start(args, need: int, tmp: Path):
-    proc = subprocess.Popen([sys.executable, "-m", "dvi.cli", *map(str, args)], cwd=tmp, env=ENV,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "dvi.cli", *map(str, args)],
+        cwd=tmp,
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     deadline = time.monotonic() + 60
     kids: list[int] = []
     while time.monotonic() < deadline and proc.poll() is None:
@@ -54,7 +59,9 @@ def _start(args, need: int, tmp: Path):
         if len(kids) >= need:
             break
         time.sleep(0.2)
-    assert len(kids) >= need, f"workers never started: {proc.poll()} {proc.stderr.read() if proc.poll() is not None else ''}"
+    assert len(kids) >= need, (
+        f"workers never started: {proc.poll()} {proc.stderr.read() if proc.poll() is not None else ''}"
+    )
     time.sleep(1.0)  # the workers are busy now
     return proc, _descendants(proc.pid)
 
@@ -70,8 +77,9 @@ def _all_gone(pids: list[int], within: float = 10.0) -> list[int]:
 
 
 def test_sigterm_of_collect_with_two_workers_leaves_no_process_and_no_file(tmp_path):
-    proc, kids = _start(["collect", "--samples", "400000", "--workers", "2", "--out", tmp_path / "d" / "s.h5"], 2,
-                        tmp_path)  # fmt: skip
+    proc, kids = _start(
+        ["collect", "--samples", "400000", "--workers", "2", "--out", tmp_path / "d" / "s.h5"], 2, tmp_path
+    )
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 143, err
@@ -94,13 +102,50 @@ def test_sigterm_of_evaluate_with_two_workers_leaves_no_process_and_no_file(tmp_
     from tests.control.helpers import static_task
 
     one = static_task()
-    many = Scenarios(**{k: (np.repeat(v, 40, axis=0) if isinstance(v, np.ndarray) and k in (
-        "kind", "start_q", "target", "ball_p0", "ball_v0", "obstacle_p0", "obstacle_v", "obstacle_radius",
-        "time_limit", "seed") else v) for k, v in one.__dict__.items()})  # fmt: skip
+    many = Scenarios(
+        **{
+            k: (
+                np.repeat(v, 40, axis=0)
+                if isinstance(v, np.ndarray)
+                and k
+                in (
+                    "kind",
+                    "start_q",
+                    "target",
+                    "ball_p0",
+                    "ball_v0",
+                    "obstacle_p0",
+                    "obstacle_v",
+                    "obstacle_radius",
+                    "time_limit",
+                    "seed",
+                )
+                else v
+            )
+            for k, v in one.__dict__.items()
+        }
+    )
     write_scenarios(tmp_path / "sc.h5", many)
     # Enough slow episodes (0.5 s OMPL calls) that the run cannot end before the signal.
-    proc, kids = _start(["evaluate", "--scenarios", "sc.h5", "--methods", "direct,rrtconnect", "--workers", "2",
-                         "--ompl-budget", "0.5", "--out", "out/e.h5", "--report", "rep"], 2, tmp_path)  # fmt: skip
+    proc, kids = _start(
+        [
+            "evaluate",
+            "--scenarios",
+            "sc.h5",
+            "--methods",
+            "direct,rrtconnect",
+            "--workers",
+            "2",
+            "--ompl-budget",
+            "0.5",
+            "--out",
+            "out/e.h5",
+            "--report",
+            "rep",
+        ],
+        2,
+        tmp_path,
+    )
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 143, err
@@ -169,13 +214,16 @@ def test_sigterm_is_handled_like_ctrl_c(tmp_path):
     assert signal.getsignal(signal.SIGTERM) is before  # the handler is the command's only
 
 
-@pytest.mark.parametrize("args", [
-    ["collect", "--samples", "5"],
-    ["train", "--samples", "s.h5"],
-    ["embed", "--model", "m.h5", "--samples", "s.h5"],
-    ["scenarios", "--count", "2"],
-    ["evaluate", "--scenarios", "sc.h5", "--methods", "direct"],
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["collect", "--samples", "5"],
+        ["train", "--samples", "s.h5"],
+        ["embed", "--model", "m.h5", "--samples", "s.h5"],
+        ["scenarios", "--count", "2"],
+        ["evaluate", "--scenarios", "sc.h5", "--methods", "direct"],
+    ],
+)
 def test_a_negative_seed_is_refused_by_every_command_with_the_same_line(tmp_path, args):
     from dvi.cli import app
 
@@ -185,15 +233,24 @@ def test_a_negative_seed_is_refused_by_every_command_with_the_same_line(tmp_path
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("args, text", [
-    (["collect", "--samples", str(10**12)],
-     "error: --samples must be at most 10,000,000 (the most rows a dvi samples file may hold), got 1,000,000,000,000"),
-    (["scenarios", "--count", str(10**12)],
-     "error: --count must be at most 10,000 (each task is checked solvable, about 0.15 s a task on 2 cores), got "
-     "1,000,000,000,000"),
-    (["scenarios", "--count", "2", "--kind", "flying", "--throw-distance", "100,200"],
-     "error: --throw-distance (m) must be at most 10 (a throw that can reach the arm), got max 200"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "args, text",
+    [
+        (
+            ["collect", "--samples", str(10**12)],
+            "error: --samples must be at most 10,000,000 (the most rows a dvi samples file may hold), got 1,000,000,000,000",
+        ),
+        (
+            ["scenarios", "--count", str(10**12)],
+            "error: --count must be at most 10,000 (each task is checked solvable, about 0.15 s a task on 2 cores), got "
+            "1,000,000,000,000",
+        ),
+        (
+            ["scenarios", "--count", "2", "--kind", "flying", "--throw-distance", "100,200"],
+            "error: --throw-distance (m) must be at most 10 (a throw that can reach the arm), got max 200",
+        ),
+    ],
+)
 def test_absurd_sizes_are_refused_up_front_with_the_limit(tmp_path, args, text):
     from dvi.cli import app
 

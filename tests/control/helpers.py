@@ -21,10 +21,17 @@ def static_task(obstacles=(), time_limit: float = 3.0, target=None) -> Scenarios
         p0[0, k], v[0, k], r[0, k] = pk, vk, rk
     tgt = catch_point(Q_GOAL[None])[0] if target is None else np.asarray(target, float)
     return Scenarios(
-        kind=np.array([0], np.int8), start_q=Q_READY[None].copy(), target=tgt[None],
-        ball_p0=np.full((1, 3), np.nan), ball_v0=np.full((1, 3), np.nan), obstacle_p0=p0, obstacle_v=v,
-        obstacle_radius=r, time_limit=np.array([time_limit]), seed=np.array([0]),
-    )  # fmt: skip
+        kind=np.array([0], np.int8),
+        start_q=Q_READY[None].copy(),
+        target=tgt[None],
+        ball_p0=np.full((1, 3), np.nan),
+        ball_v0=np.full((1, 3), np.nan),
+        obstacle_p0=p0,
+        obstacle_v=v,
+        obstacle_radius=r,
+        time_limit=np.array([time_limit]),
+        seed=np.array([0]),
+    )
 
 
 class FakeClock:
@@ -46,7 +53,7 @@ class ScriptedEstimator:
 
     name = "scripted"
 
-    def __init__(self, p0, v, ready_at=0.05, jump_at=np.inf, jump=np.zeros(3)) -> None:
+    def __init__(self, p0, v, ready_at=0.05, jump_at=np.inf, jump=(0.0, 0.0, 0.0)) -> None:
         self.p0, self.v = np.asarray(p0, float), np.asarray(v, float)
         self.ready_at, self.jump_at, self.jump = ready_at, jump_at, np.asarray(jump, float)
         self.t = -1.0

@@ -23,8 +23,13 @@ def _approaching(q: np.ndarray, speed: float = 0.3, arrive: float = 0.45):
 def test_standing_still_would_be_hit_and_the_escape_is_clear():
     world, _, itself = _world_tools()
     obs = _approaching(Q_READY)
-    standing = departures_clear(sphere_world(Q_READY[None]), np.zeros(1), np.arange(0, 1.0, 0.01), obs,
-                                SpaceTimeOptions(margin=0.0, margin_rate=0.0, margin_max=0.0))  # fmt: skip
+    standing = departures_clear(
+        sphere_world(Q_READY[None]),
+        np.zeros(1),
+        np.arange(0, 1.0, 0.01),
+        obs,
+        SpaceTimeOptions(margin=0.0, margin_rate=0.0, margin_max=0.0),
+    )
     assert not standing.all()
     escape = find_escape(Q_READY, np.zeros(7), np.zeros(7), 0.0, obs, _Ruckig(), itself, np.random.default_rng(0))
     assert escape is not None

@@ -76,9 +76,17 @@ def test_planning_latency_is_paid_in_simulated_time():
 
 def _flying_task(p0, v, limit=1.5):
     sc = static_task(time_limit=limit)
-    return sc.__class__(**{**sc.__dict__, "kind": np.array([1], np.int8), "target": np.full((1, 3), np.nan),
-                           "ball_p0": np.asarray(p0, float)[None], "ball_v0": np.asarray(v, float)[None],
-                           "gravity": 0.0, "ball_drag": 0.0})  # fmt: skip
+    return sc.__class__(
+        **{
+            **sc.__dict__,
+            "kind": np.array([1], np.int8),
+            "target": np.full((1, 3), np.nan),
+            "ball_p0": np.asarray(p0, float)[None],
+            "ball_v0": np.asarray(v, float)[None],
+            "gravity": 0.0,
+            "ball_drag": 0.0,
+        }
+    )
 
 
 def _frames(limit=1.5, rate=60.0):
@@ -165,8 +173,8 @@ def test_closest_approach_is_the_distance_to_the_predicted_path():
 
 def test_selection_takes_a_candidate_whose_straight_segment_is_free():
     from dvi.control.loop import Candidate, Controller
-    from dvi.world.obstacles import Obstacles
     from dvi.world.checker import CollisionChecker
+    from dvi.world.obstacles import Obstacles
 
     goal = catch_point(Q_GOAL[None])[0]
     v = np.array([-0.4, 0.0, 0.0])
@@ -191,8 +199,14 @@ def test_selection_takes_a_candidate_whose_straight_segment_is_free():
 def _flying_task_with(obstacles, p0, v, limit=1.5):
     sc = _flying_task(p0, v, limit)
     st = static_task(obstacles=obstacles, time_limit=limit)
-    return sc.__class__(**{**sc.__dict__, "obstacle_p0": st.obstacle_p0, "obstacle_v": st.obstacle_v,
-                           "obstacle_radius": st.obstacle_radius})  # fmt: skip
+    return sc.__class__(
+        **{
+            **sc.__dict__,
+            "obstacle_p0": st.obstacle_p0,
+            "obstacle_v": st.obstacle_v,
+            "obstacle_radius": st.obstacle_radius,
+        }
+    )
 
 
 def test_spacetime_screen_takes_a_line_a_moving_obstacle_leaves_and_refuses_one_it_enters():
@@ -214,8 +228,14 @@ def test_spacetime_screen_takes_a_line_a_moving_obstacle_leaves_and_refuses_one_
     assert taken is not None and taken.time == cand.time and taken.plan is not None and cand.plan is None
     q, t = taken.plan
     assert np.allclose(q[0], Q_READY) and np.allclose(q[-1], Q_GOAL) and t[0] == 0.0
-    off = Controller(leaving, 0, DirectPlanner(), ScriptedEstimator(p0, v, ready_at=0.0), _frames(),
-                     ControlOptions(spacetime_screen=False))  # fmt: skip
+    off = Controller(
+        leaving,
+        0,
+        DirectPlanner(),
+        ScriptedEstimator(p0, v, ready_at=0.0),
+        _frames(),
+        ControlOptions(spacetime_screen=False),
+    )
     off.have_plan = True
     assert off.select_candidate([cand], Q_READY, 0.0, frozen) is None
     # The same obstacle time-reversed: it reaches that point of the line just when the arm does. Refused.
@@ -225,7 +245,9 @@ def test_spacetime_screen_takes_a_line_a_moving_obstacle_leaves_and_refuses_one_
     c2 = Controller(entering, 0, DirectPlanner(), ScriptedEstimator(p0, v, ready_at=0.0), _frames())
     c2.have_plan = True
     assert c2.timed_segment(Q_READY, 0.0, Q_GOAL, 0.9) is None
-    assert c2.select_candidate([cand], Q_READY, 0.0, Obstacles(on_line[None], np.array([0.025]), np.zeros((1, 3)))) is None
+    assert (
+        c2.select_candidate([cand], Q_READY, 0.0, Obstacles(on_line[None], np.array([0.025]), np.zeros((1, 3)))) is None
+    )
 
 
 class _SlowPlanner:
@@ -259,8 +281,15 @@ def test_a_late_plan_is_retried_only_when_slower_than_assumed():
     # retried (a plan from the moving arm later may come out slower than assumed, and be retried).
     fast_v = np.array([-4.0, 0.0, 0.0])
     fast = _flying_task(goal - 0.2 * fast_v, fast_v)
-    ep = run_episode(fast, 0, DirectPlanner(), ScriptedEstimator(goal - 0.2 * fast_v, fast_v), _frames(), still,
-                     clock=FakeClock(0.005))  # fmt: skip
+    ep = run_episode(
+        fast,
+        0,
+        DirectPlanner(),
+        ScriptedEstimator(goal - 0.2 * fast_v, fast_v),
+        _frames(),
+        still,
+        clock=FakeClock(0.005),
+    )
     reasons = [c.reason for c in ep.calls]
     assert len(reasons) >= 2 and reasons[0] == "first estimate" and reasons[1] != "later interception"
     assert ep.calls[0].arrival > 0.2  # it was late
@@ -299,8 +328,9 @@ def test_graph_planner_gets_past_an_obstacle_crossing_the_straight_path():
     from tests.planners.test_spacetime import _crossing
 
     obs = _crossing()
-    sc = static_task(obstacles=[(obs.centres[0], obs.velocities[0], float(obs.radii[0]))],
-                     target=catch_point(Q_FAR[None])[0])  # fmt: skip
+    sc = static_task(
+        obstacles=[(obs.centres[0], obs.velocities[0], float(obs.radii[0]))], target=catch_point(Q_FAR[None])[0]
+    )
     planner = SpaceTimeGraphPlanner(LatentGraphPlanner(graph_q(), LatentGraphOptions(margin=0.0)))
     # (going straight at once runs into it: tests/planners/test_spacetime.py)
     ep = run_episode(sc, 0, planner)
@@ -317,18 +347,23 @@ def test_selection_passes_a_blocked_candidate_by_another_ik_solution():
     from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
     from dvi.planners.spacetime import SpaceTimeGraphPlanner
     from dvi.world.checker import CollisionChecker
+    from dvi.world.fast import sphere_world
     from dvi.world.obstacles import Obstacles
     from tests.graph.fixtures import graph_q
-
-    from dvi.world.fast import sphere_world
     from tests.planners.test_spacetime import Q_GOAL as Q_FAR
 
     goal = catch_point(Q_FAR[None])[0]
     v = np.array([-0.4, 0.0, 0.0])
     planner = SpaceTimeGraphPlanner(LatentGraphPlanner(graph_q(), LatentGraphOptions(margin=0.0)))
     slow_machine = ControlOptions(alternative_budget_s=10.0)  # the answer, not the wall-clock deadline, is tested
-    c = Controller(_flying_task(goal - 2.0 * v, v, 3.0), 0, planner,
-                   ScriptedEstimator(goal - 2.0 * v, v, ready_at=0.0), _frames(), slow_machine)  # fmt: skip
+    c = Controller(
+        _flying_task(goal - 2.0 * v, v, 3.0),
+        0,
+        planner,
+        ScriptedEstimator(goal - 2.0 * v, v, ready_at=0.0),
+        _frames(),
+        slow_machine,
+    )
     # On the arm halfway along the straight motion, where neither end configuration comes near it.
     mid = sphere_world((0.5 * (Q_READY + Q_FAR))[None])[0]
     ends = np.vstack([sphere_world(Q_READY[None])[0], sphere_world(Q_FAR[None])[0]])
@@ -393,8 +428,9 @@ def test_a_failed_replan_brakes_off_a_path_about_to_be_blocked_whatever_fired():
     for ahead, brakes in ((0.78, True), (1.1, False)):
         path = SampledPath(q, 3 * t, 0.0)
         on_path = catch_point(path.at(ahead)[None])[0]
-        c = Controller(static_task(obstacles=[(on_path, np.zeros(3), 0.03)]), 0, _NoPlan(),
-                       options=ControlOptions(evasion=False))  # fmt: skip
+        c = Controller(
+            static_task(obstacles=[(on_path, np.zeros(3), 0.03)]), 0, _NoPlan(), options=ControlOptions(evasion=False)
+        )
         c.goal = Goal(catch_point(Q_GOAL[None])[0], 0.01)
         c.motion.path, c.motion.blend, c.have_plan = path, None, True
         assert 0.0 < c.path_blocked() < 0.6
@@ -445,7 +481,7 @@ def test_candidates_of_a_held_goal_include_its_correction():
     same = [c for c in held if c.time == at.time]
     assert len(same) == 2  # the correction first, then the one from the arm's state
     assert np.abs(same[0].q - q_other[0]).max() < 0.1
-    near_start = [c for c in plain if c.time == at.time][0]
+    near_start = next(c for c in plain if c.time == at.time)
     np.testing.assert_allclose(same[1].q, near_start.q)
     for c in same:
         assert np.linalg.norm(catch_point(c.q[None])[0] - c.point) <= o.ik_tolerance
@@ -511,15 +547,22 @@ def test_a_choice_that_finds_nothing_is_a_recorded_call_and_its_failed_plan_is_n
     goal = catch_point(Q_GOAL[None])[0]
     v = np.array([-0.4, 0.0, 0.0])
     planner = Refuses()
-    c = Controller(_flying_task(goal - 0.9 * v, v), 0, planner, ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.0),
-                   _frames())  # fmt: skip
+    c = Controller(
+        _flying_task(goal - 0.9 * v, v), 0, planner, ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.0), _frames()
+    )
     c.choice_deadline = np.inf
     only = Candidate(1.0, goal, Q_GOAL.copy(), 0.1)
     obstacles = Obstacles(goal[None] + 0.3, np.array([0.05]), np.zeros((1, 3)))
     assert c.select_candidate([only], Q_READY, 0.0, obstacles) is None and planner.plans == 1
     # In the loop: every choice is a call, the failed ones with their time and no goal.
-    ep = Controller(_flying_task(goal - 0.9 * v, v), 0, Refuses(), ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.0),
-                    _frames(), clock=FakeClock(0.004)).run()  # fmt: skip
+    ep = Controller(
+        _flying_task(goal - 0.9 * v, v),
+        0,
+        Refuses(),
+        ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.0),
+        _frames(),
+        clock=FakeClock(0.004),
+    ).run()
     assert ep.calls and all(x.route in (NO_CHOICE, "blocked") for x in ep.calls)
     choices = [x for x in ep.calls if x.route == NO_CHOICE]
     assert choices and all(not x.success and np.isnan(x.goal).all() and abs(x.wall_ms - 4.0) < 1e-6 for x in choices)
@@ -534,6 +577,12 @@ def test_a_choice_that_finds_nothing_is_a_recorded_call_and_its_failed_plan_is_n
 
     planner = Records()
     planner.deadlines = []
-    ep = Controller(_flying_task(goal - 0.9 * v, v), 0, planner, ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.0),
-                    _frames(), ControlOptions(graph_candidates=0)).run()  # fmt: skip
+    ep = Controller(
+        _flying_task(goal - 0.9 * v, v),
+        0,
+        planner,
+        ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.0),
+        _frames(),
+        ControlOptions(graph_candidates=0),
+    ).run()
     assert planner.deadlines and all(0 < left <= ControlOptions().selection_budget_s for left in planner.deadlines)

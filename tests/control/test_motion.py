@@ -7,8 +7,8 @@ import pytest
 
 from dvi.control.motion import DT, Arm, Motion, SampledPath
 from dvi.control.truth import limit_violation
-from dvi.world.timing import time_parameterize
 from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, Q_READY, V_MAX
+from dvi.world.timing import time_parameterize
 
 
 def _fd(q):

@@ -8,9 +8,22 @@ from types import SimpleNamespace
 import numpy as np
 
 from dvi.control.options import ControlOptions
-from dvi.control.triggers import (HOLD, TRIGGERS, BallSeen, FirstGoal, Fired, InterceptionMissed, ObstacleApproaching,
-                                  ObstacleNear, PathBlocked, PlanLate, Reason, ResumeAfterStop, TargetMoved,
-                                  decide)  # fmt: skip
+from dvi.control.triggers import (
+    HOLD,
+    TRIGGERS,
+    BallSeen,
+    Fired,
+    FirstGoal,
+    InterceptionMissed,
+    ObstacleApproaching,
+    ObstacleNear,
+    PathBlocked,
+    PlanLate,
+    Reason,
+    ResumeAfterStop,
+    TargetMoved,
+    decide,
+)
 from dvi.planners.base import Goal
 from dvi.world.obstacles import Obstacles
 
@@ -27,11 +40,27 @@ class Est:
 
 
 def state(**kw):
-    base = dict(o=ControlOptions(), t=0.5, k=0, last_attempt=-math.inf, last_obstacle_replan=-math.inf, flying=True,
-                est=Est(), goal=Goal(np.array([0.5, 0.0, 0.5])), goal_time=0.9, arrival=0.7, have_plan=True,
-                new_frame=False, last_sight=None, faced=None, obstacles=Obstacles.none(),
-                motion=SimpleNamespace(end=2.0, path=object()),
-                future_contact=lambda h: None, closest_approach=lambda p: (0.0, 0.9), path_blocked=lambda: None)  # fmt: skip
+    base = {
+        "o": ControlOptions(),
+        "t": 0.5,
+        "k": 0,
+        "last_attempt": -math.inf,
+        "last_obstacle_replan": -math.inf,
+        "flying": True,
+        "est": Est(),
+        "goal": Goal(np.array([0.5, 0.0, 0.5])),
+        "goal_time": 0.9,
+        "arrival": 0.7,
+        "have_plan": True,
+        "new_frame": False,
+        "last_sight": None,
+        "faced": None,
+        "obstacles": Obstacles.none(),
+        "motion": SimpleNamespace(end=2.0, path=object()),
+        "future_contact": lambda h: None,
+        "closest_approach": lambda p: (0.0, 0.9),
+        "path_blocked": lambda: None,
+    }
     base.update(kw)
     return SimpleNamespace(**base)
 
@@ -52,7 +81,7 @@ def test_first_goal_holds_for_the_estimator_and_fires_once_ready():
 
 def test_ball_seen_fires_for_each_new_frame_of_a_throw_until_the_estimator_answers():
     seen, later = object(), object()
-    waiting = dict(est=Est(ready=False), goal=None, have_plan=False)
+    waiting = {"est": Est(ready=False), "goal": None, "have_plan": False}
     assert BallSeen()(state(**waiting)) is None  # no frame yet
     assert BallSeen()(state(**waiting, last_sight=seen)) == Fired(Reason.BALL_SEEN)
     assert decide(state(**waiting, last_sight=seen)) == Fired(Reason.BALL_SEEN)
@@ -93,7 +122,7 @@ def test_obstacle_triggers():
             return self.d
 
     one = Obstacles(np.zeros((1, 3)), np.array([0.05]))
-    obs = dict(obstacles=one, obstacles_now=lambda t: one, arm=SimpleNamespace(q=np.zeros(7)))
+    obs = {"obstacles": one, "obstacles_now": lambda t: one, "arm": SimpleNamespace(q=np.zeros(7))}
     near = state(fcl=Fcl(0.01), **obs)
     assert ObstacleNear()(near) == Fired(Reason.OBSTACLE_NEAR) and near.last_obstacle_replan == 0.5
     assert ObstacleNear()(near) is None  # cooldown

@@ -32,25 +32,23 @@ def test_provenance_is_recorded(tmp_path):
 
 def test_failed_write_leaves_nothing(tmp_path):
     out = tmp_path / "a.h5"
-    with pytest.raises(RuntimeError):
-        with write_h5(out, SAMPLES) as f:
-            put(f, "samples", np.zeros((2, 18)))
-            raise RuntimeError("boom")
+    with pytest.raises(RuntimeError), write_h5(out, SAMPLES) as f:
+        put(f, "samples", np.zeros((2, 18)))
+        raise RuntimeError("boom")
     assert list(tmp_path.iterdir()) == []
 
 
 def test_incomplete_layout_is_not_renamed(tmp_path):
     out = tmp_path / "a.h5"
-    with pytest.raises(ArtifactError, match="lacks the attribute 'columns'"):
-        with write_h5(out, SAMPLES) as f:
-            put(f, "samples", np.zeros((2, 18)))
+    with pytest.raises(ArtifactError, match=r"lacks the attribute 'columns'"), write_h5(out, SAMPLES) as f:
+        put(f, "samples", np.zeros((2, 18)))
     assert list(tmp_path.iterdir()) == []
 
 
 def test_existing_output_needs_force(tmp_path):
     out = tmp_path / "a.h5"
     _write(out)
-    with pytest.raises(OutputExistsError, match="exists; pass --force to overwrite it"):
+    with pytest.raises(OutputExistsError, match=r"exists; pass --force to overwrite it"):
         _write(out)
     _write(out, force=True)
 
@@ -64,7 +62,7 @@ def test_unwritable_folder_is_refused(tmp_path):
             target = "/proc/dvi-test.h5"  # root ignores modes; /proc refuses files
         else:
             target = ro / "a.h5"
-        with pytest.raises(InputError, match="cannot write to"):
+        with pytest.raises(InputError, match=r"cannot write to"):
             check_writable(target, force=False)
     finally:
         os.chmod(ro, 0o700)
@@ -79,14 +77,12 @@ def test_open_rejects_wrong_schema_and_non_dvi_files(tmp_path):
     plain = tmp_path / "plain.h5"
     with h5py.File(plain, "w") as f:
         f["x"] = 1
-    with pytest.raises(ArtifactError, match="is not a dvi artifact"):
-        with open_h5(plain, SAMPLES):
-            pass
+    with pytest.raises(ArtifactError, match=r"is not a dvi artifact"), open_h5(plain, SAMPLES):
+        pass
     text = tmp_path / "t.h5"
     text.write_text("hello")
-    with pytest.raises(ArtifactError, match="is not an HDF5 file"):
-        with open_h5(text, SAMPLES):
-            pass
+    with pytest.raises(ArtifactError, match=r"is not an HDF5 file"), open_h5(text, SAMPLES):
+        pass
 
 
 def test_stale_input_is_refused(tmp_path):
@@ -97,9 +93,8 @@ def test_stale_input_is_refused(tmp_path):
     with open_h5(out, SAMPLES):
         pass
     src.write_bytes(b"changed")
-    with pytest.raises(ArtifactError, match="is stale: its input source"):
-        with open_h5(out, SAMPLES):
-            pass
+    with pytest.raises(ArtifactError, match=r"is stale: its input source"), open_h5(out, SAMPLES):
+        pass
 
 
 # --------------------------------------------------------------------------- what --force may replace
@@ -153,9 +148,8 @@ def test_a_failed_write_removes_the_folders_it_made(tmp_path):
     out = tmp_path / "new" / "deeper" / "a.h5"
     check_writable(out, force=False)
     assert not (tmp_path / "new").exists()  # checking creates nothing
-    with pytest.raises(RuntimeError):
-        with write_h5(out, SAMPLES):
-            raise RuntimeError("boom")
+    with pytest.raises(RuntimeError), write_h5(out, SAMPLES):
+        raise RuntimeError("boom")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -170,13 +164,12 @@ def test_outputs_written_together_appear_together_or_not_at_all(tmp_path):
     from dvi.data.artifact import atomic_path, reset_written, together, written
 
     reset_written()
-    with pytest.raises(RuntimeError):
-        with together():
-            _write(tmp_path / "a.h5")
-            assert not (tmp_path / "a.h5").exists()  # renamed only at the end
-            with atomic_path(tmp_path / "fig" / "b.png") as tmp:
-                tmp.write_bytes(b"png")
-            raise RuntimeError("the figure failed")
+    with pytest.raises(RuntimeError), together():
+        _write(tmp_path / "a.h5")
+        assert not (tmp_path / "a.h5").exists()  # renamed only at the end
+        with atomic_path(tmp_path / "fig" / "b.png") as tmp:
+            tmp.write_bytes(b"png")
+        raise RuntimeError("the figure failed")
     assert list(tmp_path.iterdir()) == [] and written() == []
     with pytest.raises(RuntimeError):  # both written, then a failure: the folders made for them go too
         with together():
@@ -200,13 +193,11 @@ def test_a_report_folder_is_replaced_whole_and_an_old_output_restored_on_failure
     rep = tmp_path / "rep"
     rep.mkdir()
     (rep / "old.png").write_bytes(b"old")
-    with pytest.raises(OutputExistsError):
-        with atomic_dir(rep, force=False):
-            pass
-    with pytest.raises(RuntimeError):
-        with atomic_dir(rep, force=True) as tmp:
-            (tmp / "report.md").write_text("new")
-            raise RuntimeError("boom")
+    with pytest.raises(OutputExistsError), atomic_dir(rep, force=False):
+        pass
+    with pytest.raises(RuntimeError), atomic_dir(rep, force=True) as tmp:
+        (tmp / "report.md").write_text("new")
+        raise RuntimeError("boom")
     assert sorted(p.name for p in rep.iterdir()) == ["old.png"]
     with atomic_dir(rep, force=True) as tmp:
         (tmp / "report.md").write_text("new")
@@ -214,24 +205,22 @@ def test_a_report_folder_is_replaced_whole_and_an_old_output_restored_on_failure
     out = tmp_path / "e.h5"
     _write(out)
     before = out.read_bytes()
-    with pytest.raises(RuntimeError):
-        with replacing(out):
-            _write(out)
-            raise RuntimeError("the report failed")
+    with pytest.raises(RuntimeError), replacing(out):
+        _write(out)
+        raise RuntimeError("the report failed")
     assert out.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["e.h5", "rep"]
 
 
 def test_a_directory_given_as_input_is_named_as_such(tmp_path):
-    with pytest.raises(ArtifactError) as exc:
-        with open_h5(tmp_path, SAMPLES):
-            pass
+    with pytest.raises(ArtifactError) as exc, open_h5(tmp_path, SAMPLES):
+        pass
     assert str(exc.value) == f"{tmp_path} is a directory, not a dvi artifact"
 
 
 def test_read_header_gives_what_was_written_and_checks_the_schema(tmp_path):
     from dvi.data.artifact import read_header
-    from dvi.data.schema import GRAPH, EMBEDDING, Embedding, write_embedding
+    from dvi.data.schema import EMBEDDING, GRAPH, Embedding, write_embedding
 
     src = tmp_path / "in.txt"
     src.write_text("x")
@@ -240,7 +229,7 @@ def test_read_header_gives_what_was_written_and_checks_the_schema(tmp_path):
     attrs, inputs = read_header(tmp_path / "e.h5", EMBEDDING)
     assert attrs["schema"] == EMBEDDING and int(attrs["latent_dim"]) == 2
     assert inputs["model"]["path"] == str(src.resolve()) and len(inputs["model"]["sha256"]) == 64
-    with pytest.raises(ArtifactError, match="expected dvi.graph/1"):
+    with pytest.raises(ArtifactError, match=r"expected dvi.graph/1"):
         read_header(tmp_path / "e.h5", GRAPH)
 
 
@@ -261,5 +250,5 @@ def test_dataclass_record_round_trip(tmp_path):
     back = read_dataclass(tmp_path / "r.h5", "test/1", Rec)
     assert back.task == 3 and back.name == "dvae" and back.reasons == rec.reasons
     np.testing.assert_array_equal(back.q, rec.q)
-    with pytest.raises(ValueError, match="is not a other/1 file"):
+    with pytest.raises(ValueError, match=r"is not a other/1 file"):
         read_dataclass(tmp_path / "r.h5", "other/1", Rec)

@@ -47,14 +47,19 @@ def test_no_self_collision(samples, world):
         assert not world.self_collides()
 
 
-@pytest.mark.parametrize("kw, text", [
-    ({"samples": 0}, "--samples must be a positive whole number, got 0"),
-    ({"samples": 5, "obstacle_radius": -1.0}, "--obstacle-radius must be > 0 m and <= 1 m, got -1.0"),
-    ({"samples": 5, "workers": -2}, "--workers must be from 0 (all cores) to 256, got -2"),
-    ({"samples": 10**12}, "--samples must be at most 10,000,000 (the most rows a dvi samples file may hold), "
-                          "got 1,000,000,000,000"),
-    ({"samples": 5, "seed": -1}, "--seed must be a whole number from 0 to 4294967295 (2**32 - 1), got -1"),
-])
+@pytest.mark.parametrize(
+    "kw, text",
+    [
+        ({"samples": 0}, "--samples must be a positive whole number, got 0"),
+        ({"samples": 5, "obstacle_radius": -1.0}, "--obstacle-radius must be > 0 m and <= 1 m, got -1.0"),
+        ({"samples": 5, "workers": -2}, "--workers must be from 0 (all cores) to 256, got -2"),
+        (
+            {"samples": 10**12},
+            "--samples must be at most 10,000,000 (the most rows a dvi samples file may hold), got 1,000,000,000,000",
+        ),
+        ({"samples": 5, "seed": -1}, "--seed must be a whole number from 0 to 4294967295 (2**32 - 1), got -1"),
+    ],
+)
 def test_bad_config_is_refused(kw, text):
     with pytest.raises(InputError) as exc:
         CollectConfig(**kw)

@@ -25,13 +25,39 @@ runner = CliRunner(env={"DVI_NO_PROGRESS": "1", "COLUMNS": "400"})
 READY = "0,-0.785398,0,-2.356194,0,1.570796,0.785398"
 
 SAMPLES_ATTRS = ("columns", "obstacle_radius", "seed")
-SCENARIO_DATASETS = ("kind", "start_q", "target", "ball_p0", "ball_v0", "obstacle_p0", "obstacle_v",
-                     "obstacle_radius", "time_limit", "seed")  # fmt: skip
-SCENARIO_ATTRS = ("gravity", "ball_radius", "ball_drag", "catch_radius", "camera_pose", "camera_intrinsics",
-                  "camera_resolution", "camera_rate", "camera_latency", "pixel_noise", "depth_noise")  # fmt: skip
+SCENARIO_DATASETS = (
+    "kind",
+    "start_q",
+    "target",
+    "ball_p0",
+    "ball_v0",
+    "obstacle_p0",
+    "obstacle_v",
+    "obstacle_radius",
+    "time_limit",
+    "seed",
+)
+SCENARIO_ATTRS = (
+    "gravity",
+    "ball_radius",
+    "ball_drag",
+    "catch_radius",
+    "camera_pose",
+    "camera_intrinsics",
+    "camera_resolution",
+    "camera_rate",
+    "camera_latency",
+    "pixel_noise",
+    "depth_noise",
+)
 GRAPH_DATASETS = ("indptr", "indices", "weights", "joint_length", "nodes/x", "nodes/q", "nodes/ee", "nodes/collision")
-MODEL_DATASETS = ("weights/psi.weight", "weights/trunk.0.0.weight", "weights/decoder.0.bias", "standardise/mean",
-                  "standardise/std")  # fmt: skip
+MODEL_DATASETS = (
+    "weights/psi.weight",
+    "weights/trunk.0.0.weight",
+    "weights/decoder.0.bias",
+    "standardise/mean",
+    "standardise/std",
+)
 
 #: what each kind's datasets may be mutated into, and its required attributes
 LAYOUT = {
@@ -65,8 +91,9 @@ def valid(tmp_path_factory) -> dict[str, Path]:
     z = s.data[:, :2].astype(np.float32)
     emb = Embedding(z, s.collision, model=str(d / "model.h5"), samples=str(d / "samples.h5"))
     write_embedding(d / "embedding.h5", emb, inputs={"model": d / "model.h5", "samples": d / "samples.h5"})
-    graph = build_graph(emb, s, GraphConfig(k=6), embedding_path=str(d / "embedding.h5"),
-                        samples_path=str(d / "samples.h5"))  # fmt: skip
+    graph = build_graph(
+        emb, s, GraphConfig(k=6), embedding_path=str(d / "embedding.h5"), samples_path=str(d / "samples.h5")
+    )
     write_graph(d / "graph.h5", graph, inputs={"embedding": d / "embedding.h5", "samples": d / "samples.h5"})
     write_scenarios(d / "scenarios.h5", generate(ScenarioConfig(kind="mixed", count=2, seed=3)))
     return {k: d / f"{k}.h5" for k in LAYOUT}
@@ -76,17 +103,23 @@ def commands(kind: str, x: Path, v: dict[str, Path], out: Path) -> list[list[str
     """Every command that reads an artifact of `kind`, given as file `x`."""
     o = str(out)
     return {
-        "samples": [["train", "--samples", x, "--epochs", "1", "--out", o],
-                    ["embed", "--model", v["model"], "--samples", x, "--out", o],
-                    ["build-graph", "--embedding", v["embedding"], "--samples", x, "--out", o]],
+        "samples": [
+            ["train", "--samples", x, "--epochs", "1", "--out", o],
+            ["embed", "--model", v["model"], "--samples", x, "--out", o],
+            ["build-graph", "--embedding", v["embedding"], "--samples", x, "--out", o],
+        ],
         "model": [["embed", "--model", x, "--samples", v["samples"], "--out", o]],
         "embedding": [["build-graph", "--embedding", x, "--samples", v["samples"], "--out", o]],
-        "graph": [["plan", "--graph", x, "--start-q", READY, "--target", "0.5,0,0.4", "--out", o],
-                  ["evaluate", "--scenarios", v["scenarios"], "--methods", "dvae", "--graph", x, "--out", o]],
-        "scenarios": [["track", "--scenarios", x, "--out", o],
-                      ["plan", "--graph", v["graph"], "--scenarios", x, "--out", o],
-                      ["evaluate", "--scenarios", x, "--methods", "direct", "--out", o]],
-    }[kind]  # fmt: skip
+        "graph": [
+            ["plan", "--graph", x, "--start-q", READY, "--target", "0.5,0,0.4", "--out", o],
+            ["evaluate", "--scenarios", v["scenarios"], "--methods", "dvae", "--graph", x, "--out", o],
+        ],
+        "scenarios": [
+            ["track", "--scenarios", x, "--out", o],
+            ["plan", "--graph", v["graph"], "--scenarios", x, "--out", o],
+            ["evaluate", "--scenarios", x, "--methods", "direct", "--out", o],
+        ],
+    }[kind]
 
 
 # --------------------------------------------------------------------------- mutations
@@ -147,6 +180,7 @@ def _nan_row(name, value=np.nan, row=0, col=None):
     def fn(arr):
         idx = (row,) if col is None else (row, col)
         arr[idx] = value
+
     return name, fn
 
 
@@ -166,46 +200,98 @@ def _values(kind: str):
         return (f"values of {name}", lambda f, rng: _set(f, name, fn))
 
     if kind == "samples":
-        return [put("samples", lambda x: x.__setitem__((3, 0), 25.0)), put("samples", lambda x: x.__setitem__((5, 3), 0.5)),
-                put("samples", lambda x: x.__setitem__((2, 17), 7.0)), put("samples", lambda x: x.__setitem__((7, 12), np.nan)),
-                put("samples", lambda x: x.__setitem__((1, 15), np.inf)), a("obstacle_radius", -1.0), a("seed", -3),
-                a("columns", "q1"), a("obstacle_radius", "big")]  # fmt: skip
+        return [
+            put("samples", lambda x: x.__setitem__((3, 0), 25.0)),
+            put("samples", lambda x: x.__setitem__((5, 3), 0.5)),
+            put("samples", lambda x: x.__setitem__((2, 17), 7.0)),
+            put("samples", lambda x: x.__setitem__((7, 12), np.nan)),
+            put("samples", lambda x: x.__setitem__((1, 15), np.inf)),
+            a("obstacle_radius", -1.0),
+            a("seed", -3),
+            a("columns", "q1"),
+            a("obstacle_radius", "big"),
+        ]
     if kind == "model":
-        return [put("standardise/std", lambda x: x.__setitem__(4, 0.0)),
-                put("weights/psi.weight", lambda x: x.__setitem__((0, 0), 1e30)),
-                put("standardise/mean", lambda x: x.__setitem__(0, np.nan)),
-                put("weights/psi.bias", lambda x: x.__setitem__(0, np.inf)),
-                a("model_config", "{not json"), a("latent_dim", "two"), a("latent_dim", 5)]  # fmt: skip
+        return [
+            put("standardise/std", lambda x: x.__setitem__(4, 0.0)),
+            put("weights/psi.weight", lambda x: x.__setitem__((0, 0), 1e30)),
+            put("standardise/mean", lambda x: x.__setitem__(0, np.nan)),
+            put("weights/psi.bias", lambda x: x.__setitem__(0, np.inf)),
+            a("model_config", "{not json"),
+            a("latent_dim", "two"),
+            a("latent_dim", 5),
+        ]
     if kind == "embedding":
-        return [put("collision", lambda x: x.__setitem__(3, 7.0)), put("z", lambda x: x.__setitem__((4, 1), np.nan)),
-                ("collision with 10 rows", lambda f, rng: _replace(f, "collision", f["collision"][:10])),
-                a("latent_dim", 3), a("latent_dim", 0), a("latent_dim", "two"), a("quality_x", "bad")]  # fmt: skip
+        return [
+            put("collision", lambda x: x.__setitem__(3, 7.0)),
+            put("z", lambda x: x.__setitem__((4, 1), np.nan)),
+            ("collision with 10 rows", lambda f, rng: _replace(f, "collision", f["collision"][:10])),
+            a("latent_dim", 3),
+            a("latent_dim", 0),
+            a("latent_dim", "two"),
+            a("quality_x", "bad"),
+        ]
     if kind == "graph":
         n = lambda f: f["nodes/q"].shape[0]  # noqa: E731
-        return [("indices = N", lambda f, rng: _set(f, "indices", lambda x: x.__setitem__(3, n(f)))),
-                put("indices", lambda x: x.__setitem__(5, -5)), put("indices", lambda x: x.__setitem__(0, 2**31 - 1)),
-                put("indices", lambda x: x.__setitem__(2, 10_000_000)),
-                put("indptr", lambda x: x.__setitem__(4, x[5] + 3)), put("indptr", lambda x: x.__setitem__(0, 1)),
-                put("weights", lambda x: x.__setitem__(1, np.nan)), put("weights", lambda x: x.__setitem__(1, -1.0)),
-                put("joint_length", lambda x: x.__setitem__(0, np.inf)),
-                put("nodes/q", lambda x: x.__setitem__((3, 0), 25.0)), put("nodes/q", lambda x: x.__setitem__((3, 2), np.nan)),
-                put("nodes/ee", lambda x: x.__setitem__((0, 1), np.nan)), put("nodes/x", lambda x: x.__setitem__((0, 0), np.inf)),
-                a("latent_dim", 5), a("k", "twelve")]  # fmt: skip
+        return [
+            ("indices = N", lambda f, rng: _set(f, "indices", lambda x: x.__setitem__(3, n(f)))),
+            put("indices", lambda x: x.__setitem__(5, -5)),
+            put("indices", lambda x: x.__setitem__(0, 2**31 - 1)),
+            put("indices", lambda x: x.__setitem__(2, 10_000_000)),
+            put("indptr", lambda x: x.__setitem__(4, x[5] + 3)),
+            put("indptr", lambda x: x.__setitem__(0, 1)),
+            put("weights", lambda x: x.__setitem__(1, np.nan)),
+            put("weights", lambda x: x.__setitem__(1, -1.0)),
+            put("joint_length", lambda x: x.__setitem__(0, np.inf)),
+            put("nodes/q", lambda x: x.__setitem__((3, 0), 25.0)),
+            put("nodes/q", lambda x: x.__setitem__((3, 2), np.nan)),
+            put("nodes/ee", lambda x: x.__setitem__((0, 1), np.nan)),
+            put("nodes/x", lambda x: x.__setitem__((0, 0), np.inf)),
+            a("latent_dim", 5),
+            a("k", "twelve"),
+        ]
     if kind == "scenarios":
-        return [put("kind", lambda x: x.__setitem__(0, 7)), put("time_limit", lambda x: x.__setitem__(0, -1.0)),
-                put("time_limit", lambda x: x.__setitem__(1, np.nan)), put("time_limit", lambda x: x.__setitem__(0, 1e9)),
-                put("start_q", lambda x: x.__setitem__((0, 2), np.nan)), put("start_q", lambda x: x.__setitem__((1, 0), 25.0)),
-                put("seed", lambda x: x.__setitem__(0, -1)),
-                ("NaN target of a static task", lambda f, rng: _set(f, "target", lambda x: x.__setitem__((_static_row(f), 0), np.nan))),
-                ("NaN ball of a flying task", lambda f, rng: _set(f, "ball_v0", lambda x: x.__setitem__((_flying_row(f), 2), np.nan))),
-                ("negative obstacle radius", lambda f, rng: _set(f, "obstacle_radius", lambda x: x.__setitem__(
-                    tuple(np.argwhere(np.isfinite(x))[0]), -0.1))),
-                ("NaN centre of a used obstacle", lambda f, rng: _set(f, "obstacle_p0", lambda x: x.__setitem__(
-                    (*np.argwhere(np.isfinite(f["obstacle_radius"][()]))[0], 0), np.nan))),
-                a("camera_rate", 0.0), a("camera_rate", np.nan), a("catch_radius", 0.0), a("gravity", -9.81),
-                a("camera_pose", np.eye(4) * 2), a("camera_resolution", np.array([0, 480])),
-                a("depth_noise", np.array([-0.1, 0.0])), a("camera_intrinsics", np.array([0.0, 615, 320, 240])),
-                a("pixel_noise", "loud"), a("camera_latency", np.array([0.1, 0.2]))]  # fmt: skip
+        return [
+            put("kind", lambda x: x.__setitem__(0, 7)),
+            put("time_limit", lambda x: x.__setitem__(0, -1.0)),
+            put("time_limit", lambda x: x.__setitem__(1, np.nan)),
+            put("time_limit", lambda x: x.__setitem__(0, 1e9)),
+            put("start_q", lambda x: x.__setitem__((0, 2), np.nan)),
+            put("start_q", lambda x: x.__setitem__((1, 0), 25.0)),
+            put("seed", lambda x: x.__setitem__(0, -1)),
+            (
+                "NaN target of a static task",
+                lambda f, rng: _set(f, "target", lambda x: x.__setitem__((_static_row(f), 0), np.nan)),
+            ),
+            (
+                "NaN ball of a flying task",
+                lambda f, rng: _set(f, "ball_v0", lambda x: x.__setitem__((_flying_row(f), 2), np.nan)),
+            ),
+            (
+                "negative obstacle radius",
+                lambda f, rng: _set(
+                    f, "obstacle_radius", lambda x: x.__setitem__(tuple(np.argwhere(np.isfinite(x))[0]), -0.1)
+                ),
+            ),
+            (
+                "NaN centre of a used obstacle",
+                lambda f, rng: _set(
+                    f,
+                    "obstacle_p0",
+                    lambda x: x.__setitem__((*np.argwhere(np.isfinite(f["obstacle_radius"][()]))[0], 0), np.nan),
+                ),
+            ),
+            a("camera_rate", 0.0),
+            a("camera_rate", np.nan),
+            a("catch_radius", 0.0),
+            a("gravity", -9.81),
+            a("camera_pose", np.eye(4) * 2),
+            a("camera_resolution", np.array([0, 480])),
+            a("depth_noise", np.array([-0.1, 0.0])),
+            a("camera_intrinsics", np.array([0.0, 615, 320, 240])),
+            a("pixel_noise", "loud"),
+            a("camera_latency", np.array([0.1, 0.2])),
+        ]
     raise KeyError(kind)
 
 
@@ -286,8 +372,18 @@ def test_the_valid_files_are_accepted(valid, tmp_path):
     read_embedding(valid["embedding"])
     read_graph(valid["graph"])
     read_scenarios(valid["scenarios"])
-    res = runner.invoke(app, ["build-graph", "--embedding", str(valid["embedding"]), "--samples",
-                              str(valid["samples"]), "--out", str(tmp_path / "g.h5")])  # fmt: skip
+    res = runner.invoke(
+        app,
+        [
+            "build-graph",
+            "--embedding",
+            str(valid["embedding"]),
+            "--samples",
+            str(valid["samples"]),
+            "--out",
+            str(tmp_path / "g.h5"),
+        ],
+    )
     assert res.exit_code == 0, res.output
 
 
@@ -302,13 +398,21 @@ def test_inspect_refuses_truncated_artifacts_of_the_other_kinds(tmp_path, kind, 
     if kind == "plan":
         S.write_plan(path, S.PlanRecord(np.zeros((4, 7)), np.arange(4.0), True, 1.5))
     elif kind == "tracks":
-        S.write_tracks(path, np.array([0.1, 0.3]), {"ekf": {1: S.Track(np.arange(5.0), np.ones((5, 3)),
-                                                                        np.ones((5, 2, 3)))}})  # fmt: skip
+        S.write_tracks(
+            path, np.array([0.1, 0.3]), {"ekf": {1: S.Track(np.arange(5.0), np.ones((5, 3)), np.ones((5, 2, 3)))}}
+        )
     else:
         S.write_scenarios(tmp_path / "sc.h5", _scenarios())
-        r = S.MethodResult(success=np.ones(3, bool), collided=np.zeros(3, bool), catch_time=np.ones(3),
-                           min_clearance=np.ones(3), replans=np.ones(3, int), plan_ms=np.ones(3),
-                           plan_episode=np.arange(3), episodes={0: (np.arange(3.0), np.zeros((3, 7)))})  # fmt: skip
+        r = S.MethodResult(
+            success=np.ones(3, bool),
+            collided=np.zeros(3, bool),
+            catch_time=np.ones(3),
+            min_clearance=np.ones(3),
+            replans=np.ones(3, int),
+            plan_ms=np.ones(3),
+            plan_episode=np.arange(3),
+            episodes={0: (np.arange(3.0), np.zeros((3, 7)))},
+        )
         S.write_evaluation(path, tmp_path / "sc.h5", {"direct": r})
     raw = path.read_bytes()
     path.write_bytes(raw[: int(len(raw) * keep) if isinstance(keep, float) else keep])

@@ -86,10 +86,16 @@ def test_evaluation_round_trip(tmp_path):
     sc = tmp_path / "sc.h5"
     S.write_scenarios(sc, _scenarios())
     r = S.MethodResult(
-        success=np.array([True, False, True]), collided=np.zeros(3, bool), catch_time=np.array([1.0, np.nan, 0.5]),
-        min_clearance=np.array([0.1, 0.2, 0.3]), replans=np.array([1, 2, 3]), plan_ms=np.array([1.0, 2.0]),
-        plan_episode=np.array([0, 2]), episodes={0: (np.arange(3) / 100, np.zeros((3, 7)))},
-        attrs={"planner": "latent"}, extra={"failure_reason": np.array(["", "timeout", ""])},
+        success=np.array([True, False, True]),
+        collided=np.zeros(3, bool),
+        catch_time=np.array([1.0, np.nan, 0.5]),
+        min_clearance=np.array([0.1, 0.2, 0.3]),
+        replans=np.array([1, 2, 3]),
+        plan_ms=np.array([1.0, 2.0]),
+        plan_episode=np.array([0, 2]),
+        episodes={0: (np.arange(3) / 100, np.zeros((3, 7)))},
+        attrs={"planner": "latent"},
+        extra={"failure_reason": np.array(["", "timeout", ""])},
     )
     S.write_evaluation(tmp_path / "ev.h5", sc, {"dvae": r})
     attrs, back = S.read_evaluation(tmp_path / "ev.h5")
@@ -120,11 +126,14 @@ def test_validate_names_each_schemas_missing_attribute_or_dataset(tmp_path):
                 else:
                     with pytest.raises(ArtifactError, match=rf"\({name}\) lacks the {skip[0]} '{skip[1]}'$"):
                         S.validate(f, name)
-    with h5py.File(tmp_path / "f.h5", "r") as f, pytest.raises(ArtifactError, match="unknown schema 'dvi.x/1'; known: "):
+    with (
+        h5py.File(tmp_path / "f.h5", "r") as f,
+        pytest.raises(ArtifactError, match=r"unknown schema 'dvi.x/1'; known: "),
+    ):
         S.validate(f, "dvi.x/1")
 
 
 def test_a_reader_refuses_another_kind_of_artifact(tmp_path):
     S.write_scenarios(tmp_path / "sc.h5", _scenarios())
-    with pytest.raises(ArtifactError, match="has schema 'dvi.scenarios/1'; expected dvi.samples/1$"):
+    with pytest.raises(ArtifactError, match=r"has schema 'dvi.scenarios/1'; expected dvi.samples/1$"):
         S.read_samples(tmp_path / "sc.h5")

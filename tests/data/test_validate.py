@@ -41,6 +41,7 @@ def _values(name, fn):
         fn(arr)
         del f[name]
         f[name] = arr
+
     return edit
 
 
@@ -50,25 +51,39 @@ def _refused(reader, path, text):
     assert str(exc.value) == f"{path}: {text}"
 
 
-@pytest.mark.parametrize("bad, text", [
-    (2**31 - 1, "dataset 'indices' row 3 is 2147483647; node indices must be in [0, 120)"),
-    (1_000_000_000, "dataset 'indices' row 3 is 1000000000; node indices must be in [0, 120)"),
-    (10_000_000, "dataset 'indices' row 3 is 10000000; node indices must be in [0, 120)"),
-    (-5, "dataset 'indices' row 3 is -5; node indices must be in [0, 120)"),
-    (120, "dataset 'indices' row 3 is 120; node indices must be in [0, 120)"),
-])
+@pytest.mark.parametrize(
+    "bad, text",
+    [
+        (2**31 - 1, "dataset 'indices' row 3 is 2147483647; node indices must be in [0, 120)"),
+        (1_000_000_000, "dataset 'indices' row 3 is 1000000000; node indices must be in [0, 120)"),
+        (10_000_000, "dataset 'indices' row 3 is 10000000; node indices must be in [0, 120)"),
+        (-5, "dataset 'indices' row 3 is -5; node indices must be in [0, 120)"),
+        (120, "dataset 'indices' row 3 is 120; node indices must be in [0, 120)"),
+    ],
+)
 def test_graph_indices_outside_the_nodes_are_refused(files, tmp_path, bad, text):
     g = _edit(files / "g.h5", tmp_path / "g.h5", _values("indices", lambda a: a.__setitem__(3, bad)))
     _refused(S.read_graph, g, text)
 
 
-@pytest.mark.parametrize("edit, text", [
-    (_values("indptr", lambda a: a.__setitem__(4, a[5] + 3)), "dataset 'indptr' decreases at row 4; CSR rows must be non-decreasing"),
-    (_values("nodes/q", lambda a: a.__setitem__((3, 2), np.nan)),
-     "dataset 'nodes/q' holds NaN or inf in 1 row(s) (first: row 3, column 2)"),
-    (lambda f: _replace(f, "nodes/q", f["nodes/q"][()][:, :6]), "dataset 'nodes/q' has shape (120, 6); axis 1 must be 7"),
-    (_values("weights", lambda a: a.__setitem__(0, -1.0)), "dataset 'weights' row 0 is -1; values must be >= 0"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "edit, text",
+    [
+        (
+            _values("indptr", lambda a: a.__setitem__(4, a[5] + 3)),
+            "dataset 'indptr' decreases at row 4; CSR rows must be non-decreasing",
+        ),
+        (
+            _values("nodes/q", lambda a: a.__setitem__((3, 2), np.nan)),
+            "dataset 'nodes/q' holds NaN or inf in 1 row(s) (first: row 3, column 2)",
+        ),
+        (
+            lambda f: _replace(f, "nodes/q", f["nodes/q"][()][:, :6]),
+            "dataset 'nodes/q' has shape (120, 6); axis 1 must be 7",
+        ),
+        (_values("weights", lambda a: a.__setitem__(0, -1.0)), "dataset 'weights' row 0 is -1; values must be >= 0"),
+    ],
+)
 def test_graph_layout_errors_are_one_line(files, tmp_path, edit, text):
     _refused(S.read_graph, _edit(files / "g.h5", tmp_path / "g.h5", edit), text)
 
@@ -78,24 +93,40 @@ def _replace(f, name, data):
     f[name] = data
 
 
-@pytest.mark.parametrize("edit, text", [
-    (_values("kind", lambda a: a.__setitem__(0, 7)), "dataset 'kind' row 0 is 7; expected 0 (static) or 1 (flying)"),
-    (_values("time_limit", lambda a: a.__setitem__(1, -1.0)),
-     "dataset 'time_limit' row 1 is -1 s; values must be > 0 and <= 120 s"),
-    (lambda f: f.attrs.__setitem__("camera_rate", 0.0),
-     "attribute 'camera_rate' must be a finite number > 0 and <= 1000, got 0.0"),
-    (_values("ball_p0", lambda a: a.__setitem__((1, 0), np.nan)), "task 1: a flying task needs a finite ball_p0 and ball_v0"),
-    (_values("seed", lambda a: a.__setitem__(2, -1)), "dataset 'seed' row 2 is -1; values must be >= 0"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "edit, text",
+    [
+        (
+            _values("kind", lambda a: a.__setitem__(0, 7)),
+            "dataset 'kind' row 0 is 7; expected 0 (static) or 1 (flying)",
+        ),
+        (
+            _values("time_limit", lambda a: a.__setitem__(1, -1.0)),
+            "dataset 'time_limit' row 1 is -1 s; values must be > 0 and <= 120 s",
+        ),
+        (
+            lambda f: f.attrs.__setitem__("camera_rate", 0.0),
+            "attribute 'camera_rate' must be a finite number > 0 and <= 1000, got 0.0",
+        ),
+        (
+            _values("ball_p0", lambda a: a.__setitem__((1, 0), np.nan)),
+            "task 1: a flying task needs a finite ball_p0 and ball_v0",
+        ),
+        (_values("seed", lambda a: a.__setitem__(2, -1)), "dataset 'seed' row 2 is -1; values must be >= 0"),
+    ],
+)
 def test_invalid_tasks_are_refused_when_read(files, tmp_path, edit, text):
     _refused(S.read_scenarios, _edit(files / "sc.h5", tmp_path / "sc.h5", edit), text)
 
 
-@pytest.mark.parametrize("row, col, value, text", [
-    (4, 0, 25.0, "dataset 'samples' row 4: q1 = 25 rad is outside its limits [-2.8973, 2.8973]"),
-    (2, 17, 7.0, "dataset 'samples' row 2 is 7; collision flags must be 0 or 1"),
-    (9, 3, np.nan, "1 sample rows contain NaN or inf (first: row 9); re-collect the samples"),
-])
+@pytest.mark.parametrize(
+    "row, col, value, text",
+    [
+        (4, 0, 25.0, "dataset 'samples' row 4: q1 = 25 rad is outside its limits [-2.8973, 2.8973]"),
+        (2, 17, 7.0, "dataset 'samples' row 2 is 7; collision flags must be 0 or 1"),
+        (9, 3, np.nan, "1 sample rows contain NaN or inf (first: row 9); re-collect the samples"),
+    ],
+)
 def test_samples_outside_the_limits_or_with_bad_flags_are_refused(files, tmp_path, row, col, value, text):
     s = _edit(files / "s.h5", tmp_path / "s.h5", _values("samples", lambda a: a.__setitem__((row, col), value)))
     _refused(S.read_samples, s, text)
@@ -118,15 +149,24 @@ def test_declared_sizes_are_checked_before_reading(files, tmp_path):
         def fn(f):
             del f["samples"]
             f.create_dataset("samples", shape=(rows, 18), dtype="f4", chunks=(1000, 18), compression="gzip")
+
         return fn
 
     s = _edit(files / "s.h5", tmp_path / "s.h5", forge(100_000_000))
     assert s.stat().st_size < 100_000
-    _refused(S.read_samples, s, "dataset 'samples' declares 100,000,000 rows; at most 10,000,000 are read "
-                                "(the documented limit of rows a dvi file may hold)")  # fmt: skip
+    _refused(
+        S.read_samples,
+        s,
+        "dataset 'samples' declares 100,000,000 rows; at most 10,000,000 are read "
+        "(the documented limit of rows a dvi file may hold)",
+    )
     s = _edit(files / "s.h5", tmp_path / "s2.h5", forge(1_000_000))
-    _refused(S.read_samples, s, "dataset 'samples' declares shape (1000000, 18) (72,000,000 bytes) but stores only "
-                                "0 bytes; the file is truncated or forged")  # fmt: skip
+    _refused(
+        S.read_samples,
+        s,
+        "dataset 'samples' declares shape (1000000, 18) (72,000,000 bytes) but stores only "
+        "0 bytes; the file is truncated or forged",
+    )
 
 
 def test_a_damaged_gzip_chunk_is_one_line(files, tmp_path):
@@ -136,10 +176,14 @@ def test_a_damaged_gzip_chunk_is_one_line(files, tmp_path):
         assert f["samples"].compression == "gzip" and f["samples"].fletcher32
         info = f["samples"].id.get_chunk_info(0)
     raw = bytearray(s.read_bytes())
-    raw[info.byte_offset + 40: info.byte_offset + 70] = bytes(30)
+    raw[info.byte_offset + 40 : info.byte_offset + 70] = bytes(30)
     s.write_bytes(bytes(raw))
-    _refused(S.read_samples, s, "dataset 'samples' cannot be read (Can't synchronously read data (filter returned "
-                                "failure during read)); the file is damaged")  # fmt: skip
+    _refused(
+        S.read_samples,
+        s,
+        "dataset 'samples' cannot be read (Can't synchronously read data (filter returned "
+        "failure during read)); the file is damaged",
+    )
 
 
 def test_files_written_before_checksums_still_read(files, tmp_path):

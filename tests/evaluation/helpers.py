@@ -23,13 +23,17 @@ def tiny_scenarios() -> Scenarios:
     v0 = (p - p0 + np.array([0, 0, 0.5 * 9.81 * REACH_S**2])) / REACH_S
     nan3 = np.full(3, np.nan)
     return Scenarios(
-        kind=np.array([0, 1], np.int8), start_q=np.stack([Q_READY, Q_READY]), target=np.stack([p, nan3]),
-        ball_p0=np.stack([nan3, p0]), ball_v0=np.stack([nan3, v0]),
+        kind=np.array([0, 1], np.int8),
+        start_q=np.stack([Q_READY, Q_READY]),
+        target=np.stack([p, nan3]),
+        ball_p0=np.stack([nan3, p0]),
+        ball_v0=np.stack([nan3, v0]),
         obstacle_p0=np.array([[[0.45, 0.45, 0.45], [0.55, -0.45, 0.25]], [[0.3, -0.5, 0.6], [0, 0, 0]]]),
         obstacle_v=np.array([[[0.0, -0.2, 0.0], [0, 0, 0]], [[0.0, 0.3, 0.0], [0, 0, 0]]]),
-        obstacle_radius=np.array([[0.06, 0.05], [0.07, np.nan]]), time_limit=np.array([3.0, 1.0]),
+        obstacle_radius=np.array([[0.06, 0.05], [0.07, np.nan]]),
+        time_limit=np.array([3.0, 1.0]),
         seed=np.array([0, 1]),
-    )  # fmt: skip
+    )
 
 
 def straight(duration: float, hold_to: float | None = None, rate: float = 240.0) -> tuple[np.ndarray, np.ndarray]:
@@ -51,23 +55,37 @@ def make_tiny_evaluation(folder: Path, old: bool = True) -> tuple[Path, Path]:
     calls_t = np.array([0.0, 0.2, 0.1, 0.15, 0.3, 0.45])  # task 0: 2 calls, task 1: 4 (stored out of order)
     goals = np.vstack([catch_point(Q_GOAL[None])] * 6)
     dvae = MethodResult(
-        success=np.array([True, False]), collided=np.array([False, False]), catch_time=np.array([REACH_S, np.nan]),
-        min_clearance=np.array([0.05, 0.08]), replans=np.array([2, 4]), plan_ms=np.full(6, 3.0),
-        plan_episode=np.array([0, 0, 1, 1, 1, 1]), episodes={0: (t0, q0), 1: (t1, q1)},
+        success=np.array([True, False]),
+        collided=np.array([False, False]),
+        catch_time=np.array([REACH_S, np.nan]),
+        min_clearance=np.array([0.05, 0.08]),
+        replans=np.array([2, 4]),
+        plan_ms=np.full(6, 3.0),
+        plan_episode=np.array([0, 0, 1, 1, 1, 1]),
+        episodes={0: (t0, q0), 1: (t1, q1)},
         attrs={"planner": "latent-graph:dvae", "control_lambda_obs": 0.05},
         extra={
             "failure_reason": np.array(["", "missed the ball"]),
-            "plan_t": calls_t, "plan_reason": np.array(["start", "obstacle near", "first estimate", "target moved",
-                                                        "path blocked", "plan late"]),
-            "plan_route": np.array(["direct segment", "search", "direct segment", "space-time segment", "search",
-                                    "no path"]),
-            "plan_success": np.array([True, True, True, True, True, False]), "plan_goal": goals,
+            "plan_t": calls_t,
+            "plan_reason": np.array(
+                ["start", "obstacle near", "first estimate", "target moved", "path blocked", "plan late"]
+            ),
+            "plan_route": np.array(
+                ["direct segment", "search", "direct segment", "space-time segment", "search", "no path"]
+            ),
+            "plan_success": np.array([True, True, True, True, True, False]),
+            "plan_goal": goals,
         },
-    )  # fmt: skip
+    )
     older = MethodResult(
-        success=np.array([True, False]), collided=np.array([False, False]), catch_time=np.array([REACH_S, np.nan]),
-        min_clearance=np.array([0.05, 0.08]), replans=np.array([1, 0]), plan_ms=np.array([2.0]),
-        plan_episode=np.array([0]), episodes={0: (t0, q0)},
-    )  # fmt: skip
+        success=np.array([True, False]),
+        collided=np.array([False, False]),
+        catch_time=np.array([REACH_S, np.nan]),
+        min_clearance=np.array([0.05, 0.08]),
+        replans=np.array([1, 0]),
+        plan_ms=np.array([2.0]),
+        plan_episode=np.array([0]),
+        episodes={0: (t0, q0)},
+    )
     write_evaluation(ev_path, sc_path, {"dvae": dvae, **({"old": older} if old else {})}, force=True)
     return ev_path, sc_path

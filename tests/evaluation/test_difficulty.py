@@ -19,19 +19,35 @@ def _scenarios(s: int = 20) -> Scenarios:
     vel = np.zeros((s, 3, 3))
     vel[s // 2 :, 0, 1] = 0.1 + 0.01 * np.arange(s - s // 2)  # the second half has a moving obstacle
     target = np.where(kind[:, None] == 0, 0.5, np.nan) * np.ones((s, 3))
-    return Scenarios(kind=kind, start_q=np.zeros((s, 7)), target=target,
-                     ball_p0=np.where(kind[:, None] == 1, 2.0, np.nan) * np.ones((s, 3)), ball_v0=v0,
-                     obstacle_p0=rng.normal(size=(s, 3, 3)), obstacle_v=vel, obstacle_radius=radius,
-                     time_limit=np.ones(s), seed=np.arange(s))  # fmt: skip
+    return Scenarios(
+        kind=kind,
+        start_q=np.zeros((s, 7)),
+        target=target,
+        ball_p0=np.where(kind[:, None] == 1, 2.0, np.nan) * np.ones((s, 3)),
+        ball_v0=v0,
+        obstacle_p0=rng.normal(size=(s, 3, 3)),
+        obstacle_v=vel,
+        obstacle_radius=radius,
+        time_limit=np.ones(s),
+        seed=np.arange(s),
+    )
 
 
 def _result(success: np.ndarray, not_run=()) -> MethodResult:
     s = len(success)
     reasons = np.array(["" if ok else "missed" for ok in success], dtype=object)
     reasons[list(not_run)] = "not run"
-    return MethodResult(success=success, collided=np.zeros(s, bool), catch_time=np.zeros(s), min_clearance=np.zeros(s),
-                        replans=np.zeros(s, int), plan_ms=np.zeros(0), plan_episode=np.zeros(0, int), episodes={},
-                        extra={"failure_reason": reasons.astype(str)})  # fmt: skip
+    return MethodResult(
+        success=success,
+        collided=np.zeros(s, bool),
+        catch_time=np.zeros(s),
+        min_clearance=np.zeros(s),
+        replans=np.zeros(s, int),
+        plan_ms=np.zeros(0),
+        plan_episode=np.zeros(0, int),
+        episodes={},
+        extra={"failure_reason": reasons.astype(str)},
+    )
 
 
 def test_measures_and_panels():

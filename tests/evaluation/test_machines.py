@@ -12,16 +12,46 @@ from dvi.evaluation.run import EpisodeRecord
 def _result(hosts, cpus, ran) -> MethodResult:
     s = len(hosts)
     z = np.zeros(s)
-    return MethodResult(success=np.zeros(s, bool), collided=np.zeros(s, bool), catch_time=z, min_clearance=z,
-                        replans=np.zeros(s, int), plan_ms=np.zeros(0), plan_episode=np.zeros(0, int), episodes={},
-                        extra={"failure_reason": np.array(["x" if r else "not run" for r in ran]),
-                               "episode_host": np.array(hosts), "episode_cpu": np.array(cpus),
-                               "episode_cpus": np.array([4 if h else 0 for h in hosts])})  # fmt: skip
+    return MethodResult(
+        success=np.zeros(s, bool),
+        collided=np.zeros(s, bool),
+        catch_time=z,
+        min_clearance=z,
+        replans=np.zeros(s, int),
+        plan_ms=np.zeros(0),
+        plan_episode=np.zeros(0, int),
+        episodes={},
+        extra={
+            "failure_reason": np.array(["x" if r else "not run" for r in ran]),
+            "episode_host": np.array(hosts),
+            "episode_cpu": np.array(cpus),
+            "episode_cpus": np.array([4 if h else 0 for h in hosts]),
+        },
+    )
 
 
 def test_episode_hosts_fill_the_tasks_that_ran():
-    rec = EpisodeRecord(1, True, False, 0.5, 0.1, 0.0, np.zeros(1), np.zeros((1, 7)), np.zeros(0), np.zeros(0), [],
-                        np.zeros(0, bool), "", True, "", 0.1, host="n1", cpu="Xeon", cpus=2)  # fmt: skip
+    rec = EpisodeRecord(
+        1,
+        True,
+        False,
+        0.5,
+        0.1,
+        0.0,
+        np.zeros(1),
+        np.zeros((1, 7)),
+        np.zeros(0),
+        np.zeros(0),
+        [],
+        np.zeros(0, bool),
+        "",
+        True,
+        "",
+        0.1,
+        host="n1",
+        cpu="Xeon",
+        cpus=2,
+    )
     got = episode_hosts([rec], 3)
     assert got["episode_host"].tolist() == ["", "n1", ""] and got["episode_cpus"].tolist() == [0, 2, 0]
     assert got["episode_cpu"].dtype.kind == "U"
@@ -31,8 +61,12 @@ def test_one_machine_and_several():
     one = machines_lines({"a": _result(["n1", "n1", ""], ["Xeon", "Xeon", ""], [True, True, False])})
     assert one[0] == "The 2 episodes ran on 1 machine (`Xeon`); planning times are wall times on these CPUs."
     assert one[-1] == "| n1 | Xeon | 4 | 2 |"
-    many = machines_lines({"a": _result(["n1", "n2"], ["Xeon", "EPYC"], [True, True]),
-                           "b": _result(["n2", "n2"], ["EPYC", "EPYC"], [True, True])})  # fmt: skip
+    many = machines_lines(
+        {
+            "a": _result(["n1", "n2"], ["Xeon", "EPYC"], [True, True]),
+            "b": _result(["n2", "n2"], ["EPYC", "EPYC"], [True, True]),
+        }
+    )
     assert many[0].startswith("The 4 episodes ran on 2 machines (`EPYC`, `Xeon`)")
     assert many[-2:] == ["| n1 | Xeon | 4 | 1 |", "| n2 | EPYC | 4 | 3 |"]
 

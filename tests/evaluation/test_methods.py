@@ -27,9 +27,9 @@ def test_unknown_names_list_the_valid_ones(bad):
 
 def test_missing_graphs_and_models(tmp_path):
     specs = parse_methods("vae")
-    with pytest.raises(InputError, match="--graphs DIR"):
+    with pytest.raises(InputError, match=r"--graphs DIR"):
         resolve_graphs(specs, None, None, {})
-    with pytest.raises(ArtifactError, match="not found"):
+    with pytest.raises(ArtifactError, match=r"not found"):
         resolve_graphs(specs, None, tmp_path, {})
     g = tmp_path / "graph-vae.h5"
     with h5py.File(g, "w") as f:
@@ -38,13 +38,13 @@ def test_missing_graphs_and_models(tmp_path):
         f.attrs["model"] = str(tmp_path / "vae.h5")
         for name in ("indptr", "indices", "weights"):  # the layout every graph reader checks
             f[name] = [0]
-    with pytest.raises(ArtifactError, match="the model of graph .* is missing"):
+    with pytest.raises(ArtifactError, match=r"the model of graph .* is missing"):
         resolve_graphs(specs, None, tmp_path, {})
     (tmp_path / "vae.h5").write_bytes(b"x")
     assert resolve_graphs(specs, None, tmp_path, {}) == {"vae": g}
     with h5py.File(tmp_path / "other.h5", "w") as f:
         f.attrs["schema"] = "dvi.samples/1"
-    with pytest.raises(ArtifactError, match="has schema 'dvi.samples/1'; expected dvi.graph/1"):
+    with pytest.raises(ArtifactError, match=r"has schema 'dvi.samples/1'; expected dvi.graph/1"):
         check_graph_model(tmp_path / "other.h5")
 
 

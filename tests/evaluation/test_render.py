@@ -79,8 +79,11 @@ def test_ball_is_drawn_where_the_camera_projects_it(episodes):
     try:
         for t in (0.4, 0.5):
             scene.pose(t)
-            seg = np.asarray(scene.client.getCameraImage(320, 240, cam.gl(cam.view), cam.gl(cam.projection),
-                                                         renderer=scene.p.ER_TINY_RENDERER)[4]).reshape(240, 320)
+            seg = np.asarray(
+                scene.client.getCameraImage(
+                    320, 240, cam.gl(cam.view), cam.gl(cam.projection), renderer=scene.p.ER_TINY_RENDERER
+                )[4]
+            ).reshape(240, 320)
             ys, xs = np.nonzero((seg & 0xFFFFFF) == scene.ball)
             assert len(xs) > 5
             (px,), front = cam.project(target_positions(ep.scenarios, ep.task, np.array([t])))

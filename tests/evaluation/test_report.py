@@ -6,11 +6,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dvi.data.schema import read_evaluation, write_scenarios
+from dvi.data.schema import read_evaluation, write_evaluation, write_scenarios
 from dvi.evaluation.recheck import recheck
 from dvi.evaluation.report import ROUTES, ReportConfig, build_report
 from dvi.evaluation.run import EvaluateConfig, evaluate
-from dvi.data.schema import write_evaluation
 
 
 def _row(section: str, name: str) -> str:
@@ -49,8 +48,14 @@ def test_report_built_from_tiny_evaluation(tiny):
     d, _ = tiny
     path = build_report(d / "ev.h5", d / "report", ReportConfig(gif=True))
     text = path.read_text()
-    for heading in ("Success ratio per method", "Planning time", "Embedding dimension ablation",
-                    "Estimator ablation", "Independent re-check", "Why episodes failed"):
+    for heading in (
+        "Success ratio per method",
+        "Planning time",
+        "Embedding dimension ablation",
+        "Estimator ablation",
+        "Independent re-check",
+        "Why episodes failed",
+    ):
         assert heading in text
     # The measured figures are those of episodes.csv / calls.csv, which a reader can load in one line each.
     episodes = pd.read_csv(d / "report" / "episodes.csv")
@@ -85,13 +90,16 @@ def test_report_sets_easy_beside_blocking_and_against_the_ceiling(tiny, tmp_path
     ceiling = tmp_path / "ceiling.json"
     solved = (np.asarray(sc.kind) == 0).tolist()  # the static task is solvable, the throw is not
     ceiling.write_text(json.dumps({"scenarios_sha256": attrs["scenarios_sha256"], "solved": solved}))
-    text = build_report(d / "ev.h5", tmp_path / "r", ReportConfig(gif=False, beside=d / "ev.h5", label="blocking",
-                        beside_label="easy", ceiling=ceiling)).read_text()  # fmt: skip
+    text = build_report(
+        d / "ev.h5",
+        tmp_path / "r",
+        ReportConfig(gif=False, beside=d / "ev.h5", label="blocking", beside_label="easy", ceiling=ceiling),
+    ).read_text()
     assert "## Blocking and easy tasks side by side" in text
     assert "| method | static (blocking) | flying (blocking) | static (easy) | flying (easy) |" in text
     section = text.split("## Against what is possible")[1].split("\n## ")[0]
     assert "solves 1 of 1 static and 0 of 1 flying tasks" in section
-    for name, r in res.items():
+    for name, _r in res.items():
         row = next(line for line in section.splitlines() if line.startswith(f"| {name} |"))
         assert row.count("(n=1)") == 3  # static all, static solved, flying all; flying solved: none
     ceiling.write_text(json.dumps({"scenarios_sha256": "0" * 64, "solved": [True, True]}))
@@ -105,8 +113,13 @@ def test_throws_from_the_front_and_the_side_are_reported_apart():
     # Tasks: a static one, three throws from the front and two from the side; two methods.
     directions = np.array(["", "front", "front", "front", "side", "side"])
     success = {"a": [True, True, False, True, False, True], "b": [True, False, False, False, True, True]}
-    episodes = pd.DataFrame([{"method": m, "task": i, "kind": "static" if i == 0 else "flying", "run": True,
-                              "success": ok} for m, oks in success.items() for i, ok in enumerate(oks)])  # fmt: skip
+    episodes = pd.DataFrame(
+        [
+            {"method": m, "task": i, "kind": "static" if i == 0 else "flying", "run": True, "success": ok}
+            for m, oks in success.items()
+            for i, ok in enumerate(oks)
+        ]
+    )
     episodes["method"] = episodes["method"].astype(pd.CategoricalDtype(["a", "b"]))
     episodes["kind"] = episodes["kind"].astype(pd.CategoricalDtype(["static", "flying"], ordered=True))
     solved = np.array([True, True, True, False, True, False])

@@ -15,8 +15,14 @@ def test_report_embeds_episode_figures(tmp_path, monkeypatch):
     ev, _ = make_tiny_evaluation(tmp_path, old=False)
     monkeypatch.setattr(report, "episode_gif", functools.partial(report.episode_gif, frames=3, size=(96, 72)))
     text = report.build_report(ev, tmp_path / "rep", report.ReportConfig(gif=True)).read_text()
-    for name in ("difficulty.png", "interception.png", "timeline.png", "timeline-failure.png", "episode.gif",
-                 "episode-failure.gif"):  # fmt: skip
+    for name in (
+        "difficulty.png",
+        "interception.png",
+        "timeline.png",
+        "timeline-failure.png",
+        "episode.gif",
+        "episode-failure.gif",
+    ):
         assert f"({name})" in text and (tmp_path / "rep" / name).stat().st_size > 1000, name
     assert "## Success against task difficulty" in text
     assert "`dvae`, task 1 (flying): failed: missed the ball" in text

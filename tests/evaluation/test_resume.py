@@ -17,11 +17,31 @@ from dvi.evaluation.run import EpisodeRecord
 def _record(task: int, calls: int = 2) -> EpisodeRecord:
     rng = np.random.default_rng(task)
     return EpisodeRecord(
-        task, True, False, 0.731 + task, 0.0123, 0.004, np.arange(5) / 240, rng.normal(size=(5, 7)),
-        rng.random(calls), rng.random(calls), ["start", "lambda_obj é"][:calls], np.array([True, False][:calls]),
-        "caught", True, "", 1.25, False, True, ["direct segment", "search"][:calls], "",
-        rng.normal(size=(calls, 3)), "node-7", "Some CPU @ 2.0GHz", 4,
-    )  # fmt: skip
+        task,
+        True,
+        False,
+        0.731 + task,
+        0.0123,
+        0.004,
+        np.arange(5) / 240,
+        rng.normal(size=(5, 7)),
+        rng.random(calls),
+        rng.random(calls),
+        ["start", "lambda_obj é"][:calls],
+        np.array([True, False][:calls]),
+        "caught",
+        True,
+        "",
+        1.25,
+        False,
+        True,
+        ["direct segment", "search"][:calls],
+        "",
+        rng.normal(size=(calls, 3)),
+        "node-7",
+        "Some CPU @ 2.0GHz",
+        4,
+    )
 
 
 def _same(a: EpisodeRecord, b: EpisodeRecord) -> bool:
@@ -64,12 +84,16 @@ def test_leftovers_need_resume_and_the_same_run(tmp_path):
     assert json.loads((folder / "run.json").read_text()) == run
     with pytest.raises(InputError) as e:
         EpisodeStore(folder, run, resume=False)
-    assert str(e.value) == (f"{folder} holds 2 finished episodes of an interrupted run; pass --resume to run only "
-                            "the rest, or remove the folder to start over")  # fmt: skip
+    assert str(e.value) == (
+        f"{folder} holds 2 finished episodes of an interrupted run; pass --resume to run only "
+        "the rest, or remove the folder to start over"
+    )
     with pytest.raises(InputError) as e:
         EpisodeStore(folder, {**run, "config": {"ompl_budget_s": 1.0}}, resume=True)
-    assert str(e.value) == (f"--resume: {folder} was made by another run (config.ompl_budget_s: 0.5 then, 1.0 now); "
-                            "run the command that made it, or remove the folder to start over")  # fmt: skip
+    assert str(e.value) == (
+        f"--resume: {folder} was made by another run (config.ompl_budget_s: 0.5 then, 1.0 now); "
+        "run the command that made it, or remove the folder to start over"
+    )
     again = EpisodeStore(folder, run, resume=True)
     got = again.load("direct", 4)
     assert sorted(got) == [0, 2] and _same(got[2], _record(2))

@@ -12,8 +12,17 @@ from dvi.evaluation.run import failure_class
 
 
 def _verdict(**kw) -> Verdict:
-    base = dict(success=False, caught=False, collided=False, self_collided=False, limits_ok=True,
-                catch_time=math.nan, min_clearance=0.1, closest=0.3, reason="no catch")  # fmt: skip
+    base = {
+        "success": False,
+        "caught": False,
+        "collided": False,
+        "self_collided": False,
+        "limits_ok": True,
+        "catch_time": math.nan,
+        "min_clearance": 0.1,
+        "closest": 0.3,
+        "reason": "no catch",
+    }
     return Verdict(**{**base, **kw})
 
 

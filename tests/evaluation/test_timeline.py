@@ -23,8 +23,9 @@ def test_series_are_distance_clearance_and_speed(tiny, world):
     ep = load_episode(tiny[0], "dvae", 1)
     s = timeline_series(ep, world)
     k = 50
-    assert s.distance[k] == pytest.approx(np.linalg.norm(catch_point(ep.q[k : k + 1])[0]
-                                          - target_positions(ep.scenarios, 1, ep.t[k : k + 1])[0]))  # fmt: skip
+    assert s.distance[k] == pytest.approx(
+        np.linalg.norm(catch_point(ep.q[k : k + 1])[0] - target_positions(ep.scenarios, 1, ep.t[k : k + 1])[0])
+    )
     verdict = judge(ep.scenarios, 1, ep.t, ep.q, world)  # judges up to its catch
     upto = ep.t <= verdict.catch_time + 1e-9 if np.isfinite(verdict.catch_time) else ep.t >= 0
     assert s.clearance[upto].min() == pytest.approx(verdict.min_clearance, abs=1e-6)  # the judge's exact distance

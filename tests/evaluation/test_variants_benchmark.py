@@ -21,7 +21,8 @@ def test_base_overrides_nothing():
 def test_each_key_goes_to_its_layer_with_its_type():
     control, planner, estimator = variants.parse_variant(
         "alternative_candidates=8,arrival_margin_s=0.02,face_throw=false,goal_alternatives=32,"
-        "alternative_spread=0.5/1.0,release_frames=3")
+        "alternative_spread=0.5/1.0,release_frames=3"
+    )
     assert control == {"alternative_candidates": 8, "arrival_margin_s": 0.02, "face_throw": False}
     assert isinstance(control["alternative_candidates"], int)
     assert planner == {"goal_alternatives": 32, "alternative_spread": (0.5, 1.0)}
@@ -42,8 +43,11 @@ def _ceiling_file(path: Path, scenarios: Path, solved: list[bool], sha256: str |
 
     from dvi.data.artifact import sha256_file
 
-    path.write_text(json.dumps({"scenarios": str(scenarios), "solved": solved,
-                                "scenarios_sha256": sha256 or sha256_file(scenarios)}))  # fmt: skip
+    path.write_text(
+        json.dumps(
+            {"scenarios": str(scenarios), "solved": solved, "scenarios_sha256": sha256 or sha256_file(scenarios)}
+        )
+    )
     return path
 
 
@@ -56,8 +60,10 @@ def test_dev_throws_lists_the_throws_of_every_file_with_the_ceiling_labels(tmp_p
         write_scenarios(path, tiny_scenarios())  # task 0 static, task 1 a throw
     throws, solved = variants.dev_throws([str(a), str(b)], [])
     assert throws == [(str(a), 1), (str(b), 1)] and solved is None
-    ceilings = [str(_ceiling_file(tmp_path / "a.json", a, [True, False])),
-                str(_ceiling_file(tmp_path / "b.json", b, [False, True]))]  # fmt: skip
+    ceilings = [
+        str(_ceiling_file(tmp_path / "a.json", a, [True, False])),
+        str(_ceiling_file(tmp_path / "b.json", b, [False, True])),
+    ]
     throws, solved = variants.dev_throws([str(a), str(b)], ceilings)
     assert throws == [(str(a), 1), (str(b), 1)]
     assert solved.tolist() == [False, True]
@@ -71,7 +77,9 @@ def test_dev_throws_refuses_a_ceiling_of_other_tasks_and_a_count_that_differs(tm
     a = tmp_path / "a.h5"
     write_scenarios(a, tiny_scenarios())
     other = _ceiling_file(tmp_path / "other.json", a, [True, True], sha256="0" * 64)
-    with pytest.raises(ArtifactError, match=r"^.*other\.json labels other tasks than this evaluation's \(scenario hash differs\)$"):
+    with pytest.raises(
+        ArtifactError, match=r"^.*other\.json labels other tasks than this evaluation's \(scenario hash differs\)$"
+    ):
         variants.dev_throws([str(a)], [str(other)])
     with pytest.raises(ValueError, match=r"^give one ceiling file per scenarios file, or none \(2 for 1\)$"):
         variants.dev_throws([str(a)], [str(other), str(other)])

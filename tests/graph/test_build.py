@@ -21,8 +21,8 @@ def test_knn_csr_is_symmetric_and_contains_the_k_nearest():
     d = np.linalg.norm(x[:, None] - x[None], axis=-1)
     np.fill_diagonal(d, np.inf)
     for i in range(0, n, 37):  # every node keeps its 5 true nearest neighbours
-        assert set(np.argsort(d[i])[:5]) <= set(indices[indptr[i]:indptr[i + 1]])
-    assert np.all(np.diff(indices[indptr[0]:indptr[1]]) > 0)  # sorted columns
+        assert set(np.argsort(d[i])[:5]) <= set(indices[indptr[i] : indptr[i + 1]])
+    assert np.all(np.diff(indices[indptr[0] : indptr[1]]) > 0)  # sorted columns
 
 
 def test_build_graph_weights_lengths_and_round_trip(tmp_path):

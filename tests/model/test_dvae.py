@@ -3,7 +3,14 @@ import pytest
 import torch
 
 from dvi.model.dvae import (
-    DVAE, WHITEN_EPS, Architecture, Whiten, diffusion_map_loss, kl_loss, reconstruction_loss, reparameterise,
+    DVAE,
+    WHITEN_EPS,
+    Architecture,
+    Whiten,
+    diffusion_map_loss,
+    kl_loss,
+    reconstruction_loss,
+    reparameterise,
     whiten,
 )
 

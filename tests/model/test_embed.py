@@ -6,7 +6,7 @@ from dvi.errors import InputError
 from dvi.model.embed import EmbedConfig, embed, embedding_figure, flag_knn_accuracy
 from dvi.model.train import TrainConfig, train
 
-SMALL = dict(epochs=2, batch_size=64, hidden=(32, 32), k=5)
+SMALL = {"epochs": 2, "batch_size": 64, "hidden": (32, 32), "k": 5}
 
 
 def test_flag_knn_accuracy_on_hand_made_codes():

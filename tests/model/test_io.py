@@ -11,7 +11,7 @@ from dvi.errors import ArtifactError
 from dvi.model.io import load_model, save_model
 from dvi.model.train import TrainConfig, train
 
-SMALL = dict(epochs=2, batch_size=64, hidden=(32, 32), k=5)
+SMALL = {"epochs": 2, "batch_size": 64, "hidden": (32, 32), "k": 5}
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +47,7 @@ def test_round_trip_is_bit_exact(tmp_path, samples, kind):
 
 
 def test_file_holds_weights_as_datasets_and_no_pickle(saved):
-    d, _, m = saved
+    d, _, _m = saved
     with h5py.File(d / "m.h5") as f:
         assert f.attrs["schema"] == "dvi.model/1" and f.attrs["latent_dim"] == 3 and f.attrs["model"] == "dvae"
         cfg = json.loads(f.attrs["model_config"])
@@ -89,10 +89,10 @@ def test_wrong_schemas_are_refused(saved, tmp_path):
     with pytest.raises(ArtifactError, match=r"has schema 'dvi.model/9'; expected dvi.model/1$"):
         load_model(tmp_path / "m9.h5")
     _tamper(d / "m.h5", tmp_path / "bad.h5", lambda f: f.attrs.__setitem__("model_config", "{not json"))
-    with pytest.raises(ArtifactError, match="attribute 'model_config' is not a valid dvi.model/1 config"):
+    with pytest.raises(ArtifactError, match=r"attribute 'model_config' is not a valid dvi.model/1 config"):
         load_model(tmp_path / "bad.h5")
     _tamper(d / "m.h5", tmp_path / "nan.h5", lambda f: f["weights/psi.bias"].__setitem__(0, np.nan))
-    with pytest.raises(ArtifactError, match="weights 'psi.bias' contain NaN or inf"):
+    with pytest.raises(ArtifactError, match=r"weights 'psi.bias' contain NaN or inf"):
         load_model(tmp_path / "nan.h5")
 
 
@@ -106,12 +106,14 @@ def test_damaged_weights_are_one_line_not_garbage(saved, tmp_path):
         assert ds.fletcher32
         info = ds.id.get_chunk_info(0)
     raw = bytearray(bad.read_bytes())
-    raw[info.byte_offset + 100: info.byte_offset + 4100] = bytes(4000)
+    raw[info.byte_offset + 100 : info.byte_offset + 4100] = bytes(4000)
     bad.write_bytes(bytes(raw))
     with pytest.raises(ArtifactError) as exc:
         load_model(bad)
-    assert str(exc.value) == (f"{bad}: dataset 'weights/trunk.0.2.weight' cannot be read (Can't synchronously read "
-                              "data (filter returned failure during read)); the file is damaged")  # fmt: skip
+    assert str(exc.value) == (
+        f"{bad}: dataset 'weights/trunk.0.2.weight' cannot be read (Can't synchronously read "
+        "data (filter returned failure during read)); the file is damaged"
+    )
 
 
 def test_models_written_before_checksums_still_load_and_absurd_weights_are_refused(saved, tmp_path):

@@ -9,7 +9,7 @@ from dvi.model.train import TrainConfig, resolve_device, standardisation, train
 
 from .conftest import synthetic_samples
 
-SMALL = dict(epochs=2, batch_size=64, hidden=(32, 32), k=5)
+SMALL = {"epochs": 2, "batch_size": 64, "hidden": (32, 32), "k": 5}
 
 
 def state(model):
@@ -31,11 +31,15 @@ def test_training_is_deterministic_for_a_seed(samples, kind):
 
 def test_training_lowers_the_loss_and_reports_each_epoch(samples):
     seen = []
-    m = train(samples, TrainConfig(seed=0, **{**SMALL, "epochs": 6}), progress=lambda e, n, l: seen.append((e, n, l)))
+    m = train(
+        samples,
+        TrainConfig(seed=0, **{**SMALL, "epochs": 6}),
+        progress=lambda e, n, losses: seen.append((e, n, losses)),
+    )
     assert [e for e, _, _ in seen] == list(range(1, 7)) and all(n == 6 for _, n, _ in seen)
     assert set(seen[0][2]) == {"loss", "dm", "rec", "kl"}
     assert m.history["loss"][-1] < m.history["loss"][0]
-    mu, logvar = m.encode(samples.data)
+    mu, _logvar = m.encode(samples.data)
     # the calibrated orthonormalisation layer makes the training codes white
     np.testing.assert_allclose(mu.mean(0), 0, atol=1e-4)
     np.testing.assert_allclose(np.cov(mu.T), np.eye(2), atol=2e-3)
@@ -49,7 +53,7 @@ def test_knn_affinity_excludes_self_and_uses_the_median_bandwidth():
     assert not (aff.index == np.arange(5)[:, None]).any()
     assert set(aff.index[2]) == {3, 1} and set(aff.index[3]) == {2, 1}  # duplicates: the twin, then x=1
     assert aff.sigma == pytest.approx(np.median(aff.distance))
-    np.testing.assert_allclose(aff.weight, np.exp(-aff.distance**2 / (2 * aff.sigma**2)))
+    np.testing.assert_allclose(aff.weight, np.exp(-(aff.distance**2) / (2 * aff.sigma**2)))
 
 
 def test_the_flag_weight_keeps_neighbours_within_a_label():

@@ -89,8 +89,9 @@ def test_a_budgeted_search_round_stops_after_the_expansions_its_budget_allows(pl
     free = LatentGraphPlanner(planner.graph, LatentGraphOptions(direct_first=False, exact_fallback=False), world=world)
     full = free.route(Q_READY, Goal(target), cage)
     budget = 0.02  # s: the set-up before the first round takes a few ms
-    capped = LatentGraphPlanner(planner.graph, LatentGraphOptions(direct_first=False, exact_fallback=False,
-                                                                  time_budget_s=budget), world=world)  # fmt: skip
+    capped = LatentGraphPlanner(
+        planner.graph, LatentGraphOptions(direct_first=False, exact_fallback=False, time_budget_s=budget), world=world
+    )
     res = capped.route(Q_READY, Goal(target), cage)
     cap = max(MIN_EXPANSIONS, int(budget * EXPANSIONS_PER_S))
     assert full.expansions > cap  # the test graph is big enough for the cap to bite

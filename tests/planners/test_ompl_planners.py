@@ -109,8 +109,13 @@ _DETERMINISM = textwrap.dedent(
 
 def test_fixed_seed_gives_the_same_path_in_separate_processes():
     runs = [
-        subprocess.run([sys.executable, "-c", _DETERMINISM], capture_output=True, text=True, timeout=60,
-                       cwd=Path(__file__).resolve().parents[2])
+        subprocess.run(
+            [sys.executable, "-c", _DETERMINISM],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            cwd=Path(__file__).resolve().parents[2],
+        )
         for _ in range(2)
     ]
     for run in runs:

@@ -15,10 +15,10 @@ from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_READY
 from dvi.world.obstacles import Obstacles
 from dvi.world.timing import straight_samples, trajectory_duration
+from tests.graph.fixtures import graph_q
 
 #: A long straight move (0.7 s), so the hand sweeps well away from where it starts.
 Q_GOAL = Q_READY + np.array([1.2, 0.3, 0.0, 0.4, 0.0, -0.2, 0.0])
-from tests.graph.fixtures import graph_q
 
 OPTS = SpaceTimeOptions()
 
@@ -30,9 +30,14 @@ def _crossing(delay: float = 0.0, speed: float = 1.5):
     mid = len(u) // 2
     centre = sphere_world(q[mid][None])[0]
     rng = np.random.default_rng(7)
-    ends = ((sphere_world(Q_READY[None]), np.arange(0.0, 1.2, 0.01)), (sphere_world(Q_GOAL[None]), np.arange(0.3, 2.0, 0.01)))
-    moved = np.flatnonzero(np.minimum(np.linalg.norm(centre - ends[0][0][0], axis=1),
-                                      np.linalg.norm(centre - ends[1][0][0], axis=1)) > 0.12)  # fmt: skip
+    ends = (
+        (sphere_world(Q_READY[None]), np.arange(0.0, 1.2, 0.01)),
+        (sphere_world(Q_GOAL[None]), np.arange(0.3, 2.0, 0.01)),
+    )
+    moved = np.flatnonzero(
+        np.minimum(np.linalg.norm(centre - ends[0][0][0], axis=1), np.linalg.norm(centre - ends[1][0][0], axis=1))
+        > 0.12
+    )
     for _ in range(400):
         s = int(rng.choice(moved))
         d = rng.normal(size=3)
@@ -148,8 +153,9 @@ def test_batched_straight_timing_matches_time_route(seed):
     direction /= np.linalg.norm(direction, axis=1, keepdims=True)
     speed = rng.uniform(0.2, 1.0, (m, 1))
     sign = np.where(rng.random((m, 1)) < 0.5, 1.0, -1.0)  # leaving the middle of the moves (a wait helps) or coming
-    obstacles = Obstacles(hand + np.where(sign > 0, 0.1, 0.5) * direction, rng.uniform(0.03, 0.08, m),
-                          sign * speed * direction)  # fmt: skip
+    obstacles = Obstacles(
+        hand + np.where(sign > 0, 0.1, 0.5) * direction, rng.uniform(0.03, 0.08, m), sign * speed * direction
+    )
     if seed == 5:  # the start inside the margin: its cap applies to the first moves
         near = sphere_world(Q_READY[None])[0, 60]
         obstacles = Obstacles(near[None] + [[0.0, 0.0, 0.065]], np.array([0.04]), np.array([[0.0, 0.0, 0.3]]))
@@ -160,8 +166,9 @@ def test_batched_straight_timing_matches_time_route(seed):
     assert [w is None for w in want] == [g is None for g in got]
     for g, w in zip(got, want):
         if w is not None:
-            np.testing.assert_allclose([g.depart[0], g.arrival, g.hold_until], [w.depart[0], w.arrival, w.hold_until],
-                                       rtol=0, atol=1e-9)  # fmt: skip
+            np.testing.assert_allclose(
+                [g.depart[0], g.arrival, g.hold_until], [w.depart[0], w.arrival, w.hold_until], rtol=0, atol=1e-9
+            )
             np.testing.assert_array_equal(g.waypoints, w.waypoints)
     # Bounded arrivals: the same answers where they arrive by the bound, None where later.
     arrivals = [w.arrival for w in want if w is not None]
@@ -190,9 +197,10 @@ def test_a_blocked_straight_segment_is_passed_by_another_ik_solution():
     goal = Goal(catch_point(Q_GOAL[None])[0], 0.01, Q_GOAL)
     graph = LatentGraphPlanner(graph_q(), LatentGraphOptions(margin=0.0))
     # (a generous budget: the answer is tested, not the wall-clock deadline)
-    only_straight = SpaceTimePlannerOptions(via_nodes=0, route_sweeps=(), exact_fallback=False,
-                                            time_budget_s=10.0)  # fmt: skip
-    kept = SpaceTimeGraphPlanner(graph, dataclasses.replace(only_straight, goal_alternatives=0)).plan(Q_READY, goal, obs)
+    only_straight = SpaceTimePlannerOptions(via_nodes=0, route_sweeps=(), exact_fallback=False, time_budget_s=10.0)
+    kept = SpaceTimeGraphPlanner(graph, dataclasses.replace(only_straight, goal_alternatives=0)).plan(
+        Q_READY, goal, obs
+    )
     assert not kept.success
     result = SpaceTimeGraphPlanner(graph, only_straight).plan(Q_READY, goal, obs)
     assert result.success and result.reason == Route.OTHER_IK

@@ -2,14 +2,19 @@ import numpy as np
 import pytest
 
 from dvi.errors import InputError
-from dvi.tracking.flight import flight_of
 from dvi.tasks.scenarios import (
-    ScenarioConfig, Witness, check_witness, generate, generate_with_witnesses, move_time,
-)  # fmt: skip
-from dvi.world.workspace import in_reach
+    ScenarioConfig,
+    Witness,
+    check_witness,
+    generate,
+    generate_with_witnesses,
+    move_time,
+)
+from dvi.tracking.flight import flight_of
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import A_MAX, Q_READY, V_MAX
 from dvi.world.panda import PandaWorld
+from dvi.world.workspace import in_reach
 
 
 @pytest.fixture(scope="module")
@@ -116,7 +121,10 @@ def test_a_sabotaged_witness_is_caught(mixed):
         ({"count": 0}, "--count must be a positive whole number, got 0"),
         ({"obstacles": (3, 1)}, "obstacle count range must satisfy 0 <= min <= max <= 8, got 3,1"),
         ({"ball_speed": (6.0, 3.0)}, "--ball-speed (m/s) must be a range"),
-        ({"camera_eye": (1.0, 0.0, 2.0), "camera_look_at": (1.0, 0.0, 0.0)}, "camera must not look straight up or down"),
+        (
+            {"camera_eye": (1.0, 0.0, 2.0), "camera_look_at": (1.0, 0.0, 0.0)},
+            "camera must not look straight up or down",
+        ),
     ],
 )
 def test_bad_configs_are_refused(kw, message):
@@ -130,16 +138,27 @@ def test_an_impossible_difficulty_fails_clearly():
         generate(ScenarioConfig(kind="flying", count=1, reaction_time=1.0, flight_time=(0.6, 0.7), max_tries=3))
 
 
-@pytest.mark.parametrize("kw, message", [
-    ({"flight_time": (0.05, 0.06)}, "no throw can reach the arm: from 2-4 m away with a 0.05-0.06 s flight a "
-                                    "throw needs 18.8-102.2 m/s (drag aside), outside --ball-speed 3,6"),
-    ({"throw_distance": (100.0, 200.0)}, "--throw-distance (m) must be at most 10 (a throw that can reach the arm), "
-                                         "got max 200"),
-    ({"throw_distance": (6.5, 7.0)}, "no throw can reach the arm: from 6.5-7 m away"),
-    ({"count": 10**12}, "--count must be at most 10,000 (each task is checked solvable, about 0.15 s a task "
-                        "on 2 cores), got 1,000,000,000,000"),
-    ({"seed": -1}, "--seed must be a whole number from 0 to 4294967295 (2**32 - 1), got -1"),
-])
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        (
+            {"flight_time": (0.05, 0.06)},
+            "no throw can reach the arm: from 2-4 m away with a 0.05-0.06 s flight a "
+            "throw needs 18.8-102.2 m/s (drag aside), outside --ball-speed 3,6",
+        ),
+        (
+            {"throw_distance": (100.0, 200.0)},
+            "--throw-distance (m) must be at most 10 (a throw that can reach the arm), got max 200",
+        ),
+        ({"throw_distance": (6.5, 7.0)}, "no throw can reach the arm: from 6.5-7 m away"),
+        (
+            {"count": 10**12},
+            "--count must be at most 10,000 (each task is checked solvable, about 0.15 s a task "
+            "on 2 cores), got 1,000,000,000,000",
+        ),
+        ({"seed": -1}, "--seed must be a whole number from 0 to 4294967295 (2**32 - 1), got -1"),
+    ],
+)
 def test_throws_that_cannot_exist_and_absurd_sizes_are_refused_up_front(kw, message):
     with pytest.raises(InputError) as exc:
         ScenarioConfig(kind="flying", **{"count": 1, **kw})

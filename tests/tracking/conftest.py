@@ -19,12 +19,20 @@ def throw_scenarios(n: int = 4, seed: int = 0, **overrides) -> Scenarios:
         p0[i] = [d * np.cos(az), d * np.sin(az), rng.uniform(1.0, 1.6)]
         aim = np.array([rng.uniform(0.4, 0.6), rng.uniform(-0.3, 0.3), rng.uniform(0.4, 0.8)])
         v0[i] = shoot(p0[i], aim, rng.uniform(0.6, 0.9), 9.81, 0.02)
-    kw = dict(
-        kind=np.ones(n, np.int8), start_q=np.zeros((n, 7)), target=np.full((n, 3), np.nan), ball_p0=p0, ball_v0=v0,
-        obstacle_p0=np.zeros((n, 1, 3)), obstacle_v=np.zeros((n, 1, 3)), obstacle_radius=np.full((n, 1), np.nan),
-        time_limit=np.full(n, 0.9), seed=np.arange(n, dtype=np.int64) + 100, camera_pose=default_camera_pose(),
-        camera_intrinsics=np.array([385.0, 385.0, 320.0, 240.0]),
-    )  # fmt: skip
+    kw = {
+        "kind": np.ones(n, np.int8),
+        "start_q": np.zeros((n, 7)),
+        "target": np.full((n, 3), np.nan),
+        "ball_p0": p0,
+        "ball_v0": v0,
+        "obstacle_p0": np.zeros((n, 1, 3)),
+        "obstacle_v": np.zeros((n, 1, 3)),
+        "obstacle_radius": np.full((n, 1), np.nan),
+        "time_limit": np.full(n, 0.9),
+        "seed": np.arange(n, dtype=np.int64) + 100,
+        "camera_pose": default_camera_pose(),
+        "camera_intrinsics": np.array([385.0, 385.0, 320.0, 240.0]),
+    }
     kw.update(overrides)
     return Scenarios(**kw)
 

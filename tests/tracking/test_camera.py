@@ -1,6 +1,6 @@
-import numpy as np
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from dvi.errors import InputError
@@ -8,8 +8,15 @@ from dvi.tracking.camera import Camera, camera_frames, default_camera_pose, look
 
 
 def _camera(**kw):
-    args = dict(pose=default_camera_pose(), intrinsics=[385, 385, 320, 240], resolution=[640, 480], rate=60,
-                latency=0.02, pixel_noise=1.0, depth_noise=[0.001, 0.0025])  # fmt: skip
+    args = {
+        "pose": default_camera_pose(),
+        "intrinsics": [385, 385, 320, 240],
+        "resolution": [640, 480],
+        "rate": 60,
+        "latency": 0.02,
+        "pixel_noise": 1.0,
+        "depth_noise": [0.001, 0.0025],
+    }
     args.update(kw)
     return Camera(**args)
 

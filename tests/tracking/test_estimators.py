@@ -12,7 +12,7 @@ def test_unknown_estimator_names_the_valid_ones(throws):
     with pytest.raises(InputError) as exc:
         make_estimator("kalman", throws, 0)
     assert str(exc.value) == "unknown estimator 'kalman'; valid: ekf, ols, poly, bspline, oracle"
-    with pytest.raises(InputError, match="task 9 is out of range: the scenarios file has 4 tasks"):
+    with pytest.raises(InputError, match=r"task 9 is out of range: the scenarios file has 4 tasks"):
         make_estimator("ekf", throws, 9)
 
 
@@ -21,7 +21,7 @@ def test_every_estimator_has_the_one_interface(throws, name):
     est = make_estimator(name, throws, 1)
     assert isinstance(est, Estimator) and est.name == name
     assert not est.ready()
-    with pytest.raises(InputError, match="not ready"):
+    with pytest.raises(InputError, match=r"not ready"):
         est.predict(np.array([0.5]))
     frames = camera_frames(throws, 1)
     est.update(Frame(0.0, 0.02, np.nan, np.nan, np.nan, False))  # a missing frame changes nothing
@@ -192,12 +192,13 @@ def test_bspline_basis_and_end_derivatives_are_scipys():
     for degree in (1, 2, 3):
         for spacing in (0.05, 0.1, 0.4, 2.0):
             knots = end_anchored_knots(0.1, 0.9, spacing, degree)
-            inner = knots[degree + 1: -degree - 1]
+            inner = knots[degree + 1 : -degree - 1]
             assert np.all(np.diff(inner) > 0) and (inner.size == 0 or (inner[0] >= 0.1 + spacing / 2 - 1e-12))
             np.testing.assert_allclose(0.9 - inner, spacing * np.arange(len(inner), 0, -1), atol=1e-12)
             x = np.concatenate([[0.1, 0.9], rng.uniform(0.1, 0.9, 30)])
-            np.testing.assert_allclose(bspline_basis(x, knots, degree), BSpline.design_matrix(x, knots, degree).toarray(),
-                                       atol=1e-14)  # fmt: skip
+            np.testing.assert_allclose(
+                bspline_basis(x, knots, degree), BSpline.design_matrix(x, knots, degree).toarray(), atol=1e-14
+            )
             coef = rng.normal(size=(len(knots) - degree - 1, 3))
             spline = BSpline(knots, coef, degree)
             ref = [spline(0.9), spline(0.9, 1), spline(0.9, 2) if degree >= 2 else np.zeros(3)]
@@ -209,10 +210,19 @@ def test_bspline_basis_and_end_derivatives_are_scipys():
 def test_estimator_parameters_are_the_defaults_and_storable():
     import json
 
-    from dvi.tracking.estimators import DEFAULTS, PARAMETER_SOURCE, RELEASE_FRAMES, describe_parameters, estimator_parameters
+    from dvi.tracking.estimators import (
+        DEFAULTS,
+        PARAMETER_SOURCE,
+        RELEASE_FRAMES,
+        describe_parameters,
+        estimator_parameters,
+    )
 
-    assert estimator_parameters("ekf") == {"n_init": DEFAULTS["ekf"]["n_init"], "q": DEFAULTS["ekf"]["q"],
-                                           "release_frames": RELEASE_FRAMES}  # fmt: skip
+    assert estimator_parameters("ekf") == {
+        "n_init": DEFAULTS["ekf"]["n_init"],
+        "q": DEFAULTS["ekf"]["q"],
+        "release_frames": RELEASE_FRAMES,
+    }
     assert set(estimator_parameters("ols")) == {"degree", "window", "release_frames"}
     assert set(estimator_parameters("poly")) == {"degree", "window", "release_frames"}
     assert set(estimator_parameters("bspline")) == {"degree", "knot_spacing", "window", "release_frames"}
@@ -224,12 +234,14 @@ def test_estimator_parameters_are_the_defaults_and_storable():
         json.dumps(params)
         params["extra"] = 1  # a copy: the defaults do not change
         assert "extra" not in estimator_parameters(name)
-        assert describe_parameters(estimator_parameters(name)) == describe_parameters(DEFAULTS[name] | (
-            {"release_frames": RELEASE_FRAMES} if name != "oracle" else {}))  # fmt: skip
+        assert describe_parameters(estimator_parameters(name)) == describe_parameters(
+            DEFAULTS[name] | ({"release_frames": RELEASE_FRAMES} if name != "oracle" else {})
+        )
     assert "dev" in PARAMETER_SOURCE and "4242" not in PARAMETER_SOURCE
     assert describe_parameters({"degree": 2, "window": 0, "knot_spacing": 0.4, "q": 0.01}) == (
-        "degree=2, window=all, knot_spacing=0.4 s, q=0.01")  # fmt: skip
-    with pytest.raises(InputError, match="unknown estimator 'lstm'"):
+        "degree=2, window=all, knot_spacing=0.4 s, q=0.01"
+    )
+    with pytest.raises(InputError, match=r"unknown estimator 'lstm'"):
         estimator_parameters("lstm")
 
 
@@ -250,7 +262,7 @@ def test_every_estimator_answers_from_the_sixth_valid_frame(throws, name):
     for j, f in enumerate(valid[:10]):
         est.update(f)
         assert est.ready() == (j + 1 >= RELEASE_FRAMES), (name, j)
-    with pytest.raises(InputError, match="not ready"):
+    with pytest.raises(InputError, match=r"not ready"):
         make_estimator(name, throws, 2).position()
 
 
@@ -260,17 +272,19 @@ def test_estimator_parameters_are_checked(throws):
     assert make_estimator("ols", throws, 0, window=7).params["window"] == 7  # the window argument
     assert make_estimator("ekf", throws, 0, q=0.5).params["q"] == 0.5
     assert make_estimator("ekf", throws, 0, window=7).params == make_estimator("ekf", throws, 0).params
-    with pytest.raises(InputError, match=r"estimator 'poly' has no parameter 'n_init'; valid: degree, release_frames, window"):
+    with pytest.raises(
+        InputError, match=r"estimator 'poly' has no parameter 'n_init'; valid: degree, release_frames, window"
+    ):
         make_estimator("poly", throws, 0, n_init=4)
-    with pytest.raises(InputError, match="ols is the straight line"):
+    with pytest.raises(InputError, match=r"ols is the straight line"):
         make_estimator("ols", throws, 0, degree=2)
-    with pytest.raises(InputError, match="poly needs degree >= 2"):
+    with pytest.raises(InputError, match=r"poly needs degree >= 2"):
         make_estimator("poly", throws, 0, degree=1)
-    with pytest.raises(InputError, match="window must be 0"):
+    with pytest.raises(InputError, match=r"window must be 0"):
         make_estimator("poly", throws, 0, window=2)
-    with pytest.raises(InputError, match="knot_spacing must be > 0"):
+    with pytest.raises(InputError, match=r"knot_spacing must be > 0"):
         make_estimator("bspline", throws, 0, knot_spacing=0.0)
-    with pytest.raises(InputError, match="process noise q must be > 0"):
+    with pytest.raises(InputError, match=r"process noise q must be > 0"):
         make_estimator("ekf", throws, 0, q=-1.0)
-    with pytest.raises(InputError, match="start frames n_init must be in 3..100"):
+    with pytest.raises(InputError, match=r"start frames n_init must be in 3..100"):
         make_estimator("ekf", throws, 0, n_init=2)

@@ -51,9 +51,11 @@ def test_the_second_camera_has_its_own_pose_and_noise():
     a, b = camera_frames(sc, 0), camera_frames(two, 0)
     assert [f.t_capture for f in a] == [f.t_capture for f in b]
     noise_a = np.array([f.z for f in a if f.valid]) - Camera.of(sc).project(
-        ball_state(sc, 0, np.array([f.t_capture for f in a if f.valid]))[0])
+        ball_state(sc, 0, np.array([f.t_capture for f in a if f.valid]))[0]
+    )
     noise_b = np.array([f.z for f in b if f.valid]) - Camera.of(two).project(
-        ball_state(two, 0, np.array([f.t_capture for f in b if f.valid]))[0])
+        ball_state(two, 0, np.array([f.t_capture for f in b if f.valid]))[0]
+    )
     k = min(len(noise_a), len(noise_b))
     assert abs(np.corrcoef(noise_a[:k, 0], noise_b[:k, 0])[0, 1]) < 0.5  # not the same draws
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from dvi.errors import InputError
-from dvi.tracking.camera import look_at
 from dvi.tasks.scenarios import ScenarioConfig, generate
+from dvi.tracking.camera import look_at
 from dvi.tracking.track import TrackConfig, run_tracking, validate_scenarios
 
 
@@ -39,7 +39,9 @@ def test_tracks_have_the_contract_shapes(unseen):
 
 def test_ball_behind_the_camera_for_the_whole_flight_is_refused(unseen):
     away = replace(unseen, camera_pose=look_at((1.6, -2.6, 1.2), (1.6, -6.0, 1.2)))
-    with pytest.raises(InputError, match=r"^task 0: the ball is behind the camera for its whole flight; nothing to track$"):
+    with pytest.raises(
+        InputError, match=r"^task 0: the ball is behind the camera for its whole flight; nothing to track$"
+    ):
         validate_scenarios(away)
 
 

@@ -8,8 +8,8 @@ import pytest
 from dvi.errors import InputError
 from dvi.tracking.estimators import DEFAULTS, make_estimator
 from dvi.tracking.track import COMPARED, TrackConfig, run_tracking
-from dvi.tuning.estimators import CHECK_SEEDS, GRIDS, TUNE_SEEDS, ThrowSet, dev_throws, per_throw_d, tune_estimator
 from dvi.tuning import Grid, one_se_choice, run_grid
+from dvi.tuning.estimators import CHECK_SEEDS, GRIDS, TUNE_SEEDS, ThrowSet, dev_throws, per_throw_d, tune_estimator
 
 
 def test_one_standard_error_rule_takes_the_first_candidate_within_noise_of_the_best():

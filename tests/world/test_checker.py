@@ -1,9 +1,9 @@
 import numpy as np
 
 from dvi.world.checker import CollisionChecker
-from dvi.world.paths import interpolate
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_READY, sample_uniform
+from dvi.world.paths import interpolate
 
 
 def test_configs_free_matches_exact_checks(world, rng):
@@ -82,8 +82,9 @@ def test_self_collision_verdicts_match_exact(world, rng):
 def test_segment_free_checked_coarse_to_fine_agrees_with_every_configuration(world, rng):
     """The early exit of `segment_free` changes its cost, never its answer."""
     c = catch_point(Q_READY[None])[0]
-    checker = CollisionChecker(np.array([c + [0.05, 0.1, 0.0], c + [-0.2, 0.0, 0.1]]), np.array([0.08, 0.1]),
-                               world=world)  # fmt: skip
+    checker = CollisionChecker(
+        np.array([c + [0.05, 0.1, 0.0], c + [-0.2, 0.0, 0.1]]), np.array([0.08, 0.1]), world=world
+    )
     answers = []
     for _ in range(30):
         q0 = Q_READY + rng.normal(0, 0.3, 7)

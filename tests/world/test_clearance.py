@@ -15,8 +15,9 @@ def _case(seed: int, n: int = 30, m: int = 3):
     rng = np.random.default_rng(seed)
     qs = Q_READY + np.cumsum(rng.normal(scale=0.03, size=(n, 7)), axis=0)
     hand = catch_point(qs[n // 2][None])[0]
-    obstacles = Obstacles(hand + rng.normal(scale=0.15, size=(m, 3)), rng.uniform(0.03, 0.08, m),
-                          rng.normal(scale=0.3, size=(m, 3)))  # fmt: skip
+    obstacles = Obstacles(
+        hand + rng.normal(scale=0.15, size=(m, 3)), rng.uniform(0.03, 0.08, m), rng.normal(scale=0.3, size=(m, 3))
+    )
     times = np.linspace(0.0, 0.5, n)
     return qs, obstacles.centres_at(times), obstacles.radii
 

@@ -19,8 +19,11 @@ def _case(rng):
     m = int(rng.integers(1, 4))
     direction = rng.normal(size=(m, 3))
     direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-    obstacles = Obstacles(hand + rng.uniform(0.05, 0.6, (m, 1)) * direction, rng.uniform(0.03, 0.1, m),
-                          -rng.uniform(0.0, 1.0, (m, 1)) * direction)  # fmt: skip
+    obstacles = Obstacles(
+        hand + rng.uniform(0.05, 0.6, (m, 1)) * direction,
+        rng.uniform(0.03, 0.1, m),
+        -rng.uniform(0.0, 1.0, (m, 1)) * direction,
+    )
     return q0, goals, obstacles, rng.uniform(0.0, 1.5, 12), float(rng.choice([np.inf, 1.0]))
 
 

@@ -11,7 +11,7 @@ def test_fk_matches_pybullet_every_link(world, rng):
     for n, q in enumerate(qs):
         world.set_q(q)
         for link in range(K.N_LINKS):
-            pos, quat = world.link_pose(link)
+            pos, _quat = world.link_pose(link)
             assert np.abs(pos - frames[n, link, :3, 3]).max() < 1e-6
         _, hq = world.link_pose(K.HAND_LINK)
         hq = hq if hq[3] >= 0 else -hq

@@ -41,9 +41,18 @@ def test_scenario_slots_become_obstacles():
     radius = np.array([[0.05, np.nan, 0.08], [np.nan, np.nan, np.nan]])
     p0 = np.arange(n * 3 * 3, dtype=float).reshape(n, 3, 3)
     v = -p0
-    sc = Scenarios(kind=np.zeros(n, np.int8), start_q=np.zeros((n, 7)), target=np.zeros((n, 3)),
-                   ball_p0=np.zeros((n, 3)), ball_v0=np.zeros((n, 3)), obstacle_p0=p0, obstacle_v=v,
-                   obstacle_radius=radius, time_limit=np.ones(n), seed=np.arange(n))  # fmt: skip
+    sc = Scenarios(
+        kind=np.zeros(n, np.int8),
+        start_q=np.zeros((n, 7)),
+        target=np.zeros((n, 3)),
+        ball_p0=np.zeros((n, 3)),
+        ball_v0=np.zeros((n, 3)),
+        obstacle_p0=p0,
+        obstacle_v=v,
+        obstacle_radius=radius,
+        time_limit=np.ones(n),
+        seed=np.arange(n),
+    )
     first = sc.obstacles(0)
     np.testing.assert_array_equal(first.radii, [0.05, 0.08])
     np.testing.assert_array_equal(first.centres, p0[0, [0, 2]])

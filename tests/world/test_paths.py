@@ -53,5 +53,5 @@ def test_held_adds_one_sample_holding_the_last_configuration():
     t3, q3 = held(ts, qs, 0.5)  # not later: unchanged
     np.testing.assert_array_equal(t3, ts)
     np.testing.assert_array_equal(q3, qs)
-    dense_t, dense_q = densify(q2, 0.05, t2, time_step=0.02)  # the sampler then samples the hold
+    dense_t, _dense_q = densify(q2, 0.05, t2, time_step=0.02)  # the sampler then samples the hold
     assert np.diff(dense_t[dense_t >= 0.5]).max() <= 0.02 + 1e-12

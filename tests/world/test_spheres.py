@@ -14,7 +14,9 @@ def test_sphere_bound_never_exceeds_mesh_distance(world, rng):
     far = rng.uniform([-1, -1, -0.2], [1, 1, 1.4], (n, 3))
     pts = np.where((np.arange(n) % 2 == 0)[:, None], near + rng.normal(scale=0.08, size=(n, 3)), far)
     radii = rng.uniform(0.0, 0.1, n)
-    bound = np.array([model.distance_lower_bound(q[None], p[None], np.array([r]))[0, 0] for q, p, r in zip(qs, pts, radii)])
+    bound = np.array(
+        [model.distance_lower_bound(q[None], p[None], np.array([r]))[0, 0] for q, p, r in zip(qs, pts, radii)]
+    )
     exact = np.empty(n)
     for i in range(n):
         world.set_q(qs[i])

@@ -1,10 +1,12 @@
 """Time-parameterisation: limits by finite differences, rest at both ends, waypoints kept, dense sampling."""
 
+import itertools
+
 import numpy as np
 import pytest
 
-from dvi.world.timing import finite_difference_limits, time_parameterize, trajectory_duration
 from dvi.world.limits import A_MAX, Q_READY, V_MAX
+from dvi.world.timing import finite_difference_limits, time_parameterize, trajectory_duration
 
 
 def _random_path(seed: int, k: int) -> np.ndarray:
@@ -36,7 +38,7 @@ def test_dense_sampling_rest_and_waypoints():
     # Samples stay on the straight segments: each lies on the segment between two waypoints.
     for qi in q[::7]:
         ok = False
-        for a, b in zip(path[:-1], path[1:]):
+        for a, b in itertools.pairwise(path):
             d = b - a
             s = np.clip(np.dot(qi - a, d) / np.dot(d, d), 0, 1)
             ok |= np.linalg.norm(a + s * d - qi) < 1e-9

@@ -14,11 +14,14 @@ def test_into_reach_leaves_points_inside_where_they_are():
     np.testing.assert_array_equal(into_reach(inside), inside)
 
 
-@pytest.mark.parametrize("p, expected", [
-    ((2.0, 0.0, 0.333), (0.78, 0.0, 0.333)),  # beyond reach: towards the shoulder
-    ((0.5, 0.0, -0.2), (0.5, 0.0, FLOOR + 0.02)),  # under the floor: lifted
-    ((0.05, 0.0, 0.6), (COLUMN + 0.02, 0.0, 0.6)),  # in the base column: pushed out
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "p, expected",
+    [
+        ((2.0, 0.0, 0.333), (0.78, 0.0, 0.333)),  # beyond reach: towards the shoulder
+        ((0.5, 0.0, -0.2), (0.5, 0.0, FLOOR + 0.02)),  # under the floor: lifted
+        ((0.05, 0.0, 0.6), (COLUMN + 0.02, 0.0, 0.6)),  # in the base column: pushed out
+    ],
+)
 def test_into_reach_moves_a_point_outside_to_the_inset_edge(p, expected):
     out = into_reach(np.array([p]))[0]
     np.testing.assert_allclose(out, expected, atol=1e-12)
