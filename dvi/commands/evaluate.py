@@ -8,7 +8,13 @@ from pathlib import Path
 import typer
 
 from dvi.commands._common import console, keep_note, progress_bar, stage
+from dvi.control.options import ControlOptions, options_help, parse_settings
 from dvi.evaluation.methods import methods_help, names
+
+SET_HELP = (
+    "A control-loop option as group.name=value (m, s, rad; repeatable; applied after --lambda-obs and "
+    f"--lambda-obj). Options and defaults: {options_help()}."
+)
 
 
 @stage
@@ -46,6 +52,11 @@ def main(
         0.05, "--lambda-obs", help="GJK robot-obstacle distance that triggers a replan, m."
     ),
     lambda_obj: float = typer.Option(0.03, "--lambda-obj", help="Interception-point move that triggers a replan, m."),
+    settings: list[str] = typer.Option(
+        [],
+        "--set",
+        help=SET_HELP,
+    ),
     seed: int = typer.Option(0, "--seed", help="Seed of the stochastic planners (OMPL)."),
     report: Path = typer.Option(None, "--report", help="Also build the report (report.md + figures) in this folder."),
     no_gif: bool = typer.Option(
@@ -82,7 +93,6 @@ def main(
     ),
 ) -> None:
     """Run the unified control loop (Algorithm 1) in closed-loop simulation for every method on every task; each success is re-checked from the stored t, q and the scenario alone."""
-    from dvi.control.loop import ControlOptions
     from dvi.data.artifact import check_writable, replacing
     from dvi.data.schema import read_scenarios, write_evaluation
     from dvi.errors import InputError
@@ -104,6 +114,9 @@ def main(
         pairs.append((key.strip().lower(), path.strip()))
     if not (lambda_obs >= 0 and lambda_obj > 0):
         raise InputError("--lambda-obs must be >= 0 m and --lambda-obj > 0 m")
+    control = ControlOptions().with_values(
+        {"replan.lambda_obs": lambda_obs, "replan.lambda_obj": lambda_obj, **parse_settings(settings)}
+    )
     config = EvaluateConfig(
         scenarios=scenarios,
         methods=tuple(m.strip() for m in methods.split(",") if m.strip()),
@@ -115,7 +128,7 @@ def main(
         ompl_budget_s=ompl_budget,
         graph_budget_s=graph_budget,
         seed=seed,
-        control=ControlOptions(lambda_obs=lambda_obs, lambda_obj=lambda_obj),
+        control=control,
         executor=executor,
         ray_address=ray_address or None,
     )

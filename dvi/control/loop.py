@@ -7,7 +7,7 @@ One episode = one task of a scenarios file, simulated at a fixed step `dt` (1/24
 - **Goal.** Static task: the target. Flying task: at each valid frame before the estimator
   answers, the arm heads for the point of the catch region nearest the ball as seen
   (`face_throw`); then an interception point on the predicted
-  flight, on a 20 ms grid inside the catch region with an IK solution (`select_candidate`; a
+  flight, on a 20 ms grid inside the catch region with an IK solution (`Interception.choose`; a
   predicted flight that misses the region is met where it passes nearest, `hedge_m`, and a throw
   without a goal yet chooses again at every new frame):
   ranked by the slack left after the arm's jerk-limited time from its moving state (ruckig),
@@ -16,7 +16,7 @@ One episode = one task of a scenarios file, simulated at a fixed step `dt` (1/24
   is free of the obstacles is taken, because a detour through the graph takes seconds and is
   useless for an interception (the graph is asked only while the arm has no plan yet). When every
   straight segment is blocked by the obstacles frozen at the plan's start, each timed segment is checked
-  against where the moving obstacles will be (`timed_segment`) and one that passes is followed. The
+  against where the moving obstacles will be (`Simulation.timed_segment`) and one that passes is followed. The
   selection runs inside the timed planning call: its wall time is paid like the planner's.
 - **Target moved.** The arm waits on the ball's path, so the trigger is the distance from
   the goal point to the whole predicted path (`closest_approach`), whose nearest time becomes
@@ -40,10 +40,12 @@ One episode = one task of a scenarios file, simulated at a fixed step `dt` (1/24
 The episode ends at the catch (judged on the truth, as the simulator sees it) or at the task's
 time limit. `dvi.control.truth.judge` then applies the success rule to the recorded (t, q).
 
-Where each part lives: `options` (ControlOptions), `simulation` (arm, truth, frames, latency, the
-episode record), `interception` (candidates and their ranking), `triggers` (one object per replan
-reason), `evasion` (escapes), `controller` (Algorithm 1: decide, plan, select, evade), `motion`
-(the limited arm, paths and blends). This module is the entry point: `run_episode`.
+Where each part lives: `options` (ControlOptions, in groups), `state` (the controller's PlanState and
+ReplanBook), `simulation` (arm, truth, frames, latency, and the foresight checks), `record` (the episode
+record), `triggers` (one object per replan reason; `decide` changes nothing), `interception` (candidates,
+their ranking and the choice), `evasion` (threats and escapes), `controller` (Algorithm 1: owns the state,
+composes the parts), `motion` (the limited arm, paths and blends). This module is the entry point:
+`run_episode`.
 """
 
 from __future__ import annotations
@@ -51,7 +53,8 @@ from __future__ import annotations
 from dvi.control.controller import Controller, run_episode
 from dvi.control.interception import Candidate, interception_candidates
 from dvi.control.options import ControlOptions
-from dvi.control.simulation import Episode, PlanCall, _world_tools
+from dvi.control.record import Episode, PlanCall
+from dvi.control.simulation import world_tools
 
 __all__ = [
     "Candidate",
@@ -59,7 +62,7 @@ __all__ = [
     "Controller",
     "Episode",
     "PlanCall",
-    "_world_tools",
     "interception_candidates",
     "run_episode",
+    "world_tools",
 ]

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from ruckig import ControlInterface
 
 from dvi.world.limits import A_MAX, A_SAFE, Q_MAX, Q_MIN, V_MAX, V_SAFE
 from dvi.world.paths import densify
@@ -162,7 +163,7 @@ class Blend:
         return self.at(self.end)
 
 
-class _Ruckig:
+class Ruckig:
     """One reusable ruckig instance (7 DoF) with the planned-motion limits (`V_SAFE`, `A_SAFE`)."""
 
     def __init__(self) -> None:
@@ -176,8 +177,6 @@ class _Ruckig:
 
     def to_state(self, q, v, a, target_q, target_v, minimum_duration: float | None):
         """Trajectory (or None when ruckig refuses) from (q, v, a) to (target_q, target_v, 0)."""
-        from ruckig import ControlInterface
-
         self._current(q, v, a)
         self.inp.control_interface = ControlInterface.Position
         self.inp.target_position = np.asarray(target_q, float).tolist()
@@ -192,8 +191,6 @@ class _Ruckig:
 
     def stop(self, q, v, a):
         """Time-optimal jerk-limited stop from (q, v, a) (velocity interface): trajectory or None."""
-        from ruckig import ControlInterface
-
         self._current(q, v, a)
         self.inp.control_interface = ControlInterface.Velocity
         self.inp.target_velocity = [0.0] * 7
@@ -250,7 +247,7 @@ class Motion:
         self.path: SampledPath | None = None
         self.blend: Blend | None = None
         self.hold = np.array(q_hold, dtype=float).reshape(7)
-        self._ruckig = _Ruckig()
+        self.ruckig = Ruckig()
         self.blend_count = 0
 
     def reference(self, t: float) -> np.ndarray:
@@ -348,13 +345,13 @@ class Motion:
         joins = joins[joins <= max(first_end, t + BLEND_HORIZONS[0]) + 1e-9]
         options = []
         for tau in joins:
-            traj = self._ruckig.to_state(arm.q, arm.v, arm.a, path.at(tau), path.velocity(tau), None)
+            traj = self.ruckig.to_state(arm.q, arm.v, arm.a, path.at(tau), path.velocity(tau), None)
             if traj is not None:
                 options.append((t + traj.duration - tau, float(tau), traj))  # shift: how much later than planned
             if path.timed and tau > t:
                 # Planned against where the obstacles will be: also a blend of exactly tau - t s, which joins
                 # the path on time, so it runs as planned.
-                traj = self._ruckig.to_state(arm.q, arm.v, arm.a, path.at(tau), path.velocity(tau), tau - t)
+                traj = self.ruckig.to_state(arm.q, arm.v, arm.a, path.at(tau), path.velocity(tau), tau - t)
                 if traj is not None:
                     options.append((max(t + traj.duration - tau, 0.0), float(tau), traj))
         options.sort(key=lambda o: (o[0], o[1]))
@@ -384,7 +381,7 @@ class Motion:
 
     def brake(self, arm: Arm, t: float) -> np.ndarray:
         """Stop as fast as the limits allow from time t and hold there; returns the stopping configuration."""
-        traj = self._ruckig.stop(arm.q, arm.v, arm.a)
+        traj = self.ruckig.stop(arm.q, arm.v, arm.a)
         self.path = None
         if traj is None:
             self.blend = None

@@ -20,7 +20,6 @@ With `keep` (a folder, `<out>.partial`) every finished episode is kept there as 
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import os
 import time
@@ -371,7 +370,7 @@ def evaluate(
     settings = PlannerSettings(
         ompl_budget_s=config.ompl_budget_s, graph_budget_s=config.graph_budget_s or None, seed=config.seed
     )
-    control_attrs = {f"control_{k}": v for k, v in dataclasses.asdict(config.control).items()}
+    control_attrs = {f"control_{k}": v for k, v in config.control.flat().items()}
     from dvi.evaluation.resume import EpisodeStore
 
     store = keep if isinstance(keep, EpisodeStore) or keep is None else open_store(config, Path(keep), resume)

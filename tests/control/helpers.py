@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from dvi.data.schema import Scenarios
+from dvi.tracking.camera import Frame
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_READY
 
@@ -34,16 +35,51 @@ def static_task(obstacles=(), time_limit: float = 3.0, target=None) -> Scenarios
     )
 
 
+def flying_task(p0, v, limit=1.5) -> Scenarios:
+    """One throw with no gravity nor drag: the ball at p0 (3,) m moving at v (3,) m/s, from Q_READY."""
+    sc = static_task(time_limit=limit)
+    return sc.__class__(
+        **{
+            **sc.__dict__,
+            "kind": np.array([1], np.int8),
+            "target": np.full((1, 3), np.nan),
+            "ball_p0": np.asarray(p0, float)[None],
+            "ball_v0": np.asarray(v, float)[None],
+            "gravity": 0.0,
+            "ball_drag": 0.0,
+        }
+    )
+
+
+def frames(limit=1.5, rate=60.0) -> list[Frame]:
+    """Valid camera frames every 1/rate s, each available 20 ms after its capture."""
+    return [Frame(k / rate, k / rate + 0.02, 0.0, 0.0, 1.0, True) for k in range(int(limit * rate))]
+
+
+def flying_task_with(obstacles, p0, v, limit=1.5) -> Scenarios:
+    """`flying_task` with obstacles [(p0, v, r), ...] as in `static_task`."""
+    sc = flying_task(p0, v, limit)
+    st = static_task(obstacles=obstacles, time_limit=limit)
+    return sc.__class__(
+        **{
+            **sc.__dict__,
+            "obstacle_p0": st.obstacle_p0,
+            "obstacle_v": st.obstacle_v,
+            "obstacle_radius": st.obstacle_radius,
+        }
+    )
+
+
 class FakeClock:
-    """A clock whose every plan() call takes `seconds` of 'wall time'."""
+    """A clock that is `seconds` later at every read: a planning call that reads it only at its start and end
+    (a planner without a clock of its own) takes exactly `seconds`."""
 
     def __init__(self, seconds: float) -> None:
-        self.seconds, self.now, self.calls = seconds, 0.0, 0
+        self.seconds, self.now, self.reads = seconds, 0.0, 0
 
     def __call__(self) -> float:
-        self.calls += 1
-        if self.calls % 2 == 0:  # the end of a timed call
-            self.now += self.seconds
+        self.reads += 1
+        self.now += self.seconds
         return self.now
 
 
