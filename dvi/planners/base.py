@@ -2,14 +2,18 @@
 (obstacles: `dvi.world.obstacles.Obstacles`).
 
 `evaluate` and the control loop loop over planners without special cases, so a new
-planner only has to implement `Planner` (see docs/design.md, "to add a planner").
+planner only has to implement `Planner` (see docs/design.md, "to add a planner"); one that times its
+motions among moving obstacles implements `SpaceTimePlanner`, which the control loop also screens
+interception candidates with.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -68,9 +72,64 @@ class PlanResult:
         return PlanResult(False, q, np.zeros(1), plan_ms, reason=reason, **kw)
 
 
+@runtime_checkable
 class Planner(Protocol):
-    """Plans a collision-free joint-space path that brings the catch point to `goal`."""
+    """Plans a collision-free joint-space path that brings the catch point to `goal`.
+
+    `clock() -> s` is the one clock of the planner: `PlanResult.plan_ms`, its `timings` and every budget
+    are measured on it (default `time.perf_counter`; a frozen clock never spends a budget).
+    `spacetime` is False: the planner takes the obstacles as they are (the loop sweeps them for it).
+    """
 
     name: str
+    clock: Callable[[], float]
+    spacetime: bool
 
-    def plan(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles) -> PlanResult: ...
+    def plan(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles) -> PlanResult:
+        """A path from q_start (7,) rad to `goal` among `obstacles`, or `PlanResult.failure` with the reason."""
+        ...
+
+
+@runtime_checkable
+class SpaceTimePlanner(Planner, Protocol):
+    """A `Planner` that times its motions among moving obstacles itself (`spacetime` is True).
+
+    It takes the obstacles as they are at the plan's start (time 0), with their velocities, and returns
+    timed paths (waits included). Times such as `hold_s` and `before` are s after the plan's start; a
+    `deadline` is a value of the planner's `clock` after which no further (optional) work is begun.
+    The screening methods return a `TimedRoute`-like answer (`arrival` s, `waited` s, `trajectory()`
+    -> (q (T, 7) rad, t (T,) s)) or None; answers are kept for the last (q_start, obstacles).
+    """
+
+    def plan(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles, deadline: float = math.inf) -> PlanResult:
+        """`Planner.plan`; `deadline` (a `clock` value) ends the call sooner than the planner's own budget."""
+        ...
+
+    def straight(self, q_start: np.ndarray, q_goal: np.ndarray, obstacles: Obstacles, hold_s: float = 0.0):
+        """The straight segment q_start (7,) -> q_goal (7,) rad, timed with a wait where needed, the goal held
+        clear until hold_s s; None when blocked."""
+        ...
+
+    def soonest_straight(
+        self,
+        q_start: np.ndarray,
+        configs: np.ndarray,
+        obstacles: Obstacles,
+        hold_s: float,
+        before: float = math.inf,
+        deadline: float = math.inf,
+    ):
+        """The timed straight segment to whichever of configs (K, 7) rad arrives soonest, before `before` s;
+        None when none does. No further mesh check is begun after `deadline` (a `clock` value)."""
+        ...
+
+    def alternatives(self, q_start: np.ndarray, points: np.ndarray) -> list[np.ndarray]:
+        """Per point of points (P, 3) m, other IK solutions (K, 7) rad near q_start (K may be 0)."""
+        ...
+
+    def time_ahead(
+        self, q_start: np.ndarray, targets: np.ndarray, obstacles: Obstacles, hold_s: float | np.ndarray
+    ) -> None:
+        """Time the straight segments to targets (K, 7) rad (held to hold_s, one or (K,) s) in one batch now,
+        for the `straight` calls that follow."""
+        ...

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,7 +71,7 @@ class LatentGraphOptions:
     h_weight: heuristic inflation of the A* (1 = shortest path in the graph; the default 2 = weighted
     A*, a route at most twice the shortest, found with far fewer expansions: at 200k nodes mask + search
     went from 2.9 ms median / 29 ms p95 to 1.8 / 6.3 ms, `benchmarks/plan.py --h-weight`).
-    time_budget_s: wall time after which no new search round starts and the call fails (None: no
+    time_budget_s: time (by the planner's clock) after which no new search round starts and the call fails (None: no
     limit), like OMPL's planning budget: lazy edge checks of long joint-space edges can take seconds;
     each round then expands at most `EXPANSIONS_PER_S` x the budget left, and the meshes settle the
     nodes the spheres could not clear in chunks between budget checks.
@@ -112,14 +113,14 @@ class LatentGraphOptions:
             raise InputError(f"time_budget_s must be > 0 s (or None), got {self.time_budget_s}")
 
 
-def _ms(t0: float) -> float:
-    return (time.perf_counter() - t0) * 1e3
-
-
 class LatentGraphPlanner:
-    """Shortest paths over a `dvi.graph/1` graph, masked against the obstacles of each query."""
+    """Shortest paths over a `dvi.graph/1` graph, masked against the obstacles of each query.
+
+    `clock` (s) times every call (`plan_ms`, `timings`) and its `time_budget_s`; a `deadline` is a value of it.
+    """
 
     name = "latent-graph"
+    spacetime = False  # a joint-space `Planner`: the obstacles as they are handed over
 
     def __init__(
         self,
@@ -127,8 +128,10 @@ class LatentGraphPlanner:
         options: LatentGraphOptions = LatentGraphOptions(),
         world: PandaWorld | None = None,
         name: str = "latent-graph",
+        clock: Callable[[], float] = time.perf_counter,
     ):
         self.name = name
+        self.clock = clock
         self.graph = graph
         self.options = options
         n = graph.n_nodes
@@ -159,11 +162,22 @@ class LatentGraphPlanner:
         self.world = world or shared_world()
 
     @classmethod
-    def from_file(cls, graph_path, options: LatentGraphOptions = LatentGraphOptions(), world=None, name="latent-graph"):
+    def from_file(
+        cls,
+        graph_path,
+        options: LatentGraphOptions = LatentGraphOptions(),
+        world=None,
+        name="latent-graph",
+        clock: Callable[[], float] = time.perf_counter,
+    ):
         """The planner over a `dvi.graph/1` file (an `ArtifactError` for a wrong or stale file)."""
-        return cls(read_graph(graph_path), options, world, name)
+        return cls(read_graph(graph_path), options, world, name, clock)
 
     # ------------------------------------------------------------------ helpers
+
+    def _ms(self, t0: float) -> float:
+        """Milliseconds by `self.clock` since its reading t0."""
+        return (self.clock() - t0) * 1e3
 
     def checker(self, obstacles: Obstacles) -> CollisionChecker:
         """Exact checker for this query: the obstacles now, plus samples of their sweep if `sweep_s` > 0."""
@@ -231,16 +245,16 @@ class LatentGraphPlanner:
 
     def plan(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles) -> PlanResult:
         """A timed collision-free path to `goal` among `obstacles` as they are (see the module docstring)."""
-        t_all = time.perf_counter()
+        t_all = self.clock()
         checker = self.checker(obstacles)
         found = self.route(q_start, goal, obstacles, checker)
         if not found.success or len(found.q) < 2:
-            found.plan_ms = _ms(t_all)
+            found.plan_ms = self._ms(t_all)
             return found
-        t0 = time.perf_counter()
+        t0 = self.clock()
         q, t = time_parameterize(found.q, dt=self.options.dt, checker=checker, resolution=self.options.resolution)
-        found.timings["timing"] = _ms(t0)
-        return PlanResult(True, q, t, _ms(t_all), found.expansions, found.reason, found.timings)
+        found.timings["timing"] = self._ms(t0)
+        return PlanResult(True, q, t, self._ms(t_all), found.expansions, found.reason, found.timings)
 
     def route(
         self,
@@ -252,8 +266,8 @@ class LatentGraphPlanner:
     ) -> PlanResult:
         """The validated waypoints (K, 7) of a route to `goal` (steps 1-6 above; `t` left zero), or a failure.
         `checker`: `self.checker(obstacles)` when the caller has built it already. `deadline`: a
-        `time.perf_counter()` value that shortens `time_budget_s` (a caller's own budget; inf: none)."""
-        t_all = time.perf_counter()
+        `self.clock` value that shortens `time_budget_s` (a caller's own budget; inf: none)."""
+        t_all = self.clock()
         o = self.options
         budget = o.time_budget_s
         if deadline < np.inf:
@@ -271,30 +285,32 @@ class LatentGraphPlanner:
             )
 
         def fail(reason: str, expansions: int = 0) -> PlanResult:
-            return PlanResult.failure(q_start, _ms(t_all), reason, expansions=expansions, timings=timings)
+            return PlanResult.failure(q_start, self._ms(t_all), reason, expansions=expansions, timings=timings)
 
-        t0 = time.perf_counter()
+        t0 = self.clock()
         checker = checker if checker is not None else self.checker(obstacles)
         if not checker.config_free(q_start):
-            timings["mask"] = _ms(t0)
+            timings["mask"] = self._ms(t0)
             return fail("the start configuration is outside the joint limits or in collision")
         tol = float(goal.tolerance)
         if np.linalg.norm(catch_point(q_start[None])[0] - point) <= tol:
-            timings["mask"] = _ms(t0)
-            return PlanResult(True, q_start[None].copy(), np.zeros(1), _ms(t_all), 0, "already at the goal", timings)
+            timings["mask"] = self._ms(t0)
+            return PlanResult(
+                True, q_start[None].copy(), np.zeros(1), self._ms(t_all), 0, "already at the goal", timings
+            )
         caps = obstacles.swept(o.sweep_s, o.margin)
         if o.direct_first:
             # The trivial query first: IK from the start and one straight segment, when it is free.
-            t1 = time.perf_counter()
+            t1 = self.clock()
             q_ik, err = solve_ik(q_start[None], point[None], iterations=o.ik_iterations, tolerance=min(1e-4, tol / 10))
-            timings["goal"] += _ms(t1)
+            timings["goal"] += self._ms(t1)
             if err[0] <= 0.5 * tol and checker.segment_free(q_start, q_ik[0], o.resolution):
-                timings["mask"] = _ms(t0) - timings["goal"]
+                timings["mask"] = self._ms(t0) - timings["goal"]
                 path = np.vstack([q_start, q_ik[0]])
-                return PlanResult(True, path, np.zeros(2), _ms(t_all), 0, "direct segment", timings)
+                return PlanResult(True, path, np.zeros(2), self._ms(t_all), 0, "direct segment", timings)
         goals, _radius = self.goal_nodes(point)
         if not len(goals):
-            timings["mask"] = _ms(t0)
+            timings["mask"] = self._ms(t0)
             return fail(f"target out of reach: no graph node's catch point lies within {o.goal_radius_max} m of it")
         n = self.graph.n_nodes
         is_goal = np.zeros(n, dtype=np.bool_)
@@ -310,20 +326,20 @@ class LatentGraphPlanner:
         source_cost = np.atleast_1d(d) * self.scale
         state = np.zeros(n, dtype=np.int8)
         edge_blocked = np.zeros(len(self.indices), dtype=np.bool_)
-        timings["mask"] = _ms(t0)
+        timings["mask"] = self._ms(t0)
 
         expansions, exact_done, path = 0, False, None
         known: dict[tuple, bool] = {}  # checked pieces: ("s", node), ("e", edge), ("g", node) -> free
         for rounds in range(o.max_rounds):
-            if budget is not None and time.perf_counter() - t_all > budget:
+            if budget is not None and self.clock() - t_all > budget:
                 return fail(f"time budget of {budget:.3g} s spent after {rounds} search rounds", expansions)
-            t0 = time.perf_counter()
+            t0 = self.clock()
             cap = o.max_expansions
             if budget is not None:  # the compiled search cannot read a clock: it counts expansions
-                left = budget - (time.perf_counter() - t_all)
+                left = budget - (self.clock() - t_all)
                 cap = min(cap, max(MIN_EXPANSIONS, int(left * EXPANSIONS_PER_S)))
             nodes, exp = self._search(state, edge_blocked, sources, source_cost, is_goal, goal_cost, goal_x, caps, cap)
-            timings["search"] += _ms(t0)
+            timings["search"] += self._ms(t0)
             expansions += int(exp)
             if not len(nodes) and exp >= cap and cap < o.max_expansions:
                 return fail(f"time budget of {budget:.3g} s spent in search round {rounds + 1}", expansions)
@@ -331,7 +347,7 @@ class LatentGraphPlanner:
                 if o.exact_fallback and not exact_done:
                     # Nodes the spheres could not clear: settle them on the meshes, then search again. Nearest
                     # the start and the goal postures first, in chunks, so a budget can end it part-way.
-                    t0 = time.perf_counter()
+                    t0 = self.clock()
                     unsure = np.flatnonzero(state == K.UNSURE)
                     near = np.linalg.norm(self.q[unsure] - q_start, axis=1) + np.linalg.norm(
                         self.q[unsure] - self.q[goals].mean(axis=0), axis=1
@@ -342,22 +358,22 @@ class LatentGraphPlanner:
                         free = checker.configs_free(self.q[chunk])
                         state[chunk] = np.where(free, K.FREE, K.BLOCKED)
                         freed |= bool(free.any())
-                        if budget is not None and time.perf_counter() - t_all > budget:
+                        if budget is not None and self.clock() - t_all > budget:
                             break
                     exact_done = not (state == K.UNSURE).any()
-                    timings["exact"] += _ms(t0)
+                    timings["exact"] += self._ms(t0)
                     if freed or not exact_done:
                         continue
                 return fail("no collision-free path in the graph reaches the target", expansions)
             g = int(nodes[-1])
-            t0 = time.perf_counter()
+            t0 = self.clock()
             if ("g", g) not in known:
                 q_ik, err = solve_ik(
                     self.q[g][None], point[None], iterations=o.ik_iterations, tolerance=min(1e-4, tol / 10)
                 )
                 known[("ik", g)] = q_ik[0]
                 known[("g", g)] = bool(err[0] <= 0.5 * tol)
-            timings["goal"] += _ms(t0)
+            timings["goal"] += self._ms(t0)
             if not known[("g", g)]:
                 is_goal[g] = False
                 if not is_goal.any():
@@ -368,9 +384,9 @@ class LatentGraphPlanner:
             pieces = [("s", int(nodes[0]))]
             pieces += [("e", self._edge_index(int(u), int(v))) for u, v in itertools.pairwise(nodes)]
             pieces.append(("g", g, "seg"))
-            t0 = time.perf_counter()
+            t0 = self.clock()
             kept, blocked = self._check_route(route, pieces, known, checker)
-            timings["edges"] += _ms(t0)
+            timings["edges"] += self._ms(t0)
             if blocked is None:
                 path = route[kept]
                 break
@@ -389,12 +405,12 @@ class LatentGraphPlanner:
             return fail(f"no collision-free path after {o.max_rounds} search rounds", expansions)
 
         if o.validate:
-            t0 = time.perf_counter()
+            t0 = self.clock()
             free = checker.path_free(path, o.resolution)
-            timings["validate"] = _ms(t0)
+            timings["validate"] = self._ms(t0)
             if not free:  # cannot happen when every segment above was checked; never return a colliding path
                 return fail("the final path failed validation", expansions)
-        return PlanResult(True, path, np.zeros(len(path)), _ms(t_all), expansions, "", timings)
+        return PlanResult(True, path, np.zeros(len(path)), self._ms(t_all), expansions, "", timings)
 
     def _check_route(self, route: np.ndarray, pieces: list, known: dict, checker: CollisionChecker):
         """Lazy check of a route (K, 7) with greedy shortcutting.

@@ -29,6 +29,7 @@ SpaceInformation alive, so BIT* reports `numIterations()` instead).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -158,10 +159,22 @@ def _get(state) -> np.ndarray:
 
 
 class OmplPlanner:
-    """`Planner` running one OMPL geometric planner per call (fresh tree each time)."""
+    """`Planner` running one OMPL geometric planner per call (fresh tree each time).
 
-    def __init__(self, options: OmplOptions = OmplOptions(), world: PandaWorld | None = None) -> None:
+    `clock` (s) times the call (`plan_ms`) and its budget. OMPL cannot read it: `solve()` ends its search by its
+    own wall time, handed the budget left by `clock`.
+    """
+
+    spacetime = False  # a joint-space `Planner`: the obstacles as they are handed over
+
+    def __init__(
+        self,
+        options: OmplOptions = OmplOptions(),
+        world: PandaWorld | None = None,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
         self.options = options
+        self.clock = clock
         self.name = options.algorithm
         # One pybullet client reused by every call's checker, made here so plan_ms excludes loading meshes.
         self._world = world or shared_world()
@@ -208,8 +221,7 @@ class OmplPlanner:
             pl.setRange(o.range)
         return pl
 
-    @staticmethod
-    def _simplify(simplifier, path, budget_s: float) -> np.ndarray:
+    def _simplify(self, simplifier, path, budget_s: float) -> np.ndarray:
         """Shortcut `path` in place for up to budget_s s; return the snapshot with the shortest trajectory.
 
         Vertex reduction only (then subdivide and reduce again, pulling corners in): OMPL's full
@@ -218,17 +230,17 @@ class OmplPlanner:
         """
         from dvi.world.timing import segment_profiles
 
-        deadline = time.perf_counter() + budget_s
+        deadline = self.clock() + budget_s
         best = np.array([_get(s) for s in path.getStates()])
         best_s = segment_profiles(best)[2].sum()
         for _ in range(4):
-            while time.perf_counter() < deadline and path.getStateCount() > 2:
+            while self.clock() < deadline and path.getStateCount() > 2:
                 if not simplifier.reduceVertices(path, 0, 0, 1.0):
                     break
             snap = np.array([_get(s) for s in path.getStates()])
             if (dur := segment_profiles(snap)[2].sum()) < best_s:
                 best, best_s = snap, dur
-            if time.perf_counter() >= deadline or path.getStateCount() <= 2:
+            if self.clock() >= deadline or path.getStateCount() <= 2:
                 break
             path.subdivide()
         return best
@@ -241,12 +253,12 @@ class OmplPlanner:
         from dvi.world.timing import time_parameterize
 
         o = self.options
-        t0 = time.perf_counter()
+        t0 = self.clock()
         timings: dict[str, float] = {}
         q_start = np.asarray(q_start, dtype=float).reshape(7)
 
         def ms() -> float:
-            return (time.perf_counter() - t0) * 1e3
+            return (self.clock() - t0) * 1e3
 
         def fail(reason: str, expansions: int = 0) -> PlanResult:
             return PlanResult.failure(q_start, ms(), reason, expansions=expansions, timings=timings)
@@ -296,9 +308,10 @@ class OmplPlanner:
         planner = self._build_planner(si)
         planner.setProblemDefinition(pdef)
         planner.setup()
-        remaining = o.time_budget_s - (time.perf_counter() - t0)
+        remaining = o.time_budget_s - (self.clock() - t0)
         if remaining <= 0:
             return fail("time budget spent on IK")
+        # OMPL ends its own search by wall time (it cannot read `self.clock`): it gets what is left by ours.
         status = planner.solve(remaining)
         timings["solve"] = ms() - timings["ik"]
         if o.algorithm == "bitstar":
@@ -315,7 +328,7 @@ class OmplPlanner:
         raw = np.array([_get(s) for s in path.getStates()])
         waypoints = raw
         mark = ms()
-        remaining = min(o.simplify_max_s, o.time_budget_s - (time.perf_counter() - t0))
+        remaining = min(o.simplify_max_s, o.time_budget_s - (self.clock() - t0))
         if o.simplify and remaining > 0 and len(raw) > 2:
             waypoints = self._simplify(og.PathSimplifier(si, goal_states), path, remaining)
         timings["simplify"] = ms() - mark

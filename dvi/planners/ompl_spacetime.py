@@ -18,6 +18,7 @@ with a wait (`time_route`) is tried first, as for every space-time planner.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,28 +49,37 @@ class OmplSpaceTimeOptions:
 
 
 class OmplSpaceTimePlanner(SpaceTimeBase):
-    """`Planner` (space-time): RRTConnect over (q, t) among moving spheres; see the module docstring."""
+    """`Planner` (space-time): RRTConnect over (q, t) among moving spheres; see the module docstring.
 
-    def __init__(self, options: OmplSpaceTimeOptions = OmplSpaceTimeOptions(), world: PandaWorld | None = None):
+    `clock` (s) times the call and its budget (`deadline` is a value of it). OMPL cannot read it: `solve()`
+    ends its search by its own wall time, handed the budget left by `clock`.
+    """
+
+    def __init__(
+        self,
+        options: OmplSpaceTimeOptions = OmplSpaceTimeOptions(),
+        world: PandaWorld | None = None,
+        clock: Callable[[], float] = time.perf_counter,
+    ):
         self.options = options
         self.name = "rrtconnect-st"
         self.world = world or shared_world()
-        self._ik = OmplPlanner(options.ompl, self.world)  # its goal_configurations(); seeds OMPL once
+        self._ik = OmplPlanner(options.ompl, self.world, clock)  # its goal_configurations(); seeds OMPL once
         _seed_ompl_once(options.ompl.seed)
-        super().__init__(options.timing, options.static_margin, self.world)
+        super().__init__(options.timing, options.static_margin, self.world, clock=clock)
 
     def plan(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles, deadline: float = np.inf) -> PlanResult:
-        """`Planner.plan`; `deadline` (a `time.perf_counter()` value) ends the search sooner than the OMPL budget."""
+        """`Planner.plan`; `deadline` (a `self.clock` value) ends the search sooner than the OMPL budget."""
         from ompl import base as ob
         from ompl import geometric as og
 
-        t0 = time.perf_counter()
+        t0 = self.clock()
         o = self.options
         q_start = np.asarray(q_start, float).reshape(7)
         timings: dict[str, float] = {}
 
         def ms() -> float:
-            return (time.perf_counter() - t0) * 1e3
+            return (self.clock() - t0) * 1e3
 
         def fail(reason: str) -> PlanResult:
             return PlanResult.failure(q_start, ms(), reason, timings=timings)
@@ -146,9 +156,10 @@ class OmplSpaceTimePlanner(SpaceTimeBase):
         planner.setRange(o.range)  # else OMPL reports "range detected to be inf" on a space-time space
         planner.setProblemDefinition(pdef)
         planner.setup()
-        remaining = min(o.ompl.time_budget_s - (time.perf_counter() - t0), deadline - time.perf_counter())
+        remaining = min(o.ompl.time_budget_s - (self.clock() - t0), deadline - self.clock())
         if remaining <= 0:
             return fail("time budget spent before the search")
+        # OMPL ends its own search by wall time (it cannot read `self.clock`): it gets what is left by ours.
         status = planner.solve(remaining)
         timings["solve"] = ms() - timings["ik"] - timings["straight"]
         if status.getStatus() != ob.PlannerStatus.PlannerStatusType.EXACT_SOLUTION or not pdef.hasExactSolution():

@@ -17,6 +17,8 @@ departure time, which keeps a timing call at a few milliseconds.
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -402,9 +404,11 @@ class SpaceTimeBase:
         world,
         goal_alternatives: int = 0,
         alternative_spread: float | tuple[float, ...] = SpaceTimePlannerOptions.alternative_spread,
+        clock: Callable[[], float] = time.perf_counter,
     ) -> None:
         from dvi.world.checker import CollisionChecker
 
+        self.clock = clock
         self._timing = timing
         self._static_margin = float(static_margin)
         self.world = world
@@ -449,9 +453,7 @@ class SpaceTimeBase:
         reaches soonest, arriving before `before` s; None when every one is blocked or later. Those whose
         rest-to-rest time is shorter than `before` are timed among the moving obstacles at once
         (`time_straights`); the checks on the meshes then go in the order of arrival and end at the first that
-        passes, or at the `time.perf_counter()` value `deadline`."""
-        import time
-
+        passes, or at the `self.clock` value `deadline`."""
         from dvi.world.timing import move_times
 
         configs = np.atleast_2d(np.asarray(configs, float))
@@ -461,7 +463,7 @@ class SpaceTimeBase:
         if checker is None and (arrivals < before).any():
             checker, _ = self._static_checker(obstacles)  # once for all the mesh checks below
         for j in np.argsort(arrivals, kind="stable"):
-            if not arrivals[j] < before or time.perf_counter() > deadline:
+            if not arrivals[j] < before or self.clock() > deadline:
                 break
             found = self.straight(q_start, configs[j], obstacles, hold_s, checker)
             if found is not None:
@@ -478,10 +480,8 @@ class SpaceTimeBase:
     ):
         """The sooner of `time_route` (rest at every waypoint, waits anywhere) and, for routes with corners,
         the corner-blended jerk-limited trajectory with a wait at the start (`time_samples`; not begun after
-        the `time.perf_counter()` value `deadline`), for a route already checked against the static
+        the `self.clock` value `deadline`), for a route already checked against the static
         obstacles; among the moving ones. None if neither keeps clear."""
-        import time
-
         from dvi.world.timing import blend_waypoints
 
         standing, mov = obstacles.split()
@@ -493,7 +493,7 @@ class SpaceTimeBase:
         best = time_route(route, mov, self._timing, hold_s)
         if best is not None and not clear(best):
             best = None
-        if len(route) >= 3 and time.perf_counter() <= deadline:
+        if len(route) >= 3 and self.clock() <= deadline:
             blended = blend_waypoints(route)
             if blended is not None:
                 checker = self._checker(
@@ -604,10 +604,8 @@ class SpaceTimeBase:
         return bool(len(times)) and not clear.any()
 
     def result(self, timed, route: str, t_all: float, timings: dict) -> PlanResult:
-        import time
-
         q, t = timed.trajectory(options=self._timing)
-        return PlanResult(True, q, t, (time.perf_counter() - t_all) * 1e3, 0, str(route), timings)
+        return PlanResult(True, q, t, (self.clock() - t_all) * 1e3, 0, str(route), timings)
 
 
 class SpaceTimeGraphPlanner(SpaceTimeBase):
@@ -618,9 +616,17 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
     route is checked exactly against the obstacles that do not move and timed with waits among the
     moving ones (`time_route`: where each obstacle will be when the arm is there); the route arriving
     soonest wins. `Obstacles` must carry velocities (positions at the plan's start time).
+
+    `clock` (s) times every call and its budgets, the route searches' included (they get the same clock);
+    a `deadline` is a value of it.
     """
 
-    def __init__(self, graph_planner, options: SpaceTimePlannerOptions = SpaceTimePlannerOptions()) -> None:
+    def __init__(
+        self,
+        graph_planner,
+        options: SpaceTimePlannerOptions = SpaceTimePlannerOptions(),
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
         import copy
         import dataclasses
 
@@ -630,6 +636,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
             graph_planner.world,
             options.goal_alternatives,
             options.alternative_spread,
+            clock,
         )
         self.graph = graph_planner
         self.name = graph_planner.name
@@ -637,12 +644,14 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         # Route searches see the obstacles sampled along their sweep, already inflated and trimmed around
         # the start (`route_obstacles`), and check on the sphere model within a budget.
         self.router = copy.copy(graph_planner)
+        self.router.clock = clock  # one clock for the whole call, the route searches' budgets included
         self.router.options = dataclasses.replace(
             graph_planner.options, sweep_s=0.0, margin=0.0, exact_checks=False, time_budget_s=options.route_budget_s
         )
         # The last resort gets its own budget: a call that finds nothing should end, so the loop asks again
         # once the obstacles have moved (how it was chosen: docs/evaluation.md).
         self.exact_router = copy.copy(graph_planner)
+        self.exact_router.clock = clock
         self.exact_router.options = dataclasses.replace(graph_planner.options, sweep_s=0.0, margin=0.0)
         if options.exact_budget_s is not None:
             self.exact_router.options = dataclasses.replace(
@@ -689,22 +698,20 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         return Obstacles(np.array(centres).reshape(-1, 3), np.array(radii))
 
     def plan(self, q_start: np.ndarray, goal, obstacles: Obstacles, deadline: float = np.inf) -> PlanResult:
-        """`Planner.plan`; `deadline` (a `time.perf_counter()` value) ends the call sooner than `time_budget_s`
+        """`Planner.plan`; `deadline` (a `self.clock` value) ends the call sooner than `time_budget_s`
         would (a caller with a budget of its own, such as the loop's interception choice)."""
-        import time
-
         from dvi.world.ik import solve_ik
         from dvi.world.kinematics import catch_point
         from dvi.world.timing import trajectory_duration
 
-        t_all = time.perf_counter()
+        t_all = self.clock()
         o = self.options
         q_start = np.asarray(q_start, float).reshape(7)
         point = np.asarray(goal.point, float).reshape(3)
         timings = {"goal": 0.0, "straight": 0.0, "routes": 0.0, "timing": 0.0}
 
         def ms(t0: float) -> float:
-            return (time.perf_counter() - t0) * 1e3
+            return (self.clock() - t0) * 1e3
 
         def fail(reason: str) -> PlanResult:
             return PlanResult.failure(q_start, ms(t_all), reason, timings=timings)
@@ -715,7 +722,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
             return fail("the start configuration is outside the joint limits or touches a static obstacle")
         if np.linalg.norm(catch_point(q_start[None])[0] - point) <= goal.tolerance:
             return PlanResult(True, q_start[None].copy(), np.zeros(1), ms(t_all), 0, Route.ALREADY, timings)
-        t0 = time.perf_counter()
+        t0 = self.clock()
         seed = q_start if goal.q is None else np.asarray(goal.q, float).reshape(7)
         q_ik, err = solve_ik(
             seed[None], point[None], iterations=o.ik_iterations, tolerance=min(1e-4, goal.tolerance / 10)
@@ -725,7 +732,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         best: tuple[TimedRoute, str] | None = None
         floor = float("inf")
         if q_goal is not None:
-            t0 = time.perf_counter()
+            t0 = self.clock()
             floor = trajectory_duration(np.vstack([q_start, q_goal]))
             timed = self.straight(q_start, q_goal, obstacles, goal.hold_s, checker)
             timings["straight"] = ms(t0)
@@ -745,7 +752,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
             return self.result(*best, t_all, timings)
         if q_goal is not None and self.goal_alternatives > 0:
             # The catch point is a position: another IK solution's straight segment may pass the obstacle.
-            t0 = time.perf_counter()
+            t0 = self.clock()
             others = self.alternatives(q_start, point[None])[0]
             keep(
                 self.soonest_straight(
@@ -763,8 +770,8 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
             if best is not None and good_enough(best[0]):
                 return self.result(*best, t_all, timings)
         reasons: list[str] = []
-        if q_goal is not None and o.via_nodes > 0 and time.perf_counter() < deadline:
-            t0 = time.perf_counter()
+        if q_goal is not None and o.via_nodes > 0 and self.clock() < deadline:
+            t0 = self.clock()
             for timed in self._via_routes(q_start, q_goal, obstacles, goal.hold_s, deadline):
                 keep(timed, Route.SPACETIME_DETOUR)
                 if best is not None and good_enough(best[0]):
@@ -782,10 +789,10 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
             last_resort = router is self.exact_router
             if last_resort and best is not None:
                 break
-            if not last_resort and time.perf_counter() > deadline:
+            if not last_resort and self.clock() > deadline:
                 reasons.append(f"time budget of {o.time_budget_s:g} s spent")
                 continue
-            t0 = time.perf_counter()
+            t0 = self.clock()
             keep(
                 self._timed_route(
                     router, q_start, sub_goal, obstacles, sweep, reasons, np.inf if last_resort else deadline
@@ -811,7 +818,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         deadline: float = np.inf,
     ) -> TimedRoute | None:
         """A graph route (`router`, among `route_obstacles` of `sweep` s, its search ended by the
-        `time.perf_counter()` value `deadline` if sooner than its own budget), re-checked on the meshes against
+        `self.clock` value `deadline` if sooner than its own budget), re-checked on the meshes against
         the obstacles that do not move (the route search may have seen them shrunk near the start) and timed
         among the moving ones; None, with the reason appended, when there is none."""
         found = router.route(q_start, goal, self.route_obstacles(q_start, obstacles, sweep), deadline=deadline)
@@ -837,9 +844,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
     ):
         """Timed two-segment detours through the graph nodes nearest the straight segment's midpoint (shortest
         detour first), each checked on the sphere model against the obstacles that do not move; none is
-        begun after the `time.perf_counter()` value `deadline`."""
-        import time
-
+        begun after the `self.clock` value `deadline`."""
         g = self.graph
         mid = 0.5 * (q_start + q_goal)
         k = min(4 * self.options.via_nodes, g.graph.n_nodes)
@@ -852,7 +857,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         )
         tried = 0
         for j in np.argsort(length):
-            if tried >= self.options.via_nodes or time.perf_counter() > deadline:
+            if tried >= self.options.via_nodes or self.clock() > deadline:
                 return
             via = nodes[j]
             if not (checker.segment_free(q_start, via, 0.02) and checker.segment_free(via, q_goal, 0.02)):

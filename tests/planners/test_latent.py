@@ -1,5 +1,7 @@
 """LatentGraphPlanner: trivial queries, detours, unreachable targets, masking vs exact checks, timing limits."""
 
+import dataclasses
+import itertools
 import time
 
 import numpy as np
@@ -157,3 +159,25 @@ def test_unseen_static_tasks_claimed_plans_are_valid(planner):
             _assert_valid(res, goal, sc.obstacles(i), margin=0.0)
             assert np.linalg.norm(catch_point(res.q[-1:])[0] - sc.target[i]) <= sc.catch_radius
     assert solved >= 5  # 4000 nodes only; the >= 95% figure is measured on the make-all graph
+
+
+def _ticking():
+    """A clock that advances 1 s every time it is read."""
+    ticks = itertools.count()
+    return lambda: float(next(ticks))
+
+
+def test_the_budget_is_spent_on_the_planners_clock(planner, world):
+    q_goal = Q_READY + np.array([1.6, 0.4, 0, 0.5, 0, -0.2, 0])
+    direct = interpolate(Q_READY, q_goal, 0.01)
+    wall = Obstacles(catch_point(direct[len(direct) // 2][None])[0][None], np.array([0.12]), np.zeros((1, 3)))
+    goal = Goal(catch_point(q_goal[None])[0])
+    options = LatentGraphOptions(time_budget_s=0.5)
+    res = LatentGraphPlanner(planner.graph, options, world=world, clock=_ticking()).plan(Q_READY, goal, wall)
+    assert not res.success and res.reason == "time budget of 0.5 s spent after 0 search rounds"
+    # A frozen clock never spends a budget far below the call's real time, and times the call at 0 ms.
+    tiny = dataclasses.replace(options, time_budget_s=1e-6)
+    frozen = LatentGraphPlanner(planner.graph, tiny, world=world, clock=lambda: 0.0)
+    res = frozen.plan(Q_READY, goal, wall)
+    _assert_valid(res, goal, wall, margin=0.01)
+    assert res.plan_ms == 0.0 and set(res.timings.values()) == {0.0}

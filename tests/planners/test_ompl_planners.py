@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import subprocess
 import sys
 import textwrap
@@ -156,3 +157,15 @@ def test_motion_check_matches_segment_free_and_covers_every_step():
     assert motion_free(checker, Q_READY, Q_GOAL, 0.01) is False
     q_side = Q_READY + np.array([0, -0.3, 0, 0, 0, 0, 0])
     assert motion_free(checker, Q_READY, q_side, 0.01) == checker.segment_free(Q_READY, q_side, 0.01) is True
+
+
+def test_the_budget_is_spent_on_the_planners_clock():
+    ticks = itertools.count()  # a clock that advances 1 s every time it is read
+    ticking = OmplPlanner(OmplOptions(time_budget_s=0.5, seed=3), clock=lambda: float(next(ticks)))
+    r = ticking.plan(Q_READY, Goal(P_GOAL), WALL)
+    assert not r.success and r.reason == "time budget spent on IK"
+    # A frozen clock leaves the whole budget to OMPL's own (wall-time) search and times the call at 0 ms.
+    frozen = OmplPlanner(OmplOptions(time_budget_s=1.0, seed=3), clock=lambda: 0.0)
+    r = frozen.plan(Q_READY, Goal(P_GOAL), WALL)
+    _check_trajectory(r, Goal(P_GOAL), WALL)
+    assert r.plan_ms == 0.0 and set(r.timings.values()) == {0.0}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 import pytest
@@ -340,3 +341,24 @@ def test_no_detour_is_begun_once_the_budget_is_spent(monkeypatch):
     calls = _timed_calls(planner, monkeypatch)  # a caller's deadline ends the roomy budget as well
     result = planner.plan(Q_READY, goal, obs, deadline=0.0)
     assert 3 not in [n for n, _ in calls] and "via" not in result.timings
+
+
+def test_the_budget_is_spent_on_the_planners_clock(monkeypatch):
+    from dvi.planners.spacetime import SpaceTimePlannerOptions
+
+    u, q = straight_samples(Q_READY, Q_GOAL)
+    obs = Obstacles(sphere_world(q[len(u) // 2][None])[0][-3][None], np.array([0.05]), np.array([[0.0, 0.0, 1e-3]]))
+    goal = Goal(catch_point(Q_GOAL[None])[0], 0.01, Q_GOAL)
+    graph = LatentGraphPlanner(graph_q(), LatentGraphOptions(margin=0.0))
+    options = SpaceTimePlannerOptions(goal_alternatives=0, time_budget_s=0.5)
+    ticks = itertools.count()  # a clock that advances 1 s every time it is read
+    ticking = SpaceTimeGraphPlanner(graph, options, clock=lambda: float(next(ticks)))
+    result = ticking.plan(Q_READY, goal, obs)
+    assert not result.success
+    assert result.reason == "the straight segment is blocked at every wait; time budget of 0.5 s spent"
+    # A frozen clock never ends the call, however small its budget: the detours and routes are tried.
+    frozen = SpaceTimeGraphPlanner(graph, dataclasses.replace(options, time_budget_s=1e-9), clock=lambda: 0.0)
+    calls = _timed_calls(frozen, monkeypatch)
+    result = frozen.plan(Q_READY, goal, obs)
+    assert 3 in [n for n, _ in calls] and "time budget" not in result.reason
+    assert result.plan_ms == 0.0 and set(result.timings.values()) == {0.0}
