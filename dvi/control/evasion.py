@@ -19,7 +19,7 @@ import numpy as np
 
 from dvi.control.simulation import PlanCall
 from dvi.planners.base import Route
-from dvi.planners.spacetime import SpaceTimeOptions, departures_clear, start_caps
+from dvi.planners.timed import SpaceTimeOptions, departures_clear, start_caps
 from dvi.world.clearance import sphere_bound
 from dvi.world.fast import sphere_world
 from dvi.world.kinematics import catch_point

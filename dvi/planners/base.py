@@ -17,6 +17,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from dvi.errors import InputError
+from dvi.world.ik import solve_ik
+from dvi.world.kinematics import catch_point
 from dvi.world.obstacles import Obstacles
 
 
@@ -70,6 +73,61 @@ class PlanResult:
     def failure(q_start: np.ndarray, plan_ms: float, reason: str, **kw) -> PlanResult:
         q = np.asarray(q_start, dtype=float).reshape(1, 7)
         return PlanResult(False, q, np.zeros(1), plan_ms, reason=reason, **kw)
+
+
+@dataclass
+class PlanCall:
+    """What every planning call sets up first: its start time on the planner's clock, the validated start
+    q_start (7,) rad and goal point (3,) m, and the `timings` (ms) it fills; `fail` and `already` build its
+    answers with the call's time so far."""
+
+    clock: Callable[[], float]
+    goal: Goal
+    q_start: np.ndarray
+    point: np.ndarray
+    t0: float
+    timings: dict[str, float]
+
+    @staticmethod
+    def begin(clock: Callable[[], float], q_start: np.ndarray, goal: Goal, timings: tuple[str, ...] = ()) -> PlanCall:
+        """Start timing a call (timings named here start at 0 ms); an `InputError` for a start that is not 7
+        finite angles or a goal point that is not 3 finite coordinates."""
+        t0 = clock()
+        q = np.asarray(q_start, dtype=float).reshape(-1)
+        point = np.asarray(goal.point, dtype=float).reshape(-1)
+        if q.shape != (7,) or point.shape != (3,) or not (np.all(np.isfinite(q)) and np.all(np.isfinite(point))):
+            raise InputError(
+                f"q_start must be 7 finite angles and the goal 3 finite coordinates, got {q.shape}, {point.shape}"
+            )
+        return PlanCall(clock, goal, q, point, t0, dict.fromkeys(timings, 0.0))
+
+    def ms(self, since: float | None = None) -> float:
+        """Milliseconds by the clock since `since` (a clock value; default the call's start)."""
+        return (self.clock() - (self.t0 if since is None else since)) * 1e3
+
+    def at_goal(self) -> bool:
+        """Whether the start's catch point already lies within the goal's tolerance."""
+        return bool(np.linalg.norm(catch_point(self.q_start[None])[0] - self.point) <= self.goal.tolerance)
+
+    def fail(self, reason: str, expansions: int = 0) -> PlanResult:
+        """`PlanResult.failure` at the start, timed to now, with the call's timings."""
+        return PlanResult.failure(self.q_start, self.ms(), reason, expansions=expansions, timings=self.timings)
+
+    def already(self, reason: str = Route.ALREADY) -> PlanResult:
+        """The answer of a start already at the goal: the start alone, at t = 0."""
+        return PlanResult(True, self.q_start[None].copy(), np.zeros(1), self.ms(), 0, str(reason), self.timings)
+
+    def goal_ik(self, seed: np.ndarray, iterations: int) -> np.ndarray | None:
+        """A configuration (7,) rad whose catch point is within half the goal's tolerance, by damped least
+        squares from seed (7,); None when IK misses."""
+        tol = float(self.goal.tolerance)
+        q, err = solve_ik(
+            np.asarray(seed, dtype=float).reshape(1, 7),
+            self.point[None],
+            iterations=iterations,
+            tolerance=min(1e-4, tol / 10),
+        )
+        return q[0] if err[0] <= 0.5 * tol else None
 
 
 @runtime_checkable

@@ -25,7 +25,8 @@ import numpy as np
 
 from dvi.planners.base import Goal, PlanResult, Route
 from dvi.planners.ompl_planners import OmplOptions, OmplPlanner, _seed_ompl_once, joint_space
-from dvi.planners.spacetime import SpaceTimeBase, SpaceTimeOptions, TimedRoute, departures_clear, start_caps
+from dvi.planners.spacetime import SpaceTimeBase
+from dvi.planners.timed import SpaceTimeOptions, TimedRoute, departures_clear, start_caps
 from dvi.world.fast import sphere_world
 from dvi.world.limits import V_MAX
 from dvi.world.obstacles import Obstacles

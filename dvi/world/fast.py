@@ -3,7 +3,7 @@
 `frames_into` is the forward kinematics of `dvi.world.kinematics` for one
 configuration without numpy overhead; `sphere_world` poses the sphere model for a
 batch. Both are checked against the numpy versions in tests. `moving_clear` and
-`straight_departures` are the checks against moving spheres that `dvi.planners.spacetime`
+`straight_departures` are the checks against moving spheres that `dvi.planners.timed`
 times its motions with (tested there against plain numpy and against `time_route`).
 """
 

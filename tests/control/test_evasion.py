@@ -7,7 +7,7 @@ import numpy as np
 from dvi.control.evasion import EvasionOptions, find_escape
 from dvi.control.loop import _world_tools
 from dvi.control.motion import _Ruckig
-from dvi.planners.spacetime import SpaceTimeOptions, departures_clear, start_caps
+from dvi.planners.timed import SpaceTimeOptions, departures_clear, start_caps
 from dvi.world.fast import sphere_world
 from dvi.world.limits import Q_READY, within_limits
 from dvi.world.obstacles import Obstacles

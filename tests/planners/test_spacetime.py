@@ -10,7 +10,16 @@ import pytest
 
 from dvi.planners.base import Goal, Route
 from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
-from dvi.planners.spacetime import SpaceTimeGraphPlanner, SpaceTimeOptions, departures_clear, motion_clear, time_route
+from dvi.planners.spacetime import SpaceTimeGraphPlanner, SpaceTimePlannerOptions
+from dvi.planners.timed import (
+    SpaceTimeOptions,
+    TimedRoute,
+    departures_clear,
+    motion_clear,
+    start_caps,
+    time_route,
+    time_straights,
+)
 from dvi.world.fast import sphere_world
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_READY
@@ -119,7 +128,6 @@ def _departures_clear_numpy(world, u, taus, obstacles, options, cap=None):
 
 @pytest.mark.parametrize("seed", range(8))
 def test_compiled_departure_check_matches_the_plain_one(seed):
-    from dvi.planners.spacetime import departures_clear
     from dvi.world.fast import sphere_world
 
     rng = np.random.default_rng(seed)
@@ -144,8 +152,6 @@ def test_compiled_departure_check_matches_the_plain_one(seed):
 def test_batched_straight_timing_matches_time_route(seed):
     """`time_straights` gives, goal by goal, the answer of `time_route` on the two-waypoint route: the same
     departure, arrival and hold, or None (obstacles crossing the moves, holds, a start inside the margin)."""
-    from dvi.planners.spacetime import start_caps, time_straights
-
     rng = np.random.default_rng(seed)
     goals = np.vstack([Q_READY + rng.uniform(-0.8, 0.8, (10, 7)), Q_READY[None]])  # and one move of no length
     hand = catch_point(Q_READY[None] + 0.5 * (goals[:1] - Q_READY))[0]
@@ -187,7 +193,6 @@ def test_batched_straight_timing_matches_time_route(seed):
 def test_a_blocked_straight_segment_is_passed_by_another_ik_solution():
     """An obstacle standing on the straight segment's middle: the segment to another configuration with the
     same catch point passes it (routes through the graph switched off, so nothing else can answer)."""
-    from dvi.planners.spacetime import SpaceTimePlannerOptions
     from dvi.world.checker import CollisionChecker
 
     u, q = straight_samples(Q_READY, Q_GOAL)
@@ -211,16 +216,16 @@ def test_a_blocked_straight_segment_is_passed_by_another_ik_solution():
 
 
 def test_other_ik_solutions_are_solved_once_per_start(planner, monkeypatch):
-    import dvi.world.ik as ik
+    import dvi.planners.spacetime as spacetime
 
     calls = []
-    solve = ik.ik_alternatives
+    solve = spacetime.ik_alternatives
 
     def counted(q_from, points, *args, **kw):
         calls.append(len(points))
         return solve(q_from, points, *args, **kw)
 
-    monkeypatch.setattr(ik, "ik_alternatives", counted)
+    monkeypatch.setattr(spacetime, "ik_alternatives", counted)
     start = Q_READY + 0.05
     points = catch_point(np.vstack([Q_GOAL, Q_READY + 0.3])[None].reshape(-1, 7))
     first = planner.alternatives(start, points)
@@ -278,7 +283,6 @@ def test_straight_segments_are_timed_once_per_start_and_obstacles(planner, monke
 def test_a_start_inside_the_margin_may_leave_but_not_stay():
     """The conservative spheres of a start may overlap an obstacle that the meshes clear (the start cap), but
     that allowance is no promise elsewhere: it grows back at cap_rate, so standing there is refused soon."""
-    from dvi.planners.spacetime import departures_clear, start_caps
     from dvi.world.fast import sphere_world
 
     world = sphere_world(Q_READY[None])
@@ -295,7 +299,6 @@ def test_a_start_inside_the_margin_may_leave_but_not_stay():
 def test_a_timing_from_a_start_inside_the_sphere_margin_is_rechecked_on_the_meshes(planner):
     """Where the conservative spheres already overlap an obstacle that the meshes clear, the timing may only
     leave; the timed motion is re-checked on the meshes, so an obstacle that walks into the link is refused."""
-    from dvi.planners.spacetime import TimedRoute, start_caps
     from dvi.world.clearance import sphere_bound
     from dvi.world.panda import shared_world
 
@@ -322,8 +325,6 @@ def test_a_timing_from_a_start_inside_the_sphere_margin_is_rechecked_on_the_mesh
 
 
 def test_no_detour_is_begun_once_the_budget_is_spent(monkeypatch):
-    from dvi.planners.spacetime import SpaceTimePlannerOptions
-
     # A (barely) moving obstacle on the middle of the straight move: no wait passes it.
     u, q = straight_samples(Q_READY, Q_GOAL)
     obs = Obstacles(sphere_world(q[len(u) // 2][None])[0][-3][None], np.array([0.05]), np.array([[0.0, 0.0, 1e-3]]))
@@ -344,8 +345,6 @@ def test_no_detour_is_begun_once_the_budget_is_spent(monkeypatch):
 
 
 def test_the_budget_is_spent_on_the_planners_clock(monkeypatch):
-    from dvi.planners.spacetime import SpaceTimePlannerOptions
-
     u, q = straight_samples(Q_READY, Q_GOAL)
     obs = Obstacles(sphere_world(q[len(u) // 2][None])[0][-3][None], np.array([0.05]), np.array([[0.0, 0.0, 1e-3]]))
     goal = Goal(catch_point(Q_GOAL[None])[0], 0.01, Q_GOAL)

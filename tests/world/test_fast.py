@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import dvi.world.fast as fast
-from dvi.planners.spacetime import SpaceTimeOptions, time_straights
+from dvi.planners.timed import SpaceTimeOptions, time_straights
 from dvi.world.kinematics import catch_point
 from dvi.world.obstacles import Obstacles
 
