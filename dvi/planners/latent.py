@@ -186,7 +186,7 @@ class LatentGraphPlanner:
             travel = np.linalg.norm(v, axis=1).max() * self.options.sweep_s
             steps = int(min(20, np.ceil(travel / max(0.5 * r.min(), 1e-3))))
             ts = np.linspace(0.0, self.options.sweep_s, steps + 1)
-            c = (c[None] + ts[:, None, None] * v[None]).reshape(-1, 3)
+            c = obstacles.centres_at(ts).reshape(-1, 3)
             r = np.tile(r, len(ts))
         return CollisionChecker(c, r, margin=self.options.margin, world=self.world, exact=self.options.exact_checks)
 

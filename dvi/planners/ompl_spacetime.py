@@ -25,7 +25,7 @@ import numpy as np
 
 from dvi.planners.base import Goal, PlanResult, Route
 from dvi.planners.ompl_planners import OmplOptions, OmplPlanner, _seed_ompl_once, joint_space
-from dvi.planners.spacetime import SpaceTimeBase
+from dvi.planners.spacetime import STATIC_MARGIN, SpaceTimeBase
 from dvi.planners.timed import SpaceTimeOptions, TimedRoute, departures_clear, start_caps
 from dvi.world.fast import sphere_world
 from dvi.world.limits import V_MAX
@@ -45,7 +45,7 @@ class OmplSpaceTimeOptions:
 
     ompl: OmplOptions = OmplOptions(algorithm="rrtconnect")
     timing: SpaceTimeOptions = SpaceTimeOptions()
-    static_margin: float = 0.015
+    static_margin: float = STATIC_MARGIN
     range: float = 1.0
 
 

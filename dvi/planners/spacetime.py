@@ -25,15 +25,17 @@ from dvi.planners.timed import (
     time_straights,
 )
 from dvi.world.checker import CollisionChecker
-from dvi.world.clearance import first_contact
+from dvi.world.clearance import first_contact, sphere_gaps
 from dvi.world.fast import sphere_world
 from dvi.world.ik import ik_alternatives
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_READY
 from dvi.world.obstacles import Obstacles
 from dvi.world.paths import densify, held
-from dvi.world.spheres import panda_spheres
 from dvi.world.timing import blend_waypoints, move_times, trajectory_duration
+
+#: Clearance (m) every space-time planner keeps from the obstacles that do not move, by default.
+STATIC_MARGIN = 0.015
 
 
 @dataclass(frozen=True)
@@ -61,7 +63,7 @@ class SpaceTimePlannerOptions:
     """
 
     timing: SpaceTimeOptions = SpaceTimeOptions()
-    static_margin: float = 0.015
+    static_margin: float = STATIC_MARGIN
     route_sweeps: tuple[float, ...] = (1.0, 0.0)
     enough_s: float = 0.05
     ik_iterations: int = 100
@@ -363,14 +365,11 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
         c, v, r = obstacles.centres, obstacles.velocities, obstacles.radii
         m = self.options.static_margin
         world = sphere_world(np.asarray(q_start, float).reshape(1, 7))[0]
-        radius = panda_spheres().radius
         centres, radii = [], []
-        for k in range(len(r)):
-            speed = float(np.linalg.norm(v[k]))
-            n = 1 + (int(np.ceil(speed * sweep / max(0.5 * r[k], 1e-3))) if sweep > 0 and speed > 0 else 0)
-            for j, tau in enumerate(np.linspace(0.0, sweep, n) if n > 1 else [0.0]):
+        for k, taus in enumerate(obstacles.sweep_times(sweep, np.maximum(0.5 * r, 1e-3))):
+            for j, tau in enumerate(taus):
                 centre = c[k] + tau * v[k]
-                gap = float((np.linalg.norm(world - centre, axis=1) - radius).min()) - r[k]
+                gap = float(sphere_gaps(world, centre[None], r[k : k + 1])[0])
                 grown = min(r[k] + m, r[k] + gap - 0.005)
                 if grown < r[k]:
                     if j > 0:

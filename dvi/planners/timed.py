@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dvi.errors import InputError
+from dvi.world.clearance import sphere_gaps
 from dvi.world.fast import moving_clear, robot_tables, sphere_world, straight_departures
 from dvi.world.obstacles import Obstacles
 from dvi.world.spheres import panda_spheres
@@ -104,8 +105,7 @@ def start_caps(q_start: np.ndarray, obstacles: Obstacles, options: SpaceTimeOpti
     c, r = obstacles.centres, obstacles.radii
     if not len(r):
         return np.zeros(0)
-    world = sphere_world(np.asarray(q_start, float).reshape(1, 7))[0]
-    gap = (np.linalg.norm(world[:, None] - c[None], axis=-1) - panda_spheres().radius[:, None]).min(axis=0) - r
+    gap = sphere_gaps(sphere_world(np.asarray(q_start, float).reshape(1, 7))[0], c, r)
     return np.minimum(gap - 0.005, options.margin_max)
 
 

@@ -21,6 +21,19 @@ from dvi.world.panda import PandaWorld, shared_world
 from dvi.world.spheres import panda_spheres
 
 
+def sphere_gaps(sphere_centres: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """(..., M) m: gaps between the Panda's sphere model and obstacle spheres, min over the model's spheres
+    s of |c_s - c_m| - r_s - r_m (negative: they overlap; a lower bound of the mesh distance).
+
+    sphere_centres (..., S, 3) m: the model's world centres (`sphere_world`) at one or more configurations;
+    centres (M, 3) m, the same for every configuration, or (..., M, 3), one set per configuration;
+    radii (M,) m."""
+    world = np.asarray(sphere_centres, dtype=float)
+    centres = np.asarray(centres, dtype=float)
+    d = np.linalg.norm(world[..., :, None, :] - centres[..., None, :, :], axis=-1)  # (..., S, M)
+    return (d - panda_spheres().radius[:, None]).min(axis=-2) - np.asarray(radii, dtype=float).reshape(-1)
+
+
 def sphere_bound(
     qs: np.ndarray, centres: np.ndarray, radii: np.ndarray, sphere_centres: np.ndarray | None = None
 ) -> np.ndarray:
@@ -34,10 +47,9 @@ def sphere_bound(
         return np.zeros((len(qs), 0))
     s_radius = panda_spheres().radius
     world = sphere_world(qs) if sphere_centres is None else sphere_centres
-    if centres.ndim == 2:
+    if centres.ndim == 2:  # compiled: the hot case of the collision checks
         return obstacle_bound(world, s_radius, np.ascontiguousarray(centres), np.ascontiguousarray(radii))
-    gap = np.linalg.norm(world[:, :, None, :] - centres[:, None, :, :], axis=-1) - s_radius[None, :, None]
-    return gap.min(axis=1) - radii[None, :]
+    return sphere_gaps(world, centres, radii)
 
 
 def _centres_of(centres: np.ndarray, n: int) -> np.ndarray:

@@ -83,12 +83,24 @@ def _sphere_world(qs, parent, kind, origins, s_link, s_centre):
     return out
 
 
-def sphere_world(qs: np.ndarray) -> np.ndarray:
-    """(N, 7) rad -> (N, S, 3) m: world centres of the sphere model (as SphereModel.world_centres)."""
-    parent, kind, origins, s_link, s_centre, _ = robot_tables()
+def model_world(qs: np.ndarray, s_link: np.ndarray, s_centre: np.ndarray) -> np.ndarray:
+    """(N, 7) rad -> (N, S, 3) m: world centres of the spheres s_centre (S, 3) m fixed in links s_link (S,)
+    (pybullet link index, -1: the base); the one definition behind `SphereModel.world_centres`."""
+    parent, kind, origins = robot_tables()[:3]
     return _sphere_world(
-        np.ascontiguousarray(qs, dtype=np.float64).reshape(-1, 7), parent, kind, origins, s_link, s_centre
+        np.ascontiguousarray(qs, dtype=np.float64).reshape(-1, 7),
+        parent,
+        kind,
+        origins,
+        np.ascontiguousarray(s_link, dtype=np.int64),
+        np.ascontiguousarray(s_centre, dtype=np.float64),
     )
+
+
+def sphere_world(qs: np.ndarray) -> np.ndarray:
+    """(N, 7) rad -> (N, S, 3) m: world centres of the Panda's sphere model (`panda_spheres`)."""
+    _, _, _, s_link, s_centre, _ = robot_tables()
+    return model_world(qs, s_link, s_centre)
 
 
 @numba.njit(cache=True)
@@ -184,8 +196,9 @@ def moving_clear(world, s_radius, u, taus, c, v, r, margin, margin_rate, margin_
     return out
 
 
-#: `straight_departures` checks every this many samples of a segment before all of them (chosen on
-#: captured selection calls: docs/evaluation.md, session 14).
+#: `straight_departures` checks every this many samples of a segment before all of them: most moves are
+#: blocked at every departure, and a coarse pass finds that without the kinematics of every sample (the
+#: stride was chosen on captured selection calls, docs/evaluation.md).
 STRIDE = 16
 
 

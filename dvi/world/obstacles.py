@@ -83,6 +83,18 @@ class Obstacles:
         """The obstacles selected by a boolean mask or index array."""
         return Obstacles(self.centres[keep], self.radii[keep], self.velocities[keep])
 
+    def sweep_times(self, sweep_s: float, step: float | np.ndarray) -> list[np.ndarray]:
+        """Per sphere, look-ahead times (n_m,) s from 0 to sweep_s at which its centre is sampled at most
+        step m apart (step: one or (M,) m): 1 + ceil(speed sweep_s / step) times evenly spaced, or [0] for a
+        sphere that does not move (or sweep_s = 0)."""
+        steps = np.broadcast_to(np.asarray(step, dtype=float), self.radii.shape)
+        out = []
+        for v, h in zip(self.velocities, steps):
+            speed = float(np.linalg.norm(v))
+            n = 1 + (int(np.ceil(speed * sweep_s / h)) if sweep_s > 0 and speed > 0 else 0)
+            out.append(np.linspace(0.0, sweep_s, n) if n > 1 else np.zeros(1))
+        return out
+
     def swept(self, sweep_s: float, margin: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Capsules covering each sphere from now to `sweep_s` s ahead, inflated by `margin` m:
         segment ends a (M, 3), b (M, 3) m and radii (M,) m (contiguous, for the compiled kernels)."""

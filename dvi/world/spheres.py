@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dvi.world.kinematics import link_frames
 from dvi.world.meshes import COLLISION_LINKS, link_hull
 
 SPACING = 0.04  # m, slab width along a link's axis (one sphere a slab)
@@ -33,22 +32,11 @@ class SphereModel:
     radius: np.ndarray
 
     def world_centres(self, q: np.ndarray) -> np.ndarray:
-        """(N, 7) rad -> (N, S, 3) m: sphere centres in the world frame."""
-        frames = link_frames(q)
-        n = frames.shape[0]
-        full = np.concatenate([np.broadcast_to(np.eye(4), (n, 1, 4, 4)), frames], axis=1)
-        t = full[:, self.link + 1]  # index 0 of `full` is the base (link -1)
-        return np.einsum("nsij,sj->nsi", t[:, :, :3, :3], self.centre) + t[:, :, :3, 3]
+        """(N, 7) rad -> (N, S, 3) m: sphere centres in the world frame (`dvi.world.fast.model_world`).
+        Gaps to obstacle spheres: `dvi.world.clearance.sphere_gaps`."""
+        from dvi.world.fast import model_world  # cycle: dvi.world.fast imports this module
 
-    def distance_lower_bound(self, q: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
-        """Lower bound of the robot-to-sphere distance, m.
-
-        q (N, 7) rad, obstacle centres (M, 3) m and radii (M,) m -> (N, M); negative
-        values mean the spheres overlap (the meshes may or may not).
-        """
-        world = self.world_centres(q)
-        d = np.linalg.norm(world[:, :, None, :] - np.asarray(centres)[None, None], axis=-1)
-        return (d - self.radius[None, :, None]).min(axis=1) - np.asarray(radii)[None, :]
+        return model_world(q, self.link, self.centre)
 
 
 def _link_spheres(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

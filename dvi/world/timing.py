@@ -222,12 +222,27 @@ def blend_waypoints(
         inp.target_acceleration = [0.0] * 7
         if (traj := ruckig_trajectory(otg, inp)) is None:
             return None
-        steps = max(1, int(np.ceil(traj.duration / dt - 1e-9)))
-        local = np.arange(1, steps + 1) * (traj.duration / steps)
-        qs.append(np.array([traj.at_time(float(x))[0] for x in local]))
-        ts.append(t0 + local)
+        local, q = sample_trajectory(traj, dt, uniform=True)
+        qs.append(q[1:])
+        ts.append(t0 + local[1:])
         t0 += traj.duration
     return np.vstack(qs), np.concatenate(ts)
+
+
+def sample_trajectory(traj, step: float, uniform: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Positions of a ruckig trajectory (`ruckig_trajectory`, `traj.duration` s) sampled at most `step` s
+    apart, both ends included: times ts (N,) s from 0 to the duration and configurations qs (N, 7) rad.
+
+    Default: at 0, step, 2 step, ... below the duration, then at the duration (the last interval may be
+    shorter). uniform: the duration cut into ceil(duration / step) equal intervals (what `blend_waypoints`
+    samples its blends at)."""
+    duration = float(traj.duration)
+    if uniform:
+        steps = max(1, int(np.ceil(traj.duration / step - 1e-9)))
+        ts = np.arange(0, steps + 1) * (traj.duration / steps)
+    else:
+        ts = np.append(np.arange(0.0, duration, step), duration)
+    return ts, np.array([traj.at_time(float(x))[0] for x in ts]).reshape(-1, 7)
 
 
 def _stop_at_corners(

@@ -63,10 +63,17 @@ def test_wrist_table_clears_only_free_wrists(world, rng):
 
 def test_compiled_spheres_match_numpy(rng):
     from dvi.world.fast import sphere_world
+    from dvi.world.kinematics import link_frames
     from dvi.world.spheres import panda_spheres
 
     qs = sample_uniform(rng, 50)
-    assert np.abs(sphere_world(qs) - panda_spheres().world_centres(qs)).max() < 1e-12
+    model = panda_spheres()
+    frames = link_frames(qs)
+    full = np.concatenate([np.broadcast_to(np.eye(4), (len(qs), 1, 4, 4)), frames], axis=1)
+    t = full[:, model.link + 1]  # index 0 of `full` is the base (link -1)
+    numpy = np.einsum("nsij,sj->nsi", t[:, :, :3, :3], model.centre) + t[:, :, :3, 3]
+    assert np.abs(sphere_world(qs) - numpy).max() < 1e-12
+    assert np.array_equal(model.world_centres(qs), sphere_world(qs))  # one definition
 
 
 def test_self_collision_verdicts_match_exact(world, rng):

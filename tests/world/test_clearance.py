@@ -76,3 +76,23 @@ def test_static_centres_broadcast_like_repeated_ones():
     np.testing.assert_allclose(sphere_bound(qs, centres[0], radii), sphere_bound(qs, same, radii), atol=1e-12)
     assert sphere_bound(qs, np.zeros((0, 3)), np.zeros(0)).shape == (len(qs), 0)
     assert clearance(qs, np.zeros((0, 3)), np.zeros(0)).distance == np.inf
+
+
+def test_sphere_gaps_are_the_sphere_models_gaps(rng):
+    from dvi.world.clearance import sphere_gaps
+    from dvi.world.fast import sphere_world
+    from dvi.world.limits import sample_uniform
+    from dvi.world.spheres import panda_spheres
+
+    qs = sample_uniform(rng, 4)
+    world = sphere_world(qs)  # (4, S, 3)
+    centres, radii = rng.uniform(-0.8, 0.8, (3, 3)), np.array([0.05, 0.1, 0.0])
+    gaps = sphere_gaps(world, centres, radii)
+    assert gaps.shape == (4, 3)
+    s = panda_spheres().radius
+    for n, m in [(0, 0), (3, 2), (2, 1)]:
+        want = min(np.linalg.norm(world[n, k] - centres[m]) - s[k] for k in range(len(s))) - radii[m]
+        assert gaps[n, m] == pytest.approx(want, abs=1e-12)
+    assert sphere_gaps(world[1], centres, radii).tolist() == gaps[1].tolist()  # one configuration: (M,)
+    moving = np.stack([centres + 0.1 * k for k in range(4)])  # (N, M, 3): one set per configuration
+    assert sphere_gaps(world, moving, radii)[2].tolist() == sphere_gaps(world[2], moving[2], radii).tolist()

@@ -59,3 +59,10 @@ def test_scenario_slots_become_obstacles():
     np.testing.assert_array_equal(first.velocities, v[0, [0, 2]])
     assert len(sc.obstacles(1)) == 0
     np.testing.assert_array_equal(sc.occupied, ~np.isnan(radius))
+
+
+def test_sweep_times_sample_each_sphere_at_most_a_step_apart():
+    obs = Obstacles(np.zeros((3, 3)), np.array([0.05, 0.05, 0.1]), np.array([[1.0, 0, 0], [0, 0, 0], [0, 0.25, 0]]))
+    times = obs.sweep_times(0.5, np.array([0.1, 0.1, 0.05]))
+    assert [t.tolist() for t in times] == [np.linspace(0, 0.5, 6).tolist(), [0.0], np.linspace(0, 0.5, 4).tolist()]
+    assert [t.tolist() for t in obs.sweep_times(0.0, 0.1)] == [[0.0], [0.0], [0.0]]

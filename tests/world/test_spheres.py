@@ -1,5 +1,6 @@
 import numpy as np
 
+from dvi.world.clearance import sphere_gaps
 from dvi.world.limits import sample_uniform
 from dvi.world.spheres import panda_spheres
 
@@ -10,13 +11,12 @@ def test_sphere_bound_never_exceeds_mesh_distance(world, rng):
     n = 3000
     qs = sample_uniform(rng, n)
     # half the points near the arm (where a loose bound would be caught), half anywhere
-    near = model.world_centres(qs)[np.arange(n), rng.integers(len(model.radius), size=n)]
+    centres = model.world_centres(qs)
+    near = centres[np.arange(n), rng.integers(len(model.radius), size=n)]
     far = rng.uniform([-1, -1, -0.2], [1, 1, 1.4], (n, 3))
     pts = np.where((np.arange(n) % 2 == 0)[:, None], near + rng.normal(scale=0.08, size=(n, 3)), far)
     radii = rng.uniform(0.0, 0.1, n)
-    bound = np.array(
-        [model.distance_lower_bound(q[None], p[None], np.array([r]))[0, 0] for q, p, r in zip(qs, pts, radii)]
-    )
+    bound = np.array([sphere_gaps(c, p[None], np.array([r]))[0] for c, p, r in zip(centres, pts, radii)])
     exact = np.empty(n)
     for i in range(n):
         world.set_q(qs[i])

@@ -92,3 +92,21 @@ def test_move_times_is_move_time_for_each_target(rng):
     expected = np.array([move_time(q_a, q) for q in targets])
     assert np.allclose(move_times(q_a, targets), expected, rtol=1e-12, atol=0.0)
     assert move_times(q_a, targets)[-1] == 0.0 and expected[:-1].min() > 0.0
+
+
+def test_sample_trajectory_includes_both_ends():
+    from dvi.world.timing import make_ruckig, ruckig_trajectory, sample_trajectory
+
+    otg, inp = make_ruckig()
+    inp.current_position, inp.current_velocity, inp.current_acceleration = Q_READY.tolist(), [0.0] * 7, [0.0] * 7
+    inp.target_position = (Q_READY + 0.3).tolist()
+    inp.target_velocity, inp.target_acceleration = [0.0] * 7, [0.0] * 7
+    traj = ruckig_trajectory(otg, inp)
+    duration = float(traj.duration)
+    ts, qs = sample_trajectory(traj, 0.1)
+    assert ts.tolist() == np.append(np.arange(0.0, duration, 0.1), duration).tolist() and qs.shape == (len(ts), 7)
+    np.testing.assert_allclose(qs[[0, -1]], [Q_READY, Q_READY + 0.3], atol=1e-9)
+    ts, qs = sample_trajectory(traj, 0.1, uniform=True)
+    steps = int(np.ceil(duration / 0.1 - 1e-9))
+    assert len(ts) == steps + 1 and ts[-1] == pytest.approx(duration) and np.allclose(np.diff(ts), duration / steps)
+    assert qs.tolist() == [traj.at_time(float(t))[0] for t in ts]
