@@ -38,10 +38,8 @@ from scipy.spatial import cKDTree
 from dvi.data.schema import Graph, read_graph
 from dvi.errors import InputError
 from dvi.graph import kernels as K
-from dvi.planners.base import Goal, PlanResult
+from dvi.planners.base import Goal, PlanCall, PlanResult
 from dvi.world.checker import CollisionChecker
-from dvi.world.ik import solve_ik
-from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_MAX, Q_MIN
 from dvi.world.obstacles import Obstacles
 from dvi.world.panda import PandaWorld, shared_world
@@ -267,47 +265,33 @@ class LatentGraphPlanner:
         """The validated waypoints (K, 7) of a route to `goal` (steps 1-6 above; `t` left zero), or a failure.
         `checker`: `self.checker(obstacles)` when the caller has built it already. `deadline`: a
         `self.clock` value that shortens `time_budget_s` (a caller's own budget; inf: none)."""
-        t_all = self.clock()
+        call = PlanCall.begin(
+            self.clock, q_start, goal, ("mask", "search", "edges", "exact", "goal", "validate", "timing")
+        )
+        t_all, q_start, point, timings, fail = call.t0, call.q_start, call.point, call.timings, call.fail
         o = self.options
         budget = o.time_budget_s
         if deadline < np.inf:
             budget = max(0.0, min(np.inf if budget is None else budget, deadline - t_all))
-        timings = dict.fromkeys(("mask", "search", "edges", "exact", "goal", "validate", "timing"), 0.0)
-        q_start = np.asarray(q_start, dtype=float).reshape(-1)
-        point = np.asarray(goal.point, dtype=float).reshape(-1)
-        if (
-            q_start.shape != (7,)
-            or point.shape != (3,)
-            or not (np.all(np.isfinite(q_start)) and np.all(np.isfinite(point)))
-        ):
-            raise InputError(
-                f"q_start must be 7 finite angles and the goal 3 finite coordinates, got {q_start.shape}, {point.shape}"
-            )
-
-        def fail(reason: str, expansions: int = 0) -> PlanResult:
-            return PlanResult.failure(q_start, self._ms(t_all), reason, expansions=expansions, timings=timings)
 
         t0 = self.clock()
         checker = checker if checker is not None else self.checker(obstacles)
         if not checker.config_free(q_start):
             timings["mask"] = self._ms(t0)
             return fail("the start configuration is outside the joint limits or in collision")
-        tol = float(goal.tolerance)
-        if np.linalg.norm(catch_point(q_start[None])[0] - point) <= tol:
+        if call.at_goal():
             timings["mask"] = self._ms(t0)
-            return PlanResult(
-                True, q_start[None].copy(), np.zeros(1), self._ms(t_all), 0, "already at the goal", timings
-            )
+            return call.already()
         caps = obstacles.swept(o.sweep_s, o.margin)
         if o.direct_first:
             # The trivial query first: IK from the start and one straight segment, when it is free.
             t1 = self.clock()
-            q_ik, err = solve_ik(q_start[None], point[None], iterations=o.ik_iterations, tolerance=min(1e-4, tol / 10))
+            q_ik = call.goal_ik(q_start, o.ik_iterations)
             timings["goal"] += self._ms(t1)
-            if err[0] <= 0.5 * tol and checker.segment_free(q_start, q_ik[0], o.resolution):
+            if q_ik is not None and checker.segment_free(q_start, q_ik, o.resolution):
                 timings["mask"] = self._ms(t0) - timings["goal"]
-                path = np.vstack([q_start, q_ik[0]])
-                return PlanResult(True, path, np.zeros(2), self._ms(t_all), 0, "direct segment", timings)
+                path = np.vstack([q_start, q_ik])
+                return PlanResult(True, path, np.zeros(2), call.ms(), 0, "direct segment", timings)
         goals, _radius = self.goal_nodes(point)
         if not len(goals):
             timings["mask"] = self._ms(t0)
@@ -368,11 +352,8 @@ class LatentGraphPlanner:
             g = int(nodes[-1])
             t0 = self.clock()
             if ("g", g) not in known:
-                q_ik, err = solve_ik(
-                    self.q[g][None], point[None], iterations=o.ik_iterations, tolerance=min(1e-4, tol / 10)
-                )
-                known[("ik", g)] = q_ik[0]
-                known[("g", g)] = bool(err[0] <= 0.5 * tol)
+                known[("ik", g)] = call.goal_ik(self.q[g], o.ik_iterations)
+                known[("g", g)] = known[("ik", g)] is not None
             timings["goal"] += self._ms(t0)
             if not known[("g", g)]:
                 is_goal[g] = False
@@ -410,7 +391,7 @@ class LatentGraphPlanner:
             timings["validate"] = self._ms(t0)
             if not free:  # cannot happen when every segment above was checked; never return a colliding path
                 return fail("the final path failed validation", expansions)
-        return PlanResult(True, path, np.zeros(len(path)), self._ms(t_all), expansions, "", timings)
+        return PlanResult(True, path, np.zeros(len(path)), call.ms(), expansions, "", timings)
 
     def _check_route(self, route: np.ndarray, pieces: list, known: dict, checker: CollisionChecker):
         """Lazy check of a route (K, 7) with greedy shortcutting.

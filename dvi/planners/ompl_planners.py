@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dvi.errors import InputError
-from dvi.planners.base import Goal, PlanResult
+from dvi.planners.base import Goal, PlanCall, PlanResult
 from dvi.world.checker import CollisionChecker
 from dvi.world.ik import solve_ik
 from dvi.world.kinematics import catch_point
@@ -253,22 +253,15 @@ class OmplPlanner:
         from dvi.world.timing import time_parameterize
 
         o = self.options
-        t0 = self.clock()
-        timings: dict[str, float] = {}
-        q_start = np.asarray(q_start, dtype=float).reshape(7)
-
-        def ms() -> float:
-            return (self.clock() - t0) * 1e3
-
-        def fail(reason: str, expansions: int = 0) -> PlanResult:
-            return PlanResult.failure(q_start, ms(), reason, expansions=expansions, timings=timings)
+        call = PlanCall.begin(self.clock, q_start, goal)
+        t0, q_start, timings, ms, fail = call.t0, call.q_start, call.timings, call.ms, call.fail
 
         checker = CollisionChecker(obstacles.centres, obstacles.radii, margin=o.margin, world=self._world)
         if not checker.config_free(q_start):
             return fail("start configuration is not collision-free")
 
         # Goal configurations; the start itself when it already reaches the goal.
-        if np.linalg.norm(catch_point(q_start[None])[0] - goal.point) <= goal.tolerance:
+        if call.at_goal():
             mark = ms()
             q_dense, t_dense = time_parameterize(q_start[None])
             timings["timing"] = ms() - mark

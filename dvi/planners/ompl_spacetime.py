@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dvi.planners.base import Goal, PlanResult, Route
+from dvi.planners.base import Goal, PlanCall, PlanResult, Route
 from dvi.planners.ompl_planners import OmplOptions, OmplPlanner, _seed_ompl_once, joint_space
 from dvi.planners.spacetime import STATIC_MARGIN, SpaceTimeBase
 from dvi.planners.timed import SpaceTimeOptions, TimedRoute, departures_clear, start_caps
@@ -74,16 +74,9 @@ class OmplSpaceTimePlanner(SpaceTimeBase):
         from ompl import base as ob
         from ompl import geometric as og
 
-        t0 = self.clock()
+        call = PlanCall.begin(self.clock, q_start, goal)
+        t0, q_start, timings, ms, fail = call.t0, call.q_start, call.timings, call.ms, call.fail
         o = self.options
-        q_start = np.asarray(q_start, float).reshape(7)
-        timings: dict[str, float] = {}
-
-        def ms() -> float:
-            return (self.clock() - t0) * 1e3
-
-        def fail(reason: str) -> PlanResult:
-            return PlanResult.failure(q_start, ms(), reason, timings=timings)
 
         checker, _ = self._static_checker(obstacles)
         if not checker.config_free(q_start):
