@@ -67,8 +67,8 @@ class LatentGraphOptions:
     dt: sample step of the returned trajectory; validate: re-check the final path;
     direct_first: try IK from the start and one straight segment before searching the graph;
     h_weight: heuristic inflation of the A* (1 = shortest path in the graph; the default 2 = weighted
-    A*, a route at most twice the shortest, found with far fewer expansions: at 200k nodes mask + search
-    went from 2.9 ms median / 29 ms p95 to 1.8 / 6.3 ms, `benchmarks/plan.py --h-weight`).
+    A*, a route at most twice the shortest, found with far fewer expansions, which bounds the slow tail
+    of mask + search on large graphs; `benchmarks/plan.py --h-weight` measures it).
     time_budget_s: time (by the planner's clock) after which no new search round starts and the call fails (None: no
     limit), like OMPL's planning budget: lazy edge checks of long joint-space edges can take seconds;
     each round then expands at most `EXPANSIONS_PER_S` x the budget left, and the meshes settle the

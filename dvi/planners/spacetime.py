@@ -341,7 +341,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
             graph_planner.options, sweep_s=0.0, margin=0.0, exact_checks=False, time_budget_s=options.route_budget_s
         )
         # The last resort gets its own budget: a call that finds nothing should end, so the loop asks again
-        # once the obstacles have moved (how it was chosen: docs/evaluation.md).
+        # once the obstacles have moved (its value: docs/evaluation.md).
         self.exact_router = copy.copy(graph_planner)
         self.exact_router.clock = clock
         self.exact_router.options = dataclasses.replace(graph_planner.options, sweep_s=0.0, margin=0.0)
