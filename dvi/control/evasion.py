@@ -18,7 +18,7 @@ import numpy as np
 
 from dvi.control.options import ControlOptions, SafetyOptions
 from dvi.control.simulation import Simulation
-from dvi.planners.spacetime import SpaceTimeOptions, departures_clear, start_caps
+from dvi.planners.timed import SpaceTimeOptions, departures_clear, start_caps
 from dvi.world.clearance import sphere_bound
 from dvi.world.fast import sphere_world
 from dvi.world.limits import Q_MAX, Q_MIN

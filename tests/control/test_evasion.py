@@ -8,7 +8,7 @@ from dvi.control.evasion import find_escape
 from dvi.control.loop import world_tools
 from dvi.control.motion import Ruckig
 from dvi.control.options import SafetyOptions
-from dvi.planners.spacetime import SpaceTimeOptions, departures_clear, start_caps
+from dvi.planners.timed import SpaceTimeOptions, departures_clear, start_caps
 from dvi.world.fast import sphere_world
 from dvi.world.limits import Q_READY, within_limits
 from dvi.world.obstacles import Obstacles
