@@ -24,7 +24,7 @@ from dvi.control.record import Episode, PlanCall
 from dvi.control.simulation import Simulation
 from dvi.control.state import PlanState, ReplanBook
 from dvi.control.triggers import LoopView, Reason, decide
-from dvi.planners.base import Goal, PlanResult, Route
+from dvi.planners.base import Goal, Planner, PlanResult, Route
 from dvi.tracking.camera import Camera
 from dvi.world.ik import solve_ik
 from dvi.world.kinematics import catch_point
@@ -51,10 +51,8 @@ def planner_obstacles(now: Obstacles, q_start: np.ndarray, world: PandaWorld, op
     c0, r0, v0 = now.centres, now.radii, now.velocities
     centres, radii, vels = [], [], []
     world.set_q(q_start)
-    for m in range(len(r0)):
-        speed = float(np.linalg.norm(v0[m]))
-        n = 1 + (math.ceil(speed * o.sweep_s / o.sweep_step) if o.sweep_s > 0 else 0)
-        for j, s in enumerate(np.linspace(0.0, o.sweep_s, n) if n > 1 else [0.0]):
+    for m, times in enumerate(now.sweep_times(o.sweep_s, o.sweep_step)):
+        for j, s in enumerate(times):
             c = c0[m] + s * v0[m]
             d = world.point_distance(c, max_distance=r0[m] + o.plan_margin + 0.01)
             r = min(r0[m] + o.plan_margin, d - 0.005)
@@ -79,16 +77,16 @@ class Controller:
         self,
         scenarios,
         task: int,
-        planner,
+        planner: Planner,
         estimator=None,
         frames=None,
         options: ControlOptions = ControlOptions(),
         clock: Callable[[], float] = time.perf_counter,
     ) -> None:
-        if getattr(planner, "clock", clock) is not clock:
+        if planner.clock != clock:  # (a bound method is a new object at each access: compared by ==)
             raise ValueError("the planner reads another clock than the control loop: build it with the loop's clock")
         self.options, self.planner, self.clock = options, planner, clock
-        self.spacetime = bool(getattr(planner, "spacetime", False))
+        self.spacetime = bool(planner.spacetime)
         self.sim = Simulation(scenarios, task, estimator, frames, options)
         self.plan = PlanState()
         self.book = ReplanBook()

@@ -19,12 +19,12 @@ import numpy as np
 from dvi.control.options import ControlOptions, SafetyOptions
 from dvi.control.simulation import Simulation
 from dvi.planners.timed import SpaceTimeOptions, departures_clear, start_caps
-from dvi.world.clearance import sphere_bound
+from dvi.world.clearance import sphere_bound, sphere_gaps
 from dvi.world.fast import sphere_world
 from dvi.world.limits import Q_MAX, Q_MIN
 from dvi.world.obstacles import Obstacles
 from dvi.world.paths import densify, held
-from dvi.world.spheres import panda_spheres
+from dvi.world.timing import sample_trajectory
 
 
 @dataclass
@@ -41,14 +41,10 @@ def _away_steps(q: np.ndarray, obstacles: Obstacles, n: int, scale: float) -> np
     """Joint steps (n, 7) that increase the sphere gap to the nearest obstacle (finite-difference gradient)."""
     if not len(obstacles) or n <= 0:
         return np.zeros((0, 7))
-    radius = panda_spheres().radius
     c, r = np.asarray(obstacles.centres, float), np.asarray(obstacles.radii, float)
 
     def gap(qs):
-        w = sphere_world(qs)
-        return (np.linalg.norm(w[:, :, None] - c[None, None], axis=-1) - radius[None, :, None] - r[None, None]).min(
-            axis=(1, 2)
-        )
+        return sphere_gaps(sphere_world(qs), c, r).min(axis=-1)
 
     h = 1e-3
     probe = np.vstack([q, q + h * np.eye(7)])
@@ -100,8 +96,7 @@ def find_escape(
     unclear = []
     for target, traj in moves:
         duration = float(traj.duration)
-        bt = np.append(np.arange(0.0, duration, o.escape_sample_s), duration)
-        qs = np.array([traj.at_time(float(x))[0] for x in bt])
+        bt, qs = sample_trajectory(traj, o.escape_sample_s)
         ts, qs = held(bt, qs, duration + o.threat_horizon_s)
         ts, qs = densify(qs, np.inf, ts, o.escape_sample_s)  # the hold, every sample_s
         world = sphere_world(qs)

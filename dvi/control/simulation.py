@@ -27,7 +27,7 @@ from dvi.world.limits import Q_READY
 from dvi.world.obstacles import Obstacles
 from dvi.world.panda import PandaWorld, shared_world
 from dvi.world.paths import densify, held
-from dvi.world.timing import straight_samples, time_parameterize
+from dvi.world.timing import sample_trajectory, straight_samples, time_parameterize
 
 
 @functools.cache
@@ -174,8 +174,7 @@ class Simulation:
         """A ruckig blend from absolute time t0 (what `Motion.follow` would switch to) keeps the limits, is
         free of self-collision and clear of the obstacles extrapolated to its instants (every 5 ms, capped
         at `replan.block_horizon_s`)."""
-        bt = np.append(np.arange(0.0, trajectory.duration, 0.005), trajectory.duration)
-        qs = np.array([trajectory.at_time(x)[0] for x in bt])
+        bt, qs = sample_trajectory(trajectory, 0.005)
         if not self.itself.configs_free(qs).all():
             return False
         o = self.options

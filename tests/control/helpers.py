@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from dvi.data.schema import Scenarios
+from dvi.planners.direct import DirectPlanner
 from dvi.tracking.camera import Frame
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_READY
@@ -81,6 +82,24 @@ class FakeClock:
         self.reads += 1
         self.now += self.seconds
         return self.now
+
+
+class SlowDirect:
+    """DirectPlanner on a clock that stands still but for its own calls: each plan() takes `seconds`."""
+
+    name = "slow direct"
+    spacetime = False
+
+    def __init__(self, seconds: float) -> None:
+        self.seconds, self.now = seconds, 0.0
+        self.inner = DirectPlanner(self.clock)
+
+    def clock(self) -> float:
+        return self.now
+
+    def plan(self, q_start, goal, obstacles):
+        self.now += self.seconds
+        return self.inner.plan(q_start, goal, obstacles)
 
 
 class ScriptedEstimator:

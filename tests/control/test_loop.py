@@ -3,6 +3,8 @@ replan triggers, planning latency paid in simulated time."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from dvi.control.controller import NO_CHOICE, planner_obstacles
@@ -18,6 +20,7 @@ from tests.control.helpers import (
     Q_GOAL,
     FakeClock,
     ScriptedEstimator,
+    SlowDirect,
     flying_task,
     flying_task_with,
     frames,
@@ -70,7 +73,8 @@ def test_obstacle_near_and_blocked_trigger_replans():
     # Approaching obstacle: it sits off the path and drives onto it.
     mid = _midpoint_obstacle()
     sc = static_task(obstacles=[(mid + np.array([0.0, 0.0, 0.5]), np.array([0.0, 0.0, -0.5]), 0.05)])
-    ep = run_episode(sc, 0, DirectPlanner(), clock=FakeClock(0.0))  # planning takes no time: one answer
+    frozen = FakeClock(0.0)  # planning takes no time: one answer
+    ep = run_episode(sc, 0, DirectPlanner(frozen), clock=frozen)
     # threatened where its short motion ends (every retry_s), then within lambda_obs of the arm
     assert [(round(c.t, 3), c.reason) for c in ep.calls] == [
         (0.0, "start"),
@@ -88,13 +92,14 @@ def test_obstacle_near_and_blocked_trigger_replans():
 
 def test_planning_latency_is_paid_in_simulated_time():
     sc = static_task()
-    clock = FakeClock(0.2)  # every plan() call 'takes' 200 ms
-    ep = run_episode(sc, 0, DirectPlanner(), clock=clock)
+    slow = SlowDirect(0.2)  # every plan() call takes 200 ms of the loop's clock
+    ep = run_episode(sc, 0, slow, clock=slow.clock)
     assert ep.calls[0].wall_ms == 200.0
     still = np.abs(ep.q - Q_READY).max(axis=1) < 1e-12
     first_move = int(np.argmin(still))
     assert first_move >= 48  # ceil(0.2 / (1/240)) steps at rest while the first plan was computed
-    fast = run_episode(sc, 0, DirectPlanner(), clock=FakeClock(0.0))
+    quick = SlowDirect(0.0)
+    fast = run_episode(sc, 0, quick, clock=quick.clock)
     assert ep.t[-1] > fast.t[-1] + 0.15  # the catch came later (the blend catches up part of it)
 
 
@@ -244,6 +249,8 @@ class _SlowPlanner:
     """DirectPlanner whose paths run `factor` times slower than the selection assumes (a detour)."""
 
     name = "slow"
+    spacetime = False
+    clock = staticmethod(time.perf_counter)
 
     def __init__(self, factor: float) -> None:
         self.inner, self.factor = DirectPlanner(), factor
@@ -271,14 +278,9 @@ def test_a_late_plan_is_retried_only_when_slower_than_assumed():
     # retried (a plan from the moving arm later may come out slower than assumed, and be retried).
     fast_v = np.array([-4.0, 0.0, 0.0])
     fast = flying_task(goal - 0.2 * fast_v, fast_v)
+    clock = FakeClock(0.005)
     ep = run_episode(
-        fast,
-        0,
-        DirectPlanner(),
-        ScriptedEstimator(goal - 0.2 * fast_v, fast_v),
-        frames(),
-        still,
-        clock=FakeClock(0.005),
+        fast, 0, DirectPlanner(clock), ScriptedEstimator(goal - 0.2 * fast_v, fast_v), frames(), still, clock=clock
     )
     reasons = [c.reason for c in ep.calls]
     assert len(reasons) >= 2 and reasons[0] == "first estimate" and reasons[1] != "later interception"
@@ -400,6 +402,10 @@ def test_a_timed_path_is_checked_against_the_obstacles_motion_to_any_look_ahead(
 class _NoPlan:
     """A planner that never finds a plan."""
 
+    name = "no plan"
+    spacetime = False
+    clock = staticmethod(time.perf_counter)
+
     def plan(self, q_start, goal, obstacles):
         from dvi.planners.base import PlanResult
 
@@ -520,10 +526,11 @@ def test_a_choice_that_finds_nothing_is_a_recorded_call_and_its_failed_plan_is_n
     from dvi.world.obstacles import Obstacles
 
     class Refuses:
+        name = "refuses"
         spacetime = True
 
-        def __init__(self):
-            self.plans = 0
+        def __init__(self, clock=time.perf_counter):
+            self.plans, self.clock = 0, clock
 
         def straight(self, *a, **k):
             return None
@@ -551,13 +558,14 @@ def test_a_choice_that_finds_nothing_is_a_recorded_call_and_its_failed_plan_is_n
     obstacles = Obstacles(goal[None] + 0.3, np.array([0.05]), np.zeros((1, 3)))
     assert _choose(c, [only], Q_READY, 0.0, obstacles) is None and planner.plans == 1
     # In the loop: every choice is a call, the failed ones with their time and no goal.
+    clock = FakeClock(0.004)
     ep = Controller(
         flying_task(goal - 0.9 * v, v),
         0,
-        Refuses(),
+        Refuses(clock),
         ScriptedEstimator(goal - 0.9 * v, v, ready_at=0.0),
         frames(),
-        clock=FakeClock(0.004),
+        clock=clock,
     ).run()
     assert ep.calls and all(x.route in (NO_CHOICE, "blocked") for x in ep.calls)
     choices = [x for x in ep.calls if x.route == NO_CHOICE]
@@ -566,10 +574,9 @@ def test_a_choice_that_finds_nothing_is_a_recorded_call_and_its_failed_plan_is_n
     # call comes no sooner than that time after it)
     assert all(x.wall_ms >= 4.0 - 1e-9 and abs(x.wall_ms / 4.0 - round(x.wall_ms / 4.0)) < 1e-6 for x in choices)
     assert all(b.t >= a.t + a.wall_ms / 1e3 - 1e-9 for a, b in zip(ep.calls, ep.calls[1:]))
+
     # A choice that plans for nothing itself leaves its best candidate to the planner, within the choice's
     # budget: the whole call has one.
-    import time
-
     class Records(Refuses):
         def plan(self, q_start, goal, obstacles, deadline=np.inf):
             self.deadlines.append(deadline - time.perf_counter())
