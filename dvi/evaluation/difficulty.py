@@ -100,8 +100,9 @@ def difficulty_panels(results: dict[str, MethodResult], sc: Scenarios, bins: int
     return panels
 
 
-def difficulty_figure(results: dict[str, MethodResult], sc: Scenarios, path, fmt: str = "png") -> list[DifficultyPanel]:
-    """Write the success-vs-difficulty figure (one panel per measure, one line per method); returns its panels."""
+def make_difficulty_figure(results: dict[str, MethodResult], sc: Scenarios):
+    """The success-vs-difficulty figure (one panel per measure, one line per method: x = bin index, y = success
+    in %), still open, and its panels; the caller saves and closes it."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -124,6 +125,14 @@ def difficulty_figure(results: dict[str, MethodResult], sc: Scenarios, path, fmt
     fig.legend(handles, labels, loc="lower center", ncol=max(ncol, 1), fontsize=7, frameon=False)
     rows = -(-len(labels) // max(ncol, 1))
     fig.tight_layout(rect=(0, 0.05 + 0.045 * rows, 1, 1))
+    return fig, panels
+
+
+def difficulty_figure(results: dict[str, MethodResult], sc: Scenarios, path, fmt: str = "png") -> list[DifficultyPanel]:
+    """Write the success-vs-difficulty figure (see make_difficulty_figure) to `path`; returns its panels."""
+    import matplotlib.pyplot as plt  # matplotlib: slow to import
+
+    fig, panels = make_difficulty_figure(results, sc)
     fig.savefig(path, dpi=110, format=fmt)
     plt.close(fig)
     return panels

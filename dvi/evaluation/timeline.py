@@ -69,8 +69,9 @@ def _stagger(xs: np.ndarray, min_gap: float) -> np.ndarray:
     return rows
 
 
-def timeline_figure(ep: EpisodeView, path, series: TimelineSeries | None = None, fmt: str = "png") -> TimelineSeries:
-    """Write the timeline figure of `ep` to `path` (format `fmt`, so `path` may be a temporary name)."""
+def make_timeline_figure(ep: EpisodeView, series: TimelineSeries | None = None):
+    """The timeline figure of `ep` (three panels sharing the time axis: distance, clearance, joint speed), still
+    open, and its series; the caller saves and closes it."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -200,6 +201,14 @@ def timeline_figure(ep: EpisodeView, path, series: TimelineSeries | None = None,
             )
     else:
         fig.text(0.02, list_in / height, "no planning calls recorded", fontsize=9, va="bottom")
+    return fig, s
+
+
+def timeline_figure(ep: EpisodeView, path, series: TimelineSeries | None = None, fmt: str = "png") -> TimelineSeries:
+    """Write the timeline figure of `ep` to `path` (format `fmt`, so `path` may be a temporary name)."""
+    import matplotlib.pyplot as plt  # matplotlib: slow to import
+
+    fig, s = make_timeline_figure(ep, series)
     fig.savefig(path, dpi=100, format=fmt)
     plt.close(fig)
     return s
