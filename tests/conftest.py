@@ -28,3 +28,155 @@ def world():
 @pytest.fixture
 def rng():
     return np.random.default_rng(1234)
+
+
+# --------------------------------------------------------------------------- shared helpers, as fixtures
+# Test modules take these instead of importing each other; each returns the helper itself (a function or a
+# constant), session-wide, so module-scoped fixtures can use it too.
+
+
+@pytest.fixture(scope="session")
+def make_tiny_evaluation():
+    """make_tiny_evaluation(folder, old=True) -> (evaluation path, scenarios path): tests/evaluation/helpers.py."""
+    from tests.evaluation.helpers import make_tiny_evaluation  # slow to import: only where a test uses it
+
+    return make_tiny_evaluation
+
+
+@pytest.fixture(scope="session")
+def tiny_scenarios():
+    """tiny_scenarios() -> Scenarios: the two tasks of the tiny evaluation."""
+    from tests.evaluation.helpers import tiny_scenarios  # slow to import: only where a test uses it
+
+    return tiny_scenarios
+
+
+@pytest.fixture(scope="session")
+def straight_move():
+    """straight(duration, hold_to=None, rate=240) -> (t, q): the tiny evaluation's straight move."""
+    from tests.evaluation.helpers import straight  # slow to import: only where a test uses it
+
+    return straight
+
+
+@pytest.fixture(scope="session")
+def reach_s() -> float:
+    """The tiny evaluation's straight move takes this long (s)."""
+    from tests.evaluation.helpers import REACH_S  # slow to import: only where a test uses it
+
+    return REACH_S
+
+
+@pytest.fixture(scope="session")
+def collected_samples():
+    """samples(n=4000, seed=3) -> Samples, collected once per (n, seed): tests/graph/fixtures.py."""
+    from tests.graph.fixtures import samples  # slow to import: only where a test uses it
+
+    return samples
+
+
+@pytest.fixture(scope="session")
+def embedding_q():
+    """embedding_q(samples, path="") -> Embedding with z = the joint angles."""
+    from tests.graph.fixtures import embedding_q  # slow to import: only where a test uses it
+
+    return embedding_q
+
+
+@pytest.fixture(scope="session")
+def embedding_pca():
+    """embedding_pca(samples, dim=2, path="") -> a principal-component Embedding."""
+    from tests.graph.fixtures import embedding_pca  # slow to import: only where a test uses it
+
+    return embedding_pca
+
+
+@pytest.fixture(scope="session")
+def graph_q():
+    """graph_q(n=4000, k=12) -> the joint-space graph of samples(n), built once per (n, k)."""
+    from tests.graph.fixtures import graph_q  # slow to import: only where a test uses it
+
+    return graph_q
+
+
+@pytest.fixture(scope="session")
+def static_scenarios():
+    """static_scenarios(count, seed, n_obstacles=2) -> Scenarios of random static tasks."""
+    from tests.graph.fixtures import static_scenarios  # slow to import: only where a test uses it
+
+    return static_scenarios
+
+
+@pytest.fixture(scope="session")
+def static_task():
+    """static_task(obstacles=(), time_limit=3.0, target=None) -> one static task: tests/control/helpers.py."""
+    from tests.control.helpers import static_task  # slow to import: only where a test uses it
+
+    return static_task
+
+
+@pytest.fixture(scope="session")
+def few_static_tasks(static_task):
+    """few_static_tasks(k) -> k obstacle-free static tasks with different targets (so episodes differ)."""
+    from dvi.data.schema import SCENARIO_DATASETS, Scenarios  # slow to import: only where a test uses it
+    from dvi.world.kinematics import catch_point  # slow to import: only where a test uses it
+    from tests.control.helpers import Q_GOAL  # slow to import: only where a test uses it
+
+    def make(k: int) -> Scenarios:
+        one = [
+            static_task(target=catch_point((Q_GOAL + 0.04 * i * np.array([1, 0, 0, 0, 0, 0, 0.0]))[None])[0])
+            for i in range(k)
+        ]
+        return Scenarios(
+            **{
+                name: np.concatenate([getattr(o, name) for o in one])
+                if name in SCENARIO_DATASETS
+                else getattr(one[0], name)
+                for name in one[0].__dataclass_fields__
+            }
+        )
+
+    return make
+
+
+def _throw_scenarios(n: int = 4, seed: int = 0, **overrides):
+    """n flying tasks with no obstacles, aimed through the catch region (built directly, no generator)."""
+    from dvi.data.schema import Scenarios  # slow to import: only where a test uses it
+    from dvi.tracking.camera import default_camera_pose  # slow to import: only where a test uses it
+    from dvi.tracking.flight import shoot  # slow to import: only where a test uses it
+
+    rng = np.random.default_rng(seed)
+    p0, v0 = np.zeros((n, 3)), np.zeros((n, 3))
+    for i in range(n):
+        d, az = rng.uniform(2, 3.5), np.radians(rng.uniform(-20, 20))
+        p0[i] = [d * np.cos(az), d * np.sin(az), rng.uniform(1.0, 1.6)]
+        aim = np.array([rng.uniform(0.4, 0.6), rng.uniform(-0.3, 0.3), rng.uniform(0.4, 0.8)])
+        v0[i] = shoot(p0[i], aim, rng.uniform(0.6, 0.9), 9.81, 0.02)
+    kw = {
+        "kind": np.ones(n, np.int8),
+        "start_q": np.zeros((n, 7)),
+        "target": np.full((n, 3), np.nan),
+        "ball_p0": p0,
+        "ball_v0": v0,
+        "obstacle_p0": np.zeros((n, 1, 3)),
+        "obstacle_v": np.zeros((n, 1, 3)),
+        "obstacle_radius": np.full((n, 1), np.nan),
+        "time_limit": np.full(n, 0.9),
+        "seed": np.arange(n, dtype=np.int64) + 100,
+        "camera_pose": default_camera_pose(),
+        "camera_intrinsics": np.array([385.0, 385.0, 320.0, 240.0]),
+    }
+    kw.update(overrides)
+    return Scenarios(**kw)
+
+
+@pytest.fixture(scope="session")
+def throw_scenarios():
+    """throw_scenarios(n=4, seed=0, **overrides) -> n obstacle-free flying tasks (the tracking and tuning tests')."""
+    return _throw_scenarios
+
+
+@pytest.fixture(scope="session")
+def throws(throw_scenarios):
+    """The default four throws, made once per session."""
+    return throw_scenarios()

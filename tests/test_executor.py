@@ -9,7 +9,6 @@ import os
 import socket
 from pathlib import Path
 
-import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -25,26 +24,6 @@ def _square(x: int) -> int:
 
 def _fail(x: int) -> int:
     raise InputError(f"bad item {x}")
-
-
-def few_static_tasks(k: int):
-    """k obstacle-free static tasks with different targets (so episodes differ from task to task)."""
-    from dvi.data.schema import SCENARIO_DATASETS, Scenarios
-    from dvi.world.kinematics import catch_point
-    from tests.control.helpers import Q_GOAL, static_task
-
-    one = [
-        static_task(target=catch_point((Q_GOAL + 0.04 * i * np.array([1, 0, 0, 0, 0, 0, 0.0]))[None])[0])
-        for i in range(k)
-    ]
-    return Scenarios(
-        **{
-            name: np.concatenate([getattr(o, name) for o in one])
-            if name in SCENARIO_DATASETS
-            else getattr(one[0], name)
-            for name in one[0].__dataclass_fields__
-        }
-    )
 
 
 @pytest.mark.parametrize("workers", [1, 2])
@@ -72,7 +51,7 @@ def test_host_info_names_the_machine(monkeypatch):
 
 
 @pytest.mark.parametrize("args", [["collect", "--samples", "5"], ["evaluate", "--scenarios", "sc.h5"]])
-def test_an_unknown_executor_is_one_line(tmp_path, args):
+def test_an_unknown_executor_is_one_line(tmp_path, args, few_static_tasks):
     from dvi.cli import app
 
     if args[0] == "evaluate":
@@ -121,7 +100,7 @@ def _read(handle) -> bytes:
     return local_path(handle).read_bytes()
 
 
-def test_ray_evaluate_gives_the_same_contract_fields_as_local(ray_local, tmp_path):
+def test_ray_evaluate_gives_the_same_contract_fields_as_local(ray_local, tmp_path, few_static_tasks):
     """Everything that does not depend on wall time: the task set, the episodes' order, seeds, scenario hashes,
     method attributes, the datasets present; here (obstacle-free static tasks, `direct`) also the outcomes."""
     import h5py

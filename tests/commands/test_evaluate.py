@@ -14,8 +14,7 @@ runner = CliRunner()
 
 
 @pytest.fixture(scope="module")
-def scen(tmp_path_factory):
-    from tests.control.helpers import static_task
+def scen(tmp_path_factory, static_task):
 
     d = tmp_path_factory.mktemp("cli")
     write_scenarios(d / "sc.h5", static_task())

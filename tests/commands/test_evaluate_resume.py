@@ -14,7 +14,6 @@ from typer.testing import CliRunner
 from dvi.cli import app
 from dvi.data.schema import read_evaluation, write_scenarios
 from tests.commands.test_signals import _alive, _all_gone, _descendants
-from tests.test_executor import few_static_tasks
 
 runner = CliRunner(env={"DVI_NO_PROGRESS": "1"})  # these tests compare the whole output: never a progress bar
 TASKS = 16
@@ -55,7 +54,7 @@ def _check_complete(out, kept: dict, n: int) -> None:
         assert r.extra["episode_wall_s"][i] == rec.wall_s and r.extra["episode_host"][i] == rec.host
 
 
-def test_ctrl_c_keeps_finished_episodes_and_resume_runs_only_the_rest(tmp_path, monkeypatch, counted):
+def test_ctrl_c_keeps_finished_episodes_and_resume_runs_only_the_rest(tmp_path, monkeypatch, counted, few_static_tasks):
     import dvi.evaluation.run as run
 
     write_scenarios(tmp_path / "sc.h5", few_static_tasks(6))
@@ -96,7 +95,7 @@ def test_ctrl_c_keeps_finished_episodes_and_resume_runs_only_the_rest(tmp_path, 
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["e.h5"]  # the kept episodes are gone
 
 
-def test_resume_with_nothing_to_resume_runs_everything(tmp_path, counted):
+def test_resume_with_nothing_to_resume_runs_everything(tmp_path, counted, few_static_tasks):
     write_scenarios(tmp_path / "sc.h5", few_static_tasks(2))
     r = runner.invoke(
         app,
@@ -115,7 +114,7 @@ def test_resume_with_nothing_to_resume_runs_everything(tmp_path, counted):
     assert sorted(counted) == [0, 1] and sorted(p.name for p in tmp_path.iterdir()) == ["e.h5", "sc.h5"]
 
 
-def test_sigkill_on_ray_then_resume_gives_every_task_once(tmp_path, monkeypatch, counted):
+def test_sigkill_on_ray_then_resume_gives_every_task_once(tmp_path, monkeypatch, counted, few_static_tasks):
     """SIGKILL of `dvi evaluate --executor ray` part-way: no Ray process survives it, the finished episodes
     are kept, and --resume (here on the local executor) runs only the rest into a complete file."""
     pytest.importorskip("ray")

@@ -9,7 +9,6 @@ from dvi.cli import app
 from dvi.data.schema import read_graph, read_plan, write_embedding, write_samples, write_scenarios
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_READY
-from tests.graph.fixtures import embedding_q, samples, static_scenarios
 
 runner = CliRunner()
 
@@ -23,9 +22,9 @@ READY = ",".join(f"{v:.6f}" for v in Q_READY)
 
 
 @pytest.fixture(scope="module")
-def graph_file(tmp_path_factory):
+def graph_file(tmp_path_factory, embedding_q, collected_samples):
     d = tmp_path_factory.mktemp("gp")
-    s = samples(4000)
+    s = collected_samples(4000)
     write_samples(d / "samples.h5", s)
     write_embedding(d / "emb.h5", embedding_q(s, path=str(d / "samples.h5")))
     res = runner.invoke(app, ["build-graph", "--embedding", str(d / "emb.h5"), "--k", "12", "--out", str(d / "g.h5")])
@@ -134,7 +133,7 @@ def test_wrong_schema_graph_is_refused(graph_file, tmp_path):
     assert res.exit_code == 2 and "expected dvi.embedding/1" in text(res) and not out.exists()
 
 
-def test_batch_plans_static_tasks_only(graph_file, tmp_path):
+def test_batch_plans_static_tasks_only(graph_file, tmp_path, static_scenarios):
     sc = static_scenarios(4, seed=8)
     kind = sc.kind.copy()
     kind[2] = 1  # a flying task: not planned

@@ -14,9 +14,8 @@ runner = CliRunner()
 
 
 @pytest.fixture(scope="module")
-def evaluated(tmp_path_factory):
+def evaluated(tmp_path_factory, static_task):
     """A folder with sc.h5 (one static task) and e.h5 (its evaluation by `direct`)."""
-    from tests.control.helpers import static_task
 
     d = tmp_path_factory.mktemp("report")
     write_scenarios(d / "sc.h5", static_task())

@@ -7,14 +7,13 @@ from PIL import Image
 from typer.testing import CliRunner
 
 from dvi.cli import app
-from tests.evaluation.helpers import make_tiny_evaluation
 
 runner = CliRunner()
 TINY = ["--size", "128x96", "--fps", "8", "--speed", "1"]
 
 
 @pytest.fixture(scope="module")
-def tiny(tmp_path_factory):
+def tiny(tmp_path_factory, make_tiny_evaluation):
     return make_tiny_evaluation(tmp_path_factory.mktemp("show"))
 
 

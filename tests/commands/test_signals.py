@@ -95,11 +95,10 @@ def test_workers_die_with_a_sigkilled_parent(tmp_path):
     assert _all_gone(kids) == []
 
 
-def test_sigterm_of_evaluate_with_two_workers_leaves_no_process_and_no_file(tmp_path):
+def test_sigterm_of_evaluate_with_two_workers_leaves_no_process_and_no_file(tmp_path, static_task):
     import numpy as np
 
     from dvi.data.schema import Scenarios, write_scenarios
-    from tests.control.helpers import static_task
 
     one = static_task()
     many = Scenarios(

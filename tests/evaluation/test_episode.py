@@ -9,18 +9,17 @@ import pytest
 
 from dvi.errors import ArtifactError, InputError
 from dvi.evaluation.episode import format_ids, load_episode, pick_failure
-from tests.evaluation.helpers import REACH_S, make_tiny_evaluation, straight
 
 
 @pytest.fixture(scope="module")
-def tiny(tmp_path_factory):
+def tiny(tmp_path_factory, make_tiny_evaluation):
     return make_tiny_evaluation(tmp_path_factory.mktemp("episode"))
 
 
-def test_load_episode_reads_that_episode_and_its_calls(tiny):
+def test_load_episode_reads_that_episode_and_its_calls(tiny, reach_s, straight_move):
     ev, _ = tiny
     ep = load_episode(ev, "dvae", 1)
-    t, q = straight(REACH_S, hold_to=0.8)
+    t, q = straight_move(reach_s, hold_to=0.8)
     assert ep.flying and not ep.success and np.allclose(ep.t, t) and np.allclose(ep.q, q)
     assert ep.outcome() == "failed: missed the ball"
     assert np.allclose(ep.calls.t, [0.1, 0.15, 0.3, 0.45])  # sorted by time

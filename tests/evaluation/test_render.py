@@ -20,13 +20,12 @@ from dvi.evaluation.render import (
     render_frames,
     write_frames,
 )
-from tests.evaluation.helpers import make_tiny_evaluation
 
 SMALL = RenderOptions(width=160, height=120, fps=10, speed=1.0)
 
 
 @pytest.fixture(scope="module")
-def episodes(tmp_path_factory):
+def episodes(tmp_path_factory, make_tiny_evaluation):
     ev, _ = make_tiny_evaluation(tmp_path_factory.mktemp("render"))
     return load_episode(ev, "dvae", 0), load_episode(ev, "dvae", 1)
 

@@ -8,10 +8,9 @@ import functools
 from PIL import Image
 
 from dvi.evaluation import report
-from tests.evaluation.helpers import make_tiny_evaluation
 
 
-def test_report_embeds_episode_figures(tmp_path, monkeypatch):
+def test_report_embeds_episode_figures(tmp_path, monkeypatch, make_tiny_evaluation):
     ev, _ = make_tiny_evaluation(tmp_path, old=False)
     monkeypatch.setattr(report, "episode_gif", functools.partial(report.episode_gif, frames=3, size=(96, 72)))
     text = report.build_report(ev, tmp_path / "rep", report.ReportConfig(gif=True)).read_text()

@@ -7,10 +7,9 @@ import pandas as pd
 
 from dvi.data.schema import read_evaluation
 from dvi.evaluation.tables import calls_frame, episodes_frame, markdown, method_summary, write_frames
-from tests.evaluation.helpers import make_tiny_evaluation
 
 
-def test_frames_hold_every_episode_and_call_and_round_trip_through_csv(tmp_path):
+def test_frames_hold_every_episode_and_call_and_round_trip_through_csv(tmp_path, make_tiny_evaluation):
     ev, _ = make_tiny_evaluation(tmp_path)
     _, res = read_evaluation(ev, with_episodes=False)
     kind = np.array([0, 1])

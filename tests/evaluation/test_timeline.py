@@ -7,11 +7,10 @@ import pytest
 
 from dvi.evaluation.episode import load_episode
 from dvi.evaluation.timeline import TimelineSeries, _stagger, make_timeline_figure, timeline_figure, timeline_series
-from tests.evaluation.helpers import make_tiny_evaluation
 
 
 @pytest.fixture(scope="module")
-def tiny(tmp_path_factory):
+def tiny(tmp_path_factory, make_tiny_evaluation):
     return make_tiny_evaluation(tmp_path_factory.mktemp("timeline"))
 
 

@@ -51,9 +51,8 @@ def _ceiling_file(path: Path, scenarios: Path, solved: list[bool], sha256: str |
     return path
 
 
-def test_dev_throws_lists_the_throws_of_every_file_with_the_ceiling_labels(tmp_path):
+def test_dev_throws_lists_the_throws_of_every_file_with_the_ceiling_labels(tmp_path, tiny_scenarios):
     from dvi.data.schema import write_scenarios
-    from tests.evaluation.helpers import tiny_scenarios
 
     a, b = tmp_path / "a.h5", tmp_path / "b.h5"
     for path in (a, b):
@@ -69,10 +68,9 @@ def test_dev_throws_lists_the_throws_of_every_file_with_the_ceiling_labels(tmp_p
     assert solved.tolist() == [False, True]
 
 
-def test_dev_throws_refuses_a_ceiling_of_other_tasks_and_a_count_that_differs(tmp_path):
+def test_dev_throws_refuses_a_ceiling_of_other_tasks_and_a_count_that_differs(tmp_path, tiny_scenarios):
     from dvi.data.schema import write_scenarios
     from dvi.errors import ArtifactError
-    from tests.evaluation.helpers import tiny_scenarios
 
     a = tmp_path / "a.h5"
     write_scenarios(a, tiny_scenarios())

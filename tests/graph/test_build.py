@@ -6,7 +6,6 @@ import pytest
 from dvi.data.schema import read_graph, write_graph
 from dvi.errors import ArtifactError, InputError
 from dvi.graph.build import GraphConfig, build_graph, connected_components, knn_csr
-from tests.graph.fixtures import embedding_pca, samples
 
 
 def test_knn_csr_is_symmetric_and_contains_the_k_nearest():
@@ -25,8 +24,8 @@ def test_knn_csr_is_symmetric_and_contains_the_k_nearest():
     assert np.all(np.diff(indices[indptr[0] : indptr[1]]) > 0)  # sorted columns
 
 
-def test_build_graph_weights_lengths_and_round_trip(tmp_path):
-    s = samples(1000)
+def test_build_graph_weights_lengths_and_round_trip(tmp_path, embedding_pca, collected_samples):
+    s = collected_samples(1000)
     emb = embedding_pca(s)
     g = build_graph(emb, s, GraphConfig(k=8), embedding_path="e.h5", samples_path="s.h5")
     rows = np.repeat(np.arange(g.n_nodes), np.diff(g.indptr))
@@ -41,8 +40,8 @@ def test_build_graph_weights_lengths_and_round_trip(tmp_path):
     assert (h.space, h.k, h.embedding, h.samples) == ("latent", 8, "e.h5", "s.h5")
 
 
-def test_ambient_space_uses_standardised_18d_and_max_edge_prunes():
-    s = samples(1000)
+def test_ambient_space_uses_standardised_18d_and_max_edge_prunes(embedding_pca, collected_samples):
+    s = collected_samples(1000)
     g = build_graph(embedding_pca(s), s, GraphConfig(k=6, space="ambient"))
     assert g.x.shape == (1000, 18) and g.space == "ambient"
     np.testing.assert_allclose(g.x.mean(0), 0, atol=1e-4)
@@ -50,12 +49,12 @@ def test_ambient_space_uses_standardised_18d_and_max_edge_prunes():
     assert 0 < pruned.n_edges < g.n_edges and pruned.joint_length.max() <= 3.0
 
 
-def test_bad_config_and_mismatched_embedding():
+def test_bad_config_and_mismatched_embedding(embedding_pca, collected_samples):
     with pytest.raises(InputError, match="--space must be one of latent, ambient"):
         GraphConfig(space="r18")
     with pytest.raises(InputError, match="--k must be >= 1"):
         GraphConfig(k=0)
-    s = samples(1000)
-    emb = embedding_pca(samples(4000))
+    s = collected_samples(1000)
+    emb = embedding_pca(collected_samples(4000))
     with pytest.raises(ArtifactError, match="the embedding has 4000 rows but its samples file has 1000"):
         build_graph(emb, s, GraphConfig())

@@ -16,11 +16,10 @@ from dvi.world.obstacles import Obstacles
 from dvi.world.paths import interpolate
 from dvi.world.spheres import panda_spheres
 from dvi.world.timing import finite_difference_limits
-from tests.graph.fixtures import graph_q, static_scenarios
 
 
 @pytest.fixture(scope="module")
-def planner(world):
+def planner(world, graph_q):
     return LatentGraphPlanner(graph_q(4000), LatentGraphOptions(), world=world)
 
 
@@ -146,7 +145,7 @@ def test_swept_obstacles_mask_their_path(planner):
     assert not sweeping.checker(still).config_free(Q_READY)
 
 
-def test_unseen_static_tasks_claimed_plans_are_valid(planner):
+def test_unseen_static_tasks_claimed_plans_are_valid(planner, static_scenarios):
     sc = static_scenarios(8, seed=21)
     solved = 0
     for i in range(len(sc)):

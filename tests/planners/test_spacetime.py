@@ -15,7 +15,6 @@ from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_READY
 from dvi.world.obstacles import Obstacles
 from dvi.world.timing import straight_samples, trajectory_duration
-from tests.graph.fixtures import graph_q
 
 #: A long straight move (0.7 s), so the hand sweeps well away from where it starts.
 Q_GOAL = Q_READY + np.array([1.2, 0.3, 0.0, 0.4, 0.0, -0.2, 0.0])
@@ -83,7 +82,7 @@ def test_hold_until_keeps_the_goal_clear():
 
 
 @pytest.fixture(scope="module")
-def planner():
+def planner(graph_q):
     return SpaceTimeGraphPlanner(LatentGraphPlanner(graph_q(), LatentGraphOptions(margin=0.0)))
 
 
@@ -183,7 +182,7 @@ def test_batched_straight_timing_matches_time_route(seed):
         assert any(w is None for w in want) and any(w is not None for w in want)
 
 
-def test_a_blocked_straight_segment_is_passed_by_another_ik_solution():
+def test_a_blocked_straight_segment_is_passed_by_another_ik_solution(graph_q):
     """An obstacle standing on the straight segment's middle: the segment to another configuration with the
     same catch point passes it (routes through the graph switched off, so nothing else can answer)."""
     from dvi.planners.spacetime import SpaceTimePlannerOptions
@@ -320,7 +319,7 @@ def test_a_timing_from_a_start_inside_the_sphere_margin_is_rechecked_on_the_mesh
     assert planner.timed(Q_READY, route.waypoints, coming, hold_s=1.0) is None
 
 
-def test_no_detour_is_begun_once_the_budget_is_spent(monkeypatch):
+def test_no_detour_is_begun_once_the_budget_is_spent(monkeypatch, graph_q):
     from dvi.planners.spacetime import SpaceTimePlannerOptions
 
     # A (barely) moving obstacle on the middle of the straight move: no wait passes it.

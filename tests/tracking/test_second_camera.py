@@ -11,7 +11,6 @@ import numpy as np
 from dvi.tracking.camera import Camera, camera_frames
 from dvi.tracking.estimators import make_estimator
 from dvi.tracking.flight import ball_state
-from tests.tracking.conftest import throw_scenarios
 
 _SPEC = importlib.util.spec_from_file_location(
     "estimate_limit", Path(__file__).resolve().parents[2] / "benchmarks" / "estimate_limit.py"
@@ -42,7 +41,7 @@ def _errors_at(sc, second, lag: float) -> np.ndarray:
     return np.array(out)
 
 
-def test_the_second_camera_has_its_own_pose_and_noise():
+def test_the_second_camera_has_its_own_pose_and_noise(throw_scenarios):
     sc = throw_scenarios(2)
     two = estimate_limit.second_camera(sc, *BEHIND)
     assert np.allclose(Camera.of(two).origin, BEHIND[0])
@@ -60,7 +59,7 @@ def test_the_second_camera_has_its_own_pose_and_noise():
     assert abs(np.corrcoef(noise_a[:k, 0], noise_b[:k, 0])[0, 1]) < 0.5  # not the same draws
 
 
-def test_a_crossing_second_camera_shrinks_the_ekf_error():
+def test_a_crossing_second_camera_shrinks_the_ekf_error(throw_scenarios):
     sc = throw_scenarios(8, seed=3)
     one = _errors_at(sc, None, 0.1)
     two = _errors_at(sc, estimate_limit.second_camera(sc, *BEHIND), 0.1)
@@ -68,7 +67,7 @@ def test_a_crossing_second_camera_shrinks_the_ekf_error():
     assert np.median(two) < 0.8 * np.median(one), (one, two)
 
 
-def test_fusing_a_frame_of_an_earlier_time_or_before_the_start_changes_nothing():
+def test_fusing_a_frame_of_an_earlier_time_or_before_the_start_changes_nothing(throw_scenarios):
     sc = throw_scenarios(1)
     est, frames = make_estimator("ekf", sc, 0), camera_frames(sc, 0)
     cam = Camera.of(sc)
