@@ -312,10 +312,9 @@ def test_loops_own_checks_refuse_self_collision():
     assert c.sim.blend_free(to_goal, 0.0) and not c.sim.blend_free(to_folded, 0.0)
 
 
-def test_graph_planner_gets_past_an_obstacle_crossing_the_straight_path():
+def test_graph_planner_gets_past_an_obstacle_crossing_the_straight_path(graph_q):
     from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
     from dvi.planners.spacetime import SpaceTimeGraphPlanner
-    from tests.graph.fixtures import graph_q
     from tests.planners.test_spacetime import Q_GOAL as Q_FAR
     from tests.planners.test_spacetime import _crossing
 
@@ -331,7 +330,7 @@ def test_graph_planner_gets_past_an_obstacle_crossing_the_straight_path():
     assert {c.route for c in ep.calls if c.success} & {"wait, then straight", "space-time search"}
 
 
-def test_selection_passes_a_blocked_candidate_by_another_ik_solution():
+def test_selection_passes_a_blocked_candidate_by_another_ik_solution(graph_q):
     """A space-time planner's selection: the one candidate's straight segment is blocked by an obstacle that
     stands on the way, and the straight segment to another configuration with the same catch point is taken."""
     from dvi.control.loop import Candidate, Controller
@@ -341,7 +340,6 @@ def test_selection_passes_a_blocked_candidate_by_another_ik_solution():
     from dvi.world.checker import CollisionChecker
     from dvi.world.fast import sphere_world
     from dvi.world.obstacles import Obstacles
-    from tests.graph.fixtures import graph_q
     from tests.planners.test_spacetime import Q_GOAL as Q_FAR
 
     goal = catch_point(Q_FAR[None])[0]

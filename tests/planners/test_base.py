@@ -16,10 +16,9 @@ from dvi.planners.ompl_spacetime import OmplSpaceTimePlanner
 from dvi.planners.spacetime import SpaceTimeGraphPlanner
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_READY
-from tests.graph.fixtures import graph_q
 
 
-def test_every_planner_satisfies_its_protocol(world):
+def test_every_planner_satisfies_its_protocol(world, graph_q):
     graph = LatentGraphPlanner(graph_q(), LatentGraphOptions(margin=0.0), world=world)
     joint_space = [graph, OmplPlanner(OmplOptions(seed=3), world), DirectPlanner()]
     spacetime = [SpaceTimeGraphPlanner(graph), OmplSpaceTimePlanner(world=world)]
@@ -31,7 +30,7 @@ def test_every_planner_satisfies_its_protocol(world):
         assert planner.spacetime is True and planner.clock is time.perf_counter
 
 
-def test_a_planner_keeps_the_clock_it_is_given(world):
+def test_a_planner_keeps_the_clock_it_is_given(world, graph_q):
     def clock() -> float:
         return 0.0
 

@@ -343,7 +343,7 @@ def test_no_detour_is_begun_once_the_budget_is_spent(monkeypatch, graph_q):
     assert 3 not in [n for n, _ in calls] and "via" not in result.timings
 
 
-def test_the_budget_is_spent_on_the_planners_clock(monkeypatch):
+def test_the_budget_is_spent_on_the_planners_clock(monkeypatch, graph_q):
     u, q = straight_samples(Q_READY, Q_GOAL)
     obs = Obstacles(sphere_world(q[len(u) // 2][None])[0][-3][None], np.array([0.05]), np.array([[0.0, 0.0, 1e-3]]))
     goal = Goal(catch_point(Q_GOAL[None])[0], 0.01, Q_GOAL)
