@@ -197,10 +197,10 @@ class Controller:
             self.calls.append(
                 PlanCall(t_call, wall * 1e3, reason, False, np.full(3, np.nan), math.nan, NO_CHOICE, t_start)
             )
-            sim.advance(sim.steps(wall))
+            sim.spend(wall)
             return None, choice
         sim.walls.append(wall)
-        sim.advance(sim.steps(max(wall, t_start - t_call)))
+        sim.spend(max(wall, t_start - t_call))
         ok = bool(result.success) and len(result.q) > 0
         arrival = math.nan
         route = result.reason or "search"
@@ -292,7 +292,7 @@ class Controller:
         escape = self.evasion.search()
         wall = max(0.0, self.clock() - w0)
         sim.walls.append(wall)
-        sim.advance(sim.steps(wall))
+        sim.spend(wall)
         ok, arrival = False, math.nan
         if escape is not None and not sim.done:
             # The search saw the state at the call; the escape starts from the state now, re-checked.

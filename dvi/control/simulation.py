@@ -93,9 +93,10 @@ class Simulation:
         """The first simulation step at or after t (s)."""
         return math.ceil(t / self.dt - 1e-9) * self.dt
 
-    def steps(self, seconds: float) -> int:
-        """Simulation steps that `seconds` s of waiting take (whole steps, rounded up)."""
-        return int(math.ceil(seconds / self.dt - 1e-9))
+    def spend(self, seconds: float) -> None:
+        """Simulate the `seconds` s a call took on the current motion: whole steps, rounded up, and at least
+        one (a call of a frozen clock is the limit of a fast one, not a call that takes no time)."""
+        self.advance(max(1, math.ceil(seconds / self.dt - 1e-9)))
 
     def obstacles_now(self, t: float) -> Obstacles:
         return self.obstacles.at(t)
