@@ -43,8 +43,9 @@ import time
 import numpy as np
 
 from dvi.control.options import ControlOptions
+from dvi.data.camera import look_at
 from dvi.data.schema import read_scenarios
-from dvi.tracking.camera import Camera, camera_frames, frame_times, look_at
+from dvi.tracking.camera import Camera, camera_frames, frame_times
 from dvi.tracking.estimators import make_estimator
 from dvi.tracking.flight import ball_state
 from dvi.world.ik import solve_ik

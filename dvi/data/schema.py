@@ -17,6 +17,15 @@ import h5py
 import numpy as np
 
 from dvi.data.artifact import open_any, open_h5, put, write_h5
+from dvi.data.camera import (
+    DEFAULT_DEPTH_NOISE,
+    DEFAULT_INTRINSICS,
+    DEFAULT_LATENCY,
+    DEFAULT_PIXEL_NOISE,
+    DEFAULT_RATE,
+    DEFAULT_RESOLUTION,
+    default_camera_pose,
+)
 from dvi.data.layouts import (  # noqa: F401 - re-exported: the one schema module's names
     EMBEDDING,
     EVALUATION,
@@ -154,13 +163,14 @@ class Scenarios:
     ball_radius: float = 0.033
     ball_drag: float = 0.02
     catch_radius: float = 0.05
-    camera_pose: np.ndarray = field(default_factory=lambda: np.eye(4))
-    camera_intrinsics: np.ndarray = field(default_factory=lambda: np.array([615.0, 615.0, 320.0, 240.0]))
-    camera_resolution: np.ndarray = field(default_factory=lambda: np.array([640, 480]))
-    camera_rate: float = 60.0
-    camera_latency: float = 0.02
-    pixel_noise: float = 1.0
-    depth_noise: np.ndarray = field(default_factory=lambda: np.array([0.001, 0.0025]))
+    # the task camera (`dvi.data.camera`), the one `dvi scenarios` writes
+    camera_pose: np.ndarray = field(default_factory=default_camera_pose)  # (4, 4) world_T_camera
+    camera_intrinsics: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_INTRINSICS, dtype=float))  # px
+    camera_resolution: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_RESOLUTION, dtype=np.int64))
+    camera_rate: float = DEFAULT_RATE  # Hz
+    camera_latency: float = DEFAULT_LATENCY  # s
+    pixel_noise: float = DEFAULT_PIXEL_NOISE  # px
+    depth_noise: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_DEPTH_NOISE, dtype=float))  # m, 1/m
 
     def __len__(self) -> int:
         return len(self.kind)

@@ -9,8 +9,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dvi.data.camera import (
+    DEFAULT_DEPTH_NOISE,
+    DEFAULT_EYE,
+    DEFAULT_INTRINSICS,
+    DEFAULT_LATENCY,
+    DEFAULT_LOOK_AT,
+    DEFAULT_PIXEL_NOISE,
+    DEFAULT_RATE,
+    DEFAULT_RESOLUTION,
+    look_at,
+)
 from dvi.errors import InputError
-from dvi.tracking.camera import DEFAULT_EYE, DEFAULT_INTRINSICS, DEFAULT_LOOK_AT, DEFAULT_RESOLUTION, Camera, look_at
+from dvi.tracking.camera import Camera
 
 KINDS = ("static", "flying", "mixed")
 #: Box (m) from which catch points and static targets are drawn (then kept if `in_reach`).
@@ -56,10 +67,10 @@ class ScenarioConfig:
     camera_look_at: tuple[float, float, float] = DEFAULT_LOOK_AT  # m
     camera_intrinsics: tuple[float, float, float, float] = DEFAULT_INTRINSICS  # px
     camera_resolution: tuple[int, int] = DEFAULT_RESOLUTION  # px
-    camera_rate: float = 60.0  # Hz
-    camera_latency: float = 0.02  # s
-    pixel_noise: float = 1.0  # px std
-    depth_noise: tuple[float, float] = (0.001, 0.0025)  # depth std = a + b Z^2 (m, 1/m)
+    camera_rate: float = DEFAULT_RATE  # Hz
+    camera_latency: float = DEFAULT_LATENCY  # s
+    pixel_noise: float = DEFAULT_PIXEL_NOISE  # px std
+    depth_noise: tuple[float, float] = DEFAULT_DEPTH_NOISE  # depth std = a + b Z^2 (m, 1/m)
     max_tries: int = 200  # attempts per task before giving up
     blocking: bool = False  # the first obstacle crosses the straight motion when the arm would pass there
     side_fraction: float = 0.0  # chance that a throw comes from the side (azimuth side_azimuth_deg)

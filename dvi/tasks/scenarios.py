@@ -28,10 +28,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dvi.data.camera import look_at
 from dvi.data.schema import Scenarios
 from dvi.errors import InputError
 from dvi.tasks.config import TARGET_HI, TARGET_LO, ScenarioConfig
-from dvi.tracking.camera import look_at
 from dvi.tracking.flight import Flight, shoot
 from dvi.world import timing
 from dvi.world.clearance import clearance as mesh_clearance

@@ -6,7 +6,8 @@ optical axis (a detector reports the surface depth; adding the known ball radius
 the ray gives the centre's depth, so the model works with the centre throughout).
 Noise: u and v get N(0, pixel_noise^2) px, Z gets N(0, (a + b Z^2)^2) m.
 This is the EKF's measurement model, defined once: h = `Camera.measurement`, H =
-`Camera.measurement_jacobian`, R = `Camera.noise_cov`.
+`Camera.measurement_jacobian`, R = `Camera.noise_cov`. The task camera's numbers and the
+`look_at` pose maths live one layer down, in `dvi.data.camera`.
 """
 
 from __future__ import annotations
@@ -24,37 +25,6 @@ MAX_DEPTH = 10.0
 #: Smallest noise (px, m) the filters assume, so a noise-free camera still gives an invertible R.
 PIXEL_FLOOR = 1e-3
 DEPTH_FLOOR = 1e-5
-
-#: Default pose: a fixed (tripod or wall) RGB-D camera 3.2 m to the robot's right at 1.3 m, looking
-#: across the throwing lane at (1.7, 0, 0.8). On the dev throws (seeds 5-7) it sees 98.9% of the frames
-#: and 99.6% of the catch region; the earlier (1.6, -2.6, 1.2) -> (1.6, 0, 0.8) saw 92.4% / 87.7% and
-#: first saw 11 of 90 balls only after 0.1 s (6 after 0.2 s), too late to catch some; see docs/tracking.md.
-DEFAULT_EYE = (1.5, -3.2, 1.3)
-DEFAULT_LOOK_AT = (1.7, 0.0, 0.8)
-#: fx, fy, cx, cy (px): a RealSense D435 depth stream at 640x480 (~80 x 64 degree field of view).
-DEFAULT_INTRINSICS = (385.0, 385.0, 320.0, 240.0)
-DEFAULT_RESOLUTION = (640, 480)
-
-
-def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """world_T_camera (4, 4) of a camera at `eye` (m) whose optical axis points at `target` (m)."""
-    eye, target, up = (np.asarray(a, dtype=float) for a in (eye, target, up))
-    z = target - eye
-    if np.linalg.norm(z) < 1e-9:
-        raise InputError("camera eye and look-at point must differ")
-    z /= np.linalg.norm(z)
-    x = np.cross(z, up)
-    if np.linalg.norm(x) < 1e-9:
-        raise InputError("camera must not look straight up or down (its 'up' is the world z axis)")
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    pose = np.eye(4)
-    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = x, y, z, eye
-    return pose
-
-
-def default_camera_pose() -> np.ndarray:
-    return look_at(DEFAULT_EYE, DEFAULT_LOOK_AT)
 
 
 @dataclass(frozen=True)

@@ -8,9 +8,9 @@ import pytest
 from typer.testing import CliRunner
 
 from dvi.cli import app
+from dvi.data.camera import look_at
 from dvi.data.schema import read_scenarios, read_tracks, write_scenarios
 from dvi.tasks.scenarios import ScenarioConfig, generate
-from dvi.tracking.camera import look_at
 
 runner = CliRunner()
 

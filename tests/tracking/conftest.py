@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from dvi.data.schema import Scenarios
-from dvi.tracking.camera import default_camera_pose
 from dvi.tracking.flight import shoot
 
 
 def throw_scenarios(n: int = 4, seed: int = 0, **overrides) -> Scenarios:
-    """n flying tasks with no obstacles, aimed through the catch region (built directly, no generator)."""
+    """n flying tasks with no obstacles, aimed through the catch region (built directly, no generator),
+    seen by the task camera (`Scenarios`' default)."""
     rng = np.random.default_rng(seed)
     p0, v0 = np.zeros((n, 3)), np.zeros((n, 3))
     for i in range(n):
@@ -30,8 +30,6 @@ def throw_scenarios(n: int = 4, seed: int = 0, **overrides) -> Scenarios:
         "obstacle_radius": np.full((n, 1), np.nan),
         "time_limit": np.full(n, 0.9),
         "seed": np.arange(n, dtype=np.int64) + 100,
-        "camera_pose": default_camera_pose(),
-        "camera_intrinsics": np.array([385.0, 385.0, 320.0, 240.0]),
     }
     kw.update(overrides)
     return Scenarios(**kw)

@@ -3,8 +3,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from dvi.data.camera import default_camera_pose, look_at
 from dvi.errors import InputError
-from dvi.tracking.camera import Camera, camera_frames, default_camera_pose, look_at
+from dvi.tracking.camera import Camera, camera_frames
 
 
 def _camera(**kw):

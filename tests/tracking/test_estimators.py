@@ -3,9 +3,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from dvi.data.camera import look_at
 from dvi.errors import InputError
 from dvi.tracking import ESTIMATORS, Estimator, Frame, ball_state, camera_frames, make_estimator, predicted_crossing
-from dvi.tracking.camera import Camera, look_at
+from dvi.tracking.camera import Camera
 
 
 def test_unknown_estimator_names_the_valid_ones(throws):

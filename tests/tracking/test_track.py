@@ -3,9 +3,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from dvi.data.camera import look_at
 from dvi.errors import InputError
 from dvi.tasks.scenarios import ScenarioConfig, generate
-from dvi.tracking.camera import look_at
 from dvi.tracking.track import TrackConfig, run_tracking, validate_scenarios
 
 
