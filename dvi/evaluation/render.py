@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dvi.data.camera import look_at
 from dvi.errors import DviError, InputError
 from dvi.evaluation.episode import EpisodeView
 
@@ -58,6 +59,8 @@ PALETTE_SWATCH = (
     (60, 60, 60),
     (25, 191, 64),
 )
+#: Flips of the camera axes from OpenCV's (x right, y down, z forward) to OpenGL's (x right, y up, z back).
+_CV_TO_GL = np.array([1.0, -1.0, -1.0])
 #: Half the side of the square ground (m) and the spacing of its grid lines (m).
 GROUND_HALF = 3.0
 GRID_STEP = 0.25
@@ -119,14 +122,11 @@ class Camera:
 
     @functools.cached_property
     def view(self) -> np.ndarray:
-        """4x4 world -> camera (OpenGL: x right, y up, looking down -z), as `computeViewMatrix`."""
-        f = self.target - self.eye
-        f = f / np.linalg.norm(f)
-        s = np.cross(f, self.up)
-        s = s / np.linalg.norm(s)
-        u = np.cross(s, f)
+        """4x4 world -> camera (OpenGL: x right, y up, looking down -z), as `computeViewMatrix`: the inverse of
+        `look_at`'s pose with its y and z axes flipped (OpenCV's y down, z forward -> OpenGL's y up, z back)."""
+        rot = look_at(self.eye, self.target, self.up)[:3, :3].T * _CV_TO_GL[:, None]  # camera_R_world, rows x, -y, -z
         m = np.eye(4)
-        m[0, :3], m[1, :3], m[2, :3] = s, u, -f
+        m[:3, :3] = rot
         m[:3, 3] = -m[:3, :3] @ self.eye
         return m
 
