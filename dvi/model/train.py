@@ -47,11 +47,11 @@ class TrainConfig:
     seed: int = 0
     device: str = "auto"  # "auto" | "cpu" | "cuda"
     # torch CPU threads; 0 = torch's default (all cores). 1 by default: these small matmuls gain
-    # little from 2 threads, and on a shared machine 2 spinning OpenMP threads ran 16x slower (measured)
+    # little from 2 threads, and on a shared machine 2 spinning OpenMP threads can be 16x slower
     threads: int = 1
     hidden: tuple[int, ...] = (256, 256)
     k: int = 10  # neighbours of the diffusion kernel
-    lambda_dm: float = 8.0  # weight of the diffusion-map loss (dvae only); 4 fell into a worse basin for 1 seed in 7
+    lambda_dm: float = 8.0  # weight of the diffusion-map loss (dvae only); at 4, 1 seed in 7 settles in a worse basin
     beta: float = 0.5  # weight of the KL term
     kernel_weights: tuple[float, ...] = DEFAULT_KERNEL_WEIGHTS
     recon_weights: tuple[float, ...] = DEFAULT_RECON_WEIGHTS

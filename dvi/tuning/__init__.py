@@ -1,4 +1,4 @@
-"""Choosing a method's free parameters from a grid: the rule every tuning in dvi uses (issue 15).
+"""Choosing a method's free parameters from a grid: the rule every tuning in dvi uses.
 
 A grid is a list of candidates (parameter dicts) written in order of preference, the simplest or
 most conservative first. Each candidate is scored on the same items (throws, tasks): one number
@@ -15,7 +15,8 @@ same code and seeds give the same choice.
 
 `dvi.tuning.estimators` tunes the estimators with it (on generated dev throws, lower D is better);
 `benchmarks/tune.py` uses it for the planners' per-call budgets too (catches per task,
-`higher_is_better=True`). The package sits above tracking and tasks.
+`higher_is_better=True`). The package sits above tracking and tasks. Why baselines are tuned this way:
+docs/tracking.md, "Tuning".
 """
 
 from __future__ import annotations

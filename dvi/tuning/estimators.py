@@ -1,4 +1,5 @@
-"""The estimators' grids and their criterion: where `DEFAULTS` in `estimators.py` come from (issue 15).
+"""The estimators' grids and their criterion: where `DEFAULTS` in `estimators.py` come from
+(docs/tracking.md, "Tuning").
 
 Dev throws only: `dvi scenarios --kind flying --count 40 --seed S` for S in `TUNE_SEEDS` (5-9,
 200 throws) choose, S in `CHECK_SEEDS` (10-14) check; the evaluation seeds (4242, 4343) are
