@@ -2,7 +2,7 @@
 
 `SCHEMAS` and `validate` (in `dvi.data.layouts`, re-exported here) name each schema's required root
 attributes and datasets and check an open file against them. Typed readers and writers for the contract formats
-of `DESIGN.md` (samples, embedding, scenarios, plan, tracks, evaluation) live here
+(`dvi.samples/1`, `dvi.embedding/1`, `dvi.scenarios/1`, `dvi.plan/1`, `dvi.tracks/1`, `dvi.evaluation/1`) live here
 too, so a layout is written down exactly once.
 """
 
@@ -147,7 +147,7 @@ def read_samples(path) -> Samples:
 
 @dataclass(frozen=True)
 class Scenarios:
-    """Benchmark tasks (`dvi.scenarios/1`): S tasks, M obstacle slots; units as in DESIGN.md."""
+    """Benchmark tasks (`dvi.scenarios/1`): S tasks, M obstacle slots; units beside each field."""
 
     kind: np.ndarray  # (S,) int8: 0 static, 1 flying
     start_q: np.ndarray  # (S, 7) rad

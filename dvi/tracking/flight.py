@@ -1,4 +1,4 @@
-"""Drag-ballistic ball flight: a = (0, 0, -g) - k |v| v (DESIGN.md world conventions).
+"""Drag-ballistic ball flight: a = (0, 0, -g) - k |v| v (world frame: z up, gravity along -z; docs/tracking.md, "Flight and camera").
 
 Positions in m, velocities in m/s, times in s, `k` in 1/m. The velocity obeys an ODE of
 its own (the acceleration does not depend on position), which keeps the RK4 step and
