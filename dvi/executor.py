@@ -28,6 +28,7 @@ import functools
 import hashlib
 import logging
 import os
+import platform
 import signal
 import socket
 import subprocess
@@ -35,11 +36,13 @@ import sys
 import tempfile
 import threading
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from dvi.errors import DviError, InputError
+from dvi.pool import process_pool, stop_pool
 
 EXECUTORS = ("local", "ray")
 #: Times a Ray task is re-run when its worker process (or node) dies.
@@ -80,8 +83,6 @@ def check_executor(kind: str) -> None:
 @functools.cache
 def cpu_model() -> str:
     """The CPU's model name (Linux /proc/cpuinfo; else what `platform` knows)."""
-    import platform
-
     with contextlib.suppress(OSError), open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
         for line in f:
             key, _, value = line.partition(":")
@@ -122,7 +123,7 @@ def local_path(handle: str | Path | RayFile) -> Path:
     folder = Path(tempfile.gettempdir()) / "dvi-ray-inputs" / handle.sha256
     path = folder / handle.name
     if not path.is_file():
-        import ray
+        import ray  # ray: slow to import, only for a Ray-shared file
 
         data = ray.get(handle.ref)
         folder.mkdir(parents=True, exist_ok=True)
@@ -169,8 +170,6 @@ class _Pool:
     kind = "local"
 
     def __init__(self, workers: int, start_method: str, initializer: Callable[[], None] | None) -> None:
-        from dvi.pool import process_pool
-
         self.pool = process_pool(workers, start_method, initializer=initializer)
         self.nodes = 1
 
@@ -178,15 +177,11 @@ class _Pool:
         return Path(path)
 
     def run(self, fn: Callable[..., Any], items: Sequence[tuple]) -> Iterator[tuple[int, Any]]:
-        from concurrent.futures import as_completed
-
         futures = {self.pool.submit(fn, *args): k for k, args in enumerate(items)}
         for fut in as_completed(futures):
             yield futures[fut], fut.result()
 
     def stop(self, kill: bool) -> None:
-        from dvi.pool import stop_pool
-
         stop_pool(self.pool, kill=kill)
 
 
@@ -209,7 +204,7 @@ class _Ray:
         if address and "ray" not in sys.modules:  # Ray reads its authentication mode when imported
             _use_token_if_there()
         try:
-            import ray
+            import ray  # ray: slow to import, and only after the token above is set
         except ImportError:  # pragma: no cover - ray is a dependency
             raise InputError("--executor ray needs the ray package: pip install 'ray==2.60.0'") from None
         self.ray = ray

@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import ctypes.util
+import multiprocessing as mp
 import os
 import signal
 from collections.abc import Callable
@@ -43,8 +44,6 @@ def process_pool(
     workers: int, start_method: str, initializer: Callable[..., Any] | None = None, initargs: tuple = ()
 ) -> ProcessPoolExecutor:
     """A pool of `workers` processes started by `start_method` ('fork' | 'spawn') that die with this process."""
-    import multiprocessing as mp
-
     return ProcessPoolExecutor(
         max_workers=workers,
         mp_context=mp.get_context(start_method),

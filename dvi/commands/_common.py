@@ -14,6 +14,7 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+from dvi.data.artifact import reset_written, written
 from dvi.errors import DviError, InputError
 
 console = Console(stderr=False, highlight=False, soft_wrap=True)
@@ -60,8 +61,6 @@ def _kept() -> str:
 def interrupted_message() -> str:
     """What an interrupted stage leaves behind, truthfully: nothing, or the outputs already renamed into place
     (and what it keeps on purpose)."""
-    from dvi.data.artifact import written
-
     done = written()
     kept = _kept()
     if not done:
@@ -79,8 +78,6 @@ def stage(func: F) -> F:
 
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
-        from dvi.data.artifact import reset_written
-
         reset_written()
         _KEPT.clear()
         _STOPPED_BY.clear()
@@ -91,8 +88,6 @@ def stage(func: F) -> F:
         try:
             return func(*args, **kwargs)
         except DviError as exc:
-            from dvi.data.artifact import written
-
             done = written()
             verb = "was" if len(done) == 1 else "were"
             note = f" ({', '.join(map(str, done))} {verb} already written)" if done else ""

@@ -7,6 +7,9 @@ from pathlib import Path
 import typer
 
 from dvi.commands._common import console, stage
+from dvi.data.artifact import check_writable
+from dvi.data.schema import read_embedding, read_samples, write_graph
+from dvi.errors import ArtifactError
 
 
 def resolve_samples_path(recorded: str, embedding_path: Path) -> Path:
@@ -33,9 +36,7 @@ def main(
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
 ) -> None:
     """Join every sample to its k nearest neighbours in the latent (or ambient 18-D) space; store CSR + node data."""
-    from dvi.data.artifact import check_writable
-    from dvi.data.schema import read_embedding, read_samples, write_graph
-    from dvi.errors import ArtifactError
+    # the stage's library: imported when the command runs, so `dvi --help` stays fast
     from dvi.graph.build import GraphConfig, build_graph, connected_components
 
     config = GraphConfig(k=k, space=space, max_edge_rad=max_edge_rad)

@@ -5,8 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
+from rich.table import Table
 
 from dvi.commands._common import console, stage
+from dvi.data.artifact import check_writable, together
+from dvi.data.schema import read_samples, write_embedding
+from dvi.errors import ArtifactError
 
 
 @stage
@@ -24,11 +28,7 @@ def main(
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
 ) -> None:
     """Embed every sample with a trained model; store and print flag k-NN accuracy, decoder errors, trustworthiness."""
-    from rich.table import Table
-
-    from dvi.data.artifact import check_writable, together
-    from dvi.data.schema import read_samples, write_embedding
-    from dvi.errors import ArtifactError
+    # the stage's library: imported when the command runs, so `dvi --help` stays fast
     from dvi.model.embed import EmbedConfig, embed, embedding_figure
     from dvi.model.io import load_model
 

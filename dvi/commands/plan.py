@@ -4,9 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import typer
 
 from dvi.commands._common import console, parse_floats, progress_bar, stage
+from dvi.data.artifact import check_writable
+from dvi.data.schema import PlanRecord, read_scenarios, write_plan, write_plan_batch
+from dvi.errors import InputError, PlanningError
 
 
 @stage
@@ -28,11 +32,7 @@ def main(
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
 ) -> None:
     """Plan with the latent-graph planner; exit 0 on success, 3 (with the reason) when no path exists."""
-    import numpy as np
-
-    from dvi.data.artifact import check_writable
-    from dvi.data.schema import PlanRecord, read_scenarios, write_plan, write_plan_batch
-    from dvi.errors import InputError, PlanningError
+    # the stage's library: imported when the command runs, so `dvi --help` stays fast
     from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
     from dvi.planners.queries import Query, plan_query, plan_static_tasks
 

@@ -7,6 +7,8 @@ from pathlib import Path
 import typer
 
 from dvi.commands._common import console, stage
+from dvi.data.artifact import open_h5
+from dvi.data.schema import EVALUATION
 
 
 @stage
@@ -40,8 +42,7 @@ def main(
     ),
 ) -> None:
     """Build the report of an evaluation that has already run (what `dvi evaluate --report` writes): success per method and kind, planning times, ablations, failure classes, figures and GIFs. The folder appears whole or not at all."""
-    from dvi.data.artifact import open_h5
-    from dvi.data.schema import EVALUATION
+    # the stage's library: imported when the command runs, so `dvi --help` stays fast
     from dvi.evaluation.report import ReportConfig, check_report_folder, check_report_inputs, write_report
 
     config = ReportConfig(

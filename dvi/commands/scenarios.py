@@ -4,9 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import typer
 
 from dvi.commands._common import console, parse_floats, progress_bar, stage
+from dvi.data.artifact import check_writable
+from dvi.data.schema import write_scenarios
+from dvi.errors import InputError
 from dvi.tasks.config import KINDS, ScenarioConfig
 
 D = ScenarioConfig()  # the defaults, defined once
@@ -89,9 +93,7 @@ def main(
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
 ) -> None:
     """Generate benchmark tasks: throws through the Panda's reach or static targets, with 1-3 sphere obstacles near the direct path (some moving); every task is checked solvable by a timed collision-free witness motion."""
-    from dvi.data.artifact import check_writable
-    from dvi.data.schema import write_scenarios
-    from dvi.errors import InputError
+    # the stage's library: imported when the command runs, so `dvi --help` stays fast
     from dvi.tasks.scenarios import generate_with_witnesses
 
     lo, hi = _range(obstacles, "--obstacles")
@@ -129,8 +131,6 @@ def main(
         task = bar.add_task("scenarios", total=config.count, info="")
         sc, witnesses = generate_with_witnesses(config, progress=lambda k: bar.advance(task, k))
     write_scenarios(out, sc, config=config, force=force)
-
-    import numpy as np
 
     flying = sc.kind == 1
     used = sc.occupied

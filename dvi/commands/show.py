@@ -7,11 +7,10 @@ from pathlib import Path
 import typer
 
 from dvi.commands._common import console, err_console, progress_bar, stage
+from dvi.errors import InputError
 
 
 def _size(text: str) -> tuple[int, int]:
-    from dvi.errors import InputError
-
     w, sep, h = text.lower().partition("x")
     try:
         if not sep:
@@ -56,6 +55,7 @@ def main(
     force: bool = typer.Option(False, "--force", help="Overwrite existing outputs."),
 ) -> None:
     """Render one episode of an evaluation from its stored t, q and its scenario (no re-simulation): the arm, the ball's path, the obstacles and their motion, the catch point, every planning call; plus a timeline figure (distance to the ball, clearance, joint speeds, planning calls)."""
+    # the stage's library: imported when the command runs, so `dvi --help` stays fast
     from dvi.evaluation.render import RenderOptions
     from dvi.evaluation.show import ShowConfig, show
 

@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
+import numpy as np
 import typer
+from rich.table import Table
 
 from dvi.commands._common import console, parse_floats, progress_bar, stage
+from dvi.data.artifact import atomic_path, check_writable, together
+from dvi.data.schema import read_scenarios, write_tracks
+from dvi.errors import InputError
 
 
 @stage
@@ -35,12 +41,7 @@ def main(
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
 ) -> None:
     """Track every flying task's ball with the EKF and the OLS, polynomial and B-spline baselines; write dvi.tracks/1, print errors per lookahead, save <out dir>/figures/tracking.png."""
-    import numpy as np
-    from rich.table import Table
-
-    from dvi.data.artifact import atomic_path, check_writable, together
-    from dvi.data.schema import read_scenarios, write_tracks
-    from dvi.errors import InputError
+    # the stage's library: imported when the command runs, so `dvi --help` stays fast
     from dvi.tracking.estimators import describe_parameters
     from dvi.tracking.track import COMPARED, TrackConfig, plot_tracking, run_tracking
 
@@ -60,7 +61,6 @@ def main(
     with progress_bar() as bar:
         task = bar.add_task("track", total=n_flying, info="")
         result = run_tracking(sc, config, progress=lambda k: bar.advance(task, k))
-    import json
 
     extra = {"p_est_time": "t: the estimate carried forward over the camera latency"}
     for n in names:

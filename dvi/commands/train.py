@@ -7,6 +7,8 @@ from pathlib import Path
 import typer
 
 from dvi.commands._common import console, progress_bar, stage
+from dvi.data.artifact import check_writable
+from dvi.data.schema import read_samples
 
 
 @stage
@@ -25,8 +27,7 @@ def main(
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output."),
 ) -> None:
     """Train the D-VAE: diffusion-map encoder, random-walk covariance head and decoder, on 18-D samples."""
-    from dvi.data.artifact import check_writable
-    from dvi.data.schema import read_samples
+    # the stage's library: imported when the command runs, so `dvi --help` stays fast
     from dvi.model.io import save_model
     from dvi.model.train import TrainConfig, check_finite, resolve_device, train
 

@@ -15,6 +15,7 @@ import functools
 import hashlib
 import json
 import os
+import shutil
 import signal
 import stat
 import subprocess
@@ -307,8 +308,6 @@ def check_folder_output(path: str | Path, force: bool, what: str = "") -> Path:
 def atomic_dir(path: str | Path, force: bool = False, what: str = "") -> Iterator[Path]:
     """Yield a temporary folder beside `path`; on success it replaces `path` (an old folder is removed only
     after the new one is in place); on failure it is removed and `path` is left as it was."""
-    import shutil
-
     path = check_folder_output(path, force, what)
     created = make_parents(path)
     tmp = temp_name(path)

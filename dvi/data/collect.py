@@ -24,6 +24,7 @@ import numpy as np
 from dvi.data.schema import Samples
 from dvi.data.validate import MAX_ROWS, MAX_WORKERS, check_count, check_seed
 from dvi.errors import InputError
+from dvi.executor import ExecutorConfig, check_executor, open_executor
 from dvi.world.checker import self_collision_candidates
 from dvi.world.kinematics import catch_point, hand_quaternion
 from dvi.world.limits import SAMPLING_MARGIN, sample_uniform
@@ -56,8 +57,6 @@ class CollectConfig:
             raise InputError(f"--obstacle-radius must be > 0 m and <= 1 m, got {self.obstacle_radius}")
         if not 0 <= self.workers <= MAX_WORKERS:
             raise InputError(f"--workers must be from 0 (all cores) to {MAX_WORKERS}, got {self.workers}")
-        from dvi.executor import check_executor
-
         check_executor(self.executor)
 
 
@@ -115,8 +114,6 @@ def _chunks(config: CollectConfig) -> list[tuple[int, int]]:
 
 def collect(config: CollectConfig, progress: Callable[[int], None] | None = None) -> Samples:
     """Draw `config.samples` samples; `progress(k)` is called as each k samples are done."""
-    from dvi.executor import ExecutorConfig, open_executor
-
     chunks = _chunks(config)
     workers = config.workers or os.cpu_count() or 1
     if config.executor == "local":

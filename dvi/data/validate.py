@@ -30,6 +30,7 @@ import h5py
 import numpy as np
 
 from dvi.errors import ArtifactError, InputError
+from dvi.world.limits import Q_MAX, Q_MIN
 
 MAX_ROWS = 10_000_000
 MAX_EDGES = 400_000_000
@@ -294,8 +295,6 @@ class FileCheck:
 
     def joints(self, name: str, q: np.ndarray, rows: np.ndarray | None = None) -> None:
         """Refuse joint angles (..., 7) outside the datasheet limits by more than `Q_TOLERANCE`."""
-        from dvi.world.limits import Q_MAX, Q_MIN
-
         bad = (q < Q_MIN - Q_TOLERANCE) | (q > Q_MAX + Q_TOLERANCE)
         if rows is not None:
             bad &= np.asarray(rows, bool)[:, None]

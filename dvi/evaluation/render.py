@@ -22,15 +22,21 @@ import os
 import shutil
 import subprocess
 import sys
+import time as _time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from PIL import Image, ImageDraw, ImageFont
 
+from dvi.control.truth import target_positions
 from dvi.data.camera import look_at
 from dvi.errors import DviError, InputError
 from dvi.evaluation.episode import EpisodeView
+from dvi.world._quiet import quiet_stdout
+from dvi.world.kinematics import catch_point, link_frames
+from dvi.world.limits import FINGER_OPENING
 
 #: Link colours (RGBA): white links, dark grey hand and fingers, like the real arm.
 LINK_RGBA = (0.93, 0.93, 0.95, 1.0)
@@ -171,8 +177,6 @@ class Camera:
 
 def arm_points(q: np.ndarray) -> np.ndarray:
     """(N, 10, 3) m: the base, the origins of links 0-7 and the catch point, per configuration (N, 7)."""
-    from dvi.world.kinematics import link_frames
-
     fr = link_frames(q)[:, :, :3, 3]  # (N, 12, 3)
     base = np.zeros((len(fr), 1, 3))
     return np.concatenate([base, fr[:, :8], fr[:, 11:12]], axis=1)
@@ -180,9 +184,6 @@ def arm_points(q: np.ndarray) -> np.ndarray:
 
 def interest_points(ep: EpisodeView, n: int = 40) -> np.ndarray:
     """World points (K, 3) that the picture must contain: arm, reachable ball and obstacles, target."""
-    from dvi.control.truth import target_positions
-    from dvi.world.kinematics import catch_point
-
     sc, i = ep.scenarios, ep.task
     ts = np.linspace(0.0, ep.duration, n)
     arm = arm_points(ep.q_at(ts)).reshape(-1, 3)
@@ -224,9 +225,6 @@ def frame_camera(
     which the arm reaches (towards the interception point), so a throw crosses the picture and
     the arm is seen three-quarter on.
     """
-    from dvi.control.truth import target_positions
-    from dvi.world.kinematics import catch_point
-
     top = 0.125 * height if top is None else top
     bottom = 0.05 * height if bottom is None else bottom
     pts = interest_points(ep)
@@ -267,9 +265,7 @@ class EpisodeScene:
     """The arm, the ground, the ball (or target) and the obstacles of one episode in a pybullet client."""
 
     def __init__(self, ep: EpisodeView, gui: bool = False) -> None:
-        from dvi.world._quiet import quiet_stdout
-
-        with quiet_stdout():
+        with quiet_stdout():  # pybullet prints a banner when imported; slow to import, only to render
             import pybullet
             import pybullet_data
             from pybullet_utils.bullet_client import BulletClient
@@ -305,9 +301,6 @@ class EpisodeScene:
 
     def pose(self, time: float, show_arm: bool = True) -> None:
         """Place everything where it was at `time` (s)."""
-        from dvi.control.truth import target_positions
-        from dvi.world.limits import FINGER_OPENING
-
         c, ep = self.client, self.ep
         q = ep.q_at(np.array([time]))[0]
         c.resetJointStatesMultiDof(
@@ -339,8 +332,6 @@ class EpisodeScene:
         return rgb, (seg & ((1 << 24) - 1)) == self.ground
 
     def close(self) -> None:
-        from dvi.world._quiet import quiet_stdout
-
         try:
             with quiet_stdout():  # the GUI's threads say goodbye on stdout
                 self.client.disconnect()
@@ -352,8 +343,6 @@ class EpisodeScene:
 
 
 def _font(size: int):
-    from PIL import ImageFont
-
     try:
         return ImageFont.load_default(size=size)
     except (TypeError, OSError):  # Pillow without FreeType
@@ -375,9 +364,6 @@ class _Track:
 
 
 def _track(ep: EpisodeView, cam: Camera) -> _Track:
-    from dvi.control.truth import target_positions
-    from dvi.world.kinematics import catch_point
-
     sc, i = ep.scenarios, ep.task
     tb = np.linspace(0.0, ep.time_limit if ep.flying else max(ep.duration, 1e-3), 240)
     ball = target_positions(sc, i, tb)
@@ -403,8 +389,6 @@ def _track(ep: EpisodeView, cam: Camera) -> _Track:
 
 def _grid_layer(cam: Camera):
     """An RGBA layer with the ground's grid lines (every GRID_STEP m; the axes through the base darker)."""
-    from PIL import Image, ImageDraw
-
     layer = Image.new("RGBA", (cam.width, cam.height), (0, 0, 0, 0))
     draw = ImageDraw.Draw(layer)
     ticks = np.arange(-GROUND_HALF, GROUND_HALF + 1e-9, GRID_STEP)
@@ -424,10 +408,6 @@ def _grid_layer(cam: Camera):
 def _ground_marks(img: np.ndarray, ground: np.ndarray, ep: EpisodeView, cam: Camera, time: float, grid) -> np.ndarray:
     """The grid layer and drop shadows of the ball and obstacles, drawn only where the ground is visible
     (so the arm and the spheres stay in front of them)."""
-    from PIL import Image, ImageDraw
-
-    from dvi.control.truth import target_positions
-
     layer = grid.copy()
     draw = ImageDraw.Draw(layer)
     obstacles = ep.scenarios.obstacles(ep.task)
@@ -456,10 +436,6 @@ def _dotted(draw, pts: np.ndarray, fill, width: int = 1, every: int = 2) -> None
 
 
 def _overlay(img: np.ndarray, ep: EpisodeView, cam: Camera, tr: _Track, time: float) -> np.ndarray:
-    from PIL import Image, ImageDraw
-
-    from dvi.world.kinematics import catch_point
-
     W, H = cam.width, cam.height
     s = H / 480.0
     lw = max(1, round(2 * s))
@@ -589,9 +565,6 @@ def frame_times(ep: EpisodeView, opts: RenderOptions) -> np.ndarray:
 
 def default_still_time(ep: EpisodeView) -> float:
     """The instant of the one-frame picture: the catch, else the closest approach to the ball / target."""
-    from dvi.control.truth import target_positions
-    from dvi.world.kinematics import catch_point
-
     if ep.success and np.isfinite(ep.catch_time):
         return float(ep.catch_time)
     d = np.linalg.norm(catch_point(ep.q) - target_positions(ep.scenarios, ep.task, ep.t), axis=1)
@@ -631,7 +604,7 @@ def find_ffmpeg() -> str | None:
     if exe:
         return exe
     try:
-        import imageio_ffmpeg
+        import imageio_ffmpeg  # optional: the bundled ffmpeg, when none is on PATH
 
         return imageio_ffmpeg.get_ffmpeg_exe()
     except Exception:
@@ -641,8 +614,6 @@ def find_ffmpeg() -> str | None:
 def write_frames(frames: list[np.ndarray], path: Path, suffix: str, fps: float, hold_s: float = 1.0) -> None:
     """Write frames to `path` as `suffix` ('.gif', '.mp4' or '.png' = the first frame); `path` may be a
     temporary name (the format comes from `suffix`)."""
-    from PIL import Image
-
     if not frames:
         raise InputError("no frames to write")
     if suffix == ".png":  # 255 colours are plenty for a flat-shaded frame, and a third of the bytes
@@ -719,11 +690,6 @@ def display_problem() -> str:
 def play_gui(ep: EpisodeView, opts: RenderOptions = RenderOptions(), loops: int | None = None) -> int:
     """Play `ep` in pybullet's GUI at `opts.speed` x real time, again and again until the window is closed
     (or `loops` times); returns the number of plays. `NoDisplayError` without a display."""
-    import time as _time
-
-    from dvi.control.truth import target_positions
-    from dvi.world.kinematics import catch_point
-
     why = display_problem()
     if why:
         raise NoDisplayError(why)

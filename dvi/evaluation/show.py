@@ -11,8 +11,22 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dvi.data.artifact import atomic_path, check_writable
 from dvi.errors import InputError
-from dvi.evaluation.render import RenderOptions
+from dvi.evaluation.episode import load_episode
+from dvi.evaluation.render import (
+    EncoderError,
+    NoDisplayError,
+    RenderOptions,
+    default_still_time,
+    display_problem,
+    find_ffmpeg,
+    frame_times,
+    play_gui,
+    render_frames,
+    write_frames,
+)
+from dvi.evaluation.timeline import timeline_figure
 
 FORMATS = (".gif", ".mp4", ".png")
 
@@ -68,21 +82,6 @@ def timeline_path(out: Path) -> Path:
 
 def show(config: ShowConfig, progress: Callable[[int, int], None] | None = None) -> ShowResult:
     """Render (or play, with `gui`) episode `task` of `method`; `progress(done, total)` after each frame."""
-    from dvi.data.artifact import atomic_path, check_writable
-    from dvi.evaluation.episode import load_episode
-    from dvi.evaluation.render import (
-        EncoderError,
-        NoDisplayError,
-        default_still_time,
-        display_problem,
-        find_ffmpeg,
-        frame_times,
-        play_gui,
-        render_frames,
-        write_frames,
-    )
-    from dvi.evaluation.timeline import timeline_figure
-
     if config.gui and display_problem():  # before any file is read: say it at once
         raise NoDisplayError(display_problem())
     ep = load_episode(config.evaluation, config.method, config.task, config.scenarios)

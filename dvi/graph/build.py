@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from dvi.data.schema import Embedding, Graph, Samples
@@ -57,7 +58,7 @@ def knn_csr(x: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     if x.shape[1] <= 8:
         _, nn = cKDTree(x).query(x, k + 1, workers=-1)
     else:  # a k-d tree degenerates in high dimensions: blocked brute force on BLAS is faster
-        from sklearn.neighbors import NearestNeighbors
+        from sklearn.neighbors import NearestNeighbors  # sklearn: slow to import
 
         nn = NearestNeighbors(n_neighbors=k + 1, algorithm="brute").fit(x).kneighbors(x, return_distance=False)
     rows = np.repeat(np.arange(n), k + 1)
@@ -120,8 +121,7 @@ def build_graph(
 
 def connected_components(graph: Graph) -> np.ndarray:
     """(N,) component label of every node (edges ignoring obstacles)."""
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components as cc
+    from scipy.sparse.csgraph import connected_components as cc  # csgraph: slow to import (~0.13 s), only here
 
     n = graph.n_nodes
     adj = sp.csr_matrix((np.ones(graph.n_edges), graph.indices, graph.indptr), shape=(n, n))

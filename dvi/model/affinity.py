@@ -36,7 +36,7 @@ def knn_affinity(x: np.ndarray, k: int, feature_weights: np.ndarray, n_jobs: int
     sklearn's NearestNeighbors (algorithm chosen by sklearn) on x * feature_weights, queries spread over
     `n_jobs` threads (-1 = every core; a one-off cost: ~8 s at 50k rows, ~100-170 s at 200k on 2 busy cores).
     """
-    from sklearn.neighbors import NearestNeighbors
+    from sklearn.neighbors import NearestNeighbors  # sklearn: slow to import
 
     xw = np.ascontiguousarray(x * np.asarray(feature_weights, dtype=x.dtype)[None, :], dtype=np.float64)
     n = len(xw)

@@ -22,7 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+from dvi.data.artifact import atomic_path
 from dvi.data.schema import EE_COLS, FLAG_COL, Q_COLS, Embedding, Samples
+from dvi.data.validate import check_seed
 from dvi.errors import InputError
 from dvi.model.train import TrainedModel, check_finite
 
@@ -36,14 +38,12 @@ class EmbedConfig:
     trust_k: int = 10
 
     def __post_init__(self) -> None:
-        from dvi.data.validate import check_seed
-
         check_seed(self.seed)
 
 
 def flag_knn_accuracy(z: np.ndarray, flag: np.ndarray, k: int, rng: np.random.Generator, max_test: int) -> float:
     """Held-out k-NN accuracy of `flag` (N,) from codes z (N, D), 80/20 split."""
-    from sklearn.neighbors import KNeighborsClassifier
+    from sklearn.neighbors import KNeighborsClassifier  # sklearn: slow to import
 
     n = len(z)
     perm = rng.permutation(n)
@@ -57,7 +57,7 @@ def flag_knn_accuracy(z: np.ndarray, flag: np.ndarray, k: int, rng: np.random.Ge
 
 def quality(model: TrainedModel, samples: Samples, z: np.ndarray, config: EmbedConfig) -> dict[str, float]:
     """The quality figures listed in the module docstring."""
-    from sklearn.manifold import trustworthiness
+    from sklearn.manifold import trustworthiness  # sklearn: slow to import
 
     rng = np.random.default_rng(config.seed)
     data = samples.data
@@ -77,7 +77,7 @@ def quality(model: TrainedModel, samples: Samples, z: np.ndarray, config: EmbedC
         q = data[sub][:, Q_COLS].astype(np.float64)
         zs = z[sub].astype(np.float64)
         out["trustworthiness_q"] = float(trustworthiness(q, zs, n_neighbors=k))
-        from sklearn.neighbors import NearestNeighbors
+        from sklearn.neighbors import NearestNeighbors  # sklearn: slow to import
 
         _, idx = NearestNeighbors(n_neighbors=k + 1).fit(zs).kneighbors(zs)
         out["latent_neighbour_q_dist_rad"] = float(np.median(np.linalg.norm(q[idx[:, 1:]] - q[:, None], axis=-1)))
@@ -120,12 +120,10 @@ def embedding_figure(
     force: bool = True,
 ) -> Path:
     """Scatter of the 2-D codes (or the first two dimensions) coloured free/colliding; written atomically as PNG."""
-    import matplotlib
+    import matplotlib  # matplotlib: slow to import, only for figures
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from dvi.data.artifact import atomic_path
 
     path = Path(path)
     rng = np.random.default_rng(seed)

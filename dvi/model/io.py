@@ -14,17 +14,19 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping
+from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
 
 import h5py
 import numpy as np
+import torch
 
 from dvi.data.artifact import open_h5, put, write_h5
 from dvi.data.schema import MODEL, SAMPLE_COLUMNS
 from dvi.data.validate import FileCheck
 from dvi.errors import ArtifactError, InputError
-from dvi.model.dvae import INPUT_DIM, MODEL_KINDS, Architecture
+from dvi.model.dvae import DVAE, INPUT_DIM, MODEL_KINDS, Architecture
 from dvi.model.train import TrainConfig, TrainedModel
 
 #: No trained weight or buffer comes near this; a larger one is damage (files without checksums).
@@ -42,8 +44,6 @@ def _arch_dict(arch: Architecture) -> dict[str, Any]:
 
 
 def _train_dict(config: TrainConfig) -> dict[str, Any]:
-    from dataclasses import asdict
-
     d = asdict(config)
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
@@ -95,8 +95,6 @@ def _parse_config(raw: Any, where: str) -> tuple[Architecture, TrainConfig]:
     if not 1 <= arch.latent_dim <= INPUT_DIM:
         raise ArtifactError(f"{where}: latent_dim {arch.latent_dim} is outside 1..{INPUT_DIM}")
     try:
-        from dataclasses import fields
-
         known = {f_.name for f_ in fields(TrainConfig)}
         config = TrainConfig(**{k: v for k, v in t.items() if k in known})
     except (TypeError, InputError) as exc:
@@ -108,10 +106,6 @@ def _parse_config(raw: Any, where: str) -> tuple[Architecture, TrainConfig]:
 
 def load_model(path: str | Path, check_stale: bool = True) -> TrainedModel:
     """Read a `dvi.model/1` file and rebuild its network (CPU, eval mode); `ArtifactError` if anything is off."""
-    import torch
-
-    from dvi.model.dvae import DVAE
-
     where = str(path)
     with open_h5(path, MODEL, check_stale=check_stale) as f:
         arch, config = _parse_config(f.attrs["model_config"], where)

@@ -21,10 +21,22 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+import torch
 
 from dvi.data.schema import FLAG_COL, Samples
+from dvi.data.validate import check_seed
 from dvi.errors import InputError
-from dvi.model.dvae import INPUT_DIM, MODEL_KINDS, Architecture
+from dvi.model.affinity import knn_affinity
+from dvi.model.dvae import (
+    DVAE,
+    INPUT_DIM,
+    MODEL_KINDS,
+    Architecture,
+    diffusion_map_loss,
+    kl_loss,
+    reconstruction_loss,
+    reparameterise,
+)
 
 #: per-column weights of the k-NN kernel distance (see dvi/model/affinity.py): q, ee, quat, obs, flag
 DEFAULT_KERNEL_WEIGHTS = (1.0,) * 7 + (1.0,) * 3 + (0.5,) * 4 + (0.5,) * 3 + (10.0,)
@@ -60,8 +72,6 @@ class TrainConfig:
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
         object.__setattr__(self, "kernel_weights", tuple(float(w) for w in self.kernel_weights))
         object.__setattr__(self, "recon_weights", tuple(float(w) for w in self.recon_weights))
-        from dvi.data.validate import check_seed
-
         check_seed(self.seed)
         if self.model not in MODEL_KINDS:
             raise InputError(f"--model must be one of {', '.join(MODEL_KINDS)}, got {self.model!r}")
@@ -90,7 +100,7 @@ class TrainedModel:
     """A trained network on CPU (eval mode) with its standardisation, config and per-epoch loss curves."""
 
     arch: Architecture
-    network: object  # dvi.model.dvae.DVAE (typed loosely so this module imports without torch)
+    network: DVAE
     mean: np.ndarray  # (18,) float64, column means of the training samples
     std: np.ndarray  # (18,) float64, column stds (1 where a column is constant)
     config: TrainConfig
@@ -107,8 +117,6 @@ class TrainedModel:
 
     def encode(self, x: np.ndarray, batch: int = 65536) -> tuple[np.ndarray, np.ndarray]:
         """Sample rows x (N, 18) -> latent means mu (N, D) and log-variances logvar (N, D), float32."""
-        import torch
-
         x = np.asarray(x)
         if x.ndim != 2 or x.shape[1] != self.arch.input_dim:
             raise InputError(f"encode needs (N, {self.arch.input_dim}) rows, got {x.shape}")
@@ -128,8 +136,6 @@ class TrainedModel:
 
     def decode(self, z: np.ndarray, batch: int = 65536) -> np.ndarray:
         """Latent codes z (N, D) -> sample rows x (N, 18) in the samples' units (rad, m, flag)."""
-        import torch
-
         z = np.asarray(z, dtype=np.float32)
         if z.ndim != 2 or z.shape[1] != self.latent_dim:
             raise InputError(f"decode needs (N, {self.latent_dim}) codes, got {z.shape}")
@@ -155,8 +161,6 @@ def check_finite(data: np.ndarray, where: str) -> None:
 
 def resolve_device(name: str) -> str:
     """'auto' -> 'cuda' when torch sees a GPU, else 'cpu'; 'cuda' without one is an `InputError`."""
-    import torch
-
     if name not in DEVICES:
         raise InputError(f"--device must be one of {', '.join(DEVICES)}, got {name!r}")
     if name == "auto":
@@ -185,11 +189,6 @@ def train(
     on_phase: Callable[[str], None] | None = None,
 ) -> TrainedModel:
     """Train on `samples`; `progress(epoch_done, epochs, mean losses of that epoch)` after each epoch."""
-    import torch
-
-    from dvi.model.affinity import knn_affinity
-    from dvi.model.dvae import DVAE, diffusion_map_loss, kl_loss, reconstruction_loss, reparameterise
-
     data = np.asarray(samples.data)
     if data.ndim != 2 or data.shape[1] != INPUT_DIM:
         raise InputError(f"samples must be (N, {INPUT_DIM}), got {data.shape}")

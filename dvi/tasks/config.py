@@ -20,6 +20,7 @@ from dvi.data.camera import (
     DEFAULT_RESOLUTION,
     look_at,
 )
+from dvi.data.validate import MAX_COUNT, check_count, check_seed
 from dvi.errors import InputError
 from dvi.tracking.camera import Camera
 
@@ -80,8 +81,6 @@ class ScenarioConfig:
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise InputError(f"unknown scenario kind {self.kind!r}; valid: {', '.join(KINDS)}")
-        from dvi.data.validate import MAX_COUNT, check_count, check_seed
-
         if self.count <= 0:
             raise InputError(f"--count must be a positive whole number, got {self.count}")
         why = "each task is checked solvable, about 0.15 s a task on 2 cores"

@@ -213,7 +213,7 @@ def error_vs_time(sc: Scenarios, result: TrackResult, h_index: int, bins: Sequen
 
 def plot_tracking(sc: Scenarios, result: TrackResult, path, h_index: int | None = None) -> None:
     """Error vs time for each estimator (left) and one throw in 3-D with each estimator's prediction (right)."""
-    import matplotlib
+    import matplotlib  # matplotlib: slow to import, only for figures
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

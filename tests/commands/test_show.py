@@ -71,9 +71,9 @@ def test_other_bad_input_is_one_line(tiny, tmp_path, monkeypatch):
     assert "has schema 'dvi.scenarios/1'" in _one_error_line(_run("-e", sc, "-m", "dvae", "-t", 0))
     assert "--size must be WIDTHxHEIGHT" in _one_error_line(_run("-e", ev, "-m", "dvae", "-t", 0, "--size", "big"))
     assert "--out must end in .gif" in _one_error_line(_run("-e", ev, "-m", "dvae", "-t", 0, "-o", tmp_path / "a.avi"))
-    from dvi.evaluation import render
+    from dvi.evaluation import show
 
-    monkeypatch.setattr(render, "find_ffmpeg", lambda: None)
+    monkeypatch.setattr(show, "find_ffmpeg", lambda: None)  # the check `show` makes before it renders
     line = _one_error_line(_run("-e", ev, "-m", "dvae", "-t", 0, "-o", tmp_path / "a.mp4"))
     assert "needs ffmpeg" in line and not (tmp_path / "a.mp4").exists()
 
