@@ -1,5 +1,7 @@
 """`dvi build-graph` and `dvi plan`: files, exit codes and one-line refusals of bad input."""
 
+import shutil
+
 import h5py
 import numpy as np
 import pytest
@@ -159,8 +161,6 @@ def test_batch_plans_static_tasks_only(graph_file, tmp_path):
 
 
 def test_build_graph_refuses_an_embedding_of_other_samples_and_nan_samples(graph_file, tmp_path):
-    import shutil
-
     d = graph_file.parent
     other = tmp_path / "other.h5"
     shutil.copy(d / "samples.h5", other)

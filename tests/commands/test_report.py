@@ -9,6 +9,8 @@ from typer.testing import CliRunner
 
 from dvi.cli import app
 from dvi.data.schema import write_scenarios
+from dvi.evaluation import report
+from tests.control.helpers import static_task
 
 runner = CliRunner()
 
@@ -16,8 +18,6 @@ runner = CliRunner()
 @pytest.fixture(scope="module")
 def evaluated(tmp_path_factory):
     """A folder with sc.h5 (one static task) and e.h5 (its evaluation by `direct`)."""
-    from tests.control.helpers import static_task
-
     d = tmp_path_factory.mktemp("report")
     write_scenarios(d / "sc.h5", static_task())
     r = runner.invoke(
@@ -97,8 +97,6 @@ def test_moved_scenarios_are_named_and_can_be_given(evaluated, tmp_path):
 
 
 def test_a_report_that_fails_leaves_no_folder(evaluated, tmp_path, monkeypatch):
-    import dvi.evaluation.report as report
-
     monkeypatch.setattr(report, "build_report", lambda *a, **k: (_ for _ in ()).throw(ValueError("no figure")))
     r = _report("--evaluation", evaluated / "e.h5", "--out", tmp_path / "rep")
     assert r.exit_code == 2

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import shutil
+from dataclasses import replace
+
 import h5py
 import numpy as np
 import pytest
@@ -101,8 +104,6 @@ def test_a_file_of_another_schema_is_refused(tmp_path):
 
 
 def test_a_ball_behind_the_camera_is_refused(scenario_file, tmp_path):
-    from dataclasses import replace
-
     sc = read_scenarios(scenario_file)
     bad = tmp_path / "behind.h5"
     write_scenarios(bad, replace(sc, camera_pose=look_at((1.6, -2.6, 1.2), (1.6, -6.0, 1.2))))
@@ -114,8 +115,6 @@ def test_a_ball_behind_the_camera_is_refused(scenario_file, tmp_path):
 
 
 def test_non_finite_values_are_refused(scenario_file, tmp_path):
-    from dataclasses import replace
-
     sc = read_scenarios(scenario_file)
     p0 = sc.ball_p0.copy()
     i = int(np.flatnonzero(sc.kind == 1)[0])
@@ -169,8 +168,6 @@ def test_the_figure_obeys_force_and_is_checked_before_the_tracks(scenario_file, 
 
 
 def test_out_onto_its_own_input_is_refused(scenario_file, tmp_path):
-    import shutil
-
     copy = tmp_path / "sc.h5"
     shutil.copy(scenario_file, copy)
     before = copy.read_bytes()
@@ -189,8 +186,6 @@ def test_out_onto_its_own_input_is_refused(scenario_file, tmp_path):
     ],
 )
 def test_track_plan_and_evaluate_refuse_the_same_invalid_tasks_with_one_line(scenario_file, tmp_path, edit, text):
-    import shutil
-
     bad = tmp_path / "bad.h5"
     shutil.copy(scenario_file, bad)
     with h5py.File(bad, "r+") as f:

@@ -7,6 +7,7 @@ from PIL import Image
 from typer.testing import CliRunner
 
 from dvi.cli import app
+from dvi.evaluation import show
 from tests.evaluation.helpers import make_tiny_evaluation
 
 runner = CliRunner()
@@ -71,8 +72,6 @@ def test_other_bad_input_is_one_line(tiny, tmp_path, monkeypatch):
     assert "has schema 'dvi.scenarios/1'" in _one_error_line(_run("-e", sc, "-m", "dvae", "-t", 0))
     assert "--size must be WIDTHxHEIGHT" in _one_error_line(_run("-e", ev, "-m", "dvae", "-t", 0, "--size", "big"))
     assert "--out must end in .gif" in _one_error_line(_run("-e", ev, "-m", "dvae", "-t", 0, "-o", tmp_path / "a.avi"))
-    from dvi.evaluation import show
-
     monkeypatch.setattr(show, "find_ffmpeg", lambda: None)  # the check `show` makes before it renders
     line = _one_error_line(_run("-e", ev, "-m", "dvae", "-t", 0, "-o", tmp_path / "a.mp4"))
     assert "needs ffmpeg" in line and not (tmp_path / "a.mp4").exists()

@@ -9,11 +9,17 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import typer
 from typer.testing import CliRunner
 
+from dvi.cli import app
 from dvi.commands._common import stage
+from dvi.data.artifact import write_h5
+from dvi.data.schema import SAMPLES, Samples, Scenarios, write_samples, write_scenarios
+from tests.control.helpers import static_task
+from tests.data.helpers import valid_samples
 
 ENV = {**os.environ, "DVI_NO_PROGRESS": "1"}
 
@@ -96,11 +102,6 @@ def test_workers_die_with_a_sigkilled_parent(tmp_path):
 
 
 def test_sigterm_of_evaluate_with_two_workers_leaves_no_process_and_no_file(tmp_path):
-    import numpy as np
-
-    from dvi.data.schema import Scenarios, write_scenarios
-    from tests.control.helpers import static_task
-
     one = static_task()
     many = Scenarios(
         **{
@@ -164,20 +165,18 @@ def test_sigterm_of_evaluate_with_two_workers_leaves_no_process_and_no_file(tmp_
 
 
 def _app(body):
-    app = typer.Typer()
+    """A one-command typer app whose command is `body` wrapped by `stage`."""
+    one = typer.Typer()
 
-    @app.command()
+    @one.command()
     @stage
     def main() -> None:
         body()
 
-    return app
+    return one
 
 
 def _write(path) -> None:
-    from dvi.data.schema import Samples, write_samples
-    from tests.data.test_schema import valid_samples
-
     write_samples(path, Samples(valid_samples(10), 0.05, 0))
 
 
@@ -199,9 +198,6 @@ def test_sigterm_is_handled_like_ctrl_c(tmp_path):
     out = tmp_path / "s.h5"
 
     def body():
-        from dvi.data.artifact import write_h5
-        from dvi.data.schema import SAMPLES
-
         with write_h5(out, SAMPLES):
             os.kill(os.getpid(), signal.SIGTERM)
             time.sleep(5)
@@ -225,8 +221,6 @@ def test_sigterm_is_handled_like_ctrl_c(tmp_path):
     ],
 )
 def test_a_negative_seed_is_refused_by_every_command_with_the_same_line(tmp_path, args):
-    from dvi.cli import app
-
     res = CliRunner().invoke(app, [*args, "--seed", "-1", "--out", str(tmp_path / "o.h5")])
     assert res.exit_code == 2, res.output
     assert res.output.strip() == "error: --seed must be a whole number from 0 to 4294967295 (2**32 - 1), got -1"
@@ -252,8 +246,6 @@ def test_a_negative_seed_is_refused_by_every_command_with_the_same_line(tmp_path
     ],
 )
 def test_absurd_sizes_are_refused_up_front_with_the_limit(tmp_path, args, text):
-    from dvi.cli import app
-
     t0 = time.monotonic()
     res = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "o.h5")])
     assert res.exit_code == 2 and res.output.strip() == text

@@ -1,12 +1,27 @@
 import json
 import os
+from dataclasses import dataclass
 
 import h5py
 import numpy as np
 import pytest
 
-from dvi.data.artifact import check_writable, open_h5, put, sha256_file, write_h5
-from dvi.data.schema import SAMPLES
+from dvi.data.artifact import (
+    atomic_dir,
+    atomic_path,
+    check_writable,
+    open_h5,
+    put,
+    read_header,
+    replacing,
+    reset_written,
+    sha256_file,
+    together,
+    write_h5,
+    written,
+)
+from dvi.data.records import read_dataclass, write_dataclass
+from dvi.data.schema import EMBEDDING, GRAPH, SAMPLES, Embedding, write_embedding
 from dvi.errors import ArtifactError, InputError, OutputExistsError
 
 
@@ -161,8 +176,6 @@ def test_a_file_where_a_folder_must_go_is_refused(tmp_path):
 
 
 def test_outputs_written_together_appear_together_or_not_at_all(tmp_path):
-    from dvi.data.artifact import atomic_path, reset_written, together, written
-
     reset_written()
     with pytest.raises(RuntimeError), together():
         _write(tmp_path / "a.h5")
@@ -188,8 +201,6 @@ def test_outputs_written_together_appear_together_or_not_at_all(tmp_path):
 
 
 def test_a_report_folder_is_replaced_whole_and_an_old_output_restored_on_failure(tmp_path):
-    from dvi.data.artifact import atomic_dir, replacing
-
     rep = tmp_path / "rep"
     rep.mkdir()
     (rep / "old.png").write_bytes(b"old")
@@ -219,9 +230,6 @@ def test_a_directory_given_as_input_is_named_as_such(tmp_path):
 
 
 def test_read_header_gives_what_was_written_and_checks_the_schema(tmp_path):
-    from dvi.data.artifact import read_header
-    from dvi.data.schema import EMBEDDING, GRAPH, Embedding, write_embedding
-
     src = tmp_path / "in.txt"
     src.write_text("x")
     emb = Embedding(z=np.zeros((3, 2), np.float32), collision=np.array([0.0, 1.0, 0.0]))
@@ -234,10 +242,6 @@ def test_read_header_gives_what_was_written_and_checks_the_schema(tmp_path):
 
 
 def test_dataclass_record_round_trip(tmp_path):
-    from dataclasses import dataclass
-
-    from dvi.data.records import read_dataclass, write_dataclass
-
     @dataclass
     class Rec:
         task: int

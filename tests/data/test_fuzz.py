@@ -17,9 +17,28 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+import torch
 from typer.testing import CliRunner
 
 from dvi.cli import app
+from dvi.data import schema as S
+from dvi.data.schema import (
+    Embedding,
+    Samples,
+    read_embedding,
+    read_graph,
+    read_samples,
+    read_scenarios,
+    write_embedding,
+    write_graph,
+    write_samples,
+    write_scenarios,
+)
+from dvi.graph.build import GraphConfig, build_graph
+from dvi.model.io import load_model, save_model
+from dvi.model.train import TrainConfig, train
+from dvi.tasks.scenarios import ScenarioConfig, generate
+from tests.data.helpers import small_scenarios, valid_samples
 
 runner = CliRunner(env={"DVI_NO_PROGRESS": "1", "COLUMNS": "400"})
 READY = "0,-0.785398,0,-2.356194,0,1.570796,0.785398"
@@ -73,15 +92,6 @@ LAYOUT = {
 
 @pytest.fixture(scope="module")
 def valid(tmp_path_factory) -> dict[str, Path]:
-    import torch
-
-    from dvi.data.schema import Embedding, Samples, write_embedding, write_graph, write_samples, write_scenarios
-    from dvi.graph.build import GraphConfig, build_graph
-    from dvi.model.io import save_model
-    from dvi.model.train import TrainConfig, train
-    from dvi.tasks.scenarios import ScenarioConfig, generate
-    from tests.data.test_schema import valid_samples
-
     torch.set_num_threads(1)
     d = tmp_path_factory.mktemp("valid")
     s = Samples(valid_samples(200, seed=4), 0.05, 4)
@@ -364,9 +374,6 @@ def test_a_mutated_artifact_is_refused_by_every_reader(valid, tmp_path, kind, mu
 
 def test_the_valid_files_are_accepted(valid, tmp_path):
     """The unmutated files pass every reader (so each case above fails because of its mutation)."""
-    from dvi.data.schema import read_embedding, read_graph, read_samples, read_scenarios
-    from dvi.model.io import load_model
-
     read_samples(valid["samples"])
     load_model(valid["model"])
     read_embedding(valid["embedding"])
@@ -391,9 +398,6 @@ def test_the_valid_files_are_accepted(valid, tmp_path):
 @pytest.mark.parametrize("keep", [0, 512, 0.5])
 def test_inspect_refuses_truncated_artifacts_of_the_other_kinds(tmp_path, kind, keep):
     """Plans, tracks and evaluations are read by `inspect` (and the report): a damaged one is one line."""
-    from dvi.data import schema as S
-    from tests.data.test_schema import _scenarios
-
     path = tmp_path / f"{kind}.h5"
     if kind == "plan":
         S.write_plan(path, S.PlanRecord(np.zeros((4, 7)), np.arange(4.0), True, 1.5))
@@ -402,7 +406,7 @@ def test_inspect_refuses_truncated_artifacts_of_the_other_kinds(tmp_path, kind, 
             path, np.array([0.1, 0.3]), {"ekf": {1: S.Track(np.arange(5.0), np.ones((5, 3)), np.ones((5, 2, 3)))}}
         )
     else:
-        S.write_scenarios(tmp_path / "sc.h5", _scenarios())
+        S.write_scenarios(tmp_path / "sc.h5", small_scenarios())
         r = S.MethodResult(
             success=np.ones(3, bool),
             collided=np.zeros(3, bool),

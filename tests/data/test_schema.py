@@ -4,33 +4,7 @@ import pytest
 
 from dvi.data import schema as S
 from dvi.errors import ArtifactError
-from dvi.world.limits import Q_MAX, Q_MIN, Q_READY
-
-
-def valid_samples(n: int = 50, seed: int = 0) -> np.ndarray:
-    """(n, 18) float32 rows a samples file may hold: joints inside the limits, flags 0 or 1."""
-    rng = np.random.default_rng(seed)
-    data = rng.normal(size=(n, 18)).astype(np.float32)
-    data[:, :7] = Q_MIN + (Q_MAX - Q_MIN) * rng.random((n, 7))
-    data[:, 17] = rng.random(n) < 0.5
-    return data
-
-
-def _scenarios(s=3, m=2):
-    rng = np.random.default_rng(0)
-    return S.Scenarios(
-        kind=np.array([0, 1, 1], np.int8)[:s],
-        start_q=Q_READY + 0.1 * rng.normal(size=(s, 7)),
-        target=np.array([[0.5, 0, 0.5], [np.nan] * 3, [np.nan] * 3])[:s],
-        ball_p0=np.array([[np.nan] * 3, [3, 0, 1], [3, 1, 1]])[:s],
-        ball_v0=np.array([[np.nan] * 3, [-4, 0, 2], [-4, -1, 2]])[:s],
-        obstacle_p0=rng.normal(size=(s, m, 3)),
-        obstacle_v=rng.normal(size=(s, m, 3)),
-        obstacle_radius=np.array([[0.1, np.nan], [0.05, 0.08], [np.nan, np.nan]])[:s],
-        time_limit=np.array([5.0, 1.0, 1.1])[:s],
-        seed=np.arange(s, dtype=np.int64),
-        camera_pose=np.diag([1.0, -1.0, -1.0, 1.0]),
-    )
+from tests.data.helpers import small_scenarios, valid_samples
 
 
 def test_samples_round_trip_bit_exact(tmp_path):
@@ -47,7 +21,7 @@ def test_samples_of_wrong_width_are_refused(tmp_path):
 
 
 def test_scenarios_round_trip(tmp_path):
-    sc = _scenarios()
+    sc = small_scenarios()
     S.write_scenarios(tmp_path / "sc.h5", sc)
     back = S.read_scenarios(tmp_path / "sc.h5")
     for name in S.SCENARIO_DATASETS + S.SCENARIO_ATTRS:
@@ -84,7 +58,7 @@ def test_tracks_round_trip(tmp_path):
 
 def test_evaluation_round_trip(tmp_path):
     sc = tmp_path / "sc.h5"
-    S.write_scenarios(sc, _scenarios())
+    S.write_scenarios(sc, small_scenarios())
     r = S.MethodResult(
         success=np.array([True, False, True]),
         collided=np.zeros(3, bool),
@@ -134,6 +108,6 @@ def test_validate_names_each_schemas_missing_attribute_or_dataset(tmp_path):
 
 
 def test_a_reader_refuses_another_kind_of_artifact(tmp_path):
-    S.write_scenarios(tmp_path / "sc.h5", _scenarios())
+    S.write_scenarios(tmp_path / "sc.h5", small_scenarios())
     with pytest.raises(ArtifactError, match=r"has schema 'dvi.scenarios/1'; expected dvi.samples/1$"):
         S.read_samples(tmp_path / "sc.h5")

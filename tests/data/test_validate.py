@@ -11,20 +11,20 @@ import pytest
 from dvi.data import schema as S
 from dvi.data.validate import check_count, check_seed
 from dvi.errors import ArtifactError, InputError
-from tests.data.test_schema import _scenarios, valid_samples
+from dvi.graph.build import GraphConfig, build_graph
+from dvi.world.limits import Q_MAX
+from tests.data.helpers import small_scenarios, valid_samples
 
 
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
-    from dvi.graph.build import GraphConfig, build_graph
-
     d = tmp_path_factory.mktemp("valid")
     s = S.Samples(valid_samples(120, seed=2), 0.05, 2)
     S.write_samples(d / "s.h5", s)
     emb = S.Embedding(s.data[:, :2].copy(), s.collision.copy())
     S.write_embedding(d / "e.h5", emb)
     S.write_graph(d / "g.h5", build_graph(emb, s, GraphConfig(k=5)))
-    S.write_scenarios(d / "sc.h5", _scenarios())
+    S.write_scenarios(d / "sc.h5", small_scenarios())
     return d
 
 
@@ -133,8 +133,6 @@ def test_samples_outside_the_limits_or_with_bad_flags_are_refused(files, tmp_pat
 
 
 def test_a_joint_a_hair_outside_its_limit_is_float_rounding_not_an_error(files, tmp_path):
-    from dvi.world.limits import Q_MAX
-
     s = _edit(files / "s.h5", tmp_path / "s.h5", _values("samples", lambda a: a.__setitem__((0, 0), Q_MAX[0] + 1e-4)))
     assert S.read_samples(s).q[0, 0] > Q_MAX[0]
 

@@ -15,12 +15,10 @@ SMALL = {"epochs": 2, "batch_size": 64, "hidden": (32, 32), "k": 5}
 
 
 @pytest.fixture(scope="module")
-def saved(tmp_path_factory):
+def saved(tmp_path_factory, make_samples):
     torch.set_num_threads(1)
-    from .conftest import synthetic_samples
-
     d = tmp_path_factory.mktemp("io")
-    s = synthetic_samples()
+    s = make_samples()
     write_samples(d / "s.h5", s)
     m = train(s, TrainConfig(latent_dim=3, seed=2, **SMALL))
     save_model(d / "m.h5", m, inputs={"samples": d / "s.h5"})

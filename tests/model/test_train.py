@@ -7,8 +7,6 @@ from dvi.errors import InputError
 from dvi.model.affinity import knn_affinity
 from dvi.model.train import TrainConfig, resolve_device, standardisation, train
 
-from .conftest import synthetic_samples
-
 SMALL = {"epochs": 2, "batch_size": 64, "hidden": (32, 32), "k": 5}
 
 
@@ -56,8 +54,8 @@ def test_knn_affinity_excludes_self_and_uses_the_median_bandwidth():
     np.testing.assert_allclose(aff.weight, np.exp(-(aff.distance**2) / (2 * aff.sigma**2)))
 
 
-def test_the_flag_weight_keeps_neighbours_within_a_label():
-    s = synthetic_samples(400, seed=1)
+def test_the_flag_weight_keeps_neighbours_within_a_label(make_samples):
+    s = make_samples(400, seed=1)
     mean, std = standardisation(s.data)
     x = ((s.data - mean) / std).astype(np.float32)
     aff = knn_affinity(x, 10, np.asarray(TrainConfig().kernel_weights))
@@ -89,9 +87,9 @@ def test_nan_samples_are_refused(samples):
         train(Samples(data, 0.05, 0), TrainConfig(**SMALL))
 
 
-def test_too_few_samples_are_refused():
+def test_too_few_samples_are_refused(make_samples):
     with pytest.raises(InputError, match="need at least 16 samples to train, got 10"):
-        train(synthetic_samples(10), TrainConfig(**SMALL))
+        train(make_samples(10), TrainConfig(**SMALL))
 
 
 @pytest.mark.skipif(torch.cuda.is_available(), reason="checks the no-CUDA message")
@@ -102,8 +100,8 @@ def test_cuda_without_a_gpu_is_one_clear_error():
         resolve_device("cuda")
 
 
-def test_any_latent_dim_trains():
-    s = synthetic_samples(64)
+def test_any_latent_dim_trains(make_samples):
+    s = make_samples(64)
     for d in (1, 18):
         m = train(s, TrainConfig(latent_dim=d, **{**SMALL, "epochs": 1}))
         mu, lv = m.encode(s.data)

@@ -1,16 +1,22 @@
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 from dvi.data.schema import Scenarios
 from dvi.errors import InputError
 from dvi.tasks.scenarios import (
+    SIDE_FROM_DEG,
     ScenarioConfig,
     Witness,
     check_witness,
     generate,
     generate_with_witnesses,
     move_time,
+    robot_clearance,
+    throw_directions,
 )
+from dvi.tracking.camera import Camera, frame_times
 from dvi.tracking.flight import flight_of
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import A_MAX, Q_READY, V_MAX
@@ -190,10 +196,6 @@ def test_throws_that_cannot_exist_and_absurd_sizes_are_refused_up_front(kw, mess
 
 
 def test_blocking_tasks_block_the_straight_motion_and_stay_feasible():
-    from dvi.tasks.scenarios import robot_clearance
-    from dvi.tracking.camera import Camera, frame_times
-    from dvi.tracking.flight import flight_of
-
     cfg = ScenarioConfig(kind="mixed", count=6, seed=3, blocking=True, static_time_limit=3.0, side_fraction=0.5)
     sc, witnesses = generate_with_witnesses(cfg)
     assert np.allclose(sc.time_limit[sc.kind == 0], 3.0)
@@ -227,10 +229,6 @@ def test_blocking_needs_an_obstacle():
 
 
 def test_throw_directions_follow_the_release_azimuth():
-    from types import SimpleNamespace
-
-    from dvi.tasks.scenarios import SIDE_FROM_DEG, throw_directions
-
     az = np.radians([0.0, 30.0, -44.0, 46.0, -90.0, 120.0, 0.0])
     p0 = np.stack([3 * np.cos(az), 3 * np.sin(az), np.ones(7)], axis=1)
     p0[-1] = np.nan  # a static task has no release point

@@ -6,6 +6,7 @@ import pytest
 from dvi.data.camera import default_camera_pose, look_at
 from dvi.errors import InputError
 from dvi.tracking.camera import Camera, camera_frames
+from dvi.tracking.flight import ball_state
 
 
 def _camera(**kw):
@@ -82,8 +83,6 @@ def test_frames_timing_noise_and_seed(throws):
 
 
 def test_frame_noise_has_the_files_statistics(throws):
-    from dvi.tracking.flight import ball_state
-
     cam = Camera.of(throws)
     du, dz = [], []
     many = replace(throws, time_limit=np.full(len(throws), 1.0))

@@ -1,12 +1,26 @@
+import json
+import warnings
 from dataclasses import replace
 
 import numpy as np
 import pytest
+from scipy.interpolate import BSpline, make_splrep
 
 from dvi.data.camera import look_at
 from dvi.errors import InputError
 from dvi.tracking import ESTIMATORS, Estimator, Frame, ball_state, camera_frames, make_estimator, predicted_crossing
 from dvi.tracking.camera import Camera
+from dvi.tracking.estimators import (
+    DEFAULTS,
+    PARAMETER_SOURCE,
+    RELEASE_FRAMES,
+    back_projection_cov,
+    bspline_basis,
+    describe_parameters,
+    end_anchored_knots,
+    end_derivatives,
+    estimator_parameters,
+)
 
 
 def test_unknown_estimator_names_the_valid_ones(throws):
@@ -146,12 +160,6 @@ def test_bspline_stays_as_close_as_the_parabola_fit_where_the_cubic_spline_diver
     quadratic poly's (about 0.29 m, 16 cm at most after 40 frames), where the cubic smoothing spline it
     replaces (make_splrep, weights from the noise, s = n, 20-frame window, extrapolated) averaged
     6.9 m and reached 362 m."""
-    import warnings
-
-    from scipy.interpolate import make_splrep
-
-    from dvi.tracking.estimators import back_projection_cov
-
     cam = Camera.of(throws)
     p0, v0, g = np.array([2.5, 0.3, 1.4]), np.array([-4.0, -0.5, 2.0]), np.array([0.0, 0.0, -9.81])
     rng = np.random.default_rng(7)
@@ -185,10 +193,6 @@ def test_bspline_stays_as_close_as_the_parabola_fit_where_the_cubic_spline_diver
 
 
 def test_bspline_basis_and_end_derivatives_are_scipys():
-    from scipy.interpolate import BSpline
-
-    from dvi.tracking.estimators import bspline_basis, end_anchored_knots, end_derivatives
-
     rng = np.random.default_rng(3)
     for degree in (1, 2, 3):
         for spacing in (0.05, 0.1, 0.4, 2.0):
@@ -209,16 +213,6 @@ def test_bspline_basis_and_end_derivatives_are_scipys():
 
 
 def test_estimator_parameters_are_the_defaults_and_storable():
-    import json
-
-    from dvi.tracking.estimators import (
-        DEFAULTS,
-        PARAMETER_SOURCE,
-        RELEASE_FRAMES,
-        describe_parameters,
-        estimator_parameters,
-    )
-
     assert estimator_parameters("ekf") == {
         "n_init": DEFAULTS["ekf"]["n_init"],
         "q": DEFAULTS["ekf"]["q"],
@@ -248,16 +242,12 @@ def test_estimator_parameters_are_the_defaults_and_storable():
 
 @pytest.mark.parametrize("name", ESTIMATORS)
 def test_made_estimators_use_the_recorded_parameters(throws, name):
-    from dvi.tracking.estimators import estimator_parameters
-
     assert make_estimator(name, throws, 0).params == estimator_parameters(name)
     assert make_estimator(name, throws, 0, **estimator_parameters(name)).params == estimator_parameters(name)
 
 
 @pytest.mark.parametrize("name", ["ekf", "ols", "poly", "bspline"])
 def test_every_estimator_answers_from_the_sixth_valid_frame(throws, name):
-    from dvi.tracking.estimators import RELEASE_FRAMES
-
     est = make_estimator(name, throws, 2)
     valid = [f for f in camera_frames(throws, 2) if f.valid]
     for j, f in enumerate(valid[:10]):

@@ -11,7 +11,7 @@ import numpy as np
 from dvi.tracking.camera import Camera, camera_frames
 from dvi.tracking.estimators import make_estimator
 from dvi.tracking.flight import ball_state
-from tests.tracking.conftest import throw_scenarios
+from tests.tracking.helpers import throw_scenarios
 
 _SPEC = importlib.util.spec_from_file_location(
     "estimate_limit", Path(__file__).resolve().parents[2] / "benchmarks" / "estimate_limit.py"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from dvi.data.schema import Scenarios
-from tests.tracking.conftest import throw_scenarios
+from tests.tracking.helpers import throw_scenarios
 
 
 @pytest.fixture(scope="session")
