@@ -9,8 +9,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dvi.data.camera import (
+    DEFAULT_DEPTH_NOISE,
+    DEFAULT_EYE,
+    DEFAULT_INTRINSICS,
+    DEFAULT_LATENCY,
+    DEFAULT_LOOK_AT,
+    DEFAULT_PIXEL_NOISE,
+    DEFAULT_RATE,
+    DEFAULT_RESOLUTION,
+    look_at,
+)
+from dvi.data.validate import MAX_COUNT, check_count, check_seed
 from dvi.errors import InputError
-from dvi.tracking.camera import DEFAULT_EYE, DEFAULT_INTRINSICS, DEFAULT_LOOK_AT, DEFAULT_RESOLUTION, Camera, look_at
+from dvi.tracking.camera import Camera
 
 KINDS = ("static", "flying", "mixed")
 #: Box (m) from which catch points and static targets are drawn (then kept if `in_reach`).
@@ -56,10 +68,10 @@ class ScenarioConfig:
     camera_look_at: tuple[float, float, float] = DEFAULT_LOOK_AT  # m
     camera_intrinsics: tuple[float, float, float, float] = DEFAULT_INTRINSICS  # px
     camera_resolution: tuple[int, int] = DEFAULT_RESOLUTION  # px
-    camera_rate: float = 60.0  # Hz
-    camera_latency: float = 0.02  # s
-    pixel_noise: float = 1.0  # px std
-    depth_noise: tuple[float, float] = (0.001, 0.0025)  # depth std = a + b Z^2 (m, 1/m)
+    camera_rate: float = DEFAULT_RATE  # Hz
+    camera_latency: float = DEFAULT_LATENCY  # s
+    pixel_noise: float = DEFAULT_PIXEL_NOISE  # px std
+    depth_noise: tuple[float, float] = DEFAULT_DEPTH_NOISE  # depth std = a + b Z^2 (m, 1/m)
     max_tries: int = 200  # attempts per task before giving up
     blocking: bool = False  # the first obstacle crosses the straight motion when the arm would pass there
     side_fraction: float = 0.0  # chance that a throw comes from the side (azimuth side_azimuth_deg)
@@ -69,8 +81,6 @@ class ScenarioConfig:
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise InputError(f"unknown scenario kind {self.kind!r}; valid: {', '.join(KINDS)}")
-        from dvi.data.validate import MAX_COUNT, check_count, check_seed
-
         if self.count <= 0:
             raise InputError(f"--count must be a positive whole number, got {self.count}")
         why = "each task is checked solvable, about 0.15 s a task on 2 cores"
