@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from dvi.control.loop import ControlOptions, interception_candidates
+from dvi.control.truth import judge
 from dvi.data.schema import read_scenarios
 from dvi.planners.base import Goal
 from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
@@ -92,16 +93,14 @@ def solve_task(planner: SpaceTimeGraphPlanner, sc, i: int, reaction_s: float, op
 
 def catches(sc, i: int, q: np.ndarray, t: np.ndarray, step: float = 0.005) -> float | None:
     """First time (s) at which the catch point of the motion q (T, 7) at times t (T,) (linear between
-    samples) comes within the catch radius of the true ball, before the time limit; None if never."""
-    from dvi.world.kinematics import catch_point
-
+    samples, every `step` s) comes within the catch radius of the true ball before the time limit, as the
+    success rule judges it (`dvi.control.truth.judge`); None if never."""
     ts = np.arange(t[0], min(t[-1], float(sc.time_limit[i])) + 1e-9, step)
     if not len(ts):
         return None
     qs = np.stack([np.interp(ts, t, q[:, j]) for j in range(7)], axis=1)
-    d = np.linalg.norm(catch_point(qs) - ball_state(sc, i, ts)[0], axis=1)
-    hit = np.flatnonzero(d <= float(sc.catch_radius))
-    return float(ts[hit[0]]) if len(hit) else None
+    verdict = judge(sc, i, ts, qs)
+    return verdict.catch_time if verdict.caught else None
 
 
 def main() -> None:

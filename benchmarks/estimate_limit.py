@@ -37,14 +37,14 @@ camera's first frame.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 
 import numpy as np
 
+from benchmarks._common import fuse, parse_pose, second_camera
 from dvi.control.options import ControlOptions
 from dvi.data.schema import read_scenarios
-from dvi.tracking.camera import Camera, camera_frames, frame_times, look_at
+from dvi.tracking.camera import Camera, camera_frames, frame_times
 from dvi.tracking.estimators import make_estimator
 from dvi.tracking.flight import ball_state
 from dvi.world.ik import solve_ik
@@ -53,44 +53,6 @@ from dvi.world.workspace import in_reach
 
 LAGS = (0.1, 0.15, 0.2, 0.3)  # s after the camera first sees the ball
 STEP = 0.02  # s, candidate grid (the loop's candidate_step_s)
-
-
-#: Added to a task's seed for the second camera's noise, so that its draws are not the first camera's.
-SECOND_SEED = 1_000_003
-
-
-def second_camera(sc, eye, look):
-    """The scenarios with the camera moved to `eye` looking at `look` (m) and other noise seeds."""
-    return dataclasses.replace(sc, camera_pose=look_at(eye, look), seed=np.asarray(sc.seed) + SECOND_SEED)
-
-
-def parse_pose(text: str, ap: argparse.ArgumentParser) -> tuple[np.ndarray, np.ndarray]:
-    """'x,y,z:x,y,z' (m) -> (eye (3,), look_at (3,)), or the parser's error."""
-    try:
-        eye, look = (np.array([float(v) for v in part.split(",")]) for part in text.split(":"))
-        if eye.shape != (3,) or look.shape != (3,):
-            raise ValueError
-    except ValueError:
-        ap.error(f"--second-camera must be 'x,y,z:x,y,z' (m), got {text!r}")
-    return eye, look
-
-
-def fuse(est, camera: Camera, frame) -> None:
-    """One update of the started EKF `est` with `frame` of `camera` (a frame of its own time, or later)."""
-    if not frame.valid or not est.initialised or frame.t_capture < est.t:
-        return
-    if frame.t_capture > est.t:  # in steps of at most max_step, as the estimator's own update
-        dt = frame.t_capture - est.t
-        steps = max(1, int(np.ceil(dt / est.max_step - 1e-9)))
-        for _ in range(steps):
-            est.ekf.predict(dt / steps)
-        est.t = frame.t_capture
-    own = est.ekf.camera
-    est.ekf.camera = camera
-    try:
-        est.ekf.update(frame.z)
-    finally:
-        est.ekf.camera = own
 
 
 def throw_report(sc, i: int, estimator: str, call_s: float, sc2=None) -> dict:

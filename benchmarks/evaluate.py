@@ -49,8 +49,8 @@ def main() -> None:
         t0 = time.perf_counter()
         r = evaluate(cfg)[m]
         wall = time.perf_counter() - t0
-        run = r.extra["failure_reason"] != "not run"
-        sim = float(np.nansum(r.extra["episode_sim_s"][run]))
+        run = r.ran
+        sim = float(np.nansum(r.episode_sim_s[run]))
         plan = float(r.plan_ms.sum()) / 1e3
         steps = sim * 240
         print(

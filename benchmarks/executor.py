@@ -55,7 +55,7 @@ def main() -> None:
         t0 = time.perf_counter()
         res = evaluate(cfg)
         wall = time.perf_counter() - t0
-        eps = sum(int((r.extra["failure_reason"] != "not run").sum()) for r in res.values())
+        eps = sum(int(r.ran.sum()) for r in res.values())
         return wall, eps
 
     print(f"{os.cpu_count()} CPUs ({cpu_model()}); {a.tasks} tasks x {len(methods)} method(s): {', '.join(methods)}")

@@ -1,7 +1,7 @@
 """What planning time costs the throws: the closed loop with its planning clock frozen, beside the same
 loop timed, on the same throws.
 
-Every throw of --scenarios runs `dvi.control.loop`'s controller twice per method: timed (real wall time
+Every throw of --scenarios runs the closed loop (`dvi.evaluation.episode_runner.run_task`) twice per method: timed (real wall time
 of every planning call, as `dvi evaluate` charges it) and frozen (a clock that never advances, so every
 call takes no simulated time: the arm never waits for a plan). Optionally the frozen run also searches
 wider: more candidates with other IK solutions (`--alternative-candidates`), more IK seeds per point
@@ -26,13 +26,12 @@ import argparse
 import dataclasses
 import multiprocessing as mp
 import time
-from pathlib import Path
 
 import numpy as np
 
+from benchmarks._common import GRAPH, add_throw_arguments, fuse, parse_pose, second_camera, throws_of, with_values
 from dvi.tracking.camera import Frame
 
-GRAPH = Path("artifacts/graph.h5")
 #: The what-if method: `dvae`'s planner, the EKF's timing, the true flight.
 TRUTH_AT_ANSWER = "dvae+truth-at-answer"
 #: The what-if method: `dvae`'s planner, the EKF fed by the scenario's camera and a second one.
@@ -80,8 +79,6 @@ class TwoCameras:
         return getattr(self.ekf, attr)
 
     def update(self, frame) -> None:
-        from estimate_limit import fuse
-
         if isinstance(frame, SecondFrame):
             if frame.seen:
                 fuse(self.ekf, self.camera, dataclasses.replace(frame, valid=True))
@@ -104,69 +101,67 @@ def _frames(sc, i: int, method: str, pose2):
     frames = camera_frames(sc, i)
     if method != TWO_CAMERAS:
         return frames
-    from estimate_limit import second_camera
-
     two = camera_frames(second_camera(sc, *pose2), i)
     return frames + [SecondFrame(f.t_capture, f.t_available, f.u, f.v, f.depth, False, f.valid) for f in two]
 
 
 def _episode(args) -> bool:
     path, i, method, frozen, wider, pose2 = args
-    from dvi.control.controller import Controller
     from dvi.control.options import ControlOptions
-    from dvi.control.truth import judge
-    from dvi.evaluation.methods import PlannerSettings, parse_method, resolve_graphs
-    from dvi.evaluation.run import _planner, _scenarios
+    from dvi.evaluation.episode_runner import frozen_clock, load_scenarios, run_task
+    from dvi.evaluation.methods import parse_method, resolve_graphs
     from dvi.tracking.camera import Camera
     from dvi.tracking.estimators import make_estimator
 
     spec = parse_method("dvae" if method in WHAT_IF else method)
-    planner = _planner(spec, resolve_graphs([spec], GRAPH, GRAPH.parent, {}), PlannerSettings())
-    options, saved = ControlOptions(), planner.goal_alternatives  # the planner is cached per process: restored below
+    options, overrides = ControlOptions(), {}
     if frozen and wider is not None:
-        candidates, planner.goal_alternatives, budget = wider
+        candidates, overrides["goal_alternatives"], budget = wider
         # The whole call's budget bounds the choice's stages too: widen both, or the wider search is cut off.
-        options = dataclasses.replace(
-            options, alternative_candidates=candidates, alternative_budget_s=budget, selection_budget_s=budget
+        options = with_values(
+            options,
+            {
+                "interception.alternative_candidates": candidates,
+                "interception.alternative_budget_s": budget,
+                "interception.selection_budget_s": budget,
+            },
         )
-    sc = _scenarios(path)
-    clock = (lambda: 0.0) if frozen else time.perf_counter
-    try:
-        if method == TRUTH_AT_ANSWER:
-            estimator = TruthAtAnswer(make_estimator("ekf", sc, i), make_estimator("oracle", sc, i))
-        elif method == TWO_CAMERAS:
-            from estimate_limit import second_camera
-
-            estimator = TwoCameras(make_estimator("ekf", sc, i), Camera.of(second_camera(sc, *pose2)))
-        else:
-            estimator = make_estimator(spec.estimator, sc, i)
-        ep = Controller(sc, i, planner, estimator, _frames(sc, i, method, pose2), options, clock=clock).run()
-    finally:
-        planner.goal_alternatives = saved
-    return bool(judge(sc, i, ep.t, ep.q).success)
+    sc = load_scenarios(path)
+    estimator = frames = None
+    if method == TRUTH_AT_ANSWER:
+        estimator = TruthAtAnswer(make_estimator("ekf", sc, i), make_estimator("oracle", sc, i))
+    elif method == TWO_CAMERAS:
+        estimator = TwoCameras(make_estimator("ekf", sc, i), Camera.of(second_camera(sc, *pose2)))
+        frames = _frames(sc, i, method, pose2)
+    record = run_task(
+        path,
+        i,
+        spec,
+        resolve_graphs([spec], GRAPH, GRAPH.parent, {}),
+        options=options,
+        planner_overrides=overrides,
+        estimator=estimator,
+        frames=frames,
+        clock=frozen_clock if frozen else time.perf_counter,
+        recheck=False,
+    )
+    if record.crashed:
+        raise RuntimeError(f"{path} task {i}, {method}: {record.failure_reason}")
+    return record.success
 
 
 def main() -> None:
-    from variants import dev_throws
-
     from dvi.errors import ArtifactError
     from dvi.planners.spacetime import SpaceTimePlannerOptions
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--scenarios", required=True, action="append", help="scenarios file (repeat for several)")
-    ap.add_argument(
-        "--ceiling",
-        action="append",
-        default=[],
-        help="benchmarks/ceiling.py output of each --scenarios, in the same order (optional)",
-    )
+    add_throw_arguments(ap)
     ap.add_argument(
         "--methods", default="dvae,dvae+oracle", help=f"comma list of graph methods, {TRUTH_AT_ANSWER} or {TWO_CAMERAS}"
     )
     ap.add_argument(
         "--second-camera", default=None, help=f"EYE:LOOK_AT, m, 'x,y,z:x,y,z': the camera {TWO_CAMERAS} adds"
     )
-    ap.add_argument("--workers", type=int, default=2)
     ap.add_argument(
         "--alternative-candidates", type=int, default=None, help="frozen runs: candidates with other IK solutions"
     )
@@ -185,8 +180,6 @@ def main() -> None:
     args = ap.parse_args()
     pose2 = None
     if TWO_CAMERAS in args.methods.split(","):
-        from estimate_limit import parse_pose
-
         if args.second_camera is None:
             ap.error(f"{TWO_CAMERAS} needs --second-camera")
         pose2 = parse_pose(args.second_camera, ap)
@@ -196,7 +189,7 @@ def main() -> None:
         else (args.alternative_candidates, args.goal_alternatives, args.alternative_budget)
     )
     try:
-        throws, solved = dev_throws(args.scenarios, args.ceiling)
+        throws, solved = throws_of(args.scenarios, args.ceiling)
     except (ValueError, ArtifactError) as e:
         ap.error(str(e))
     t0 = time.perf_counter()

@@ -427,7 +427,12 @@ def read_tracks(path) -> tuple[np.ndarray, dict[str, dict[int, Track]]]:
 
 @dataclass
 class MethodResult:
-    """One method's closed-loop results over S tasks (layout of `/methods/<name>`)."""
+    """One method's closed-loop results over S tasks with R planning calls (layout of `/methods/<name>`).
+
+    The seven contract arrays come first; the per-task and per-call arrays after them are stored under their
+    field names too, and are None where a file written by an older dvi lacks them. `ran` (S,) says which
+    tasks were run (`--tasks` runs a prefix); `extra` holds any other dataset of the method's group (given
+    one of the optional arrays' names, it is moved to its field)."""
 
     success: np.ndarray  # (S,) bool
     collided: np.ndarray  # (S,) bool
@@ -438,10 +443,78 @@ class MethodResult:
     plan_episode: np.ndarray  # (R,) int
     episodes: dict[int, tuple[np.ndarray, np.ndarray]]  # i -> (t (T,), q (T, 7))
     attrs: dict[str, Any] = field(default_factory=dict)
-    extra: dict[str, np.ndarray] = field(default_factory=dict)  # more per-task arrays, e.g. failure reasons
+    ran: np.ndarray | None = None  # (S,) bool; None: every task (filled in)
+    failure_reason: np.ndarray | None = None  # (S,) str, "" on success, "not run" where not run
+    failure_class: np.ndarray | None = None  # (S,) str, dvi.evaluation.run.FAILURE_CLASSES or ""
+    closest: np.ndarray | None = None  # (S,) m, closest catch-point approach
+    recheck_success: np.ndarray | None = None  # (S,) bool
+    judge_success: np.ndarray | None = None  # (S,) bool
+    recheck_reason: np.ndarray | None = None  # (S,) str
+    episode_wall_s: np.ndarray | None = None  # (S,) s
+    episode_sim_s: np.ndarray | None = None  # (S,) s
+    episode_host: np.ndarray | None = None  # (S,) str, where each episode ran ("" where not run)
+    episode_cpu: np.ndarray | None = None  # (S,) str
+    episode_cpus: np.ndarray | None = None  # (S,) int
+    plan_t: np.ndarray | None = None  # (R,) s, simulated time of each call
+    plan_reason: np.ndarray | None = None  # (R,) str, what triggered it
+    plan_success: np.ndarray | None = None  # (R,) bool
+    plan_route: np.ndarray | None = None  # (R,) str, what answered it
+    plan_goal: np.ndarray | None = None  # (R, 3) m, the point it aimed at
+    extra: dict[str, np.ndarray] = field(default_factory=dict)  # any other dataset of the group
+
+    def __post_init__(self) -> None:
+        # Datasets of a group as read (or results built with them in `extra`) land in their fields; one of the
+        # wrong length (older files) is dropped. A file that lacks `ran` marked the tasks not run by reason.
+        sizes = {**dict.fromkeys(TASK_ARRAYS, len(self.success)), **dict.fromkeys(CALL_ARRAYS, len(self.plan_ms))}
+        for key, n in sizes.items():
+            value = self.extra.pop(key, None)
+            if getattr(self, key) is None and value is not None and len(value) == n:
+                setattr(self, key, np.asarray(value))
+        if self.ran is None:
+            reasons = self.failure_reason
+            self.ran = np.ones(len(self.success), bool) if reasons is None else np.asarray(reasons != NOT_RUN, bool)
+        if self.plan_goal is not None:
+            self.plan_goal = np.asarray(self.plan_goal, float).reshape(-1, 3)
 
 
 _METHOD_ARRAYS = ("success", "collided", "catch_time", "min_clearance", "replans", "plan_ms", "plan_episode")
+#: The optional per-task (S,) and per-call (R,) arrays of a method, stored under these names.
+TASK_ARRAYS = (
+    "ran",
+    "failure_reason",
+    "failure_class",
+    "closest",
+    "recheck_success",
+    "judge_success",
+    "recheck_reason",
+    "episode_wall_s",
+    "episode_sim_s",
+    "episode_host",
+    "episode_cpu",
+    "episode_cpus",
+)
+CALL_ARRAYS = ("plan_t", "plan_reason", "plan_success", "plan_route", "plan_goal")
+#: The failure reason of a task not run, as files written before `ran` was stored mark it.
+NOT_RUN = "not run"
+
+
+def method_result(datasets: Mapping[str, np.ndarray], episodes: dict, attrs: dict) -> MethodResult:
+    """The `MethodResult` of one method group's datasets (name -> array, strings as str)."""
+    return MethodResult(
+        **{k: datasets[k] for k in _METHOD_ARRAYS},
+        episodes=episodes,
+        attrs=attrs,
+        extra={k: v for k, v in datasets.items() if k not in _METHOD_ARRAYS},
+    )
+
+
+def method_datasets(group: h5py.Group) -> dict[str, np.ndarray]:
+    """Every dataset directly under a method's group (not its episodes), strings as str."""
+    return {
+        k: (d.asstr()[()] if d.dtype.kind == "O" else d[()])
+        for k, d in group.items()
+        if k != "episodes" and isinstance(d, h5py.Dataset)
+    }
 
 
 def write_evaluation(
@@ -464,7 +537,10 @@ def write_evaluation(
             put(g, "replans", np.asarray(r.replans, dtype=np.int64))
             put(g, "plan_ms", np.asarray(r.plan_ms, dtype=float))
             put(g, "plan_episode", np.asarray(r.plan_episode, dtype=np.int64))
-            for key, value in r.extra.items():
+            optional = {k: getattr(r, k) for k in (*TASK_ARRAYS, *CALL_ARRAYS)}
+            for key, value in {**r.extra, **optional}.items():
+                if value is None:
+                    continue
                 arr = np.asarray(value)
                 put(g, key, arr.astype(h5py.string_dtype()) if arr.dtype.kind in "UO" else arr)
             eps = g.create_group("episodes")
@@ -480,14 +556,8 @@ def read_evaluation(path, with_episodes: bool = True) -> tuple[dict[str, Any], d
         attrs = dict(f.attrs)
         out = {}
         for name, g in f["methods"].items():
-            arrays = {k: g[k][()] for k in _METHOD_ARRAYS}
-            extra = {
-                k: (g[k].asstr()[()] if g[k].dtype.kind == "O" else g[k][()])
-                for k in g
-                if k not in _METHOD_ARRAYS and k != "episodes"
-            }
             episodes = {int(i): (e["t"][()], e["q"][()]) for i, e in g["episodes"].items()} if with_episodes else {}
-            out[name] = MethodResult(**arrays, episodes=episodes, attrs=dict(g.attrs), extra=extra)
+            out[name] = method_result(method_datasets(g), episodes, dict(g.attrs))
     return attrs, out
 
 

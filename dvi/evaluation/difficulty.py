@@ -63,8 +63,7 @@ def _panel(title: str, idx: np.ndarray, labels: list[str], results: dict[str, Me
     counts = [int(np.sum(idx == k)) for k in range(len(labels))]
     rates = {}
     for name, r in results.items():
-        reasons = np.asarray(r.extra.get("failure_reason", np.array([""] * len(r.success))), dtype=str)
-        run = reasons != "not run"
+        run = np.asarray(r.ran, bool)
         vals = []
         for k in range(len(labels)):
             m = (idx == k) & run

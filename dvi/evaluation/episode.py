@@ -3,9 +3,9 @@
 `load_episode(path, method, task)` reads one method's episode `task` from a `dvi.evaluation/1`
 file (only that episode, not the whole file) and the scenarios file the evaluation names;
 `episode_from_result` does the same from a `MethodResult` already in memory (the report).
-The planning calls come from the per-method extras `plan_t`, `plan_reason`, `plan_route`,
-`plan_success` and `plan_goal` (see `dvi.evaluation.run.collect_result`); a file written
-before one of them existed gives empty reasons / routes, NaN times or NaN goals, never an error.
+The planning calls come from the per-method arrays `plan_t`, `plan_reason`, `plan_route`,
+`plan_success` and `plan_goal` of `MethodResult` (see `dvi.evaluation.run.collect_result`); a file
+written before one of them existed gives empty reasons / routes, NaN times or NaN goals, never an error.
 """
 
 from __future__ import annotations
@@ -15,29 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from dvi.data.schema import EVALUATION, MethodResult, Scenarios, read_scenarios
+from dvi.data.schema import EVALUATION, MethodResult, Scenarios, method_datasets, method_result, read_scenarios
 from dvi.errors import ArtifactError, InputError
-
-
-@dataclass(frozen=True)
-class PlanCalls:
-    """The planning calls of one episode, in order (R calls)."""
-
-    t: np.ndarray  # (R,) s, simulated time of the call; NaN where not stored
-    reason: tuple[str, ...]  # why the loop replanned ("" where not stored)
-    route: tuple[str, ...]  # what answered ("direct segment", "search", ...; "" where not stored)
-    success: np.ndarray  # (R,) bool
-    goal: np.ndarray  # (R, 3) m, the point the plan aimed at; NaN where not stored
-    wall_ms: np.ndarray  # (R,) ms
-
-    def __len__(self) -> int:
-        return len(self.t)
-
-    def label(self, k: int) -> str:
-        """'target moved -> search' (reason and route of call k, whichever are stored)."""
-        parts = [p for p in (self.reason[k], self.route[k]) if p]
-        text = " -> ".join(parts) if parts else "planning call"
-        return text if self.success[k] else f"{text} (failed)"
+from dvi.evaluation.records import PlanCalls
 
 
 @dataclass(frozen=True)
@@ -97,28 +77,20 @@ def format_ids(ids) -> str:
     return ", ".join(runs)
 
 
-def _extra(extra: dict, key: str, n: int, fill, dtype=None) -> np.ndarray:
-    """extra[key] when it is stored with n entries, else n copies of `fill` (older files)."""
-    value = extra.get(key)
-    if value is not None and len(value) == n:
-        return np.asarray(value, dtype=dtype)
-    shape = (n,) + np.shape(fill)
-    return np.full(shape, fill, dtype=dtype if dtype is not None else None)
+def _or(value, n: int, fill, dtype) -> np.ndarray:
+    """value as an array, or n copies of `fill` where the file did not store it (None)."""
+    return np.asarray(value, dtype=dtype) if value is not None else np.full((n,) + np.shape(fill), fill, dtype=dtype)
 
 
 def plan_calls(r: MethodResult, task: int) -> PlanCalls:
     """The planning calls of episode `task` of one method's results."""
     n = len(r.plan_episode)
     sel = np.asarray(r.plan_episode) == task
-    t = _extra(r.extra, "plan_t", n, np.nan, float)[sel]
-    reason = _extra(r.extra, "plan_reason", n, "", str)[sel]
-    route = _extra(r.extra, "plan_route", n, "", str)[sel]
-    ok = _extra(r.extra, "plan_success", n, True, bool)[sel]
-    goal = r.extra.get("plan_goal")
-    if goal is not None and len(goal) == n:
-        goal = np.asarray(goal, float).reshape(-1, 3)[sel]
-    else:
-        goal = np.full((int(sel.sum()), 3), np.nan)
+    t = _or(r.plan_t, n, np.nan, float)[sel]
+    reason = _or(r.plan_reason, n, "", str)[sel]
+    route = _or(r.plan_route, n, "", str)[sel]
+    ok = _or(r.plan_success, n, True, bool)[sel]
+    goal = _or(r.plan_goal, n, (np.nan,) * 3, float).reshape(-1, 3)[sel]
     ms = np.asarray(r.plan_ms, float)[sel] if len(r.plan_ms) == n else np.full(int(sel.sum()), np.nan)
     order = np.argsort(np.where(np.isfinite(t), t, np.inf), kind="stable")
     return PlanCalls(
@@ -136,8 +108,7 @@ def episode_from_result(sc: Scenarios, name: str, r: MethodResult, task: int) ->
     if task not in r.episodes:
         raise InputError(f"method {name!r} has no episode {task}; its episodes: {format_ids(r.episodes)}")
     t, q = r.episodes[task]
-    reasons = r.extra.get("failure_reason")
-    reason = str(reasons[task]) if reasons is not None and len(reasons) > task else ""
+    reason = str(r.failure_reason[task]) if r.failure_reason is not None else ""
     return EpisodeView(
         method=name,
         task=int(task),
@@ -195,17 +166,8 @@ def load_episode(evaluation, method: str, task: int, scenarios=None) -> EpisodeV
         if task not in stored:
             raise InputError(f"no episode {task} of method {method!r} in {evaluation}; its tasks: {format_ids(stored)}")
 
-        def read(key):
-            d = g[key]
-            return d.asstr()[()] if d.dtype.kind == "O" else d[()]
-
-        arrays = {
-            k: read(k)
-            for k in ("success", "collided", "catch_time", "min_clearance", "replans", "plan_ms", "plan_episode")
-        }
-        extra = {k: read(k) for k in g if k not in arrays and k != "episodes" and hasattr(g[k], "dtype")}
         e = g["episodes"][str(task)]
-        result = MethodResult(**arrays, episodes={task: (e["t"][()], e["q"][()])}, attrs=dict(g.attrs), extra=extra)
+        result = method_result(method_datasets(g), {task: (e["t"][()], e["q"][()])}, dict(g.attrs))
         named = str(f.attrs.get("scenarios", ""))
         sha = str(f.attrs.get("scenarios_sha256", ""))
     sc_path = resolve_scenarios(evaluation, named, Path(scenarios) if scenarios is not None else None, sha)
@@ -217,10 +179,9 @@ def load_episode(evaluation, method: str, task: int, scenarios=None) -> EpisodeV
 
 def pick_failure(r: MethodResult, kind: np.ndarray) -> int | None:
     """A failed episode that ran (a flying one if any; the one with the most planning calls), else None."""
-    reasons = np.asarray(r.extra.get("failure_reason", np.array([""] * len(r.success))), dtype=str)
     failed = [
         int(i)
-        for i in np.flatnonzero(~np.asarray(r.success, bool) & (reasons != "not run"))
+        for i in np.flatnonzero(~np.asarray(r.success, bool) & np.asarray(r.ran, bool))
         if int(i) in r.episodes and len(r.episodes[int(i)][0]) > 1
     ]
     if not failed:

@@ -31,14 +31,11 @@ def machines_lines(results: dict) -> list[str]:
     recorded give one line saying so."""
     counts: Counter = Counter()
     for r in results.values():
-        extra = r.extra
-        if not all(k in extra for k in HOST_FIELDS):
+        if any(getattr(r, k) is None for k in HOST_FIELDS):
             continue
-        ran = np.asarray(extra.get("failure_reason", np.array([""] * len(r.success)))) != "not run"
+        ran = np.asarray(r.ran, bool)
         for h, c, n in zip(
-            np.asarray(extra["episode_host"])[ran],
-            np.asarray(extra["episode_cpu"])[ran],
-            np.asarray(extra["episode_cpus"])[ran],
+            np.asarray(r.episode_host)[ran], np.asarray(r.episode_cpu)[ran], np.asarray(r.episode_cpus)[ran]
         ):
             if str(h):
                 counts[(str(h), str(c), int(n))] += 1

@@ -1,37 +1,70 @@
-"""What one closed-loop episode contributes to its method's arrays (written by `run`, kept by `resume`)."""
+"""What one closed-loop episode contributes to its method's arrays (made by `episode_runner`, kept by `resume`)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 
-@dataclass
+@dataclass(frozen=True)
+class PlanCalls:
+    """The planning calls of one episode, in order (R calls)."""
+
+    t: np.ndarray  # (R,) s, simulated time of the call; NaN where not stored
+    reason: tuple[str, ...]  # why the loop replanned ("" where not stored)
+    route: tuple[str, ...]  # what answered ("direct segment", "search", ...; "" where not stored)
+    success: np.ndarray  # (R,) bool
+    goal: np.ndarray  # (R, 3) m, the point the plan aimed at; NaN where not stored
+    wall_ms: np.ndarray  # (R,) ms
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @classmethod
+    def of(cls, calls: Sequence) -> PlanCalls:
+        """The calls of `dvi.control.loop.run_episode`'s episode (its `PlanCall`s)."""
+        return cls(
+            t=np.array([c.t for c in calls], float),
+            reason=tuple(str(c.reason) for c in calls),
+            route=tuple(str(c.route) for c in calls),
+            success=np.array([c.success for c in calls], bool),
+            goal=np.array([c.goal for c in calls], float).reshape(-1, 3),
+            wall_ms=np.array([c.wall_ms for c in calls], float),
+        )
+
+    @classmethod
+    def empty(cls) -> PlanCalls:
+        return cls(np.zeros(0), (), (), np.zeros(0, bool), np.zeros((0, 3)), np.zeros(0))
+
+    def label(self, k: int) -> str:
+        """'target moved -> search' (reason and route of call k, whichever are stored)."""
+        parts = [p for p in (self.reason[k], self.route[k]) if p]
+        text = " -> ".join(parts) if parts else "planning call"
+        return text if self.success[k] else f"{text} (failed)"
+
+
+@dataclass(kw_only=True)
 class EpisodeRecord:
     """Everything one episode contributes to its method's arrays."""
 
     task: int
-    success: bool
+    success: bool  # judged a success and (when re-checked) confirmed
     collided: bool
-    catch_time: float
-    min_clearance: float
-    closest: float
-    t: np.ndarray
-    q: np.ndarray
-    plan_ms: np.ndarray
-    plan_t: np.ndarray
-    plan_reason: list[str]
-    plan_success: np.ndarray
-    failure_reason: str
+    catch_time: float  # s, NaN if never
+    min_clearance: float  # m
+    closest: float  # m, closest catch-point approach
+    t: np.ndarray  # (T,) s
+    q: np.ndarray  # (T, 7) rad
+    calls: PlanCalls
+    failure_reason: str  # "" on success
+    failure_class: str  # one of dvi.evaluation.run.FAILURE_CLASSES, "" on success
     recheck_success: bool
     recheck_reason: str
-    wall_s: float
+    judge_success: bool
+    wall_s: float  # s of wall time the episode took
     crashed: bool = False
-    judge_success: bool = False
-    plan_route: list[str] = field(default_factory=list)
-    failure_class: str = ""
-    plan_goal: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (R, 3) m, what each call aimed at
     host: str = ""  # where the episode ran: host name,
     cpu: str = ""  # CPU model,
     cpus: int = 0  # and the CPUs its worker could use (dvi.executor.host_info)

@@ -17,11 +17,14 @@ record; a damaged disk might) is run again. Records are internal to this folder,
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import os
 import shutil
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from dvi.data.records import read_dataclass, write_dataclass
 from dvi.errors import InputError
@@ -175,13 +178,35 @@ def _write_atomic(path: Path, write) -> None:
             tmp.unlink()
 
 
+def _flat(record) -> dict[str, Any]:
+    """An `EpisodeRecord`'s fields, its calls' as `call_<field>` (string tuples as lists)."""
+    out = {f.name: getattr(record, f.name) for f in dataclasses.fields(record) if f.name != "calls"}
+    for f in dataclasses.fields(record.calls):
+        value = getattr(record.calls, f.name)
+        out[f"call_{f.name}"] = list(value) if isinstance(value, tuple) else value
+    return out
+
+
+def _stored_class():
+    """The flat dataclass a record file holds (`dvi.data.records` writes one level of fields)."""
+    from dvi.evaluation.records import EpisodeRecord, PlanCalls
+
+    names = [f.name for f in dataclasses.fields(EpisodeRecord) if f.name != "calls"]
+    names += [f"call_{f.name}" for f in dataclasses.fields(PlanCalls)]
+    return dataclasses.make_dataclass("StoredEpisodeRecord", [(n, Any) for n in names])
+
+
 def write_record(path: str | Path, method: str, record) -> None:
-    """One `EpisodeRecord` as a small HDF5 file (`dvi.data.records`)."""
-    write_dataclass(path, RECORD_SCHEMA, record, method=method)
+    """One `EpisodeRecord` as a small HDF5 file (`dvi.data.records`; its calls flat as `call_<field>`)."""
+    write_dataclass(path, RECORD_SCHEMA, _stored_class()(**_flat(record)), method=method)
 
 
 def read_record(path: str | Path):
     """The `EpisodeRecord` of a file written by `write_record` (raises on anything else)."""
-    from dvi.evaluation.records import EpisodeRecord
+    from dvi.evaluation.records import EpisodeRecord, PlanCalls
 
-    return read_dataclass(path, RECORD_SCHEMA, EpisodeRecord)
+    flat = dataclasses.asdict(read_dataclass(path, RECORD_SCHEMA, _stored_class()))
+    calls = {f.name: flat.pop(f"call_{f.name}") for f in dataclasses.fields(PlanCalls)}
+    calls["reason"], calls["route"] = tuple(calls["reason"]), tuple(calls["route"])
+    calls["goal"] = np.asarray(calls["goal"], float).reshape(-1, 3)
+    return EpisodeRecord(**flat, calls=PlanCalls(**calls))

@@ -1,8 +1,8 @@
 """Closed-loop evaluation: every method on every task, judged by the success rule, re-checked.
 
 `evaluate(config)` returns {method name: MethodResult} in the `dvi.evaluation/1` layout.
-Each episode runs `dvi.control.loop.run_episode` with a fresh estimator, is judged by
-`dvi.control.truth.judge`, and its successes are re-checked independently
+Each episode runs through `dvi.evaluation.episode_runner.run_task`: `dvi.control.loop.run_episode`
+with a fresh estimator, judged by `dvi.control.truth.judge`, its successes re-checked independently
 (`dvi.evaluation.recheck`). An episode that raises is recorded as a failure with its reason.
 
 Episodes run through the executor seam (`dvi.executor`): in this process (`workers == 1`), in
@@ -21,9 +21,7 @@ With `keep` (a folder, `<out>.partial`) every finished episode is kept there as 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import os
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,17 +29,17 @@ from pathlib import Path
 import numpy as np
 
 from dvi.control.loop import ControlOptions
-from dvi.data.schema import MethodResult, read_graph, read_scenarios
+from dvi.data.schema import NOT_RUN, MethodResult, read_graph, read_scenarios
 from dvi.errors import InputError
+from dvi.evaluation.episode_runner import clear_caches, run_task
 from dvi.evaluation.methods import (
     MethodSpec,
     PlannerSettings,
-    build_planner,
     method_attrs,
     parse_methods,
     resolve_graphs,
 )
-from dvi.evaluation.records import EpisodeRecord
+from dvi.evaluation.records import EpisodeRecord, PlanCalls
 
 
 @dataclass(frozen=True)
@@ -123,6 +121,12 @@ def failure_class(verdict, t: np.ndarray, q: np.ndarray, calls) -> str:
     return "too slow"
 
 
+def control_values(options: ControlOptions) -> dict:
+    """Leaf name -> value of every control option (the evaluation stores each as attribute `control_<name>`)."""
+    flat = getattr(options, "flat", None)  # ControlOptions.flat() where the options are grouped
+    return flat() if flat is not None else dataclasses.asdict(options)
+
+
 def prepare(config: EvaluateConfig) -> tuple[list[MethodSpec], dict[str, Path]]:
     """Parse the methods and find every artifact they need; raises before anything runs."""
     specs = parse_methods(",".join(config.methods))
@@ -131,106 +135,6 @@ def prepare(config: EvaluateConfig) -> tuple[list[MethodSpec], dict[str, Path]]:
         extra[key] = Path(path)
     graphs = resolve_graphs(specs, config.graph, config.graphs_dir, extra)
     return specs, graphs
-
-
-@functools.cache
-def _scenarios(path: str):
-    return read_scenarios(path)
-
-
-_PLANNERS: dict[str, object] = {}
-
-
-def _planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
-    if spec.stem not in _PLANNERS:
-        _PLANNERS[spec.stem] = build_planner(spec, graphs, settings)
-    return _PLANNERS[spec.stem]
-
-
-def run_one(
-    scenarios_path: str,
-    task: int,
-    spec: MethodSpec,
-    graphs: dict[str, Path],
-    settings: PlannerSettings,
-    control: ControlOptions,
-    do_recheck: bool = True,
-) -> EpisodeRecord:
-    """One episode of one method, judged and (if it succeeded) re-checked; never raises."""
-    from dvi.control.loop import run_episode
-    from dvi.control.truth import judge
-    from dvi.evaluation.recheck import recheck
-
-    sc = _scenarios(str(scenarios_path))
-    q0 = np.asarray(sc.start_q[task], float)
-    w0 = time.perf_counter()
-    try:
-        planner = _planner(spec, graphs, settings)
-        est = frames = None
-        if int(sc.kind[task]) == 1:
-            from dvi.tracking.camera import camera_frames
-            from dvi.tracking.estimators import make_estimator
-
-            est = make_estimator(spec.estimator, sc, task)
-            frames = camera_frames(sc, task)
-        ep = run_episode(sc, task, planner, est, frames, control)
-        verdict = judge(sc, task, ep.t, ep.q)
-        ok, why = recheck(sc, task, ep.t, ep.q) if (do_recheck and verdict.success) else (verdict.success, "")
-        calls = ep.calls
-        # A success the independent re-check does not confirm is not recorded as one.
-        success = verdict.success and ok
-        reason = verdict.reason if ok or not verdict.success else f"re-check refused: {why}"
-        return EpisodeRecord(
-            task,
-            success,
-            verdict.collided,
-            verdict.catch_time,
-            verdict.min_clearance,
-            verdict.closest,
-            ep.t,
-            ep.q,
-            np.array([c.wall_ms for c in calls], float),
-            np.array([c.t for c in calls], float),
-            [c.reason for c in calls],
-            np.array([c.success for c in calls], bool),
-            reason,
-            ok,
-            why,
-            time.perf_counter() - w0,
-            False,
-            verdict.success,
-            [c.route for c in calls],
-            ""
-            if success
-            else (failure_class(verdict, ep.t, ep.q, calls) if ok or not verdict.success else "re-check refused"),
-            np.array([c.goal for c in calls], float).reshape(-1, 3),
-        )
-    except Exception as exc:  # an episode that crashes is a failure with its reason, never dropped
-        reason = f"crashed: {type(exc).__name__}: {exc}".replace("\n", " ")[:300]
-        return EpisodeRecord(
-            task,
-            False,
-            False,
-            float("nan"),
-            float("nan"),
-            float("nan"),
-            np.zeros(1),
-            q0[None],
-            np.zeros(0),
-            np.zeros(0),
-            [],
-            np.zeros(0, bool),
-            reason,
-            False,
-            reason,
-            time.perf_counter() - w0,
-            crashed=True,
-            failure_class="crashed",
-        )
-
-
-def _run_one_args(args) -> EpisodeRecord:
-    return run_one(*args)
 
 
 _CONTEXT: list = []  # the files (paths, stats) and settings this process's cached tasks and planners are for
@@ -245,7 +149,7 @@ def _episode(
     control: ControlOptions,
     do_recheck: bool = True,
 ) -> EpisodeRecord:
-    """`run_one` in any worker (files given as paths or `dvi.executor` handles), stamped with where it ran."""
+    """`run_task` in any worker (files given as paths or `dvi.executor` handles), stamped with where it ran."""
     from dvi.executor import host_info, local_path
 
     graphs = {k: local_path(v) for k, v in graphs.items()}
@@ -254,10 +158,9 @@ def _episode(
     stats = [(st.st_ino, st.st_size, st.st_mtime_ns) for st in map(os.stat, [path, *map(str, graphs.values())])]
     context = [files, stats, settings]
     if context != _CONTEXT:  # a process reused by another evaluation must not keep the last one's tasks and planners
-        _PLANNERS.clear()
-        _scenarios.cache_clear()
+        clear_caches()
         _CONTEXT[:] = context
-    record = run_one(path, task, spec, graphs, settings, control, do_recheck)
+    record = run_task(path, task, spec, graphs, settings, control, recheck=do_recheck)
     info = host_info()
     record.host, record.cpu, record.cpus = info["host"], info["cpu"], info["cpus"]
     return record
@@ -274,25 +177,31 @@ def _worker_init() -> None:
 
 
 def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> MethodResult:
-    """Per-task arrays (S,) and per-call arrays (R,) from the episodes (tasks not run: failure 'not run')."""
+    """Per-task arrays (S,) and per-call arrays (R,) from the episodes (tasks not run: `ran` False, failure
+    reason and class 'not run')."""
+    from dvi.evaluation.machines import episode_hosts
+
     by_task = {r.task: r for r in records}
     s = n_tasks
+    ran = np.zeros(s, bool)
     success = np.zeros(s, bool)
     collided = np.zeros(s, bool)
     catch_time = np.full(s, np.nan)
     min_clear = np.full(s, np.nan)
     closest = np.full(s, np.nan)
     replans = np.zeros(s, np.int64)
-    reasons = np.array(["not run"] * s, dtype=object)
-    classes = np.array(["not run"] * s, dtype=object)
+    reasons = np.array([NOT_RUN] * s, dtype=object)
+    classes = np.array([NOT_RUN] * s, dtype=object)
     rc_ok = np.zeros(s, bool)
     judged = np.zeros(s, bool)
-    rc_reason = np.array(["not run"] * s, dtype=object)
+    rc_reason = np.array([NOT_RUN] * s, dtype=object)
     wall = np.full(s, np.nan)
     sim = np.full(s, np.nan)
-    plan_ms, plan_ep, plan_t, plan_reason, plan_ok, plan_route, plan_goal = [], [], [], [], [], [], []
+    calls: list[PlanCalls] = []
+    plan_ep = []
     episodes = {}
     for i, r in sorted(by_task.items()):
+        ran[i] = True
         success[i], collided[i], catch_time[i], min_clear[i], closest[i] = (
             r.success,
             r.collided,
@@ -300,18 +209,13 @@ def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> M
             r.min_clearance,
             r.closest,
         )
-        replans[i] = len(r.plan_ms)
+        replans[i] = len(r.calls)
         reasons[i] = r.failure_reason
         classes[i] = r.failure_class
         rc_ok[i], rc_reason[i], judged[i] = r.recheck_success, r.recheck_reason, r.judge_success
         wall[i], sim[i] = r.wall_s, float(r.t[-1])
-        plan_ms.append(r.plan_ms)
-        plan_ep.append(np.full(len(r.plan_ms), i, np.int64))
-        plan_t.append(r.plan_t)
-        plan_reason.extend(r.plan_reason)
-        plan_route.extend(r.plan_route)
-        plan_goal.append(r.plan_goal.reshape(-1, 3))
-        plan_ok.append(r.plan_success)
+        calls.append(r.calls)
+        plan_ep.append(np.full(len(r.calls), i, np.int64))
         episodes[i] = (r.t, r.q)
     cat = lambda xs, dt: np.concatenate(xs).astype(dt) if xs else np.zeros(0, dt)  # noqa: E731
     return MethodResult(
@@ -320,25 +224,25 @@ def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> M
         catch_time=catch_time,
         min_clearance=min_clear,
         replans=replans,
-        plan_ms=cat(plan_ms, float),
+        plan_ms=cat([c.wall_ms for c in calls], float),
         plan_episode=cat(plan_ep, np.int64),
         episodes=episodes,
         attrs=attrs,
-        extra={
-            "failure_reason": reasons.astype(str),
-            "failure_class": classes.astype(str),
-            "closest": closest,
-            "recheck_success": rc_ok,
-            "judge_success": judged,
-            "recheck_reason": rc_reason.astype(str),
-            "episode_wall_s": wall,
-            "episode_sim_s": sim,
-            "plan_t": cat(plan_t, float),
-            "plan_reason": np.array(plan_reason, dtype=str),
-            "plan_success": cat(plan_ok, bool),
-            "plan_route": np.array(plan_route, dtype=str),
-            "plan_goal": np.vstack(plan_goal).reshape(-1, 3) if plan_goal else np.zeros((0, 3)),
-        },
+        ran=ran,
+        failure_reason=reasons.astype(str),
+        failure_class=classes.astype(str),
+        closest=closest,
+        recheck_success=rc_ok,
+        judge_success=judged,
+        recheck_reason=rc_reason.astype(str),
+        episode_wall_s=wall,
+        episode_sim_s=sim,
+        **episode_hosts(records, n_tasks),
+        plan_t=cat([c.t for c in calls], float),
+        plan_reason=np.array([x for c in calls for x in c.reason], dtype=str),
+        plan_success=cat([c.success for c in calls], bool),
+        plan_route=np.array([x for c in calls for x in c.route], dtype=str),
+        plan_goal=np.vstack([c.goal.reshape(-1, 3) for c in calls]) if calls else np.zeros((0, 3)),
     )
 
 
@@ -360,7 +264,6 @@ def evaluate(
 
     With `keep` (a folder, or an `EpisodeStore` from `open_store`), finished episodes are kept there as they
     complete; `resume` runs only the episodes it lacks (see `open_store`)."""
-    from dvi.evaluation.machines import episode_hosts
     from dvi.executor import ExecutorConfig, open_executor
 
     specs, graphs = prepare(config)
@@ -371,7 +274,7 @@ def evaluate(
     settings = PlannerSettings(
         ompl_budget_s=config.ompl_budget_s, graph_budget_s=config.graph_budget_s or None, seed=config.seed
     )
-    control_attrs = {f"control_{k}": v for k, v in dataclasses.asdict(config.control).items()}
+    control_attrs = {f"control_{k}": v for k, v in control_values(config.control).items()}
     from dvi.evaluation.resume import EpisodeStore
 
     store = keep if isinstance(keep, EpisodeStore) or keep is None else open_store(config, Path(keep), resume)
@@ -408,9 +311,7 @@ def evaluate(
     for spec in specs:
         records = [done[spec.name][i] for i in sorted(done[spec.name])]
         attrs = {**method_attrs(spec, graphs, settings), **control_attrs, "tasks_run": n}
-        result = collect_result(records, len(sc), attrs)
-        result.extra.update(episode_hosts(records, len(sc)))
-        results[spec.name] = result
+        results[spec.name] = collect_result(records, len(sc), attrs)
     return results
 
 

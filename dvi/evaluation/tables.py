@@ -24,12 +24,15 @@ def _methods(results: dict[str, MethodResult]) -> pd.CategoricalDtype:
     return pd.CategoricalDtype(list(results), ordered=True)  # the evaluation's order, not alphabetical
 
 
-def _extra(r: MethodResult, key: str, n: int, dtype=object):
-    """r.extra[key] when it has n rows, else n empty cells."""
-    v = r.extra.get(key)
-    if v is None or len(v) != n:
+def _cells(v: np.ndarray | None, n: int, dtype=object):
+    """v, or n empty cells where the file did not store it (None)."""
+    if v is None:
         return np.full(n, None if dtype is object else np.nan, dtype=dtype)
     return np.asarray(v)
+
+
+def _or(v: np.ndarray | None, default: np.ndarray) -> np.ndarray:
+    return default if v is None else v
 
 
 def episodes_frame(results: dict[str, MethodResult], kind: np.ndarray) -> pd.DataFrame:
@@ -42,7 +45,6 @@ def episodes_frame(results: dict[str, MethodResult], kind: np.ndarray) -> pd.Dat
     for name, r in results.items():
         s = len(r.success)
         spec = spec_of(name)
-        reason = _extra(r, "failure_reason", s)
         parts.append(
             pd.DataFrame(
                 {
@@ -51,19 +53,19 @@ def episodes_frame(results: dict[str, MethodResult], kind: np.ndarray) -> pd.Dat
                     "kind": np.asarray(KINDS)[kind[:s].astype(int)],
                     "planner": spec.stem if spec else name,
                     "estimator": spec.estimator if spec else None,
-                    "run": reason != "not run",
+                    "run": np.asarray(r.ran, bool),
                     "success": np.asarray(r.success, bool),
                     "collided": np.asarray(r.collided, bool),
                     "catch_time_s": np.asarray(r.catch_time, float),
                     "min_clearance_m": np.asarray(r.min_clearance, float),
-                    "closest_m": _extra(r, "closest", s, float),
+                    "closest_m": _cells(r.closest, s, float),
                     "plans": np.asarray(r.replans, np.int64),
-                    "failure_class": _extra(r, "failure_class", s),
-                    "failure_reason": reason,
-                    "judge_success": np.asarray(r.extra.get("judge_success", r.success), bool),
-                    "recheck_success": np.asarray(r.extra.get("recheck_success", r.success), bool),
-                    "episode_wall_s": _extra(r, "episode_wall_s", s, float),
-                    "episode_sim_s": _extra(r, "episode_sim_s", s, float),
+                    "failure_class": _cells(r.failure_class, s),
+                    "failure_reason": _cells(r.failure_reason, s),
+                    "judge_success": np.asarray(_or(r.judge_success, r.success), bool),
+                    "recheck_success": np.asarray(_or(r.recheck_success, r.success), bool),
+                    "episode_wall_s": _cells(r.episode_wall_s, s, float),
+                    "episode_sim_s": _cells(r.episode_sim_s, s, float),
                 }
             )
         )
@@ -80,19 +82,17 @@ def calls_frame(results: dict[str, MethodResult]) -> pd.DataFrame:
     parts = []
     for name, r in results.items():
         n = len(r.plan_ms)
-        ok = r.extra.get("plan_success")
+        ok = r.plan_success
         parts.append(
             pd.DataFrame(
                 {
                     "method": name,
                     "task": np.asarray(r.plan_episode, np.int64),
-                    "t_s": _extra(r, "plan_t", n, float),
+                    "t_s": _cells(r.plan_t, n, float),
                     "plan_ms": np.asarray(r.plan_ms, float),
-                    "reason": _extra(r, "plan_reason", n),
-                    "route": _extra(r, "plan_route", n),
-                    "success": pd.array(
-                        np.asarray(ok, bool) if ok is not None and len(ok) == n else [pd.NA] * n, dtype="boolean"
-                    ),
+                    "reason": _cells(r.plan_reason, n),
+                    "route": _cells(r.plan_route, n),
+                    "success": pd.array(np.asarray(ok, bool) if ok is not None else [pd.NA] * n, dtype="boolean"),
                 }
             )
         )

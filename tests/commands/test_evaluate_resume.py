@@ -26,13 +26,13 @@ def counted(monkeypatch):
     import dvi.evaluation.run as run
 
     calls = []
-    real = run.run_one
+    real = run.run_task
 
-    def run_one(scenarios, task, *args, **kw):
+    def run_task(scenarios, task, *args, **kw):
         calls.append(task)
         return real(scenarios, task, *args, **kw)
 
-    monkeypatch.setattr(run, "run_one", run_one)
+    monkeypatch.setattr(run, "run_task", run_task)
     return calls
 
 
@@ -47,12 +47,12 @@ def _check_complete(out, kept: dict, n: int) -> None:
     r = res["direct"]
     assert sorted(r.episodes) == list(range(n)) and r.success.all()  # every task once
     assert sorted(set(r.plan_episode.tolist())) == list(range(n))
-    assert (r.extra["failure_reason"] != "not run").all()
+    assert r.ran.all() and (r.failure_reason != "not run").all()
     for i, rec in kept.items():  # the kept episodes are in the output as they were recorded
         t, q = r.episodes[i]
         assert t.tobytes() == rec.t.tobytes() and q.tobytes() == rec.q.tobytes()
-        assert r.replans[i] == len(rec.plan_ms) and r.catch_time[i] == rec.catch_time
-        assert r.extra["episode_wall_s"][i] == rec.wall_s and r.extra["episode_host"][i] == rec.host
+        assert r.replans[i] == len(rec.calls) and r.catch_time[i] == rec.catch_time
+        assert r.episode_wall_s[i] == rec.wall_s and r.episode_host[i] == rec.host
 
 
 def test_ctrl_c_keeps_finished_episodes_and_resume_runs_only_the_rest(tmp_path, monkeypatch, counted):
@@ -61,14 +61,14 @@ def test_ctrl_c_keeps_finished_episodes_and_resume_runs_only_the_rest(tmp_path, 
     write_scenarios(tmp_path / "sc.h5", few_static_tasks(6))
     monkeypatch.chdir(tmp_path)
     args = ["evaluate", "--scenarios", "sc.h5", "--methods", "direct", "--out", "out/e.h5"]
-    real = run.run_one  # the counting one
+    real = run.run_task  # the counting one
 
     def interrupted(scenarios, task, *a, **kw):
         if task == 3:
             raise KeyboardInterrupt
         return real(scenarios, task, *a, **kw)
 
-    monkeypatch.setattr(run, "run_one", interrupted)
+    monkeypatch.setattr(run, "run_task", interrupted)
     r = runner.invoke(app, args)
     assert r.exit_code == 130
     assert r.output.strip() == (
@@ -79,7 +79,7 @@ def test_ctrl_c_keeps_finished_episodes_and_resume_runs_only_the_rest(tmp_path, 
     kept = _records(tmp_path / "out" / "e.h5.partial" / "direct")
     assert sorted(kept) == [0, 1, 2]
 
-    monkeypatch.setattr(run, "run_one", real)
+    monkeypatch.setattr(run, "run_task", real)
     r = runner.invoke(app, [*args, "--force"])  # --force replaces outputs, never silently a partial run
     assert r.exit_code == 2 and r.output.strip() == (
         "error: out/e.h5.partial holds 3 finished episodes of an interrupted run; pass --resume to run only the "

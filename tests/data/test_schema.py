@@ -102,7 +102,7 @@ def test_evaluation_round_trip(tmp_path):
     assert attrs["schema"] == S.EVALUATION and len(attrs["scenarios_sha256"]) == 64
     got = back["dvae"]
     assert np.array_equal(got.success, r.success) and got.attrs["planner"] == "latent"
-    assert list(got.extra["failure_reason"]) == ["", "timeout", ""]
+    assert list(got.failure_reason) == ["", "timeout", ""]
     assert got.episodes[0][1].shape == (3, 7)
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from dvi.data.schema import MethodResult, Scenarios, write_evaluation, write_scenarios
+from dvi.evaluation.records import EpisodeRecord, PlanCalls
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_READY
 
@@ -64,18 +65,12 @@ def make_tiny_evaluation(folder: Path, old: bool = True) -> tuple[Path, Path]:
         plan_episode=np.array([0, 0, 1, 1, 1, 1]),
         episodes={0: (t0, q0), 1: (t1, q1)},
         attrs={"planner": "latent-graph:dvae", "control_lambda_obs": 0.05},
-        extra={
-            "failure_reason": np.array(["", "missed the ball"]),
-            "plan_t": calls_t,
-            "plan_reason": np.array(
-                ["start", "obstacle near", "first estimate", "target moved", "path blocked", "plan late"]
-            ),
-            "plan_route": np.array(
-                ["direct segment", "search", "direct segment", "space-time segment", "search", "no path"]
-            ),
-            "plan_success": np.array([True, True, True, True, True, False]),
-            "plan_goal": goals,
-        },
+        failure_reason=np.array(["", "missed the ball"]),
+        plan_t=calls_t,
+        plan_reason=np.array(["start", "obstacle near", "first estimate", "target moved", "path blocked", "plan late"]),
+        plan_route=np.array(["direct segment", "search", "direct segment", "space-time segment", "search", "no path"]),
+        plan_success=np.array([True, True, True, True, True, False]),
+        plan_goal=goals,
     )
     older = MethodResult(
         success=np.array([True, False]),
@@ -89,3 +84,36 @@ def make_tiny_evaluation(folder: Path, old: bool = True) -> tuple[Path, Path]:
     )
     write_evaluation(ev_path, sc_path, {"dvae": dvae, **({"old": older} if old else {})}, force=True)
     return ev_path, sc_path
+
+
+def episode_record(task: int, calls: int = 2, **fields) -> EpisodeRecord:
+    """A made-up `EpisodeRecord` of task `task` with `calls` planning calls (seeded by `task`); `fields` override."""
+    rng = np.random.default_rng(task)
+    base = {
+        "task": task,
+        "success": True,
+        "collided": False,
+        "catch_time": 0.731 + task,
+        "min_clearance": 0.0123,
+        "closest": 0.004,
+        "t": np.arange(5) / 240,
+        "q": rng.normal(size=(5, 7)),
+        "calls": PlanCalls(
+            t=rng.random(calls),
+            reason=("start", "lambda_obj é")[:calls],
+            route=("direct segment", "search")[:calls],
+            success=np.array([True, False][:calls]),
+            goal=rng.normal(size=(calls, 3)),
+            wall_ms=rng.random(calls),
+        ),
+        "failure_reason": "caught",
+        "failure_class": "",
+        "recheck_success": True,
+        "recheck_reason": "",
+        "judge_success": True,
+        "wall_s": 1.25,
+        "host": "node-7",
+        "cpu": "Some CPU @ 2.0GHz",
+        "cpus": 4,
+    }
+    return EpisodeRecord(**{**base, **fields})

@@ -6,7 +6,7 @@ import numpy as np
 
 from dvi.data.schema import MethodResult
 from dvi.evaluation.machines import episode_hosts, machines_lines
-from dvi.evaluation.run import EpisodeRecord
+from tests.evaluation.helpers import episode_record
 
 
 def _result(hosts, cpus, ran) -> MethodResult:
@@ -21,37 +21,15 @@ def _result(hosts, cpus, ran) -> MethodResult:
         plan_ms=np.zeros(0),
         plan_episode=np.zeros(0, int),
         episodes={},
-        extra={
-            "failure_reason": np.array(["x" if r else "not run" for r in ran]),
-            "episode_host": np.array(hosts),
-            "episode_cpu": np.array(cpus),
-            "episode_cpus": np.array([4 if h else 0 for h in hosts]),
-        },
+        ran=np.array(ran, bool),
+        episode_host=np.array(hosts),
+        episode_cpu=np.array(cpus),
+        episode_cpus=np.array([4 if h else 0 for h in hosts]),
     )
 
 
 def test_episode_hosts_fill_the_tasks_that_ran():
-    rec = EpisodeRecord(
-        1,
-        True,
-        False,
-        0.5,
-        0.1,
-        0.0,
-        np.zeros(1),
-        np.zeros((1, 7)),
-        np.zeros(0),
-        np.zeros(0),
-        [],
-        np.zeros(0, bool),
-        "",
-        True,
-        "",
-        0.1,
-        host="n1",
-        cpu="Xeon",
-        cpus=2,
-    )
+    rec = episode_record(1, host="n1", cpu="Xeon", cpus=2)
     got = episode_hosts([rec], 3)
     assert got["episode_host"].tolist() == ["", "n1", ""] and got["episode_cpus"].tolist() == [0, 2, 0]
     assert got["episode_cpu"].dtype.kind == "U"
@@ -73,6 +51,5 @@ def test_one_machine_and_several():
 
 def test_files_made_before_hosts_were_recorded():
     r = _result(["n1"], ["Xeon"], [True])
-    for k in ("episode_host", "episode_cpu", "episode_cpus"):
-        del r.extra[k]
+    r.episode_host = r.episode_cpu = r.episode_cpus = None
     assert machines_lines({"a": r}) == ["Where the episodes ran was not recorded in this evaluation."]

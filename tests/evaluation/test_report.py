@@ -41,7 +41,7 @@ def test_evaluation_layout_and_recheck(tiny):
             assert np.diff(t).max() <= 0.01 and q.shape == (len(t), 7)
             if r.success[i]:
                 assert recheck(sc, i, t, q) == (True, "")
-        assert r.extra["failure_reason"].shape == (2,)
+        assert r.failure_reason.shape == (2,) and r.ran.tolist() == [True, True]
 
 
 def test_report_built_from_tiny_evaluation(tiny):

@@ -10,44 +10,19 @@ import numpy as np
 import pytest
 
 from dvi.errors import InputError
+from dvi.evaluation.records import PlanCalls
 from dvi.evaluation.resume import EpisodeStore, partial_dir, read_record, write_record
-from dvi.evaluation.run import EpisodeRecord
+from tests.evaluation.helpers import episode_record as _record
 
 
-def _record(task: int, calls: int = 2) -> EpisodeRecord:
-    rng = np.random.default_rng(task)
-    return EpisodeRecord(
-        task,
-        True,
-        False,
-        0.731 + task,
-        0.0123,
-        0.004,
-        np.arange(5) / 240,
-        rng.normal(size=(5, 7)),
-        rng.random(calls),
-        rng.random(calls),
-        ["start", "lambda_obj é"][:calls],
-        np.array([True, False][:calls]),
-        "caught",
-        True,
-        "",
-        1.25,
-        False,
-        True,
-        ["direct segment", "search"][:calls],
-        "",
-        rng.normal(size=(calls, 3)),
-        "node-7",
-        "Some CPU @ 2.0GHz",
-        4,
-    )
-
-
-def _same(a: EpisodeRecord, b: EpisodeRecord) -> bool:
-    for f in fields(EpisodeRecord):
+def _same(a, b) -> bool:
+    """Records (or their calls) equal field by field: the same dtypes, shapes, bytes, NaNs and types."""
+    for f in fields(a):
         x, y = getattr(a, f.name), getattr(b, f.name)
-        if isinstance(x, np.ndarray):
+        if isinstance(x, PlanCalls):
+            if not (isinstance(y, PlanCalls) and _same(x, y)):
+                return False
+        elif isinstance(x, np.ndarray):
             if not (x.dtype == np.asarray(y).dtype and x.shape == y.shape and x.tobytes() == y.tobytes()):
                 return False
         elif isinstance(x, float) and np.isnan(x):
@@ -63,7 +38,6 @@ def test_a_record_round_trips_exactly(tmp_path, calls):
     rec = _record(3, calls)
     if calls == 0:
         rec.catch_time = float("nan")
-        rec.plan_goal = np.zeros((0, 3))
     write_record(tmp_path / "3.h5", "dvae+ols", rec)
     assert _same(read_record(tmp_path / "3.h5"), rec)
 

@@ -1,4 +1,5 @@
-"""`benchmarks/variants.py`'s variant syntax: which option each key sets, and the refusal of unknown keys."""
+"""`benchmarks/variants.py`'s variant syntax (which option each key sets, the refusal of unknown keys) and the
+throws of scenario files with their ceiling labels (`benchmarks/_common.py`)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,10 @@ import importlib.util
 from pathlib import Path
 
 import pytest
+
+from benchmarks._common import control_keys, throws_of, with_values
+from dvi.control.options import ControlOptions
+from dvi.evaluation.run import control_values
 
 _SPEC = importlib.util.spec_from_file_location(
     "variants", Path(__file__).resolve().parents[2] / "benchmarks" / "variants.py"
@@ -23,8 +28,12 @@ def test_each_key_goes_to_its_layer_with_its_type():
         "alternative_candidates=8,arrival_margin_s=0.02,face_throw=false,goal_alternatives=32,"
         "alternative_spread=0.5/1.0,release_frames=3"
     )
-    assert control == {"alternative_candidates": 8, "arrival_margin_s": 0.02, "face_throw": False}
-    assert isinstance(control["alternative_candidates"], int)
+    keys = control_keys(ControlOptions())
+    assert control == {keys["alternative_candidates"]: 8, keys["arrival_margin_s"]: 0.02, keys["face_throw"]: False}
+    assert isinstance(control[keys["alternative_candidates"]], int)
+    varied = control_values(with_values(ControlOptions(), control))
+    assert (varied["alternative_candidates"], varied["arrival_margin_s"], varied["face_throw"]) == (8, 0.02, False)
+    assert varied["alternative_budget_s"] == control_values(ControlOptions())["alternative_budget_s"]
     assert planner == {"goal_alternatives": 32, "alternative_spread": (0.5, 1.0)}
     assert estimator == {"release_frames": 3}
 
@@ -51,25 +60,25 @@ def _ceiling_file(path: Path, scenarios: Path, solved: list[bool], sha256: str |
     return path
 
 
-def test_dev_throws_lists_the_throws_of_every_file_with_the_ceiling_labels(tmp_path):
+def test_throws_of_lists_the_throws_of_every_file_with_the_ceiling_labels(tmp_path):
     from dvi.data.schema import write_scenarios
     from tests.evaluation.helpers import tiny_scenarios
 
     a, b = tmp_path / "a.h5", tmp_path / "b.h5"
     for path in (a, b):
         write_scenarios(path, tiny_scenarios())  # task 0 static, task 1 a throw
-    throws, solved = variants.dev_throws([str(a), str(b)], [])
+    throws, solved = throws_of([str(a), str(b)], [])
     assert throws == [(str(a), 1), (str(b), 1)] and solved is None
     ceilings = [
         str(_ceiling_file(tmp_path / "a.json", a, [True, False])),
         str(_ceiling_file(tmp_path / "b.json", b, [False, True])),
     ]
-    throws, solved = variants.dev_throws([str(a), str(b)], ceilings)
+    throws, solved = throws_of([str(a), str(b)], ceilings)
     assert throws == [(str(a), 1), (str(b), 1)]
     assert solved.tolist() == [False, True]
 
 
-def test_dev_throws_refuses_a_ceiling_of_other_tasks_and_a_count_that_differs(tmp_path):
+def test_throws_of_refuses_a_ceiling_of_other_tasks_and_a_count_that_differs(tmp_path):
     from dvi.data.schema import write_scenarios
     from dvi.errors import ArtifactError
     from tests.evaluation.helpers import tiny_scenarios
@@ -80,6 +89,6 @@ def test_dev_throws_refuses_a_ceiling_of_other_tasks_and_a_count_that_differs(tm
     with pytest.raises(
         ArtifactError, match=r"^.*other\.json labels other tasks than this evaluation's \(scenario hash differs\)$"
     ):
-        variants.dev_throws([str(a)], [str(other)])
+        throws_of([str(a)], [str(other)])
     with pytest.raises(ValueError, match=r"^give one ceiling file per scenarios file, or none \(2 for 1\)$"):
-        variants.dev_throws([str(a)], [str(other), str(other)])
+        throws_of([str(a)], [str(other), str(other)])
