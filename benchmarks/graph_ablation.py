@@ -17,6 +17,7 @@ import argparse
 
 import numpy as np
 
+from benchmarks._common import median_p95
 from dvi.data.schema import read_scenarios
 from dvi.planners.base import Goal
 from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
@@ -46,10 +47,8 @@ def main() -> None:
             ok = [x for x in res if x.success]
             ms = [x.plan_ms for x in res]
             motion = np.median([x.t[-1] for x in ok]) if ok else float("nan")
-            print(
-                f"{path:<28} {direct!s:>12} {len(ok) / len(res):8.1%} {np.median(ms):8.1f} "
-                f"{np.percentile(ms, 95):8.1f} {motion:13.2f}"
-            )
+            med, p95 = median_p95(ms)
+            print(f"{path:<28} {direct!s:>12} {len(ok) / len(res):8.1%} {med:8.1f} {p95:8.1f} {motion:13.2f}")
     print("paper (graph in R^2 vs R^18): " + "; ".join(f"{k}: {v}" for k, v in PAPER.items()))
 
 

@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+from benchmarks._common import median_p95
 from dvi.planners.base import Goal
 from dvi.planners.ompl_planners import ALGORITHMS, OmplOptions, OmplPlanner
 from dvi.world.checker import CollisionChecker
@@ -101,8 +102,9 @@ def main() -> None:
         succ_ms = f"{np.median(ms[ok]):11.1f}" if ok.any() else f"{'-':>11}"
         traj = f"{np.median(dur):10.2f}" if dur else f"{'-':>10}"
         fails = "; ".join(f"{k}: {v}" for k, v in reasons.items())
+        med, p95 = median_p95(ms)
         print(
-            f"{algorithm:<11} {ok.sum():>4d}/{len(ok):<3d} {np.median(ms):11.1f} {np.percentile(ms, 95):7.1f} "
+            f"{algorithm:<11} {ok.sum():>4d}/{len(ok):<3d} {med:11.1f} {p95:7.1f} "
             f"{succ_ms} {traj} {np.median(exp):10.0f}  {fails}  [{time.perf_counter() - t0:.0f} s]"
         )
 

@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 
+from benchmarks._common import median_p95
 from dvi.data.collect import CollectConfig, collect
 from dvi.data.schema import Embedding, read_embedding, read_samples
 from dvi.graph.build import GraphConfig, build_graph
@@ -42,8 +43,8 @@ def run_tasks(planner, sc):
 
 
 def stats(values) -> str:
-    v = np.asarray(values, float)
-    return f"{np.median(v):8.2f} {np.percentile(v, 95):8.2f}"
+    med, p95 = median_p95(values)
+    return f"{med:8.2f} {p95:8.2f}"
 
 
 def main() -> None:

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks._common import median_p95
 from dvi.data.schema import read_scenarios
 from dvi.planners.base import Goal
 from dvi.world.ik import solve_ik
@@ -68,7 +69,7 @@ def main() -> None:
                 result = planner.plan(q0, goal, moving if getattr(planner, "spacetime", False) else frozen)
                 ms.append((time.perf_counter() - w0) * 1e3)
                 ok += bool(result.success)
-            stats[name].append((np.median(ms), np.percentile(ms, 95), ok))
+            stats[name].append((*median_p95(ms), ok))
     print(f"{args.scenarios}: {len(queries)} static blocking queries, {args.runs} runs (medians over the runs)")
     for name, runs in stats.items():
         med, p95, ok = (float(np.median([r[k] for r in runs])) for k in range(3))
