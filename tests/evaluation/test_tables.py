@@ -39,3 +39,19 @@ def test_frames_hold_every_episode_and_call_and_round_trip_through_csv(tmp_path)
 def test_markdown_writes_one_row_per_frame_row():
     text = markdown(pd.DataFrame({"method": ["a", "b"], "n": [1, 2]}))
     assert text.splitlines() == ["| method | n |", "| --- | --- |", "| a | 1 |", "| b | 2 |"]
+
+
+def test_ran_is_stored_and_a_file_without_it_marks_the_tasks_not_run_by_their_reason(tmp_path):
+    import h5py
+
+    ev, _ = make_tiny_evaluation(tmp_path)
+    _, res = read_evaluation(ev, with_episodes=False)
+    assert res["dvae"].ran.tolist() == [True, True]
+    with h5py.File(ev, "r+") as f:  # as files written before `ran` was stored
+        del f["methods/dvae/ran"]
+        del f["methods/dvae/failure_reason"]
+        f["methods/dvae"].create_dataset("failure_reason", data=np.array(["", "not run"], dtype=h5py.string_dtype()))
+    _, res = read_evaluation(ev, with_episodes=False)
+    assert res["dvae"].ran.tolist() == [True, False] and res["old"].ran.tolist() == [True, True]
+    assert "ran" not in res["dvae"].extra and "failure_reason" not in res["dvae"].extra
+    assert list(episodes_frame(res, np.array([0, 1]))["run"]) == [True, False, True, True]
