@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 
 from dvi.control.controller import NO_CHOICE
-from dvi.data.schema import GRAPH, MethodResult, read_evaluation, read_scenarios
+from dvi.data.schema import GRAPH, MethodResult, Scenarios, read_evaluation, read_scenarios
 from dvi.errors import DviError, InputError
 from dvi.evaluation.episode import resolve_scenarios
 from dvi.evaluation.methods import DEFAULT_ESTIMATOR, spec_of
@@ -473,23 +473,50 @@ def _scenarios_of(evaluation: Path, attrs: dict, override: Path | None = None) -
     )
 
 
-def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()) -> Path:
-    """Write report.md, its figures, episodes.csv and calls.csv into out_dir, with what `config` adds;
-    returns the report's path."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    gif, beside, ceiling = config.gif, config.beside, config.ceiling
+@dataclass(frozen=True)
+class ReportInputs:
+    """What every section of a report is made from: the evaluation read once, its tables, where figures go."""
+
+    evaluation_path: Path
+    out_dir: Path
+    config: ReportConfig
+    attrs: dict
+    results: dict[str, MethodResult]
+    sc: Scenarios
+    kind: np.ndarray  # (S,) scenario kinds
+    episodes: pd.DataFrame  # dvi.evaluation.tables.episodes_frame
+    calls: pd.DataFrame  # dvi.evaluation.tables.calls_frame
+    summary: pd.DataFrame  # dvi.evaluation.tables.method_summary
+
+
+def read_report_inputs(evaluation_path, out_dir, config: ReportConfig = ReportConfig()) -> ReportInputs:
+    """The evaluation, its scenarios and its tables, for the sections of `build_report`."""
     attrs, results = read_evaluation(evaluation_path)
     override = Path(config.scenarios) if config.scenarios is not None else None
     sc = read_scenarios(_scenarios_of(Path(evaluation_path), attrs, override))
     kind = np.asarray(sc.kind)
     episodes, calls = episodes_frame(results, kind), calls_frame(results)
-    write_frames(results, kind, out_dir)
-    summary = method_summary(episodes, calls)
+    return ReportInputs(
+        evaluation_path,
+        Path(out_dir),
+        config,
+        attrs,
+        results,
+        sc,
+        kind,
+        episodes,
+        calls,
+        method_summary(episodes, calls),
+    )
+
+
+def header_section(x: ReportInputs) -> list[str]:
+    """Title, the evaluation and scenarios files, and the control loop's main thresholds."""
+    kind, attrs = x.kind, x.attrs
     lines = [
         "# dvi evaluation report",
         "",
-        f"Evaluation `{evaluation_path}`; scenarios `{attrs['scenarios']}` "
+        f"Evaluation `{x.evaluation_path}`; scenarios `{attrs['scenarios']}` "
         f"({int((kind == 0).sum())} static, {int((kind == 1).sum())} flying tasks).",
     ]
     cfg = json.loads(str(attrs.get("config", "{}")) or "{}")
@@ -501,18 +528,27 @@ def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()
             f"(workers: {cfg.get('workers', 1)})."
         )
     lines.append("")
-    if beside is not None:
-        lines += beside_section(episodes, beside, config.label, config.beside_label)
-    solved = None
-    if ceiling is not None:
-        solved = ceiling_solved(ceiling, len(kind), str(attrs.get("scenarios_sha256", "")))
-        lines += ceiling_section(episodes, kind, ceiling, solved)
-    lines += direction_section(episodes, throw_directions(sc), solved)
+    return lines
 
-    # Success per method.
-    success_figure(episodes, out_dir / "success.png")
+
+def comparison_sections(x: ReportInputs) -> list[str]:
+    """The sets side by side (--beside), against the ceiling (--ceiling), and throws by direction."""
+    lines = []
+    if x.config.beside is not None:
+        lines += beside_section(x.episodes, x.config.beside, x.config.label, x.config.beside_label)
+    solved = None
+    if x.config.ceiling is not None:
+        solved = ceiling_solved(x.config.ceiling, len(x.kind), str(x.attrs.get("scenarios_sha256", "")))
+        lines += ceiling_section(x.episodes, x.kind, x.config.ceiling, solved)
+    lines += direction_section(x.episodes, throw_directions(x.sc), solved)
+    return lines
+
+
+def success_section(x: ReportInputs) -> list[str]:
+    """Success ratio per method and kind beside the paper's (writes success.png)."""
+    success_figure(x.episodes, x.out_dir / "success.png")
     rows = []
-    for name, row in summary.iterrows():
+    for name, row in x.summary.iterrows():
         spec = spec_of(name)
         paper = ("-", "-")
         if spec is not None and spec.estimator == DEFAULT_ESTIMATOR:
@@ -526,7 +562,7 @@ def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()
                 paper[1],
             ]
         )
-    lines += [
+    return [
         "## Success ratio per method",
         "",
         _table(["method", "static (ours)", "static (paper)", "flying (ours)", "flying (paper)"], rows),
@@ -534,10 +570,14 @@ def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()
         "![success](success.png)",
         "",
     ]
+
+
+def difficulty_section(x: ReportInputs) -> list[str]:
+    """Success against throw speed, obstacle speed and obstacle count (writes difficulty.png)."""
     from dvi.evaluation.difficulty import difficulty_figure
 
-    difficulty_figure(results, sc, out_dir / "difficulty.png")
-    lines += [
+    difficulty_figure(x.results, x.sc, x.out_dir / "difficulty.png")
+    return [
         "## Success against task difficulty",
         "",
         "Success ratio per bin of throw speed, fastest obstacle "
@@ -547,8 +587,10 @@ def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()
         "",
     ]
 
-    # Planning time.
-    timing_figure(calls, out_dir / "planning_time.png")
+
+def planning_time_section(x: ReportInputs) -> list[str]:
+    """Planning calls' median / p95 wall time per method (writes planning_time.png)."""
+    timing_figure(x.calls, x.out_dir / "planning_time.png")
     fmt = lambda v, spec=".2f": "-" if pd.isna(v) else f"{v:{spec}}"  # noqa: E731
     rows = [
         [
@@ -560,9 +602,9 @@ def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()
             fmt(row["catch_time_median_s"]),
             "lowest of all (no number)" if _is_paper_method(name, "dvae") else "-",
         ]
-        for name, row in summary.iterrows()
+        for name, row in x.summary.iterrows()
     ]
-    lines += [
+    return [
         "## Planning time",
         "",
         "Wall time of every planning call (ms); the arm kept moving meanwhile.",
@@ -575,29 +617,36 @@ def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()
         "",
     ]
 
-    # What answered the planning calls: the graph methods try one straight segment first.
-    routes = routes_table(calls)
-    if len(routes):
-        lines += [
-            "## How the plans were found",
-            "",
-            "Successful planning calls by what answered them (`dvi.planners.base.Route`): the straight "
-            "joint-space segment free as it is; the straight segment after a wait for the moving obstacles "
-            "to pass; the straight segment (timed, with waits) to another IK solution of the goal point; "
-            "the control loop's own timed straight segment (OMPL methods); two straight segments "
-            "through one graph node, timed among the moving obstacles (space-time detour); a graph route "
-            "timed among them (space-time search); the planner's own search among the obstacles "
-            "as handed over (OMPL, frozen and swept); an escape from an approaching obstacle (evasion). "
-            "A throw's choice that found no point to plan for (the arm kept its motion) is a call too.",
-            "",
-            markdown(routes),
-            "",
-        ]
 
-    # Dimension ablation: the graph's dimension from the name (dvae-3, ambient), else from the graph file.
+def routes_section(x: ReportInputs) -> list[str]:
+    """What answered the planning calls (none when no call succeeded)."""
+    routes = routes_table(x.calls)
+    if not len(routes):
+        return []
+    return [
+        "## How the plans were found",
+        "",
+        "Successful planning calls by what answered them (`dvi.planners.base.Route`): the straight "
+        "joint-space segment free as it is; the straight segment after a wait for the moving obstacles "
+        "to pass; the straight segment (timed, with waits) to another IK solution of the goal point; "
+        "the control loop's own timed straight segment (OMPL methods); two straight segments "
+        "through one graph node, timed among the moving obstacles (space-time detour); a graph route "
+        "timed among them (space-time search); the planner's own search among the obstacles "
+        "as handed over (OMPL, frozen and swept); an escape from an approaching obstacle (evasion). "
+        "A throw's choice that found no point to plan for (the arm kept its motion) is a call too.",
+        "",
+        markdown(routes),
+        "",
+    ]
+
+
+def dimension_section(x: ReportInputs) -> list[str]:
+    """Success and planning time by the graph's dimension (writes dimension.png when there are any)."""
+    # The graph's dimension from the name (dvae-3, ambient), else from the graph file.
+    episodes, results = x.episodes, x.results
     every = episodes[episodes["run"]].groupby("method", observed=False)["success"].mean().astype(float)
     points = []
-    for name, row in summary.iterrows():
+    for name, row in x.summary.iterrows():
         spec = spec_of(name)
         if spec is None or spec.estimator != DEFAULT_ESTIMATOR:
             continue
@@ -605,33 +654,35 @@ def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()
         if d is None:
             continue
         points.append((d, name, float(every[name]), float(row["plan_ms_median"])))
-    lines += ["## Embedding dimension ablation", ""]
-    if points:
-        dimension_figure(points, out_dir / "dimension.png")
-        rows = [
-            [
-                d,
-                name,
-                _pct(rate),
-                f"{ms:.2f}",
-                PAPER_DIMENSION.get(d, ("-", "-"))[0],
-                PAPER_DIMENSION.get(d, ("-", "-"))[1],
-            ]
-            for d, name, rate, ms in sorted(points)
+    lines = ["## Embedding dimension ablation", ""]
+    if not points:
+        return lines + ["(no dvae-<D> / ambient methods in this evaluation)", ""]
+    dimension_figure(points, x.out_dir / "dimension.png")
+    rows = [
+        [
+            d,
+            name,
+            _pct(rate),
+            f"{ms:.2f}",
+            PAPER_DIMENSION.get(d, ("-", "-"))[0],
+            PAPER_DIMENSION.get(d, ("-", "-"))[1],
         ]
-        lines += [
-            "Success over all tasks and median planning time per call, by the graph's dimension "
-            "(18 = the ambient graph). The paper's time is its experiment time T, not a per-call time.",
-            "",
-            _table(["D", "method", "success (ours)", "median plan ms (ours)", "success (paper)", "time (paper)"], rows),
-            "",
-            "![dimension](dimension.png)",
-            "",
-        ]
-    else:
-        lines += ["(no dvae-<D> / ambient methods in this evaluation)", ""]
+        for d, name, rate, ms in sorted(points)
+    ]
+    return lines + [
+        "Success over all tasks and median planning time per call, by the graph's dimension "
+        "(18 = the ambient graph). The paper's time is its experiment time T, not a per-call time.",
+        "",
+        _table(["D", "method", "success (ours)", "median plan ms (ours)", "success (paper)", "time (paper)"], rows),
+        "",
+        "![dimension](dimension.png)",
+        "",
+    ]
 
-    # Estimator ablation: planners run with more than one estimator.
+
+def estimator_section(x: ReportInputs) -> list[str]:
+    """Flying success of each planner run with more than one estimator, with the estimators' parameters."""
+    summary, episodes = x.summary, x.episodes
     per = summary.assign(
         planner=episodes.groupby("method", observed=False)["planner"].first(),
         estimator=[(s.estimator if s else DEFAULT_ESTIMATOR) for s in map(spec_of, summary.index)],
@@ -641,7 +692,7 @@ def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()
     rows = []
     for planner in dict.fromkeys(per["planner"]):  # in the evaluation's order
         for _, row in per[per["planner"] == planner].iterrows():
-            r = results[row["method"]]
+            r = x.results[row["method"]]
             params = {
                 k[len("estimator_") :]: v
                 for k, v in r.attrs.items()
@@ -656,70 +707,81 @@ def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()
                     describe_parameters(params) if params else "-",
                 ]
             )
-    lines += ["## Estimator ablation (flying tasks)", ""]
-    lines += (
-        [
-            "Each estimator's parameters as run (defaults from `benchmarks/tune.py` on dev throws; docs/tracking.md).",
-            "",
-            _table(["planner", "estimator", "success (ours)", "success (paper)", "parameters"], rows),
-            "",
-        ]
-        if rows
-        else ["(no method was run with more than one estimator)", ""]
+    lines = ["## Estimator ablation (flying tasks)", ""]
+    if not rows:
+        return lines + ["(no method was run with more than one estimator)", ""]
+    return lines + [
+        "Each estimator's parameters as run (defaults from `benchmarks/tune.py` on dev throws; docs/tracking.md).",
+        "",
+        _table(["planner", "estimator", "success (ours)", "success (paper)", "parameters"], rows),
+        "",
+    ]
+
+
+def embedding_section(x: ReportInputs) -> list[str]:
+    """The latent embedding figure (copied or plotted), when there is one."""
+    note = embedding_figure(x.results, x.out_dir / "embedding.png")
+    lines = ["## Latent embedding", ""]
+    return lines + (
+        [f"![embedding](embedding.png) ({note})", ""] if note else ["(no embedding figure or file found)", ""]
     )
 
-    # Embedding.
-    note = embedding_figure(results, out_dir / "embedding.png")
-    lines += ["## Latent embedding", ""]
-    lines += [f"![embedding](embedding.png) ({note})", ""] if note else ["(no embedding figure or file found)", ""]
 
-    # One interception.
+def episode_section(x: ReportInputs) -> list[str]:
+    """One interception in 3-D, its timeline and that of a failure of `dvae` (and their GIFs with --gif)."""
+    from dvi.evaluation.episode import episode_from_result, pick_failure
+    from dvi.evaluation.timeline import timeline_figure
+
+    results, kind, sc, out_dir = x.results, x.kind, x.sc, x.out_dir
     pick = _pick_episode(results, kind)
-    lines += ["## One episode", ""]
-    if pick is not None:
-        name, i = pick
-        interception_figure(sc, name, results[name], i, out_dir / "interception.png")
+    lines = ["## One episode", ""]
+    if pick is None:
+        return lines + ["(no episode recorded)", ""]
+    name, i = pick
+    interception_figure(sc, name, results[name], i, out_dir / "interception.png")
+    lines += [
+        f"Method `{name}`, task {i} ({'flying' if kind[i] == 1 else 'static'}): "
+        f"{'success' if results[name].success[i] else 'failure'}, {results[name].replans[i]} planning calls.",
+        "",
+        "![interception](interception.png)",
+        "",
+    ]
+    shown = [(name, i, "")]
+    fail = pick_failure(results["dvae"], kind) if "dvae" in results else None
+    shown += [("dvae", fail, "-failure")] if fail is not None else []
+    for gname, gi, tag in shown:
+        ep = episode_from_result(sc, gname, results[gname], gi)
+        timeline_figure(ep, out_dir / f"timeline{tag}.png")
         lines += [
-            f"Method `{name}`, task {i} ({'flying' if kind[i] == 1 else 'static'}): "
-            f"{'success' if results[name].success[i] else 'failure'}, {results[name].replans[i]} planning calls.",
+            f"`{gname}`, task {gi} ({'flying' if ep.flying else 'static'}): {ep.outcome()} "
+            f"(`dvi show -e {x.evaluation_path} -m {gname} -t {gi}`).",
             "",
-            "![interception](interception.png)",
+            f"![timeline](timeline{tag}.png)",
             "",
         ]
-        from dvi.evaluation.episode import episode_from_result, pick_failure
-        from dvi.evaluation.timeline import timeline_figure
+        if x.config.gif:
+            try:
+                episode_gif(sc, results[gname], gi, out_dir / f"episode{tag}.gif", name=gname)
+                lines += [f"![episode](episode{tag}.gif)", ""]
+            except Exception as exc:  # the report stands without its animation
+                lines += [f"(GIF not rendered: {type(exc).__name__}: {exc})", ""]
+    return lines
 
-        shown = [(name, i, "")]
-        fail = pick_failure(results["dvae"], kind) if "dvae" in results else None
-        shown += [("dvae", fail, "-failure")] if fail is not None else []
-        for gname, gi, tag in shown:
-            ep = episode_from_result(sc, gname, results[gname], gi)
-            timeline_figure(ep, out_dir / f"timeline{tag}.png")
-            lines += [
-                f"`{gname}`, task {gi} ({'flying' if ep.flying else 'static'}): {ep.outcome()} "
-                f"(`dvi show -e {evaluation_path} -m {gname} -t {gi}`).",
-                "",
-                f"![timeline](timeline{tag}.png)",
-                "",
-            ]
-            if gif:
-                try:
-                    episode_gif(sc, results[gname], gi, out_dir / f"episode{tag}.gif", name=gname)
-                    lines += [f"![episode](episode{tag}.gif)", ""]
-                except Exception as exc:  # the report stands without its animation
-                    lines += [f"(GIF not rendered: {type(exc).__name__}: {exc})", ""]
-    else:
-        lines += ["(no episode recorded)", ""]
 
-    # Re-check and failures.
-    rows = [
-        [name, int(row["judged_successes"]), int(row["recheck_agree"]), int(row["successes"])]
-        for name, row in summary.iterrows()
-    ]
+def machines_section(x: ReportInputs) -> list[str]:
+    """Where the episodes ran (`dvi.evaluation.machines`)."""
     from dvi.evaluation.machines import machines_lines
 
-    lines += ["## Where the episodes ran", "", *machines_lines(results), ""]
-    lines += [
+    return ["## Where the episodes ran", "", *machines_lines(x.results), ""]
+
+
+def recheck_section(x: ReportInputs) -> list[str]:
+    """The judge's successes, those the independent re-check confirms, and the recorded ones."""
+    rows = [
+        [name, int(row["judged_successes"]), int(row["recheck_agree"]), int(row["successes"])]
+        for name, row in x.summary.iterrows()
+    ]
+    return [
         "## Independent re-check",
         "",
         "Every success of the loop's judge re-checked from the stored t, q and "
@@ -728,15 +790,43 @@ def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()
         _table(["method", "successes (judge)", "confirmed by re-check", "recorded successes"], rows),
         "",
     ]
-    lines += failure_class_section(episodes)
-    lines += ["## Failure reasons", ""]
+
+
+def failure_reasons_section(episodes: pd.DataFrame) -> list[str]:
+    """Per method, its five most common failure reasons (numbers replaced by '#')."""
+    lines = ["## Failure reasons", ""]
     failed = episodes[episodes["run"] & ~episodes["success"] & episodes["failure_reason"].notna()]
     for name, g in failed.groupby("method", observed=True):
         fails = Counter(re.sub(r"[-\d.]+", "#", s) for s in g["failure_reason"].astype(str))  # numbers vary
         if fails:
             lines.append(f"- `{name}`: " + "; ".join(f"{k} x{v}" for k, v in fails.most_common(5)))
     lines.append("")
-    path = out_dir / "report.md"
+    return lines
+
+
+def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()) -> Path:
+    """Write report.md, its figures, episodes.csv and calls.csv into out_dir, with what `config` adds;
+    returns the report's path."""
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    x = read_report_inputs(evaluation_path, out_dir, config)
+    write_frames(x.results, x.kind, x.out_dir)
+    lines = [
+        *header_section(x),
+        *comparison_sections(x),
+        *success_section(x),
+        *difficulty_section(x),
+        *planning_time_section(x),
+        *routes_section(x),
+        *dimension_section(x),
+        *estimator_section(x),
+        *embedding_section(x),
+        *episode_section(x),
+        *machines_section(x),
+        *recheck_section(x),
+        *failure_class_section(x.episodes),
+        *failure_reasons_section(x.episodes),
+    ]
+    path = x.out_dir / "report.md"
     path.write_text("\n".join(lines))
     return path
 
