@@ -15,6 +15,7 @@ model file is missing is refused.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -72,7 +73,11 @@ class MethodSpec:
         return self.stem if self.kind == "graph" else None
 
 
-def _graph_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
+#: A clock: s, read by every budget of a planner and the loop.
+Clock = Callable[[], float]
+
+
+def _graph_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings, clock: Clock):
     from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
     from dvi.planners.spacetime import SpaceTimeGraphPlanner
 
@@ -80,18 +85,20 @@ def _graph_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerS
     opts = LatentGraphOptions(
         margin=0.0, sweep_s=0.0, edge_cost=settings.graph_edge_cost, time_budget_s=settings.graph_budget_s
     )
-    return SpaceTimeGraphPlanner(LatentGraphPlanner.from_file(graphs[spec.graph_key], opts, name=spec.base))
+    graph = LatentGraphPlanner.from_file(graphs[spec.graph_key], opts, name=spec.base, clock=clock)
+    return SpaceTimeGraphPlanner(graph, clock=clock)
 
 
-def _ompl_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
+def _ompl_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings, clock: Clock):
     from dvi.planners.ompl_planners import OmplOptions, OmplPlanner
 
     return OmplPlanner(
-        OmplOptions(algorithm=spec.base, time_budget_s=ompl_budget(spec, settings), margin=0.0, seed=settings.seed)
+        OmplOptions(algorithm=spec.base, time_budget_s=ompl_budget(spec, settings), margin=0.0, seed=settings.seed),
+        clock=clock,
     )
 
 
-def _ompl_spacetime_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
+def _ompl_spacetime_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings, clock: Clock):
     from dvi.planners.ompl_planners import OmplOptions
     from dvi.planners.ompl_spacetime import OmplSpaceTimeOptions, OmplSpaceTimePlanner
 
@@ -100,14 +107,15 @@ def _ompl_spacetime_planner(spec: MethodSpec, graphs: dict[str, Path], settings:
             ompl=OmplOptions(
                 algorithm="rrtconnect", time_budget_s=ompl_budget(spec, settings), margin=0.0, seed=settings.seed
             )
-        )
+        ),
+        clock=clock,
     )
 
 
-def _direct_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
+def _direct_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings, clock: Clock):
     from dvi.planners.direct import DirectPlanner
 
-    return DirectPlanner()
+    return DirectPlanner(clock)
 
 
 #: Every method name `dvi evaluate` accepts, in the order help and errors list them. The OMPL budgets
@@ -266,9 +274,11 @@ def ompl_budget(spec: MethodSpec, settings: PlannerSettings) -> float:
     return float(settings.ompl_budget_s) if settings.ompl_budget_s is not None else float(spec.method.budget_s)
 
 
-def build_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
-    """The `Planner` of a method (built in the process that will use it)."""
-    return spec.method.build(spec, graphs, settings)
+def build_planner(
+    spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings, clock: Clock = time.perf_counter
+):
+    """The `Planner` of a method (built in the process that will use it), on `clock` (s; the loop's)."""
+    return spec.method.build(spec, graphs, settings, clock)
 
 
 def method_attrs(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings) -> dict:
