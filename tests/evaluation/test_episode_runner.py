@@ -3,6 +3,8 @@ and the record of an episode exactly as `evaluate` stores it."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
@@ -52,6 +54,8 @@ def test_a_crash_is_a_failure_with_its_reason(tmp_path):
     write_scenarios(path, tiny_scenarios())
 
     class Broken:
+        name, spacetime, clock = "broken", False, staticmethod(time.perf_counter)
+
         def plan(self, *a, **k):
             raise RuntimeError("no plan today")
 
