@@ -3,6 +3,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from dvi.data import camera as C
 from dvi.data.camera import default_camera_pose, look_at
 from dvi.errors import InputError
 from dvi.tracking.camera import Camera, camera_frames
@@ -12,12 +13,12 @@ from dvi.tracking.flight import ball_state
 def _camera(**kw):
     args = {
         "pose": default_camera_pose(),
-        "intrinsics": [385, 385, 320, 240],
-        "resolution": [640, 480],
-        "rate": 60,
-        "latency": 0.02,
-        "pixel_noise": 1.0,
-        "depth_noise": [0.001, 0.0025],
+        "intrinsics": C.DEFAULT_INTRINSICS,
+        "resolution": C.DEFAULT_RESOLUTION,
+        "rate": C.DEFAULT_RATE,
+        "latency": C.DEFAULT_LATENCY,
+        "pixel_noise": C.DEFAULT_PIXEL_NOISE,
+        "depth_noise": C.DEFAULT_DEPTH_NOISE,
     }
     args.update(kw)
     return Camera(**args)
