@@ -61,7 +61,7 @@ class Simulation:
         # The simulator's truth, used only to end the episode at the catch.
         self._truth = target_positions(scenarios, task, times)
         self._catch_radius = float(scenarios.catch_radius)
-        self.obstacles = scenarios.obstacles(task)  # the truth at t = 0; the loop sees them (../shared/DESIGN.md)
+        self.obstacles = scenarios.obstacles(task)  # the truth at t = 0, seen by the loop with their velocities
         self.world, self.fcl, self.itself = world_tools()
 
         q0 = np.asarray(scenarios.start_q[task], float)

@@ -1,4 +1,4 @@
-"""The success rule of DESIGN.md, judged on an executed trajectory (t, q) against a task's truth.
+"""The success rule of the scenarios contract (docs/design.md), judged on an executed trajectory (t, q) against a task's truth.
 
 A task succeeds when the catch point comes within `catch_radius` of the true ball centre
 (flying) or the target (static) at some t <= `time_limit`, with no robot-obstacle contact at

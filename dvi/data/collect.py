@@ -26,6 +26,7 @@ from dvi.data.validate import MAX_ROWS, MAX_WORKERS, check_count, check_seed
 from dvi.errors import InputError
 from dvi.executor import ExecutorConfig, check_executor, open_executor
 from dvi.world.checker import self_collision_candidates
+from dvi.world.fast import sphere_world
 from dvi.world.kinematics import catch_point, hand_quaternion
 from dvi.world.limits import SAMPLING_MARGIN, sample_uniform
 from dvi.world.panda import shared_world
@@ -81,7 +82,7 @@ def collect_chunk(seed: int, index: int, n: int, config: CollectConfig) -> np.nd
     q = free_configurations(rng, n, config.margin)
     ee = catch_point(q)
     quat = hand_quaternion(q)
-    centres = model.world_centres(q)  # (n, S, 3)
+    centres = sphere_world(q)  # (n, S, 3)
     r = config.obstacle_radius
     aim = rng.random(n) < 0.5  # True: aim the point at the arm
     obstacle = np.empty((n, 3))

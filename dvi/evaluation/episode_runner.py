@@ -25,7 +25,7 @@ from dvi.control.loop import ControlOptions
 from dvi.data.schema import read_scenarios
 from dvi.errors import InputError
 from dvi.evaluation.methods import MethodSpec, PlannerSettings, build_planner
-from dvi.evaluation.records import EpisodeRecord, PlanCalls
+from dvi.evaluation.records import EpisodeRecord, PlanCalls, failure_class
 
 Clock = Callable[[], float]
 
@@ -115,7 +115,6 @@ def run_task(
     from dvi.control.loop import run_episode
     from dvi.control.truth import judge
     from dvi.evaluation.recheck import recheck as recheck_episode
-    from dvi.evaluation.run import failure_class  # cycle: dvi.evaluation.run imports this module
 
     settings = settings or PlannerSettings()
     sc = load_scenarios(str(scenarios_path))

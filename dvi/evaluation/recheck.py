@@ -20,7 +20,7 @@ TOLERANCE = 1e-3  # relative, on speed and acceleration limits
 
 
 def recheck(scenarios, i: int, t: np.ndarray, q: np.ndarray) -> tuple[bool, str]:
-    """(success, reason) of task i's episode by the DESIGN.md rule; reason '' on success."""
+    """(success, reason) of task i's episode by the success rule of the scenarios contract (`dvi.control.truth`); reason '' on success."""
     t = np.asarray(t, dtype=float).reshape(-1)
     q = np.asarray(q, dtype=float)
     if q.ndim != 2 or q.shape != (len(t), 7) or len(t) == 0:

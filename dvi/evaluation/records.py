@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dvi.planners.base import Route
+
 
 @dataclass(frozen=True)
 class PlanCalls:
@@ -68,3 +70,44 @@ class EpisodeRecord:
     host: str = ""  # where the episode ran: host name,
     cpu: str = ""  # CPU model,
     cpus: int = 0  # and the CPUs its worker could use (dvi.executor.host_info)
+
+
+FAILURE_CLASSES = (
+    "too slow",
+    "no path",
+    "goal occupied",
+    "hit while moving",
+    "hit while standing",
+    "hit while evading",
+    "limits or self-collision",
+    "crashed",
+)
+#: Joint speed (rad/s) below which an arm that is hit counts as standing.
+STANDING_SPEED = 0.05
+
+
+def failure_class(verdict, t: np.ndarray, q: np.ndarray, calls) -> str:
+    """Why an episode failed, as one of FAILURE_CLASSES ("" on success).
+
+    Hits: standing when no joint moved faster than STANDING_SPEED at the contact, evading when an escape
+    (route "evasion") was under way. Misses without contact: "goal occupied" when the last failed planning
+    call found the goal configuration occupied, "no path" when no call to the goal ever succeeded, else
+    "too slow" (a plan was followed but did not get there in time).
+    """
+    if verdict.success:
+        return ""
+    if verdict.collided:
+        k = int(np.clip(np.searchsorted(t, verdict.hit_time), 1, len(t) - 1))
+        speed = float(np.abs((q[k] - q[k - 1]) / (t[k] - t[k - 1])).max()) if len(t) > 1 else 0.0
+        for c in calls:
+            if c.route == Route.EVASION and c.success and c.t_start <= verdict.hit_time <= c.arrival + 1e-9:
+                return "hit while evading"
+        return "hit while standing" if speed < STANDING_SPEED else "hit while moving"
+    if verdict.self_collided or not verdict.limits_ok:
+        return "limits or self-collision"
+    failed = [c for c in calls if not c.success]
+    if failed and "occupied" in failed[-1].route:
+        return "goal occupied"
+    if not any(c.success and c.route != Route.EVASION for c in calls):
+        return "no path"
+    return "too slow"

@@ -46,7 +46,7 @@ from dvi.planners.base import Route
 from dvi.tasks.scenarios import SIDE_FROM_DEG, throw_directions
 from dvi.tracking.estimators import describe_parameters
 
-#: The paper's numbers (paper.md), by our method names.
+#: The paper's numbers (its Table I; README.md, "Results"), by our method names.
 PAPER_SUCCESS = {
     "dvae": ("> 95%", "> 94%"),
     "vae": ("> 95% (DAMON)", "~ 80% (DAMON)"),
@@ -298,7 +298,7 @@ def _cell(rate: float, n: int, more: str = "") -> str:
 
 def failure_class_section(episodes: pd.DataFrame) -> list[str]:
     """Markdown lines: per method and task kind, the failed episodes by `dvi.evaluation.run.FAILURE_CLASSES`."""
-    from dvi.evaluation.run import FAILURE_CLASSES
+    from dvi.evaluation.records import FAILURE_CLASSES
 
     e = episodes[episodes["run"] & episodes["failure_class"].notna()]
     failed = e[~e["success"]]

@@ -48,7 +48,7 @@ from dvi.world.timing import time_parameterize
 EDGE_COSTS = ("graph", "joint")
 EXACT_CHUNK = 64  # nodes settled on the meshes between budget checks
 # A budgeted search round stops after this many expansions per second of budget left (at least
-# MIN_EXPANSIONS): below the rate a round reaches on the 20k graph (docs/evaluation.md), so a round that
+# MIN_EXPANSIONS): below the rate a round reaches on the 20k graph (docs/history.md), so a round that
 # finds nothing ends within about its budget instead of expanding the whole graph.
 EXPANSIONS_PER_S = 1e5
 MIN_EXPANSIONS = 500

@@ -49,7 +49,7 @@ class SpaceTimePlannerOptions:
     mesh checks (the sphere model is conservative in narrow passages) around the obstacles as they are,
     within `exact_budget_s` (None: the graph planner's own budget, `LatentGraphOptions.time_budget_s`, none by
     default). Off by default: the control loop asks again as the obstacles move on, so in the loop a last
-    resort only lengthens calls that find nothing (docs/evaluation.md); `benchmarks/ceiling.py` turns it on.
+    resort only lengthens calls that find nothing (docs/history.md); `benchmarks/ceiling.py` turns it on.
     time_budget_s: no further route (other IK solution, detour, graph route) is begun once a call has taken
     this long (s); the best so far is returned.
     via_nodes: graph nodes near the straight segment tried as single via points of a two-segment detour.
@@ -341,7 +341,7 @@ class SpaceTimeGraphPlanner(SpaceTimeBase):
             graph_planner.options, sweep_s=0.0, margin=0.0, exact_checks=False, time_budget_s=options.route_budget_s
         )
         # The last resort gets its own budget: a call that finds nothing should end, so the loop asks again
-        # once the obstacles have moved (its value: docs/evaluation.md).
+        # once the obstacles have moved (its value: docs/history.md).
         self.exact_router = copy.copy(graph_planner)
         self.exact_router.clock = clock
         self.exact_router.options = dataclasses.replace(graph_planner.options, sweep_s=0.0, margin=0.0)

@@ -36,6 +36,7 @@ from dvi.tracking.flight import Flight, shoot
 from dvi.world import timing
 from dvi.world.clearance import clearance as mesh_clearance
 from dvi.world.clearance import sphere_bound
+from dvi.world.fast import sphere_world
 from dvi.world.ik import solve_ik
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, Q_READY, V_MAX, within_limits
@@ -327,7 +328,7 @@ class _Motion:
     def __init__(self, w: Witness, times: np.ndarray) -> None:
         self.witness, self.times = w, times
         self.q = w.at(times)
-        self.centres = panda_spheres().world_centres(self.q)
+        self.centres = sphere_world(self.q)
 
     def clear(self, p0, v, r, need: float) -> bool:
         """The obstacle keeps `need` m from the motion (which ends at, and holds, the goal pose) throughout."""
@@ -423,7 +424,7 @@ def _crossing_obstacle(rng, cfg: ScenarioConfig, q_a: np.ndarray, q_b: np.ndarra
     model = panda_spheres()
     link = int(rng.choice(BLOCKED_LINKS))
     k = int(rng.choice(np.flatnonzero(model.link == link)))
-    aim = model.world_centres((q_a + f * d)[None])[0, k]
+    aim = sphere_world((q_a + f * d)[None])[0, k]
     u = rng.normal(size=3)
     v = u / np.linalg.norm(u) * rng.uniform(max(cfg.obstacle_speed[0], 1e-3), max(cfg.obstacle_speed[1], 1e-3))
     return aim - t_cross * v, v, rng.uniform(*cfg.obstacle_radius)

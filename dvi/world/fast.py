@@ -85,7 +85,7 @@ def _sphere_world(qs, parent, kind, origins, s_link, s_centre):
 
 def model_world(qs: np.ndarray, s_link: np.ndarray, s_centre: np.ndarray) -> np.ndarray:
     """(N, 7) rad -> (N, S, 3) m: world centres of the spheres s_centre (S, 3) m fixed in links s_link (S,)
-    (pybullet link index, -1: the base); the one definition behind `SphereModel.world_centres`."""
+    (pybullet link index, -1: the base); the one definition of the model's world centres."""
     parent, kind, origins = robot_tables()[:3]
     return _sphere_world(
         np.ascontiguousarray(qs, dtype=np.float64).reshape(-1, 7),
@@ -198,7 +198,7 @@ def moving_clear(world, s_radius, u, taus, c, v, r, margin, margin_rate, margin_
 
 #: `straight_departures` checks every this many samples of a segment before all of them: most moves are
 #: blocked at every departure, and a coarse pass finds that without the kinematics of every sample (the
-#: stride was chosen on captured selection calls, docs/evaluation.md).
+#: stride was chosen on captured selection calls, docs/history.md).
 STRIDE = 16
 
 

@@ -31,13 +31,6 @@ class SphereModel:
     centre: np.ndarray
     radius: np.ndarray
 
-    def world_centres(self, q: np.ndarray) -> np.ndarray:
-        """(N, 7) rad -> (N, S, 3) m: sphere centres in the world frame (`dvi.world.fast.model_world`).
-        Gaps to obstacle spheres: `dvi.world.clearance.sphere_gaps`."""
-        from dvi.world.fast import model_world  # cycle: dvi.world.fast imports this module
-
-        return model_world(q, self.link, self.centre)
-
 
 def _link_spheres(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     mean = vertices.mean(axis=0)

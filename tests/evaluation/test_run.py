@@ -8,7 +8,7 @@ import numpy as np
 
 from dvi.control.loop import PlanCall
 from dvi.control.truth import Verdict
-from dvi.evaluation.run import failure_class
+from dvi.evaluation.records import failure_class
 
 
 def _verdict(**kw) -> Verdict:

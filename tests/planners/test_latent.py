@@ -13,11 +13,11 @@ from dvi.planners.base import Goal
 from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
 from dvi.world.checker import CollisionChecker
 from dvi.world.clearance import sphere_gaps
+from dvi.world.fast import sphere_world
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import A_MAX, Q_READY, V_MAX
 from dvi.world.obstacles import Obstacles
 from dvi.world.paths import interpolate
-from dvi.world.spheres import panda_spheres
 from dvi.world.timing import finite_difference_limits
 
 
@@ -132,7 +132,7 @@ def test_masking_agrees_with_exact_checks(planner):
     # The sphere model is conservative: measured, about 55-60% of sphere-masked nodes are free on the meshes
     # (the planner settles those exactly when the search runs dry).
     assert exact[~free].mean() < 0.8
-    world = panda_spheres().world_centres(planner.q[idx])
+    world = sphere_world(planner.q[idx])
     bound = sphere_gaps(world, centres, radii + planner.options.margin).min(1)
     np.testing.assert_array_equal(free, bound >= 0)  # the compiled kernel matches the numpy sphere model
 

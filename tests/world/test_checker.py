@@ -73,7 +73,6 @@ def test_compiled_spheres_match_numpy(rng):
     t = full[:, model.link + 1]  # index 0 of `full` is the base (link -1)
     numpy = np.einsum("nsij,sj->nsi", t[:, :, :3, :3], model.centre) + t[:, :, :3, 3]
     assert np.abs(sphere_world(qs) - numpy).max() < 1e-12
-    assert np.array_equal(model.world_centres(qs), sphere_world(qs))  # one definition
 
 
 def test_self_collision_verdicts_match_exact(world, rng):

@@ -1,6 +1,7 @@
 import numpy as np
 
 from dvi.world.clearance import sphere_gaps
+from dvi.world.fast import sphere_world
 from dvi.world.limits import sample_uniform
 from dvi.world.spheres import panda_spheres
 
@@ -11,7 +12,7 @@ def test_sphere_bound_never_exceeds_mesh_distance(world, rng):
     n = 3000
     qs = sample_uniform(rng, n)
     # half the points near the arm (where a loose bound would be caught), half anywhere
-    centres = model.world_centres(qs)
+    centres = sphere_world(qs)
     near = centres[np.arange(n), rng.integers(len(model.radius), size=n)]
     far = rng.uniform([-1, -1, -0.2], [1, 1, 1.4], (n, 3))
     pts = np.where((np.arange(n) % 2 == 0)[:, None], near + rng.normal(scale=0.08, size=(n, 3)), far)
