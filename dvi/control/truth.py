@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dvi.tracking.flight import ball_state
+from dvi.world.checker import self_collision_candidates
 from dvi.world.clearance import clearance
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, V_MAX
@@ -48,7 +50,6 @@ def target_positions(scenarios, task: int, t: np.ndarray) -> np.ndarray:
     t = np.asarray(t, dtype=float)
     if int(scenarios.kind[task]) == 0:
         return np.repeat(np.asarray(scenarios.target[task], float)[None], len(t), axis=0)
-    from dvi.tracking.flight import ball_state
 
     return ball_state(scenarios, task, t)[0]
 
@@ -79,7 +80,6 @@ def limit_violation(t: np.ndarray, q: np.ndarray, tolerance: float = LIMIT_TOLER
 
 def judge(scenarios, task: int, t: np.ndarray, q: np.ndarray, world: PandaWorld | None = None) -> Verdict:
     """The success rule applied to the executed t (T,) s, q (T, 7) rad of task `task`."""
-    from dvi.world.checker import self_collision_candidates
 
     t = np.asarray(t, dtype=float).reshape(-1)
     q = np.asarray(q, dtype=float).reshape(-1, 7)

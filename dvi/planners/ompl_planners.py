@@ -33,6 +33,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
 
 from dvi.errors import InputError
 from dvi.planners.base import Goal, PlanCall, PlanResult
@@ -43,6 +46,7 @@ from dvi.world.limits import Q_MAX, Q_MIN, sample_uniform
 from dvi.world.obstacles import Obstacles
 from dvi.world.panda import PandaWorld, shared_world
 from dvi.world.paths import interpolate
+from dvi.world.timing import segment_profiles, time_parameterize
 
 ALGORITHMS = ("rrt", "rrtstar", "rrtconnect", "bitstar")
 
@@ -57,8 +61,6 @@ def process_seed() -> int | None:
 def _seed_ompl_once(seed: int) -> None:
     global _PROCESS_SEED
     if _PROCESS_SEED is None:
-        from ompl import util as ou
-
         ou.setLogLevel(ou.LogLevel.LOG_ERROR)  # library code never prints; OMPL's Info lines are noise
         ou.RNG.setSeed(int(seed))
         _PROCESS_SEED = int(seed)
@@ -137,8 +139,6 @@ def motion_free(checker: CollisionChecker, q0: np.ndarray, q1: np.ndarray, resol
 
 def joint_space():
     """OMPL's state space of the 7 joints within the datasheet limits."""
-    from ompl import base as ob
-
     space = ob.RealVectorStateSpace(7)
     bounds = ob.RealVectorBounds(7)
     for i in range(7):
@@ -204,8 +204,6 @@ class OmplPlanner:
         return q[: o.max_goals]
 
     def _build_planner(self, si):
-        from ompl import geometric as og
-
         o = self.options
         if o.algorithm == "rrt":
             pl = og.RRT(si)
@@ -228,8 +226,6 @@ class OmplPlanner:
         simplify() adds B-spline vertices, and every waypoint is a stop for the rest-to-rest
         time-parameterisation, so extra vertices slow the trajectory down.
         """
-        from dvi.world.timing import segment_profiles
-
         deadline = self.clock() + budget_s
         best = np.array([_get(s) for s in path.getStates()])
         best_s = segment_profiles(best)[2].sum()
@@ -247,11 +243,6 @@ class OmplPlanner:
 
     def plan(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles) -> PlanResult:
         """Plan from q_start (7,) rad to a configuration whose catch point is within goal.tolerance of goal.point."""
-        from ompl import base as ob
-        from ompl import geometric as og
-
-        from dvi.world.timing import time_parameterize
-
         o = self.options
         call = PlanCall.begin(self.clock, q_start, goal)
         t0, q_start, timings, ms, fail = call.t0, call.q_start, call.timings, call.ms, call.fail

@@ -22,6 +22,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
 
 from dvi.planners.base import Goal, PlanCall, PlanResult, Route
 from dvi.planners.ompl_planners import OmplOptions, OmplPlanner, _seed_ompl_once, joint_space
@@ -71,9 +73,6 @@ class OmplSpaceTimePlanner(SpaceTimeBase):
 
     def plan(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles, deadline: float = np.inf) -> PlanResult:
         """`Planner.plan`; `deadline` (a `self.clock` value) ends the search sooner than the OMPL budget."""
-        from ompl import base as ob
-        from ompl import geometric as og
-
         call = PlanCall.begin(self.clock, q_start, goal)
         t0, q_start, timings, ms, fail = call.t0, call.q_start, call.timings, call.ms, call.fail
         o = self.options

@@ -6,10 +6,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dvi.data.collect import free_configurations
 from dvi.data.schema import PlanRecord, Scenarios
 from dvi.errors import InputError, PlanningError
 from dvi.planners.base import Goal, PlanResult
 from dvi.planners.latent import LatentGraphPlanner
+from dvi.world.checker import CollisionChecker
+from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_MAX, Q_MIN, within_limits
 from dvi.world.obstacles import Obstacles
 from dvi.world.workspace import MAX_REACH, SHOULDER
@@ -76,10 +79,6 @@ def plan_static_tasks(
 def random_static_tasks(count: int, seed: int, n_obstacles: int = 2, clearance: float = 0.02) -> Scenarios:
     """Static tasks for tests and benchmarks: a free start, the catch point of another free configuration
     as target, and sphere obstacles (r 4-10 cm) keeping `clearance` m from both (not from the way between)."""
-    from dvi.data.collect import free_configurations
-    from dvi.world.checker import CollisionChecker
-    from dvi.world.kinematics import catch_point
-
     rng = np.random.default_rng(seed)
     starts = free_configurations(rng, count)
     ends = free_configurations(rng, count)

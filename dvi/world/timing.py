@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
 from dvi.world.limits import A_MAX, A_SAFE, J_MAX, Q_MAX, Q_MIN, V_MAX, V_SAFE
 
@@ -147,8 +148,6 @@ def reach_time_bound(
 def make_ruckig(v_max: np.ndarray = V_SAFE, a_max: np.ndarray = A_SAFE, position_limits: bool = True):
     """A 7-DoF ruckig generator and its input, set to the speed, acceleration and jerk limits, and to the joint
     position limits unless `position_limits` is False (the arm's own blends: the arm brakes at them itself)."""
-    from ruckig import InputParameter, Ruckig
-
     otg, inp = Ruckig(7), InputParameter(7)
     inp.max_velocity = np.asarray(v_max, float).tolist()
     inp.max_acceleration = np.asarray(a_max, float).tolist()
@@ -160,8 +159,6 @@ def make_ruckig(v_max: np.ndarray = V_SAFE, a_max: np.ndarray = A_SAFE, position
 
 def ruckig_trajectory(otg, inp):
     """Ruckig's trajectory for `inp`, or None when it refuses (an error or no solution)."""
-    from ruckig import Result, RuckigError, Trajectory
-
     traj = Trajectory(7)
     try:
         result = otg.calculate(inp, traj)

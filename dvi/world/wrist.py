@@ -20,6 +20,7 @@ import numpy as np
 from dvi.world.kinematics import link_frames
 from dvi.world.limits import Q_MAX, Q_MIN, Q_READY
 from dvi.world.meshes import link_hull
+from dvi.world.panda import shared_world
 
 WRIST_BASE = 4
 WRIST_LINKS = (6, 8, 9, 10)
@@ -55,8 +56,6 @@ def _grid() -> tuple[np.ndarray, np.ndarray]:
 
 
 def _compute_table() -> np.ndarray:
-    from dvi.world.panda import shared_world
-
     world = shared_world()
     g6, g7 = _grid()
     table = np.empty((len(g6), len(g7)), dtype=np.float32)
