@@ -175,7 +175,7 @@ def _app(body):
 
 def _write(path) -> None:
     from dvi.data.schema import Samples, write_samples
-    from tests.data.test_schema import valid_samples
+    from tests.data.helpers import valid_samples
 
     write_samples(path, Samples(valid_samples(10), 0.05, 0))
 

@@ -26,6 +26,8 @@ from tests.control.helpers import (
     frames,
     static_task,
 )
+from tests.planners.helpers import Q_GOAL as Q_FAR
+from tests.planners.helpers import crossing
 
 
 def _choose(c, cands, q_start, t_start, obstacles, deadline=np.inf):
@@ -315,10 +317,8 @@ def test_loops_own_checks_refuse_self_collision():
 def test_graph_planner_gets_past_an_obstacle_crossing_the_straight_path(graph_q):
     from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
     from dvi.planners.spacetime import SpaceTimeGraphPlanner
-    from tests.planners.test_spacetime import Q_GOAL as Q_FAR
-    from tests.planners.test_spacetime import _crossing
 
-    obs = _crossing()
+    obs = crossing()
     sc = static_task(
         obstacles=[(obs.centres[0], obs.velocities[0], float(obs.radii[0]))], target=catch_point(Q_FAR[None])[0]
     )
@@ -340,7 +340,6 @@ def test_selection_passes_a_blocked_candidate_by_another_ik_solution(graph_q):
     from dvi.world.checker import CollisionChecker
     from dvi.world.fast import sphere_world
     from dvi.world.obstacles import Obstacles
-    from tests.planners.test_spacetime import Q_GOAL as Q_FAR
 
     goal = catch_point(Q_FAR[None])[0]
     v = np.array([-0.4, 0.0, 0.0])

@@ -25,36 +25,9 @@ from dvi.world.kinematics import catch_point
 from dvi.world.limits import Q_READY
 from dvi.world.obstacles import Obstacles
 from dvi.world.timing import straight_samples, trajectory_duration
-
-#: A long straight move (0.7 s), so the hand sweeps well away from where it starts.
-Q_GOAL = Q_READY + np.array([1.2, 0.3, 0.0, 0.4, 0.0, -0.2, 0.0])
+from tests.planners.helpers import Q_GOAL, crossing
 
 OPTS = SpaceTimeOptions()
-
-
-def _crossing(delay: float = 0.0, speed: float = 1.5):
-    """An obstacle that sweeps fast across the middle of the straight move Q_READY -> Q_GOAL while the arm
-    would pass there (delay s later), far from the start and the goal configurations at every instant."""
-    u, q = straight_samples(Q_READY, Q_GOAL)
-    mid = len(u) // 2
-    centre = sphere_world(q[mid][None])[0]
-    rng = np.random.default_rng(7)
-    ends = (
-        (sphere_world(Q_READY[None]), np.arange(0.0, 1.2, 0.01)),
-        (sphere_world(Q_GOAL[None]), np.arange(0.3, 2.0, 0.01)),
-    )
-    moved = np.flatnonzero(
-        np.minimum(np.linalg.norm(centre - ends[0][0][0], axis=1), np.linalg.norm(centre - ends[1][0][0], axis=1))
-        > 0.12
-    )
-    for _ in range(400):
-        s = int(rng.choice(moved))
-        d = rng.normal(size=3)
-        v = d / np.linalg.norm(d) * speed
-        obs = Obstacles((centre[s] - (u[mid] + delay) * v)[None], np.array([0.04]), v[None])
-        if all(departures_clear(w, np.zeros(1), times, obs, OPTS).all() for w, times in ends):
-            return obs
-    raise AssertionError("no crossing obstacle found")  # pragma: no cover
 
 
 def test_no_obstacles_takes_the_rest_to_rest_time():
@@ -66,7 +39,7 @@ def test_no_obstacles_takes_the_rest_to_rest_time():
 
 
 def test_an_obstacle_crossing_the_path_is_waited_for():
-    obs = _crossing()
+    obs = crossing()
     route = np.vstack([Q_READY, Q_GOAL])
     u, q = straight_samples(Q_READY, Q_GOAL)
     assert not departures_clear(sphere_world(q), u, np.zeros(1), obs, OPTS)[0]  # going at once hits it
@@ -104,7 +77,7 @@ def test_planner_goes_straight_when_nothing_is_in_the_way(planner):
 
 
 def test_planner_waits_for_a_crossing_obstacle_and_stays_clear(planner):
-    obs = _crossing()
+    obs = crossing()
     goal = Goal(catch_point(Q_GOAL[None])[0], 0.01, Q_GOAL)
     result = planner.plan(Q_READY, goal, obs)
     assert result.success and result.reason in (Route.WAIT_DIRECT, Route.OTHER_IK, Route.SPACETIME_SEARCH)
