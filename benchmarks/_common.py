@@ -1,5 +1,6 @@
 """What several benchmark scripts share: the default graph, the throw-set arguments, median / p95, the
-throws of scenario files with their ceiling labels, control-option overrides, and a second camera.
+throws of scenario files with their ceiling labels, the control options' keys by leaf name, and a second
+camera.
 
 Scripts import it as `benchmarks._common` (run them from the repository root with PYTHONPATH=$PWD).
 """
@@ -8,9 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -59,29 +58,11 @@ def throws_of(scenarios: list[str], ceilings: list[str]) -> tuple[list[tuple[str
     return throws, (np.concatenate(solved) if ceilings else None)
 
 
-def control_keys(options) -> dict[str, str]:
-    """Leaf name -> the 'group.name' key `ControlOptions.with_values` takes, for every option of `options`
-    (a leaf of a flat dataclass is its own key)."""
-    out: dict[str, str] = {}
+def control_keys() -> dict[str, str]:
+    """Leaf name -> the 'group.name' key `ControlOptions.with_values` takes, for every control option."""
+    from dvi.control.options import option_keys
 
-    def walk(obj, prefix: str) -> None:
-        for f in dataclasses.fields(obj):
-            value = getattr(obj, f.name)
-            if dataclasses.is_dataclass(value):
-                walk(value, f"{prefix}{f.name}.")
-            else:
-                out[f.name] = f"{prefix}{f.name}"
-
-    walk(options, "")
-    return out
-
-
-def with_values(options, values: Mapping[str, Any]):
-    """`options.with_values(values)` ('group.name' keys). Shim for ControlOptions without `with_values`
-    (flat, before the lead's grouping is on main): `dataclasses.replace` with the leaf names."""
-    if hasattr(options, "with_values"):
-        return options.with_values(dict(values))
-    return dataclasses.replace(options, **{k.rpartition(".")[2]: v for k, v in values.items()})
+    return {key.rpartition(".")[2]: key for key in option_keys()}
 
 
 def second_camera(sc, eye, look):

@@ -29,7 +29,7 @@ import time
 
 import numpy as np
 
-from benchmarks._common import GRAPH, add_throw_arguments, fuse, parse_pose, second_camera, throws_of, with_values
+from benchmarks._common import GRAPH, add_throw_arguments, fuse, parse_pose, second_camera, throws_of
 from dvi.tracking.camera import Frame
 
 #: The what-if method: `dvae`'s planner, the EKF's timing, the true flight.
@@ -118,8 +118,7 @@ def _episode(args) -> bool:
     if frozen and wider is not None:
         candidates, overrides["goal_alternatives"], budget = wider
         # The whole call's budget bounds the choice's stages too: widen both, or the wider search is cut off.
-        options = with_values(
-            options,
+        options = options.with_values(
             {
                 "interception.alternative_candidates": candidates,
                 "interception.alternative_budget_s": budget,

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks._common import GRAPH, add_throw_arguments, control_keys, median_p95, throws_of, with_values
+from benchmarks._common import GRAPH, add_throw_arguments, control_keys, median_p95, throws_of
 
 #: Planner attributes a variant may set (the space-time planner's other IK solutions).
 PLANNER_KEYS = ("goal_alternatives", "alternative_spread")
@@ -35,10 +35,8 @@ def parse_variant(text: str) -> tuple[dict, dict, dict]:
     overrides, EKF overrides); a key that is none of them, or a value of the wrong kind, is a ValueError
     naming the valid keys."""
     from dvi.control.options import ControlOptions
-    from dvi.evaluation.run import control_values
 
-    defaults = ControlOptions()
-    keys, values = control_keys(defaults), control_values(defaults)
+    keys, values = control_keys(), ControlOptions().flat()
     control, planner, estimator = {}, {}, {}
     if text.strip() == "base":
         return control, planner, estimator
@@ -76,7 +74,7 @@ def _episode(args) -> tuple[bool, list[float]]:
         i,
         spec,
         resolve_graphs([spec], graph_path, graph_path.parent, {}),
-        options=with_values(ControlOptions(), control),
+        options=ControlOptions().with_values(control),
         planner_overrides=planner_keys,
         estimator=make_estimator("ekf", load_scenarios(path), i, **estimator_keys),
         recheck=False,

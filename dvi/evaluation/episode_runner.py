@@ -14,7 +14,6 @@ ever changed; `clear_caches` empties both (a worker reused by another evaluation
 from __future__ import annotations
 
 import functools
-import inspect
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -76,21 +75,13 @@ def planner_for(
     overrides = dict(overrides or {})
     key = _planner_key(spec, graphs, settings, overrides, clock)
     if key not in _PLANNERS:
-        # The planners take a clock once `build_planner(..., clock=)` exists; until then this is its one place.
-        planner = _build(spec, dict(graphs), settings, clock)
+        planner = build_planner(spec, dict(graphs), settings, clock)
         for name, value in overrides.items():
             if not hasattr(planner, name):
                 raise InputError(f"planner {spec.stem!r} has no option {name!r}")
             setattr(planner, name, value)
         _PLANNERS[key] = planner
     return _PLANNERS[key]
-
-
-def _build(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings, clock: Clock):
-    """`build_planner`, given the clock when it takes one."""
-    if "clock" in inspect.signature(build_planner).parameters:
-        return build_planner(spec, graphs, settings, clock=clock)
-    return build_planner(spec, graphs, settings)
 
 
 def clear_caches() -> None:

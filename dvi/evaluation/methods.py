@@ -15,6 +15,7 @@ model file is missing is refused.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +24,8 @@ from dvi.errors import ArtifactError, InputError
 from dvi.tracking.estimators import ESTIMATORS
 
 DEFAULT_ESTIMATOR = "ekf"
+#: A clock () -> s: what a planner measures its calls and budgets on.
+Clock = Callable[[], float]
 
 
 @dataclass(frozen=True)
@@ -32,7 +35,7 @@ class Method:
     base: str  # "dvae", "rrt", ...
     kind: str  # "graph" | "ompl" | "ompl-st" | "direct"
     label: str  # what it is, for docs and --help
-    build: Callable[..., object]  # (spec, graphs, settings) -> Planner
+    build: Callable[..., object]  # (spec, graphs, settings, clock) -> Planner
     takes_dim: bool = False  # "<base>-<D>" names a graph of latent dimension D
     dim: int | None = None  # the graph's dimension when fixed by the method (ambient: R^18)
     budget_s: float | None = None  # default wall-clock budget per call (OMPL), s
@@ -72,7 +75,7 @@ class MethodSpec:
         return self.stem if self.kind == "graph" else None
 
 
-def _graph_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
+def _graph_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings, clock: Clock):
     from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
     from dvi.planners.spacetime import SpaceTimeGraphPlanner
 
@@ -80,18 +83,20 @@ def _graph_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerS
     opts = LatentGraphOptions(
         margin=0.0, sweep_s=0.0, edge_cost=settings.graph_edge_cost, time_budget_s=settings.graph_budget_s
     )
-    return SpaceTimeGraphPlanner(LatentGraphPlanner.from_file(graphs[spec.graph_key], opts, name=spec.base))
+    graph = LatentGraphPlanner.from_file(graphs[spec.graph_key], opts, name=spec.base, clock=clock)
+    return SpaceTimeGraphPlanner(graph, clock=clock)
 
 
-def _ompl_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
+def _ompl_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings, clock: Clock):
     from dvi.planners.ompl_planners import OmplOptions, OmplPlanner
 
     return OmplPlanner(
-        OmplOptions(algorithm=spec.base, time_budget_s=ompl_budget(spec, settings), margin=0.0, seed=settings.seed)
+        OmplOptions(algorithm=spec.base, time_budget_s=ompl_budget(spec, settings), margin=0.0, seed=settings.seed),
+        clock=clock,
     )
 
 
-def _ompl_spacetime_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
+def _ompl_spacetime_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings, clock: Clock):
     from dvi.planners.ompl_planners import OmplOptions
     from dvi.planners.ompl_spacetime import OmplSpaceTimeOptions, OmplSpaceTimePlanner
 
@@ -100,14 +105,15 @@ def _ompl_spacetime_planner(spec: MethodSpec, graphs: dict[str, Path], settings:
             ompl=OmplOptions(
                 algorithm="rrtconnect", time_budget_s=ompl_budget(spec, settings), margin=0.0, seed=settings.seed
             )
-        )
+        ),
+        clock=clock,
     )
 
 
-def _direct_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
+def _direct_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings, clock: Clock):
     from dvi.planners.direct import DirectPlanner
 
-    return DirectPlanner()
+    return DirectPlanner(clock=clock)
 
 
 #: Every method name `dvi evaluate` accepts, in the order help and errors list them. The OMPL budgets
@@ -266,9 +272,12 @@ def ompl_budget(spec: MethodSpec, settings: PlannerSettings) -> float:
     return float(settings.ompl_budget_s) if settings.ompl_budget_s is not None else float(spec.method.budget_s)
 
 
-def build_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings):
-    """The `Planner` of a method (built in the process that will use it)."""
-    return spec.method.build(spec, graphs, settings)
+def build_planner(
+    spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings, clock: Clock = time.perf_counter
+):
+    """The `Planner` of a method (built in the process that will use it), timed on `clock` (s): the control
+    loop that runs it must read the same clock."""
+    return spec.method.build(spec, graphs, settings, clock)
 
 
 def method_attrs(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings) -> dict:

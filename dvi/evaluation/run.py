@@ -20,7 +20,6 @@ With `keep` (a folder, `<out>.partial`) every finished episode is kept there as 
 
 from __future__ import annotations
 
-import dataclasses
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -119,12 +118,6 @@ def failure_class(verdict, t: np.ndarray, q: np.ndarray, calls) -> str:
     if not any(c.success and c.route != Route.EVASION for c in calls):
         return "no path"
     return "too slow"
-
-
-def control_values(options: ControlOptions) -> dict:
-    """Leaf name -> value of every control option (the evaluation stores each as attribute `control_<name>`)."""
-    flat = getattr(options, "flat", None)  # ControlOptions.flat() where the options are grouped
-    return flat() if flat is not None else dataclasses.asdict(options)
 
 
 def prepare(config: EvaluateConfig) -> tuple[list[MethodSpec], dict[str, Path]]:
@@ -274,7 +267,7 @@ def evaluate(
     settings = PlannerSettings(
         ompl_budget_s=config.ompl_budget_s, graph_budget_s=config.graph_budget_s or None, seed=config.seed
     )
-    control_attrs = {f"control_{k}": v for k, v in control_values(config.control).items()}
+    control_attrs = {f"control_{k}": v for k, v in config.control.flat().items()}
     from dvi.evaluation.resume import EpisodeStore
 
     store = keep if isinstance(keep, EpisodeStore) or keep is None else open_store(config, Path(keep), resume)

@@ -18,13 +18,15 @@ with a wait (`time_route`) is tried first, as for every space-time planner.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from dvi.planners.base import Goal, PlanResult, Route
+from dvi.planners.base import Goal, PlanCall, PlanResult, Route
 from dvi.planners.ompl_planners import OmplOptions, OmplPlanner, _seed_ompl_once, joint_space
-from dvi.planners.spacetime import SpaceTimeBase, SpaceTimeOptions, TimedRoute, departures_clear, start_caps
+from dvi.planners.spacetime import STATIC_MARGIN, SpaceTimeBase
+from dvi.planners.timed import SpaceTimeOptions, TimedRoute, departures_clear, start_caps
 from dvi.world.fast import sphere_world
 from dvi.world.limits import V_MAX
 from dvi.world.obstacles import Obstacles
@@ -43,36 +45,38 @@ class OmplSpaceTimeOptions:
 
     ompl: OmplOptions = OmplOptions(algorithm="rrtconnect")
     timing: SpaceTimeOptions = SpaceTimeOptions()
-    static_margin: float = 0.015
+    static_margin: float = STATIC_MARGIN
     range: float = 1.0
 
 
 class OmplSpaceTimePlanner(SpaceTimeBase):
-    """`Planner` (space-time): RRTConnect over (q, t) among moving spheres; see the module docstring."""
+    """`Planner` (space-time): RRTConnect over (q, t) among moving spheres; see the module docstring.
 
-    def __init__(self, options: OmplSpaceTimeOptions = OmplSpaceTimeOptions(), world: PandaWorld | None = None):
+    `clock` (s) times the call and its budget (`deadline` is a value of it). OMPL cannot read it: `solve()`
+    ends its search by its own wall time, handed the budget left by `clock`.
+    """
+
+    def __init__(
+        self,
+        options: OmplSpaceTimeOptions = OmplSpaceTimeOptions(),
+        world: PandaWorld | None = None,
+        clock: Callable[[], float] = time.perf_counter,
+    ):
         self.options = options
         self.name = "rrtconnect-st"
         self.world = world or shared_world()
-        self._ik = OmplPlanner(options.ompl, self.world)  # its goal_configurations(); seeds OMPL once
+        self._ik = OmplPlanner(options.ompl, self.world, clock)  # its goal_configurations(); seeds OMPL once
         _seed_ompl_once(options.ompl.seed)
-        super().__init__(options.timing, options.static_margin, self.world)
+        super().__init__(options.timing, options.static_margin, self.world, clock=clock)
 
     def plan(self, q_start: np.ndarray, goal: Goal, obstacles: Obstacles, deadline: float = np.inf) -> PlanResult:
-        """`Planner.plan`; `deadline` (a `time.perf_counter()` value) ends the search sooner than the OMPL budget."""
+        """`Planner.plan`; `deadline` (a `self.clock` value) ends the search sooner than the OMPL budget."""
         from ompl import base as ob
         from ompl import geometric as og
 
-        t0 = time.perf_counter()
+        call = PlanCall.begin(self.clock, q_start, goal)
+        t0, q_start, timings, ms, fail = call.t0, call.q_start, call.timings, call.ms, call.fail
         o = self.options
-        q_start = np.asarray(q_start, float).reshape(7)
-        timings: dict[str, float] = {}
-
-        def ms() -> float:
-            return (time.perf_counter() - t0) * 1e3
-
-        def fail(reason: str) -> PlanResult:
-            return PlanResult.failure(q_start, ms(), reason, timings=timings)
 
         checker, _ = self._static_checker(obstacles)
         if not checker.config_free(q_start):
@@ -146,9 +150,10 @@ class OmplSpaceTimePlanner(SpaceTimeBase):
         planner.setRange(o.range)  # else OMPL reports "range detected to be inf" on a space-time space
         planner.setProblemDefinition(pdef)
         planner.setup()
-        remaining = min(o.ompl.time_budget_s - (time.perf_counter() - t0), deadline - time.perf_counter())
+        remaining = min(o.ompl.time_budget_s - (self.clock() - t0), deadline - self.clock())
         if remaining <= 0:
             return fail("time budget spent before the search")
+        # OMPL ends its own search by wall time (it cannot read `self.clock`): it gets what is left by ours.
         status = planner.solve(remaining)
         timings["solve"] = ms() - timings["ik"] - timings["straight"]
         if status.getStatus() != ob.PlannerStatus.PlannerStatusType.EXACT_SOLUTION or not pdef.hasExactSolution():

@@ -8,9 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks._common import control_keys, throws_of, with_values
+from benchmarks._common import control_keys, throws_of
 from dvi.control.options import ControlOptions
-from dvi.evaluation.run import control_values
 
 _SPEC = importlib.util.spec_from_file_location(
     "variants", Path(__file__).resolve().parents[2] / "benchmarks" / "variants.py"
@@ -28,12 +27,13 @@ def test_each_key_goes_to_its_layer_with_its_type():
         "alternative_candidates=8,arrival_margin_s=0.02,face_throw=false,goal_alternatives=32,"
         "alternative_spread=0.5/1.0,release_frames=3"
     )
-    keys = control_keys(ControlOptions())
+    keys = control_keys()
     assert control == {keys["alternative_candidates"]: 8, keys["arrival_margin_s"]: 0.02, keys["face_throw"]: False}
     assert isinstance(control[keys["alternative_candidates"]], int)
-    varied = control_values(with_values(ControlOptions(), control))
+    assert keys["alternative_candidates"] == "interception.alternative_candidates"
+    varied = ControlOptions().with_values(control).flat()
     assert (varied["alternative_candidates"], varied["arrival_margin_s"], varied["face_throw"]) == (8, 0.02, False)
-    assert varied["alternative_budget_s"] == control_values(ControlOptions())["alternative_budget_s"]
+    assert varied["alternative_budget_s"] == ControlOptions().flat()["alternative_budget_s"]
     assert planner == {"goal_alternatives": 32, "alternative_spread": (0.5, 1.0)}
     assert estimator == {"release_frames": 3}
 
