@@ -1,6 +1,5 @@
 """What several benchmark scripts share: the default graph, the throw-set arguments, median / p95, the
-throws of scenario files with their ceiling labels, the control options' keys by leaf name, and a second
-camera.
+throws of scenario files with their ceiling labels, control-option overrides, and a second camera.
 
 Scripts import it as `benchmarks._common` (run them from the repository root with PYTHONPATH=$PWD).
 """
@@ -56,13 +55,6 @@ def throws_of(scenarios: list[str], ceilings: list[str]) -> tuple[list[tuple[str
         if ceilings:
             solved.append(ceiling_solved(ceilings[n], len(kind), sha256_file(path))[idx])
     return throws, (np.concatenate(solved) if ceilings else None)
-
-
-def control_keys() -> dict[str, str]:
-    """Leaf name -> the 'group.name' key `ControlOptions.with_values` takes, for every control option."""
-    from dvi.control.options import option_keys
-
-    return {key.rpartition(".")[2]: key for key in option_keys()}
 
 
 def second_camera(sc, eye, look):

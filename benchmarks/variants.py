@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks._common import GRAPH, add_throw_arguments, control_keys, median_p95, throws_of
+from benchmarks._common import GRAPH, add_throw_arguments, median_p95, throws_of
 
 #: Planner attributes a variant may set (the space-time planner's other IK solutions).
 PLANNER_KEYS = ("goal_alternatives", "alternative_spread")
@@ -34,9 +34,9 @@ def parse_variant(text: str) -> tuple[dict, dict, dict]:
     """'base' or 'key=value,...' -> (control overrides as `ControlOptions.with_values` takes them, planner
     overrides, EKF overrides); a key that is none of them, or a value of the wrong kind, is a ValueError
     naming the valid keys."""
-    from dvi.control.options import ControlOptions
+    from dvi.control.options import ControlOptions, leaf_keys
 
-    keys, values = control_keys(), ControlOptions().flat()
+    keys, values = leaf_keys(), ControlOptions().flat()
     control, planner, estimator = {}, {}, {}
     if text.strip() == "base":
         return control, planner, estimator

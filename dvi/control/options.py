@@ -187,6 +187,11 @@ def option_keys() -> list[str]:
     return keys
 
 
+def leaf_keys() -> dict[str, str]:
+    """{leaf name: `group.name` key} of every option (`ControlOptions.flat`'s names to `with_values`' keys)."""
+    return {key.rsplit(".", 1)[-1]: key for key in option_keys()}
+
+
 def options_help() -> str:
     """Every option key with its default, for help texts: `dt (0.00417), replan.lambda_obs (0.05), ...`."""
     flat = ControlOptions().flat()

@@ -27,7 +27,7 @@ from dvi.world.limits import Q_READY
 from dvi.world.obstacles import Obstacles
 from dvi.world.panda import PandaWorld, shared_world
 from dvi.world.paths import densify, held
-from dvi.world.timing import straight_samples, time_parameterize
+from dvi.world.timing import sample_trajectory, straight_samples, time_parameterize
 
 
 @functools.cache
@@ -93,9 +93,10 @@ class Simulation:
         """The first simulation step at or after t (s)."""
         return math.ceil(t / self.dt - 1e-9) * self.dt
 
-    def steps(self, seconds: float) -> int:
-        """Simulation steps that `seconds` s of waiting take (whole steps, rounded up)."""
-        return int(math.ceil(seconds / self.dt - 1e-9))
+    def spend(self, seconds: float) -> None:
+        """Simulate the `seconds` s a call took on the current motion: whole steps, rounded up, and at least
+        one (a call of a frozen clock is the limit of a fast one, not a call that takes no time)."""
+        self.advance(max(1, math.ceil(seconds / self.dt - 1e-9)))
 
     def obstacles_now(self, t: float) -> Obstacles:
         return self.obstacles.at(t)
@@ -174,8 +175,7 @@ class Simulation:
         """A ruckig blend from absolute time t0 (what `Motion.follow` would switch to) keeps the limits, is
         free of self-collision and clear of the obstacles extrapolated to its instants (every 5 ms, capped
         at `replan.block_horizon_s`)."""
-        bt = np.append(np.arange(0.0, trajectory.duration, 0.005), trajectory.duration)
-        qs = np.array([trajectory.at_time(x)[0] for x in bt])
+        bt, qs = sample_trajectory(trajectory, 0.005)
         if not self.itself.configs_free(qs).all():
             return False
         o = self.options

@@ -24,8 +24,6 @@ from dvi.errors import ArtifactError, InputError
 from dvi.tracking.estimators import ESTIMATORS
 
 DEFAULT_ESTIMATOR = "ekf"
-#: A clock () -> s: what a planner measures its calls and budgets on.
-Clock = Callable[[], float]
 
 
 @dataclass(frozen=True)
@@ -35,7 +33,7 @@ class Method:
     base: str  # "dvae", "rrt", ...
     kind: str  # "graph" | "ompl" | "ompl-st" | "direct"
     label: str  # what it is, for docs and --help
-    build: Callable[..., object]  # (spec, graphs, settings, clock) -> Planner
+    build: Callable[..., object]  # (spec, graphs, settings) -> Planner
     takes_dim: bool = False  # "<base>-<D>" names a graph of latent dimension D
     dim: int | None = None  # the graph's dimension when fixed by the method (ambient: R^18)
     budget_s: float | None = None  # default wall-clock budget per call (OMPL), s
@@ -73,6 +71,10 @@ class MethodSpec:
     def graph_key(self) -> str | None:
         """Name of the graph this method needs ("dvae", "vae", "ambient", "dvae-3"), None for non-graph methods."""
         return self.stem if self.kind == "graph" else None
+
+
+#: A clock: s, read by every budget of a planner and the loop.
+Clock = Callable[[], float]
 
 
 def _graph_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings, clock: Clock):
@@ -113,7 +115,7 @@ def _ompl_spacetime_planner(spec: MethodSpec, graphs: dict[str, Path], settings:
 def _direct_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings, clock: Clock):
     from dvi.planners.direct import DirectPlanner
 
-    return DirectPlanner(clock=clock)
+    return DirectPlanner(clock)
 
 
 #: Every method name `dvi evaluate` accepts, in the order help and errors list them. The OMPL budgets
@@ -275,8 +277,7 @@ def ompl_budget(spec: MethodSpec, settings: PlannerSettings) -> float:
 def build_planner(
     spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings, clock: Clock = time.perf_counter
 ):
-    """The `Planner` of a method (built in the process that will use it), timed on `clock` (s): the control
-    loop that runs it must read the same clock."""
+    """The `Planner` of a method (built in the process that will use it), on `clock` (s; the loop's)."""
     return spec.method.build(spec, graphs, settings, clock)
 
 

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks._common import control_keys, throws_of
-from dvi.control.options import ControlOptions
+from benchmarks._common import throws_of
+from dvi.control.options import ControlOptions, leaf_keys
 
 _SPEC = importlib.util.spec_from_file_location(
     "variants", Path(__file__).resolve().parents[2] / "benchmarks" / "variants.py"
@@ -27,10 +27,9 @@ def test_each_key_goes_to_its_layer_with_its_type():
         "alternative_candidates=8,arrival_margin_s=0.02,face_throw=false,goal_alternatives=32,"
         "alternative_spread=0.5/1.0,release_frames=3"
     )
-    keys = control_keys()
+    keys = leaf_keys()
     assert control == {keys["alternative_candidates"]: 8, keys["arrival_margin_s"]: 0.02, keys["face_throw"]: False}
     assert isinstance(control[keys["alternative_candidates"]], int)
-    assert keys["alternative_candidates"] == "interception.alternative_candidates"
     varied = ControlOptions().with_values(control).flat()
     assert (varied["alternative_candidates"], varied["arrival_margin_s"], varied["face_throw"]) == (8, 0.02, False)
     assert varied["alternative_budget_s"] == ControlOptions().flat()["alternative_budget_s"]
@@ -60,9 +59,8 @@ def _ceiling_file(path: Path, scenarios: Path, solved: list[bool], sha256: str |
     return path
 
 
-def test_throws_of_lists_the_throws_of_every_file_with_the_ceiling_labels(tmp_path):
+def test_throws_of_lists_the_throws_of_every_file_with_the_ceiling_labels(tmp_path, tiny_scenarios):
     from dvi.data.schema import write_scenarios
-    from tests.evaluation.helpers import tiny_scenarios
 
     a, b = tmp_path / "a.h5", tmp_path / "b.h5"
     for path in (a, b):
@@ -78,10 +76,9 @@ def test_throws_of_lists_the_throws_of_every_file_with_the_ceiling_labels(tmp_pa
     assert solved.tolist() == [False, True]
 
 
-def test_throws_of_refuses_a_ceiling_of_other_tasks_and_a_count_that_differs(tmp_path):
+def test_throws_of_refuses_a_ceiling_of_other_tasks_and_a_count_that_differs(tmp_path, tiny_scenarios):
     from dvi.data.schema import write_scenarios
     from dvi.errors import ArtifactError
-    from tests.evaluation.helpers import tiny_scenarios
 
     a = tmp_path / "a.h5"
     write_scenarios(a, tiny_scenarios())

@@ -1,15 +1,22 @@
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
+from dvi.data.schema import Scenarios
 from dvi.errors import InputError
 from dvi.tasks.scenarios import (
+    SIDE_FROM_DEG,
     ScenarioConfig,
     Witness,
     check_witness,
     generate,
     generate_with_witnesses,
     move_time,
+    robot_clearance,
+    throw_directions,
 )
+from dvi.tracking.camera import Camera, frame_times
 from dvi.tracking.flight import flight_of
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import A_MAX, Q_READY, V_MAX
@@ -34,6 +41,29 @@ def test_move_time_respects_the_datasheet_limits():
     assert np.abs(v[:, 0]).max() == pytest.approx(V_MAX[0], rel=0.01)  # joint 1 is the limiting one
     np.testing.assert_allclose(q[-1], q_b, atol=1e-12)
     assert move_time(Q_READY, Q_READY) == 0.0
+
+
+CAMERA_FIELDS = (
+    "camera_pose",
+    "camera_intrinsics",
+    "camera_resolution",
+    "camera_rate",
+    "camera_latency",
+    "pixel_noise",
+    "depth_noise",
+)
+
+
+def test_a_default_built_scenarios_has_the_generated_camera(mixed):
+    """`Scenarios` built without camera arguments (as hand-built test tasks are) gets the camera
+    `dvi scenarios` writes, to the bit: pose, intrinsics, resolution, rate, latency and noise."""
+    sc, _ = mixed
+    bare = Scenarios(**{f: getattr(sc, f) for f in Scenarios.__dataclass_fields__ if f not in CAMERA_FIELDS})
+    for name in CAMERA_FIELDS:
+        got, want = np.asarray(getattr(bare, name)), np.asarray(getattr(sc, name))
+        assert got.dtype == want.dtype and np.array_equal(got, want), name
+    np.testing.assert_allclose(sc.camera_pose[:3, 3], [1.5, -3.2, 1.3])  # the eye, m
+    assert sc.camera_intrinsics.tolist() == [385.0, 385.0, 320.0, 240.0]
 
 
 def test_tasks_have_the_contract_layout(mixed):
@@ -166,10 +196,6 @@ def test_throws_that_cannot_exist_and_absurd_sizes_are_refused_up_front(kw, mess
 
 
 def test_blocking_tasks_block_the_straight_motion_and_stay_feasible():
-    from dvi.tasks.scenarios import robot_clearance
-    from dvi.tracking.camera import Camera, frame_times
-    from dvi.tracking.flight import flight_of
-
     cfg = ScenarioConfig(kind="mixed", count=6, seed=3, blocking=True, static_time_limit=3.0, side_fraction=0.5)
     sc, witnesses = generate_with_witnesses(cfg)
     assert np.allclose(sc.time_limit[sc.kind == 0], 3.0)
@@ -203,10 +229,6 @@ def test_blocking_needs_an_obstacle():
 
 
 def test_throw_directions_follow_the_release_azimuth():
-    from types import SimpleNamespace
-
-    from dvi.tasks.scenarios import SIDE_FROM_DEG, throw_directions
-
     az = np.radians([0.0, 30.0, -44.0, 46.0, -90.0, 120.0, 0.0])
     p0 = np.stack([3 * np.cos(az), 3 * np.sin(az), np.ones(7)], axis=1)
     p0[-1] = np.nan  # a static task has no release point
