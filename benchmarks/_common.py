@@ -59,7 +59,7 @@ def throws_of(scenarios: list[str], ceilings: list[str]) -> tuple[list[tuple[str
 
 def second_camera(sc, eye, look):
     """The scenarios with the camera moved to `eye` looking at `look` (m) and other noise seeds."""
-    from dvi.tracking.camera import look_at
+    from dvi.data.camera import look_at
 
     return dataclasses.replace(sc, camera_pose=look_at(eye, look), seed=np.asarray(sc.seed) + SECOND_SEED)
 

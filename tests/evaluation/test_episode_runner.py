@@ -55,7 +55,9 @@ def test_a_crash_is_a_failure_with_its_reason(tmp_path):
     path = tmp_path / "sc.h5"
     write_scenarios(path, tiny_scenarios())
 
-    class Broken:
+    from dvi.planners.direct import DirectPlanner
+
+    class Broken(DirectPlanner):
         def plan(self, *a, **k):
             raise RuntimeError("no plan today")
 
