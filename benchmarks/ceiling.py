@@ -50,6 +50,7 @@ class TrueBall:
 
 def solve_task(planner: SpaceTimeGraphPlanner, sc, i: int, reaction_s: float, options: ControlOptions):
     """(solved, route, arrival s) for task i."""
+    tolerance = options.flat()["goal_tolerance"]
     used = ~np.isnan(sc.obstacle_radius[i])
     q0 = np.asarray(sc.start_q[i], float)
     flying = int(sc.kind[i]) == 1
@@ -68,10 +69,12 @@ def solve_task(planner: SpaceTimeGraphPlanner, sc, i: int, reaction_s: float, op
     limit = float(sc.time_limit[i])
     if not flying:
         q_ik, _err = solve_ik(q0[None], sc.target[i][None], iterations=60)
-        result = planner.plan(q0, Goal(sc.target[i], options.goal_tolerance, q_ik[0]), obs)
+        result = planner.plan(q0, Goal(sc.target[i], tolerance, q_ik[0]), obs)
         ok = result.success and float(result.t[-1]) <= limit
         return ok, result.reason if ok else "", float(result.t[-1]) if result.success else float("nan")
-    cands = [c for c in interception_candidates(TrueBall(sc, i), t0, limit, q0, options) if c.q is not None]
+    cands = [
+        c for c in interception_candidates(TrueBall(sc, i), t0, limit, q0, options.interception) if c.q is not None
+    ]
     for c in sorted(cands, key=lambda c: c.lower_bound - c.time):  # most slack first
         hold = c.time - t0
         timed = planner.straight(q0, c.q, obs, hold)
@@ -80,7 +83,7 @@ def solve_task(planner: SpaceTimeGraphPlanner, sc, i: int, reaction_s: float, op
             when = catches(sc, i, q, t0 + t)
             if when is not None:
                 return True, "wait, then straight" if timed.waited else "direct segment", when
-        result = planner.plan(q0, Goal(c.point, options.goal_tolerance, c.q, hold), obs)
+        result = planner.plan(q0, Goal(c.point, tolerance, c.q, hold), obs)
         if result.success:
             q, t = result.q, t0 + result.t
             if t[-1] < c.time:  # the plan holds the goal clear until the ball arrives

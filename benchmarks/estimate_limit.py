@@ -60,7 +60,7 @@ def throw_report(sc, i: int, estimator: str, call_s: float, sc2=None) -> dict:
     camera of `sc2`'s, when given, fused by the EKF)."""
     q0 = np.asarray(sc.start_q[i], float)
     limit, radius = float(sc.time_limit[i]), float(sc.catch_radius)
-    margin = ControlOptions().arrival_margin_s
+    margin = ControlOptions().flat()["arrival_margin_s"]
     dense = np.arange(0.0, limit + 0.2, 0.002)
     true_path = ball_state(sc, i, dense)[0]
     in_region = dense[in_reach(true_path)][::10]

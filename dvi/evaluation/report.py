@@ -510,6 +510,15 @@ def read_report_inputs(evaluation_path, out_dir, config: ReportConfig = ReportCo
     )
 
 
+def _leaves(options: dict) -> dict:
+    """The control options of a stored config by leaf name (grouped as `ControlOptions` is, or flat as older
+    files stored them)."""
+    out = {}
+    for key, value in options.items():
+        out.update(_leaves(value) if isinstance(value, dict) else {key: value})
+    return out
+
+
 def header_section(x: ReportInputs) -> list[str]:
     """Title, the evaluation and scenarios files, and the control loop's main thresholds."""
     kind, attrs = x.kind, x.attrs
@@ -520,7 +529,7 @@ def header_section(x: ReportInputs) -> list[str]:
         f"({int((kind == 0).sum())} static, {int((kind == 1).sum())} flying tasks).",
     ]
     cfg = json.loads(str(attrs.get("config", "{}")) or "{}")
-    ctl = cfg.get("control", {})
+    ctl = _leaves(cfg.get("control", {}))
     if ctl:
         lines.append(
             f"Control loop: dt = {ctl.get('dt', 0):.5f} s, lambda_obs = {ctl.get('lambda_obs')} m, "

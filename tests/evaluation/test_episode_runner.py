@@ -3,9 +3,6 @@ and the record of an episode exactly as `evaluate` stores it."""
 
 from __future__ import annotations
 
-import time
-
-import numpy as np
 import pytest
 
 from dvi.errors import InputError
@@ -26,24 +23,29 @@ def test_planners_are_cached_per_build_and_overrides_get_their_own():
     assert planner_for(spec, {}) is first  # a refused override leaves the cached planner alone
 
 
-def test_a_static_task_is_run_judged_and_rechecked(tmp_path):
+def test_a_task_is_run_judged_and_collected_as_evaluate_stores_it(tmp_path):
     from dvi.data.schema import write_scenarios
-    from dvi.evaluation.run import EvaluateConfig, evaluate
+    from dvi.evaluation.run import collect_result
     from tests.evaluation.helpers import tiny_scenarios
 
     path = tmp_path / "sc.h5"
     write_scenarios(path, tiny_scenarios())
     clear_caches()
-    record = run_task(str(path), 0, parse_method("direct"), {})
-    assert not record.crashed and record.task == 0
-    assert record.success == (record.judge_success and record.recheck_success)
+    spec = parse_method("direct")
+    # With the frozen clock planning takes no simulated time: the same episode twice, to the bit.
+    record = run_task(str(path), 0, spec, {}, clock=frozen_clock)
+    again = run_task(str(path), 0, spec, {}, clock=frozen_clock, recheck=False)
+    assert not record.crashed and record.task == 0 and record.success == record.judge_success
+    assert record.t.tobytes() == again.t.tobytes() and record.q.tobytes() == again.q.tobytes()
     assert len(record.calls) >= 1 and record.calls.goal.shape == (len(record.calls), 3)
-    stored = evaluate(EvaluateConfig(scenarios=path, methods=("direct",), tasks=1))["direct"]
+    stored = collect_result([record], 2, {"planner": "direct"})
     assert stored.ran.tolist() == [True, False] and stored.failure_reason[1] == "not run"
-    assert bool(stored.success[0]) == record.success and stored.replans[0] == len(record.calls)
+    assert bool(stored.success[0]) == record.success and stored.replans.tolist() == [len(record.calls), 0]
+    assert stored.plan_route.tolist() == list(record.calls.route) and stored.plan_episode.tolist() == [0] * len(
+        record.calls
+    )
     t, q = stored.episodes[0]
-    assert np.array_equal(t, record.t) and np.array_equal(q, record.q)
-    assert stored.plan_route.tolist() == list(record.calls.route)
+    assert t is record.t and q is record.q and stored.episode_sim_s[0] == record.t[-1]
 
 
 def test_a_crash_is_a_failure_with_its_reason(tmp_path):
@@ -53,9 +55,9 @@ def test_a_crash_is_a_failure_with_its_reason(tmp_path):
     path = tmp_path / "sc.h5"
     write_scenarios(path, tiny_scenarios())
 
-    class Broken:
-        name, spacetime, clock = "broken", False, staticmethod(time.perf_counter)
+    from dvi.planners.direct import DirectPlanner
 
+    class Broken(DirectPlanner):
         def plan(self, *a, **k):
             raise RuntimeError("no plan today")
 

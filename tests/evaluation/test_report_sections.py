@@ -65,3 +65,20 @@ def test_build_report_composes_the_sections_in_order(tmp_path):
         "## Independent re-check",
         "## Failure reasons",
     ]
+
+
+def test_the_header_reads_grouped_and_flat_control_options_alike(tmp_path):
+    import dataclasses
+    import json
+
+    from dvi.evaluation.report import header_section
+
+    ev, _ = make_tiny_evaluation(tmp_path)
+    x = read_report_inputs(ev, tmp_path, ReportConfig(gif=False))
+    line = "Control loop: dt = 0.00417 s, lambda_obs = 0.05 m, lambda_obj = 0.03 m; planning time is real wall time (workers: 2)."
+    grouped = {"dt": 1 / 240, "replan": {"lambda_obs": 0.05, "lambda_obj": 0.03}, "safety": {"evasion": True}}
+    flat = {"dt": 1 / 240, "lambda_obs": 0.05, "lambda_obj": 0.03, "evasion": True}
+    for control in (grouped, flat):
+        attrs = {**x.attrs, "config": json.dumps({"control": control, "workers": 2})}
+        lines = header_section(dataclasses.replace(x, attrs=attrs))
+        assert lines[0] == "# dvi evaluation report" and lines[-2:] == [line, ""]
