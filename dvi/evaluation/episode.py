@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dvi.data.artifact import open_h5, sha256_file
 from dvi.data.schema import EVALUATION, MethodResult, Scenarios, method_datasets, method_result, read_scenarios
 from dvi.errors import ArtifactError, InputError
 from dvi.evaluation.records import PlanCalls
@@ -127,7 +128,6 @@ def episode_from_result(sc: Scenarios, name: str, r: MethodResult, task: int) ->
 def resolve_scenarios(evaluation: Path, named: str, override: Path | None, sha256: str) -> Path:
     """The scenarios file of an evaluation: `override`, else the path it names (as given, or beside the
     evaluation file or its folder's parent); its SHA-256 must be the one the evaluation recorded."""
-    from dvi.data.artifact import sha256_file
 
     if override is not None:
         candidates = [Path(override)]
@@ -154,7 +154,6 @@ def load_episode(evaluation, method: str, task: int, scenarios=None) -> EpisodeV
     An unknown method or an episode that is not stored is an `InputError` whose one line lists
     the valid methods or tasks.
     """
-    from dvi.data.artifact import open_h5
 
     evaluation = Path(evaluation)
     with open_h5(evaluation, EVALUATION, check_stale=False) as f:

@@ -21,11 +21,15 @@ from typing import Any
 
 import numpy as np
 
-from dvi.control.loop import ControlOptions
+from dvi.control.loop import ControlOptions, run_episode
+from dvi.control.truth import judge
 from dvi.data.schema import read_scenarios
 from dvi.errors import InputError
 from dvi.evaluation.methods import MethodSpec, PlannerSettings, build_planner
+from dvi.evaluation.recheck import recheck as recheck_episode
 from dvi.evaluation.records import EpisodeRecord, PlanCalls, failure_class
+from dvi.tracking.camera import camera_frames
+from dvi.tracking.estimators import make_estimator
 
 Clock = Callable[[], float]
 
@@ -112,10 +116,6 @@ def run_task(
     of the method's planner to set (a planner of its own, cached). `estimator` / `frames`: what a flying task
     is fed instead of the method's fresh estimator and the scenario camera's frames. `clock`: the planning
     clock (wall time by default; `frozen_clock` makes planning free)."""
-    from dvi.control.loop import run_episode
-    from dvi.control.truth import judge
-    from dvi.evaluation.recheck import recheck as recheck_episode
-
     settings = settings or PlannerSettings()
     sc = load_scenarios(str(scenarios_path))
     q0 = np.asarray(sc.start_q[task], float)
@@ -124,9 +124,6 @@ def run_task(
         if planner is None:
             planner = planner_for(spec, graphs, settings, planner_overrides, clock)
         if int(sc.kind[task]) == 1:
-            from dvi.tracking.camera import camera_frames
-            from dvi.tracking.estimators import make_estimator
-
             estimator = make_estimator(spec.estimator, sc, task) if estimator is None else estimator
             frames = camera_frames(sc, task) if frames is None else frames
         ep = run_episode(sc, task, planner, estimator, frames, options, clock)

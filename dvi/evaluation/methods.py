@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from dvi.errors import ArtifactError, InputError
-from dvi.tracking.estimators import ESTIMATORS
+from dvi.tracking.estimators import ESTIMATORS, PARAMETER_SOURCE, estimator_parameters
 
 DEFAULT_ESTIMATOR = "ekf"
 
@@ -78,6 +78,7 @@ Clock = Callable[[], float]
 
 
 def _graph_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings, clock: Clock):
+    # imported here: the planners load numba kernels and OMPL, which the CLI's --help need not
     from dvi.planners.latent import LatentGraphOptions, LatentGraphPlanner
     from dvi.planners.spacetime import SpaceTimeGraphPlanner
 
@@ -90,6 +91,7 @@ def _graph_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerS
 
 
 def _ompl_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings, clock: Clock):
+    # imported here: the planners load numba kernels and OMPL, which the CLI's --help need not
     from dvi.planners.ompl_planners import OmplOptions, OmplPlanner
 
     return OmplPlanner(
@@ -99,6 +101,7 @@ def _ompl_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSe
 
 
 def _ompl_spacetime_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings, clock: Clock):
+    # imported here: the planners load numba kernels and OMPL, which the CLI's --help need not
     from dvi.planners.ompl_planners import OmplOptions
     from dvi.planners.ompl_spacetime import OmplSpaceTimeOptions, OmplSpaceTimePlanner
 
@@ -113,6 +116,7 @@ def _ompl_spacetime_planner(spec: MethodSpec, graphs: dict[str, Path], settings:
 
 
 def _direct_planner(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSettings, clock: Clock):
+    # imported here: the planners load numba kernels and OMPL, which the CLI's --help need not
     from dvi.planners.direct import DirectPlanner
 
     return DirectPlanner(clock)
@@ -296,7 +300,6 @@ def method_attrs(spec: MethodSpec, graphs: dict[str, Path], settings: PlannerSet
         attrs["time_budget_s"] = ompl_budget(spec, settings)
         attrs["time_budget_source"] = "--ompl-budget" if settings.ompl_budget_s is not None else "benchmarks/tune.py"
         attrs["seed"] = settings.seed
-    from dvi.tracking.estimators import PARAMETER_SOURCE, estimator_parameters
 
     for key, value in estimator_parameters(spec.estimator).items():
         attrs[f"estimator_{key}"] = value

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dvi.tracking.flight import ball_state
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, V_MAX
 from dvi.world.panda import shared_world
@@ -34,8 +35,6 @@ def recheck(scenarios, i: int, t: np.ndarray, q: np.ndarray) -> tuple[bool, str]
 
     limit = float(scenarios.time_limit[i])
     if int(scenarios.kind[i]) == 1:
-        from dvi.tracking.flight import ball_state
-
         goal = ball_state(scenarios, i, t)[0]
     else:
         goal = np.broadcast_to(np.asarray(scenarios.target[i], float), (len(t), 3))

@@ -19,6 +19,7 @@ appears complete or not at all (what `dvi evaluate --report` and `dvi report` ca
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 from collections import Counter
@@ -29,10 +30,23 @@ import numpy as np
 import pandas as pd
 
 from dvi.control.controller import NO_CHOICE
-from dvi.data.schema import GRAPH, MethodResult, Scenarios, read_evaluation, read_scenarios
-from dvi.errors import DviError, InputError
-from dvi.evaluation.episode import resolve_scenarios
+from dvi.control.truth import target_positions
+from dvi.data.artifact import atomic_dir, check_folder_output, read_header
+from dvi.data.schema import GRAPH, MethodResult, Scenarios, read_embedding, read_evaluation, read_scenarios
+from dvi.errors import ArtifactError, DviError, InputError
+from dvi.evaluation.difficulty import difficulty_figure
+from dvi.evaluation.episode import episode_from_result, pick_failure, resolve_scenarios
+from dvi.evaluation.machines import machines_lines
 from dvi.evaluation.methods import DEFAULT_ESTIMATOR, spec_of
+from dvi.evaluation.records import FAILURE_CLASSES
+from dvi.evaluation.render import (
+    RenderOptions,
+    arm_points,
+    default_still_time,
+    interest_points,
+    render_frames,
+    write_frames,
+)
 from dvi.evaluation.tables import (
     KINDS,
     calls_frame,
@@ -40,11 +54,13 @@ from dvi.evaluation.tables import (
     markdown,
     method_summary,
     success_rates,
-    write_frames,
 )
+from dvi.evaluation.tables import write_frames as write_tables
+from dvi.evaluation.timeline import timeline_figure
 from dvi.planners.base import Route
 from dvi.tasks.scenarios import SIDE_FROM_DEG, throw_directions
 from dvi.tracking.estimators import describe_parameters
+from dvi.world.kinematics import catch_point
 
 #: The paper's numbers (its Table I; README.md, "Results"), by our method names.
 PAPER_SUCCESS = {
@@ -75,7 +91,6 @@ def _is_paper_method(name: str, base: str) -> bool:
 
 def _graph_header(r: MethodResult) -> dict:
     """Root attributes of the graph a method used, {} when it used none or the file is gone."""
-    from dvi.data.artifact import read_header
 
     g = r.attrs.get("graph")
     return read_header(str(g), GRAPH)[0] if g and Path(str(g)).is_file() else {}
@@ -164,8 +179,6 @@ def embedding_figure(results: dict[str, MethodResult], out: Path) -> str:
                 shutil.copyfile(c, out)
                 return f"copied from `{c}`"
         if emb and Path(emb).is_file():
-            from dvi.data.schema import read_embedding
-
             e = read_embedding(emb)
             plt = _plt()
             fig, ax = plt.subplots(figsize=(4.5, 4))
@@ -211,10 +224,6 @@ def _pick_episode(results: dict[str, MethodResult], kind: np.ndarray) -> tuple[s
 def interception_figure(sc, name: str, r: MethodResult, i: int, path: Path) -> None:
     """3-D view of episode i: the arm at the catch (or the closest approach) and, faded, at each planning
     call; the catch point's path, the ball's true path (or the target) and the obstacles with their paths."""
-    from dvi.control.truth import target_positions
-    from dvi.evaluation.episode import episode_from_result
-    from dvi.evaluation.render import arm_points, default_still_time, interest_points
-    from dvi.world.kinematics import catch_point
 
     plt = _plt()
     ep = episode_from_result(sc, name, r, i)
@@ -276,8 +285,6 @@ def interception_figure(sc, name: str, r: MethodResult, i: int, path: Path) -> N
 
 def episode_gif(sc, r: MethodResult, i: int, path: Path, frames: int = 40, size=(640, 480), name: str = "") -> None:
     """Render episode i with `dvi show`'s renderer (`dvi.evaluation.render`) and save an animated GIF."""
-    from dvi.evaluation.episode import episode_from_result
-    from dvi.evaluation.render import RenderOptions, render_frames, write_frames
 
     ep = episode_from_result(sc, name or str(r.attrs.get("planner", "method")), r, i)
     speed = 0.5  # half real time: the throws last under a second
@@ -298,7 +305,6 @@ def _cell(rate: float, n: int, more: str = "") -> str:
 
 def failure_class_section(episodes: pd.DataFrame) -> list[str]:
     """Markdown lines: per method and task kind, the failed episodes by `dvi.evaluation.run.FAILURE_CLASSES`."""
-    from dvi.evaluation.records import FAILURE_CLASSES
 
     e = episodes[episodes["run"] & episodes["failure_class"].notna()]
     failed = e[~e["success"]]
@@ -370,7 +376,6 @@ def beside_section(episodes: pd.DataFrame, other_path, label: str, other_label: 
 def ceiling_solved(ceiling_path, n_tasks: int, scenarios_sha256: str) -> np.ndarray:
     """(n_tasks,) bool: the tasks that the labels of `benchmarks/ceiling.py` in `ceiling_path` call solved
     (False past its last label); `ArtifactError` when the file is no such labels or labels other scenarios."""
-    from dvi.errors import ArtifactError
 
     try:
         labels = json.loads(Path(ceiling_path).read_text())
@@ -583,7 +588,6 @@ def success_section(x: ReportInputs) -> list[str]:
 
 def difficulty_section(x: ReportInputs) -> list[str]:
     """Success against throw speed, obstacle speed and obstacle count (writes difficulty.png)."""
-    from dvi.evaluation.difficulty import difficulty_figure
 
     difficulty_figure(x.results, x.sc, x.out_dir / "difficulty.png")
     return [
@@ -738,8 +742,6 @@ def embedding_section(x: ReportInputs) -> list[str]:
 
 def episode_section(x: ReportInputs) -> list[str]:
     """One interception in 3-D, its timeline and that of a failure of `dvae` (and their GIFs with --gif)."""
-    from dvi.evaluation.episode import episode_from_result, pick_failure
-    from dvi.evaluation.timeline import timeline_figure
 
     results, kind, sc, out_dir = x.results, x.kind, x.sc, x.out_dir
     pick = _pick_episode(results, kind)
@@ -779,7 +781,6 @@ def episode_section(x: ReportInputs) -> list[str]:
 
 def machines_section(x: ReportInputs) -> list[str]:
     """Where the episodes ran (`dvi.evaluation.machines`)."""
-    from dvi.evaluation.machines import machines_lines
 
     return ["## Where the episodes ran", "", *machines_lines(x.results), ""]
 
@@ -818,7 +819,7 @@ def build_report(evaluation_path, out_dir, config: ReportConfig = ReportConfig()
     returns the report's path."""
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     x = read_report_inputs(evaluation_path, out_dir, config)
-    write_frames(x.results, x.kind, x.out_dir)
+    write_tables(x.results, x.kind, x.out_dir)
     lines = [
         *header_section(x),
         *comparison_sections(x),
@@ -856,9 +857,6 @@ def check_report_inputs(config: ReportConfig) -> None:
 def check_report_folder(folder: Path, force: bool, keep_out: dict[str, Path], what: str = "--report") -> None:
     """Refuse a report folder (`what` names its option) that would hold one of `keep_out` (option -> path:
     the inputs and other outputs), that holds files a report does not make, or that exists without `force`."""
-    import os
-
-    from dvi.data.artifact import check_folder_output
 
     check_folder_output(folder, force, what=what)
     root = os.path.abspath(folder)
@@ -885,7 +883,6 @@ def write_report(
     """Build the report of `evaluation` into `folder`, which appears complete or not at all (an old report
     is replaced only by a whole new one); returns report.md's path. Any failure that is not a `DviError` is a
     `ReportError` of one line."""
-    from dvi.data.artifact import atomic_dir
 
     with atomic_dir(folder, force, what=what) as tmp:
         try:

@@ -26,8 +26,10 @@ from typing import Any
 
 import numpy as np
 
+from dvi.data.artifact import config_json, git_commit, make_parents, remove_folders, sha256_file
 from dvi.data.records import read_dataclass, write_dataclass
 from dvi.errors import InputError
+from dvi.evaluation.records import EpisodeRecord, PlanCalls
 
 SUFFIX = ".partial"
 RUN_FILE = "run.json"
@@ -46,7 +48,6 @@ def partial_dir(out: str | Path) -> Path:
 
 def fingerprint(config: Any, graphs: dict[str, Path], tasks: int) -> dict[str, Any]:
     """What the episodes of a run depend on (and so what a resumed run must share)."""
-    from dvi.data.artifact import config_json, git_commit, sha256_file
 
     cfg = json.loads(config_json(config))
     for key in HOW_IT_RUNS + PATHS:
@@ -144,8 +145,6 @@ class EpisodeStore:
     def add(self, method: str, record) -> None:
         """Keep one finished episode (atomically: a record is complete or absent)."""
         if not self.folder.is_dir():
-            from dvi.data.artifact import make_parents
-
             self.created = make_parents(self.folder)
             self.folder.mkdir()
             _write_atomic(self.folder / RUN_FILE, lambda p: p.write_text(json.dumps(self.run, sort_keys=True)))
@@ -157,7 +156,6 @@ class EpisodeStore:
         """Remove the folder (and parents it made) when it keeps no finished episode."""
         if os.path.lexists(self.folder) and self.count() == 0:
             shutil.rmtree(self.folder, ignore_errors=True)
-            from dvi.data.artifact import remove_folders
 
             remove_folders(self.created)
 
@@ -189,7 +187,6 @@ def _flat(record) -> dict[str, Any]:
 
 def _stored_class():
     """The flat dataclass a record file holds (`dvi.data.records` writes one level of fields)."""
-    from dvi.evaluation.records import EpisodeRecord, PlanCalls
 
     names = [f.name for f in dataclasses.fields(EpisodeRecord) if f.name != "calls"]
     names += [f"call_{f.name}" for f in dataclasses.fields(PlanCalls)]
@@ -203,7 +200,6 @@ def write_record(path: str | Path, method: str, record) -> None:
 
 def read_record(path: str | Path):
     """The `EpisodeRecord` of a file written by `write_record` (raises on anything else)."""
-    from dvi.evaluation.records import EpisodeRecord, PlanCalls
 
     flat = dataclasses.asdict(read_dataclass(path, RECORD_SCHEMA, _stored_class()))
     calls = {f.name: flat.pop(f"call_{f.name}") for f in dataclasses.fields(PlanCalls)}

@@ -29,8 +29,10 @@ import numpy as np
 
 from dvi.control.loop import ControlOptions
 from dvi.data.schema import NOT_RUN, MethodResult, read_graph, read_scenarios
+from dvi.data.validate import MAX_WORKERS, check_seed
 from dvi.errors import InputError
 from dvi.evaluation.episode_runner import clear_caches, run_task
+from dvi.evaluation.machines import episode_hosts
 from dvi.evaluation.methods import (
     MethodSpec,
     PlannerSettings,
@@ -39,6 +41,9 @@ from dvi.evaluation.methods import (
     resolve_graphs,
 )
 from dvi.evaluation.records import EpisodeRecord, PlanCalls
+from dvi.evaluation.resume import EpisodeStore, fingerprint
+from dvi.evaluation.tables import calls_frame, episodes_frame, method_summary
+from dvi.executor import ExecutorConfig, check_executor, host_info, local_path, open_executor
 
 
 @dataclass(frozen=True)
@@ -61,8 +66,6 @@ class EvaluateConfig:
     ray_address: str | None = None  # a running Ray cluster (None: RAY_ADDRESS, else a local instance)
 
     def __post_init__(self) -> None:
-        from dvi.data.validate import MAX_WORKERS, check_seed
-        from dvi.executor import check_executor
 
         check_executor(self.executor)
 
@@ -100,7 +103,6 @@ def _episode(
     do_recheck: bool = True,
 ) -> EpisodeRecord:
     """`run_task` in any worker (files given as paths or `dvi.executor` handles), stamped with where it ran."""
-    from dvi.executor import host_info, local_path
 
     graphs = {k: local_path(v) for k, v in graphs.items()}
     path = os.path.abspath(local_path(scenarios))
@@ -129,7 +131,6 @@ def _worker_init() -> None:
 def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> MethodResult:
     """Per-task arrays (S,) and per-call arrays (R,) from the episodes (tasks not run: `ran` False, failure
     reason and class 'not run')."""
-    from dvi.evaluation.machines import episode_hosts
 
     by_task = {r.task: r for r in records}
     s = n_tasks
@@ -199,7 +200,6 @@ def collect_result(records: list[EpisodeRecord], n_tasks: int, attrs: dict) -> M
 def open_store(config: EvaluateConfig, keep: Path, resume: bool):
     """The `EpisodeStore` of `config`'s run in folder `keep`; a folder left by an interrupted run is refused
     unless `resume`, and so is one made by another run (`dvi.evaluation.resume`)."""
-    from dvi.evaluation.resume import EpisodeStore, fingerprint
 
     _, graphs = prepare(config)
     n_all = len(read_scenarios(config.scenarios))
@@ -214,7 +214,6 @@ def evaluate(
 
     With `keep` (a folder, or an `EpisodeStore` from `open_store`), finished episodes are kept there as they
     complete; `resume` runs only the episodes it lacks (see `open_store`)."""
-    from dvi.executor import ExecutorConfig, open_executor
 
     specs, graphs = prepare(config)
     sc = read_scenarios(config.scenarios)  # invalid tasks are refused here, not recorded as crashed episodes
@@ -225,7 +224,6 @@ def evaluate(
         ompl_budget_s=config.ompl_budget_s, graph_budget_s=config.graph_budget_s or None, seed=config.seed
     )
     control_attrs = {f"control_{k}": v for k, v in config.control.flat().items()}
-    from dvi.evaluation.resume import EpisodeStore
 
     store = keep if isinstance(keep, EpisodeStore) or keep is None else open_store(config, Path(keep), resume)
     done: dict[str, dict[int, EpisodeRecord]] = {
@@ -268,7 +266,6 @@ def evaluate(
 def summary_rows(results: dict[str, MethodResult], kind: np.ndarray) -> list[dict]:
     """Per method: success on static / flying tasks run, planning time median / p95 (ms), re-check agreement
     (`dvi.evaluation.tables.method_summary`, as rows)."""
-    from dvi.evaluation.tables import calls_frame, episodes_frame, method_summary
 
     summary = method_summary(episodes_frame(results, kind), calls_frame(results))
     return summary.reset_index().to_dict("records")

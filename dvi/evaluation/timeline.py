@@ -14,7 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dvi.control.truth import target_positions
 from dvi.evaluation.episode import EpisodeView
+from dvi.world.kinematics import catch_point
+from dvi.world.limits import V_MAX
+from dvi.world.panda import shared_world
 
 #: Calls listed by name under the figure at most (the rest are counted).
 MAX_LISTED = 24
@@ -33,10 +37,6 @@ class TimelineSeries:
 
 def timeline_series(ep: EpisodeView, world=None) -> TimelineSeries:
     """Distance, clearance and joint-speed fraction over the episode (exact mesh clearance, ~0.05 ms a pair)."""
-    from dvi.control.truth import target_positions
-    from dvi.world.kinematics import catch_point
-    from dvi.world.limits import V_MAX
-    from dvi.world.panda import shared_world
 
     t, q = ep.t, ep.q
     dist = np.linalg.norm(catch_point(q) - target_positions(ep.scenarios, ep.task, t), axis=1)
