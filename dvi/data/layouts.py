@@ -33,11 +33,8 @@ TRACKS = "dvi.tracks/1"
 PLAN = "dvi.plan/1"
 EVALUATION = "dvi.evaluation/1"
 
-SCENARIO_ATTRS = (
-    "gravity",
-    "ball_radius",
-    "ball_drag",
-    "catch_radius",
+#: The camera's attributes of a scenarios file (`dvi.data.camera` has their values for generated tasks).
+CAMERA_ATTRS = (
     "camera_pose",
     "camera_intrinsics",
     "camera_resolution",
@@ -46,6 +43,7 @@ SCENARIO_ATTRS = (
     "pixel_noise",
     "depth_noise",
 )
+SCENARIO_ATTRS = ("gravity", "ball_radius", "ball_drag", "catch_radius", *CAMERA_ATTRS)
 SCENARIO_DATASETS = (
     "kind",
     "start_q",

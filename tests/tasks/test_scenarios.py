@@ -3,6 +3,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from dvi.data.layouts import CAMERA_ATTRS
 from dvi.data.schema import Scenarios
 from dvi.errors import InputError
 from dvi.tasks.scenarios import (
@@ -43,23 +44,12 @@ def test_move_time_respects_the_datasheet_limits():
     assert move_time(Q_READY, Q_READY) == 0.0
 
 
-CAMERA_FIELDS = (
-    "camera_pose",
-    "camera_intrinsics",
-    "camera_resolution",
-    "camera_rate",
-    "camera_latency",
-    "pixel_noise",
-    "depth_noise",
-)
-
-
 def test_a_default_built_scenarios_has_the_generated_camera(mixed):
     """`Scenarios` built without camera arguments (as hand-built test tasks are) gets the camera
     `dvi scenarios` writes, to the bit: pose, intrinsics, resolution, rate, latency and noise."""
     sc, _ = mixed
-    bare = Scenarios(**{f: getattr(sc, f) for f in Scenarios.__dataclass_fields__ if f not in CAMERA_FIELDS})
-    for name in CAMERA_FIELDS:
+    bare = Scenarios(**{f: getattr(sc, f) for f in Scenarios.__dataclass_fields__ if f not in CAMERA_ATTRS})
+    for name in CAMERA_ATTRS:
         got, want = np.asarray(getattr(bare, name)), np.asarray(getattr(sc, name))
         assert got.dtype == want.dtype and np.array_equal(got, want), name
     np.testing.assert_allclose(sc.camera_pose[:3, 3], [1.5, -3.2, 1.3])  # the eye, m
