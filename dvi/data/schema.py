@@ -455,7 +455,7 @@ class MethodResult:
     attrs: dict[str, Any] = field(default_factory=dict)
     ran: np.ndarray | None = None  # (S,) bool; None: every task (filled in)
     failure_reason: np.ndarray | None = None  # (S,) str, "" on success, "not run" where not run
-    failure_class: np.ndarray | None = None  # (S,) str, dvi.evaluation.run.FAILURE_CLASSES or ""
+    failure_class: np.ndarray | None = None  # (S,) str, dvi.evaluation.records.FAILURE_CLASSES or ""
     closest: np.ndarray | None = None  # (S,) m, closest catch-point approach
     recheck_success: np.ndarray | None = None  # (S,) bool
     judge_success: np.ndarray | None = None  # (S,) bool

@@ -61,7 +61,7 @@ class EpisodeRecord:
     q: np.ndarray  # (T, 7) rad
     calls: PlanCalls
     failure_reason: str  # "" on success
-    failure_class: str  # one of dvi.evaluation.run.FAILURE_CLASSES, "" on success
+    failure_class: str  # one of dvi.evaluation.records.FAILURE_CLASSES, "" on success
     recheck_success: bool
     recheck_reason: str
     judge_success: bool

@@ -304,7 +304,7 @@ def _cell(rate: float, n: int, more: str = "") -> str:
 
 
 def failure_class_section(episodes: pd.DataFrame) -> list[str]:
-    """Markdown lines: per method and task kind, the failed episodes by `dvi.evaluation.run.FAILURE_CLASSES`."""
+    """Markdown lines: per method and task kind, the failed episodes by `dvi.evaluation.records.FAILURE_CLASSES`."""
 
     e = episodes[episodes["run"] & episodes["failure_class"].notna()]
     failed = e[~e["success"]]
@@ -325,7 +325,7 @@ def failure_class_section(episodes: pd.DataFrame) -> list[str]:
     return [
         "## Why episodes failed",
         "",
-        "Failed episodes by class (`dvi.evaluation.run.failure_class`): a hit is 'standing' when no joint "
+        "Failed episodes by class (`dvi.evaluation.records.failure_class`): a hit is 'standing' when no joint "
         "moved faster than 0.05 rad/s at the contact and 'evading' during an escape; a miss is 'goal occupied' "
         "when the last failed planning call found the goal configuration occupied, 'no path' when no call to "
         "the goal ever succeeded, else 'too slow'.",
