@@ -29,14 +29,15 @@ from dvi.world.obstacles import Obstacles
 def frozen_swept(
     c: np.ndarray, r: np.ndarray, v: np.ndarray, margin: float = 0.02, sweep_s: float = 0.25, step: float = 0.04
 ) -> Obstacles:
-    """The OMPL baselines' view: each obstacle now, inflated, plus its motion over sweep_s as extra spheres."""
-    centres, radii = [], []
-    for k in range(len(r)):
-        n = 1 + int(np.ceil(np.linalg.norm(v[k]) * sweep_s / step))
-        for s in np.linspace(0.0, sweep_s, n) if n > 1 else [0.0]:
-            centres.append(c[k] + s * v[k])
-            radii.append(r[k] + margin)
-    return Obstacles(np.array(centres).reshape(-1, 3), np.array(radii), np.zeros((len(radii), 3)))
+    """The OMPL baselines' view: each obstacle now, inflated, plus its motion over sweep_s as extra spheres
+    (at `Obstacles.sweep_times`, the loop's sweep; not trimmed around the start)."""
+    now = Obstacles(c, r, v)
+    times = now.sweep_times(sweep_s, step)
+    centres = [now.centres[k] + ts[:, None] * now.velocities[k] for k, ts in enumerate(times)]
+    radii = [np.full(len(ts), now.radii[k] + margin) for k, ts in enumerate(times)]
+    if not centres:
+        return Obstacles.none()
+    return Obstacles(np.vstack(centres), np.concatenate(radii), np.zeros((sum(map(len, radii)), 3)))
 
 
 def main() -> None:
