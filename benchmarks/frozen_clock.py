@@ -5,7 +5,8 @@ Every throw of --scenarios runs the closed loop (`dvi.evaluation.episode_runner.
 of every planning call, as `dvi evaluate` charges it) and frozen (a clock that never advances, so every
 call takes no simulated time: the arm never waits for a plan). Optionally the frozen run also searches
 wider: more candidates with other IK solutions (`--alternative-candidates`), more IK seeds per point
-(`--goal-alternatives`), a larger selection budget (`--alternative-budget`). Each episode is judged on
+(`--goal-alternatives`); no budget needs widening, since a frozen clock never spends one (the planners
+read the same clock as the loop). Each episode is judged on
 the truth (`dvi.control.truth.judge`); the frozen runs are what-ifs, not evaluations (no re-check).
 
 Beside the evaluation's methods, `dvae+truth-at-answer` is a what-if estimator: it answers when the EKF
@@ -16,7 +17,7 @@ in `estimate_limit.py`, which measures what it does to the estimate); the scenar
 
     python benchmarks/frozen_clock.py --scenarios /tmp/dev/fly8.h5 [--ceiling /tmp/dev/fly8-ceiling.json] \
         --methods dvae,dvae+oracle \
-        [--alternative-candidates 16 --goal-alternatives 64 --alternative-budget 1.0] \
+        [--alternative-candidates 16 --goal-alternatives 64] \
         [--methods dvae,dvae+two-cameras --second-camera=-1.5,0,2:1.7,0,0.8]
 """
 
@@ -116,15 +117,9 @@ def _episode(args) -> bool:
     spec = parse_method("dvae" if method in WHAT_IF else method)
     options, overrides = ControlOptions(), {}
     if frozen and wider is not None:
-        candidates, overrides["goal_alternatives"], budget = wider
-        # The whole call's budget bounds the choice's stages too: widen both, or the wider search is cut off.
-        options = options.with_values(
-            {
-                "interception.alternative_candidates": candidates,
-                "interception.alternative_budget_s": budget,
-                "interception.selection_budget_s": budget,
-            },
-        )
+        # On the frozen clock no budget is ever spent: widening the search is a matter of counts alone.
+        candidates, overrides["goal_alternatives"] = wider
+        options = options.with_values({"interception.alternative_candidates": candidates})
     sc = load_scenarios(path)
     estimator = frames = None
     if method == TRUTH_AT_ANSWER:
@@ -170,23 +165,13 @@ def main() -> None:
         default=SpaceTimePlannerOptions().goal_alternatives,
         help="frozen runs: IK seeds per point (with the above; default the loop's)",
     )
-    ap.add_argument(
-        "--alternative-budget",
-        type=float,
-        default=1.0,
-        help="frozen runs: s of wall time for the choice and for its other IK solutions (with the above)",
-    )
     args = ap.parse_args()
     pose2 = None
     if TWO_CAMERAS in args.methods.split(","):
         if args.second_camera is None:
             ap.error(f"{TWO_CAMERAS} needs --second-camera")
         pose2 = parse_pose(args.second_camera, ap)
-    wider = (
-        None
-        if args.alternative_candidates is None
-        else (args.alternative_candidates, args.goal_alternatives, args.alternative_budget)
-    )
+    wider = None if args.alternative_candidates is None else (args.alternative_candidates, args.goal_alternatives)
     try:
         throws, solved = throws_of(args.scenarios, args.ceiling)
     except (ValueError, ArtifactError) as e:
