@@ -110,7 +110,7 @@ class Controller:
             decision = decide(view)
             if decision.goal_time is not None:
                 self.plan.goal_time = decision.goal_time
-            sim.new_frame = False
+            sim.frame_seen()
             fired = decision.fired
             if fired is None:
                 sim.advance(1)
@@ -199,7 +199,7 @@ class Controller:
             )
             sim.spend(wall)
             return None, choice
-        sim.walls.append(wall)
+        sim.walls.append(wall)  # the latency estimate counts the call; the arm runs on until the new start
         sim.spend(max(wall, t_start - t_call))
         ok = bool(result.success) and len(result.q) > 0
         arrival = math.nan
@@ -291,8 +291,7 @@ class Controller:
         w0 = self.clock()
         escape = self.evasion.search()
         wall = max(0.0, self.clock() - w0)
-        sim.walls.append(wall)
-        sim.spend(wall)
+        sim.took(wall)
         ok, arrival = False, math.nan
         if escape is not None and not sim.done:
             # The search saw the state at the call; the escape starts from the state now, re-checked.

@@ -93,6 +93,16 @@ class Simulation:
         """The first simulation step at or after t (s)."""
         return math.ceil(t / self.dt - 1e-9) * self.dt
 
+    def took(self, seconds: float) -> None:
+        """A planning call or escape search took `seconds` s of the loop's clock: the latency estimate counts
+        it, and the arm moves on for that long (`spend`)."""
+        self.walls.append(seconds)
+        self.spend(seconds)
+
+    def frame_seen(self) -> None:
+        """The loop has decided on the latest frame: a new one is news again only when it arrives."""
+        self.new_frame = False
+
     def spend(self, seconds: float) -> None:
         """Simulate the `seconds` s a call took on the current motion: whole steps, rounded up, and at least
         one (a call of a frozen clock is the limit of a fast one, not a call that takes no time)."""
