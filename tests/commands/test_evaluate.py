@@ -155,3 +155,16 @@ def test_invalid_graphs_are_refused_before_any_episode(scen, tmp_path):
         f"error: {tmp_path / 'g.h5'}: dataset 'indices' row 0 is 10000000; node indices must be in [0, 60)"
     )
     assert not out.exists()
+
+
+def test_set_reaches_a_control_option_and_is_recorded(scen):
+    bad = scen / "e5.h5"
+    r = _run("--scenarios", scen / "sc.h5", "--methods", "direct", "--out", bad, "--set", "replan.retry=0.2")
+    assert r.exit_code == 2 and len(r.output.strip().splitlines()) == 1 and not bad.exists()
+    assert "unknown control option 'replan.retry'; valid: dt, replan.lambda_obs," in " ".join(r.output.split())
+    out = scen / "e6.h5"
+    r = _run("--scenarios", scen / "sc.h5", "--methods", "direct", "--out", out, "--set", "replan.retry_s=0.2")
+    assert r.exit_code == 0, r.output
+    with h5py.File(out) as f:
+        attrs = f["methods/direct"].attrs
+        assert float(attrs["control_retry_s"]) == 0.2 and float(attrs["control_lambda_obs"]) == 0.05
