@@ -7,7 +7,9 @@ ask here. (`dvi.evaluation.recheck` keeps an independent model on purpose.)
 
 Obstacle centres come either as (M, 3), the same for every configuration, or as (N, M, 3), one
 set per configuration (moving obstacles at the instants of a timed path:
-`Obstacles.centres_at(times)`).
+`Obstacles.centres_at(times)`). Every obstacle is a sphere of its radius unless `solids`
+(`Obstacles.solids`) gives the boxes and cylinders among them; those are measured as solids, and what the
+radii passed add to their own radii (a margin) grows them by as much.
 """
 
 from __future__ import annotations
@@ -16,28 +18,44 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dvi.world.fast import obstacle_bound, sphere_world
+from dvi.world.fast import obstacle_bound, solid_bound, sphere_world
+from dvi.world.obstacles import SPHERE, Solids, local_distances
 from dvi.world.panda import PandaWorld, shared_world
 from dvi.world.spheres import panda_spheres
 
 
-def sphere_gaps(sphere_centres: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """(..., M) m: gaps between the Panda's sphere model and obstacle spheres, min over the model's spheres
-    s of |c_s - c_m| - r_s - r_m (negative: they overlap; a lower bound of the mesh distance).
+def sphere_gaps(
+    sphere_centres: np.ndarray, centres: np.ndarray, radii: np.ndarray, solids: Solids | None = None
+) -> np.ndarray:
+    """(..., M) m: gaps between the Panda's sphere model and the obstacles, min over the model's spheres
+    s of |c_s - c_m| - r_s - r_m for a sphere, of the signed distance from c_s to the solid minus r_s (and
+    the margin, `Solids.pads`) for a box or cylinder (negative: they overlap; a lower bound of the mesh
+    distance).
 
     sphere_centres (..., S, 3) m: the model's world centres (`sphere_world`) at one or more configurations;
     centres (M, 3) m, the same for every configuration, or (..., M, 3), one set per configuration;
     radii (M,) m."""
     world = np.asarray(sphere_centres, dtype=float)
     centres = np.asarray(centres, dtype=float)
-    d = np.linalg.norm(world[..., :, None, :] - centres[..., None, :, :], axis=-1)  # (..., S, M)
-    return (d - panda_spheres().radius[:, None]).min(axis=-2) - np.asarray(radii, dtype=float).reshape(-1)
+    rel = world[..., :, None, :] - centres[..., None, :, :]  # (..., S, M, 3)
+    d = np.linalg.norm(rel, axis=-1)  # (..., S, M)
+    radii = np.asarray(radii, dtype=float).reshape(-1)
+    if solids is None:
+        return (d - panda_spheres().radius[:, None]).min(axis=-2) - radii
+    solid = solids.shapes != SPHERE
+    local = np.einsum("...smi,mij->...smj", rel[..., solid, :], solids.rotations()[solid])  # R^T (p - c)
+    d[..., solid] = local_distances(local, solids.shapes[solid], solids.sizes[solid])
+    return (d - panda_spheres().radius[:, None]).min(axis=-2) - solids.pads(radii)
 
 
 def sphere_bound(
-    qs: np.ndarray, centres: np.ndarray, radii: np.ndarray, sphere_centres: np.ndarray | None = None
+    qs: np.ndarray,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    sphere_centres: np.ndarray | None = None,
+    solids: Solids | None = None,
 ) -> np.ndarray:
-    """(N, M) m: lower bound of the mesh distance from the arm at each of qs (N, 7) to each obstacle sphere.
+    """(N, M) m: lower bound of the mesh distance from the arm at each of qs (N, 7) to each obstacle.
 
     `sphere_centres` (N, S, 3), the model's world centres at qs, may be passed to save recomputing them.
     """
@@ -47,19 +65,50 @@ def sphere_bound(
         return np.zeros((len(qs), 0))
     s_radius = panda_spheres().radius
     world = sphere_world(qs) if sphere_centres is None else sphere_centres
-    if centres.ndim == 2:  # compiled: the hot case of the collision checks
+    if centres.ndim == 2 and solids is None:  # compiled: the hot case of the collision checks
         return obstacle_bound(world, s_radius, np.ascontiguousarray(centres), np.ascontiguousarray(radii))
-    return sphere_gaps(world, centres, radii)
+    if centres.ndim == 2:
+        return solid_bound(
+            world,
+            s_radius,
+            np.ascontiguousarray(centres),
+            np.ascontiguousarray(solids.pads(radii)),
+            np.ascontiguousarray(solids.shapes, dtype=np.int64),
+            np.ascontiguousarray(solids.sizes, dtype=np.float64),
+            np.ascontiguousarray(solids.rotations()),
+        )
+    return sphere_gaps(world, centres, radii, solids)
 
 
 def _centres_of(centres: np.ndarray, n: int) -> np.ndarray:
     return centres[n] if centres.ndim == 3 else centres
 
 
-def touches(world: PandaWorld, q: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> bool:
-    """Exact mesh check: the arm at q (7,) comes within radii (M,) of any of centres (M, 3)."""
+def mesh_distance(
+    world: PandaWorld, centre: np.ndarray, radius: float, solids: Solids | None, m: int, max_distance: float
+) -> float:
+    """Signed mesh distance (m) from the posed arm to obstacle m (a sphere of `radius`, or solid m of `solids`
+    grown by its pad); inf beyond `max_distance`."""
+    if solids is None or solids.shapes[m] == SPHERE:
+        return world.sphere_distance(centre, radius, max_distance=max_distance)
+    pad = float(radius - solids.radii[m])
+    reach = max(max_distance + pad, 0.0)
+    return world.solid_distance(int(solids.shapes[m]), centre, solids.sizes[m], solids.quats[m], reach) - pad
+
+
+def _mesh_touches(world: PandaWorld, centre: np.ndarray, radius: float, solids: Solids | None, m: int) -> bool:
+    if solids is None or solids.shapes[m] == SPHERE:
+        return world.sphere_collides(centre, radius)
+    return mesh_distance(world, centre, radius, solids, m, 0.0) < 0
+
+
+def touches(
+    world: PandaWorld, q: np.ndarray, centres: np.ndarray, radii: np.ndarray, solids: Solids | None = None
+) -> bool:
+    """Exact mesh check: the arm at q (7,) comes within radii (M,) of any of centres (M, 3) (or touches a
+    solid of `solids`, grown by its pad)."""
     world.set_q(q)
-    return any(world.sphere_collides(c, float(r)) for c, r in zip(centres, radii))
+    return any(_mesh_touches(world, c, float(r), solids, m) for m, (c, r) in enumerate(zip(centres, radii)))
 
 
 def first_contact(
@@ -68,18 +117,20 @@ def first_contact(
     radii: np.ndarray,
     world: PandaWorld | None = None,
     sphere_centres: np.ndarray | None = None,
+    solids: Solids | None = None,
 ) -> int | None:
     """Index of the first of qs (N, 7) whose meshes come within radii (M,) m of the obstacle centres
     ((M, 3) or (N, M, 3) m); None when every configuration is clear."""
     qs = np.atleast_2d(np.asarray(qs, dtype=float))
     centres = np.asarray(centres, dtype=float)
-    unsure = sphere_bound(qs, centres, radii, sphere_centres) < 0  # (N, M)
+    unsure = sphere_bound(qs, centres, radii, sphere_centres, solids) < 0  # (N, M)
     if not unsure.any():
         return None
     world = world or shared_world()
     for n in np.flatnonzero(unsure.any(axis=1)):
         m = np.flatnonzero(unsure[n])
-        if touches(world, qs[n], _centres_of(centres, n)[m], np.asarray(radii)[m]):
+        some = None if solids is None else solids.take(m)
+        if touches(world, qs[n], _centres_of(centres, n)[m], np.asarray(radii)[m], some):
             return int(n)
     return None
 
@@ -102,8 +153,9 @@ def clearance(
     world: PandaWorld | None = None,
     sphere_centres: np.ndarray | None = None,
     stop_below_need: bool = False,
+    solids: Solids | None = None,
 ) -> Clearance:
-    """Smallest mesh distance from the arm at qs (N, 7) to the obstacle spheres (centres (M, 3) or (N, M, 3) m,
+    """Smallest mesh distance from the arm at qs (N, 7) to the obstacles (centres (M, 3) or (N, M, 3) m,
     radii (M,) m), and the first penetration.
 
     Pairs are checked on the meshes in the order of their sphere bound, until the bound shows no later
@@ -114,7 +166,7 @@ def clearance(
     centres, radii = np.asarray(centres, dtype=float), np.asarray(radii, dtype=float).reshape(-1)
     if not len(radii) or not len(qs):
         return Clearance(float("inf"))
-    bound = sphere_bound(qs, centres, radii, sphere_centres)
+    bound = sphere_bound(qs, centres, radii, sphere_centres, solids)
     world = world or shared_world()
     best, hit = np.inf, None
     order = np.argsort(bound, axis=None)
@@ -124,9 +176,8 @@ def clearance(
         if bound[k, m] >= min(need, max(best, 0.0)):
             break  # no later pair can be closer, nor touch
         world.set_q(qs[k])
-        d = world.sphere_distance(
-            _centres_of(centres, k)[m], float(radii[m]), max_distance=10.0 if np.isinf(need) else need + 0.01
-        )
+        reach = 10.0 if np.isinf(need) else need + 0.01
+        d = mesh_distance(world, _centres_of(centres, k)[m], float(radii[m]), solids, int(m), reach)
         checked += 1
         best = min(best, d)
         if d < 0 and (hit is None or k < hit[0]):

@@ -4,7 +4,8 @@
 configuration without numpy overhead; `sphere_world` poses the sphere model for a
 batch. Both are checked against the numpy versions in tests. `moving_clear` and
 `straight_departures` are the checks against moving spheres that `dvi.planners.timed`
-times its motions with (tested there against plain numpy and against `time_route`).
+times its motions with (tested there against plain numpy and against `time_route`); they see every
+obstacle as its bounding sphere (conservative). `solid_bound` is `obstacle_bound` for boxes and cylinders.
 """
 
 from __future__ import annotations
@@ -119,6 +120,50 @@ def obstacle_bound(world, s_radius, centres, radii):
                 if d < best:
                     best = d
             out[i, m] = best - radii[m]
+    return out
+
+
+@numba.njit(cache=True)
+def local_distance(lx, ly, lz, shape, hx, hy, hz):
+    """Signed distance (m, negative inside) from a point (lx, ly, lz) in an obstacle's own frame to its core: a
+    sphere's centre point, a box (half-extents hx, hy, hz) or a cylinder (radius hx, half-length hz along z);
+    `dvi.world.obstacles.local_distances` in scalar form."""
+    if shape == 1:
+        qx, qy, qz = abs(lx) - hx, abs(ly) - hy, abs(lz) - hz
+        ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
+        return np.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
+    if shape == 2:
+        qr, qa = np.sqrt(lx * lx + ly * ly) - hx, abs(lz) - hz
+        orr, oa = max(qr, 0.0), max(qa, 0.0)
+        return np.sqrt(orr * orr + oa * oa) + min(max(qr, qa), 0.0)
+    return np.sqrt(lx * lx + ly * ly + lz * lz)
+
+
+@numba.njit(cache=True)
+def solid_bound(world, s_radius, centres, pads, shapes, sizes, rots):
+    """`obstacle_bound` for obstacles of any shape: (N, S, 3) sphere centres, (S,) radii, obstacle centres (M, 3),
+    pads (M,) (`Solids.pads`), shapes (M,), sizes (M, 3), rotations (M, 3, 3) world_R_obstacle -> (N, M) lower
+    bound of the clearance (m). Spheres take `obstacle_bound`'s arithmetic, so their values are the same."""
+    n, s_count, m_count = world.shape[0], world.shape[1], centres.shape[0]
+    out = np.empty((n, m_count))
+    for i in range(n):
+        for m in range(m_count):
+            best = np.inf
+            shape = shapes[m]
+            for s in range(s_count):
+                dx = world[i, s, 0] - centres[m, 0]
+                dy = world[i, s, 1] - centres[m, 1]
+                dz = world[i, s, 2] - centres[m, 2]
+                if shape == 0:
+                    d = np.sqrt(dx * dx + dy * dy + dz * dz) - s_radius[s]
+                else:  # into the obstacle's frame: local = R^T (p - c)
+                    lx = rots[m, 0, 0] * dx + rots[m, 1, 0] * dy + rots[m, 2, 0] * dz
+                    ly = rots[m, 0, 1] * dx + rots[m, 1, 1] * dy + rots[m, 2, 1] * dz
+                    lz = rots[m, 0, 2] * dx + rots[m, 1, 2] * dy + rots[m, 2, 2] * dz
+                    d = local_distance(lx, ly, lz, shape, sizes[m, 0], sizes[m, 1], sizes[m, 2]) - s_radius[s]
+                if d < best:
+                    best = d
+            out[i, m] = best - pads[m]
     return out
 
 
