@@ -1,4 +1,4 @@
-"""Collision checking of configurations, segments and paths against sphere obstacles.
+"""Collision checking of configurations, segments and paths against sphere, box and cylinder obstacles.
 
 The sphere model gives a compiled lower bound on every robot-obstacle distance; only
 configurations it cannot clear go to pybullet's exact mesh check (`dvi.world.clearance`). Self-collision is
@@ -13,9 +13,10 @@ import functools
 
 import numpy as np
 
-from dvi.world.clearance import sphere_bound, touches
+from dvi.world.clearance import mesh_distance, sphere_bound, touches
 from dvi.world.fast import pair_overlap, sphere_world
 from dvi.world.limits import within_limits
+from dvi.world.obstacles import Obstacles, Solids
 from dvi.world.panda import SELF_COLLISION_PAIRS, PandaWorld, shared_world
 from dvi.world.paths import interpolate
 from dvi.world.spheres import panda_spheres
@@ -59,9 +60,11 @@ def self_collision_candidates(q: np.ndarray, world: np.ndarray | None = None) ->
 
 
 class CollisionChecker:
-    """Exact checks against a fixed set of sphere obstacles (a snapshot of the world).
+    """Exact checks against a fixed set of obstacles (a snapshot of the world).
 
-    centres (M, 3) m, radii (M,) m; `margin` (m) inflates every obstacle, so "free"
+    centres (M, 3) m, radii (M,) m, and `solids` (`Obstacles.solids`) for the boxes and cylinders among
+    them (None: all spheres; `from_obstacles` takes both from an `Obstacles`); `margin` (m) inflates every
+    obstacle (a box or cylinder by its Minkowski sum with a ball), so "free"
     means a clearance of at least `margin`. `self_collision` also rejects
     configurations whose non-adjacent links touch. `exact=False` settles obstacle checks on the
     conservative sphere model alone (a configuration it cannot clear counts as blocked): never wrong
@@ -76,14 +79,21 @@ class CollisionChecker:
         self_collision: bool = True,
         world: PandaWorld | None = None,
         exact: bool = True,
+        solids: Solids | None = None,
     ) -> None:
         self.exact = bool(exact)
         self.centres = np.asarray(centres, dtype=float).reshape(-1, 3)
         self.margin = float(margin)
         self.radii = np.asarray(radii, dtype=float).reshape(-1) + margin
+        self.solids = solids
         self.self_collision = self_collision
         self.world = world or shared_world()
         self.exact_checks = 0  # configurations sent to pybullet, for benchmarks
+
+    @classmethod
+    def from_obstacles(cls, obstacles: Obstacles, margin: float = 0.0, **options) -> CollisionChecker:
+        """The checker of `obstacles` where they are now (their shapes included); options as `__init__`."""
+        return cls(obstacles.centres, obstacles.radii, margin, solids=obstacles.solids, **options)
 
     def configs_free(self, q: np.ndarray) -> np.ndarray:
         """(N, 7) rad -> (N,) bool: inside the datasheet limits, clear of every obstacle (and of itself)."""
@@ -95,7 +105,7 @@ class CollisionChecker:
         q = np.atleast_2d(np.asarray(q, dtype=float))
         free = within_limits(q)
         world = sphere_world(q)
-        unsure = sphere_bound(q, self.centres, self.radii, world) < 0  # (N, M)
+        unsure = sphere_bound(q, self.centres, self.radii, world, self.solids) < 0  # (N, M)
         if not self.exact and unsure.shape[1]:
             free &= ~unsure.any(axis=1)
             unsure = np.zeros_like(unsure)
@@ -105,7 +115,8 @@ class CollisionChecker:
             self.exact_checks += 1
             m = np.flatnonzero(unsure[i])
             if len(m):  # `touches` places the arm at q[i]
-                if touches(self.world, q[i], self.centres[m], self.radii[m]):
+                some = None if self.solids is None else self.solids.take(m)
+                if touches(self.world, q[i], self.centres[m], self.radii[m], some):
                     free[i] = False
                     if stop_at_blocked:
                         break
@@ -150,4 +161,9 @@ class CollisionChecker:
         if not len(self.radii):
             return float("inf")
         self.world.set_q(q)
-        return min(self.world.sphere_distance(c, r - self.margin) for c, r in zip(self.centres, self.radii))
+        if self.solids is None:
+            return min(self.world.sphere_distance(c, r - self.margin) for c, r in zip(self.centres, self.radii))
+        return min(
+            mesh_distance(self.world, c, r - self.margin, self.solids, m, 10.0)
+            for m, (c, r) in enumerate(zip(self.centres, self.radii))
+        )

@@ -1,7 +1,7 @@
 """GJK robot-obstacle distances with python-fcl on the Panda's collision hulls.
 
 This is the control loop's d_obs (the paper's GJK distance): the same hulls that
-pybullet uses, posed by the numpy forward kinematics, against sphere obstacles.
+pybullet uses, posed by the numpy forward kinematics, against sphere, box and cylinder obstacles.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ import numpy as np
 
 from dvi.world.kinematics import link_frames
 from dvi.world.meshes import COLLISION_LINKS, link_hull
+from dvi.world.obstacles import BOX, SPHERE, Solids
 
 
 def _convex(link: int) -> fcl.Convex:
@@ -20,7 +21,7 @@ def _convex(link: int) -> fcl.Convex:
 
 
 class FclRobot:
-    """The Panda's hulls as fcl collision objects, for GJK distances to spheres."""
+    """The Panda's hulls as fcl collision objects, for GJK distances to obstacles."""
 
     def __init__(self) -> None:
         self._objects = {link: fcl.CollisionObject(_convex(link), fcl.Transform()) for link in COLLISION_LINKS}
@@ -45,9 +46,35 @@ class FclRobot:
             out[m] = best
         return out
 
-    def distance(self, q: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> float:
-        """Smallest signed robot-obstacle distance (m) at q; +inf with no obstacles."""
+    def _nearest(self, other: fcl.CollisionObject) -> float:
+        best = np.inf
+        for obj in self._objects.values():
+            best = min(best, fcl.distance(obj, other, self._request, fcl.DistanceResult()))
+        return best
+
+    def solid_distances(self, centres: np.ndarray, radii: np.ndarray, solids: Solids) -> np.ndarray:
+        """(M,) signed distance (m) from the posed arm to obstacles of any shape: centres (M, 3) m, radii (M,)
+        m, the solids among them in `solids` (`Obstacles.solids`; what radii add to their radii grows them)."""
+        centres = np.asarray(centres, float).reshape(-1, 3)
+        radii = np.asarray(radii, float).reshape(-1)
+        out = np.empty(len(radii))
+        spheres = solids.shapes == SPHERE
+        out[spheres] = self.sphere_distances(centres[spheres], radii[spheres])
+        rots, pads = solids.rotations(), solids.pads(radii)
+        for m in np.flatnonzero(solids.shapes != SPHERE):
+            h = solids.sizes[m]
+            # fcl's Box takes full lengths, its Cylinder (radius, length) is centred on its z axis
+            geom = fcl.Box(*(2.0 * h)) if solids.shapes[m] == BOX else fcl.Cylinder(float(h[0]), 2.0 * float(h[2]))
+            solid = fcl.CollisionObject(geom, fcl.Transform(rots[m], centres[m]))
+            out[m] = self._nearest(solid) - pads[m]
+        return out
+
+    def distance(self, q: np.ndarray, centres: np.ndarray, radii: np.ndarray, solids: Solids | None = None) -> float:
+        """Smallest signed robot-obstacle distance (m) at q; +inf with no obstacles. Every obstacle is a
+        sphere unless `solids` (`Obstacles.solids`) says otherwise."""
         if len(radii) == 0:
             return float("inf")
         self.set_q(q)
-        return float(self.sphere_distances(centres, radii).min())
+        if solids is None:
+            return float(self.sphere_distances(centres, radii).min())
+        return float(self.solid_distances(centres, radii, solids).min())

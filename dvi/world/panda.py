@@ -22,10 +22,12 @@ import contextlib
 
 from dvi.world.limits import FINGER_OPENING
 from dvi.world.meshes import COLLISION_LINKS
+from dvi.world.obstacles import BOX, CYLINDER, SHAPE_NAMES
 
 ARM_JOINTS = list(range(7))
 FINGER_JOINTS = [9, 10]
 PROBE_RADIUS = 1e-4  # m; the probe sphere that stands for a point obstacle
+MAX_SOLID_PROBES = 256  # box and cylinder probes kept per world (one per size); past it they are rebuilt
 
 
 def _chain_distance(a: int, b: int) -> int:
@@ -80,7 +82,7 @@ class PandaWorld:
         self.robot = self.client.loadURDF("franka_panda/panda.urdf", useFixedBase=True)
         shape = self.client.createCollisionShape(pybullet.GEOM_SPHERE, radius=PROBE_RADIUS)
         self.probe = self.client.createMultiBody(baseMass=0, baseCollisionShapeIndex=shape)
-        self._spheres: dict[float, int] = {}
+        self._solids: dict[tuple[int, float, float, float], int] = {}
         self.set_q(np.zeros(7))
 
     def close(self) -> None:
@@ -108,6 +110,47 @@ class PandaWorld:
     def sphere_distance(self, centre: np.ndarray, radius: float, max_distance: float = 10.0) -> float:
         """Signed distance (m) from the arm's meshes to a sphere (negative = penetration)."""
         return self.point_distance(centre, max_distance + radius) - radius
+
+    def _solid_probe(self, shape: int, size: np.ndarray) -> int:
+        """The probe body of a box (half-extents `size`) or cylinder (radius size[0], half-length size[2])."""
+        key = (int(shape), *(float(x) for x in size))
+        body = self._solids.get(key)
+        if body is not None:
+            return body
+        if len(self._solids) >= MAX_SOLID_PROBES:
+            for old in self._solids.values():
+                self.client.removeBody(old)
+            self._solids.clear()
+        if shape == BOX:
+            col = self.client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=[float(x) for x in size])
+        elif shape == CYLINDER:  # pybullet's cylinder is centred on its z axis, `height` its full length
+            col = self.client.createCollisionShape(
+                pybullet.GEOM_CYLINDER, radius=float(size[0]), height=2.0 * float(size[2])
+            )
+        else:
+            raise ValueError(
+                f"no solid probe for shape {shape}; valid: {BOX} ({SHAPE_NAMES[BOX]}), "
+                f"{CYLINDER} ({SHAPE_NAMES[CYLINDER]})"
+            )
+        body = self.client.createMultiBody(baseMass=0, baseCollisionShapeIndex=col)
+        # pybullet keeps a 1 mm margin inside boxes and cylinders, rounding their edges (0.7 mm short at a
+        # corner); without it they are exact
+        self.client.changeDynamics(body, -1, collisionMargin=0.0)
+        self._solids[key] = body
+        return body
+
+    def solid_distance(
+        self, shape: int, centre: np.ndarray, size: np.ndarray, quat: np.ndarray, max_distance: float = 10.0
+    ) -> float:
+        """Signed distance (m, negative = penetration) from the arm's meshes to a box (`BOX`, half-extents
+        size (3,) m) or cylinder (`CYLINDER`, radius size[0], half-length size[2] along its z) centred at
+        `centre` (3,) m with orientation quat (4,) [x, y, z, w]; inf beyond `max_distance`."""
+        body = self._solid_probe(shape, size)
+        self.client.resetBasePositionAndOrientation(body, [float(x) for x in centre], [float(x) for x in quat])
+        contacts = self.client.getClosestPoints(self.robot, body, max_distance)
+        if not contacts:
+            return float("inf")
+        return min(c[8] for c in contacts)
 
     def sphere_collides(self, centre: np.ndarray, radius: float) -> bool:
         """True when the arm's meshes come within `radius` of `centre` (mesh check, exact)."""
