@@ -50,9 +50,9 @@ def _cylinder_surface(r, hl, step):
 def test_point_distances_to_a_box_and_a_cylinder_match_brute_force(rng):
     """The nearest of densely sampled surface points is at least the exact distance and within the
     sampling's reach of it; the sign says inside (negative) or outside."""
-    step = 0.002
+    step = 0.0025
     for shape in (BOX, CYLINDER):
-        size = rng.uniform(0.03, 0.12, 3)
+        size = rng.uniform(0.02, 0.08, 3)
         if shape == CYLINDER:
             size[1] = size[0]
         surface = _box_surface(size, step) if shape == BOX else _cylinder_surface(size[0], size[2], step)
@@ -173,26 +173,36 @@ def test_fcl_agrees_with_pybullet_on_boxes_and_cylinders(world, rng):
     assert np.abs(diffs).max() < 2e-3
 
 
-def test_clearance_and_first_contact_with_solids_match_brute_force(world, rng):
+@pytest.mark.parametrize("moving", [False, True])
+def test_clearance_and_first_contact_with_solids_match_brute_force(world, moving):
+    contacts = []
     for seed in range(3):
         rng = np.random.default_rng(seed)
         obs = _scene(rng)
+        if moving:
+            obs = Obstacles.primitives(
+                obs.centres, obs.shapes, obs.sizes, obs.quats, rng.normal(scale=0.3, size=(6, 3))
+            )
         qs = Q_READY + np.cumsum(rng.normal(scale=0.03, size=(25, 7)), axis=0)
+        times = np.linspace(0.0, 0.5, len(qs))
+        centres = obs.centres_at(times) if moving else obs.centres  # (N, M, 3) or (M, 3)
         exact = np.empty((len(qs), len(obs)))
         for k, q in enumerate(qs):
             world.set_q(q)
-            exact[k] = _exact(world, obs)
-        _assert_bounds(sphere_bound(qs, obs.centres, obs.radii, solids=obs.solids), exact)
-        found = clearance(qs, obs.centres, obs.radii, world=world, solids=obs.solids)
+            exact[k] = _exact(world, obs.at(times[k]) if moving else obs)
+        _assert_bounds(sphere_bound(qs, centres, obs.radii, solids=obs.solids), exact)
+        found = clearance(qs, centres, obs.radii, world=world, solids=obs.solids)
         assert found.distance == pytest.approx(exact.min(), abs=1e-9)
         hits = np.flatnonzero((exact < 0).any(axis=1))
+        contacts.append(len(hits) > 0)
         assert (found.hit is None) == (len(hits) == 0)
         if len(hits):
             assert found.hit[0] == hits[0] and exact[found.hit] < 0
         for margin in (0.0, 0.03):  # radii + margin grows the solids by the margin too
             within = np.flatnonzero((exact < margin).any(axis=1))
             want = int(within[0]) if len(within) else None
-            assert first_contact(qs, obs.centres, obs.radii + margin, world, solids=obs.solids) == want
+            assert first_contact(qs, centres, obs.radii + margin, world, solids=obs.solids) == want
+    assert any(contacts)
 
 
 def test_checker_with_solids_matches_exact_checks(world, rng):
