@@ -161,7 +161,8 @@ class Evasion:
         """Per obstacle, the margin (m) a threat is judged by: threat_margin, or less when the arm is already
         closer now (an obstacle that stays where it is beside the arm is no threat)."""
         sim = self.sim
-        gap = sphere_bound(sim.arm.q[None], sim.obstacles_now(sim.t).centres, sim.obstacles.radii)[0]
+        now = sim.obstacles_now(sim.t)
+        gap = sphere_bound(sim.arm.q[None], now.centres, now.radii, solids=now.solids)[0]
         return np.clip(gap - 0.002, 0.0, self.options.safety.threat_margin)
 
     def search(self) -> Escape | None:

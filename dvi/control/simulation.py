@@ -160,7 +160,7 @@ class Simulation:
         if len(ts) > 1 and np.any(now.velocities):
             ts, qs = densify(qs, math.inf, ts, self.options.safety.check_step_s)
         ahead = np.minimum(ts - self.t, horizon)
-        n = first_contact(qs, now.centres_at(ahead), now.radii + margin, self.world)
+        n = first_contact(qs, now.centres_at(ahead), now.radii + margin, self.world, solids=now.solids)
         return None if n is None else float(ts[n])
 
     def path_blocked(self) -> float | None:

@@ -184,7 +184,7 @@ class ObstacleNear:
         if not len(sim.obstacles) or sim.t - v.book.last_obstacle_replan < o.obstacle_cooldown_s:
             return None
         now = sim.obstacles_now(sim.t)
-        if sim.fcl.distance(sim.arm.q, now.centres, now.radii) < o.lambda_obs:
+        if sim.fcl.distance(sim.arm.q, now.centres, now.radii, now.solids) < o.lambda_obs:
             return Fired(Reason.OBSTACLE_NEAR)
         return None
 

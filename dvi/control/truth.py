@@ -94,7 +94,7 @@ def judge(scenarios, task: int, t: np.ndarray, q: np.ndarray, world: PandaWorld 
 
     world = world or shared_world()  # one client per process, not one per judged episode
     obstacles = scenarios.obstacles(task)
-    judged = clearance(qq, obstacles.centres_at(tt), obstacles.radii, world=world)
+    judged = clearance(qq, obstacles.centres_at(tt), obstacles.radii, world=world, solids=obstacles.solids)
     min_clear, first_hit = judged.distance, judged.hit
     collided = first_hit is not None
     self_hit = None
