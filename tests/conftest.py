@@ -118,7 +118,7 @@ def static_task():
 @pytest.fixture(scope="session")
 def few_static_tasks(static_task):
     """few_static_tasks(k) -> k obstacle-free static tasks with different targets (so episodes differ)."""
-    from dvi.data.schema import SCENARIO_DATASETS, Scenarios  # slow to import: only where a test uses it
+    from dvi.data.schema import TASK_FIELDS, Scenarios  # slow to import: only where a test uses it
     from dvi.world.kinematics import catch_point  # slow to import: only where a test uses it
     from tests.control.helpers import Q_GOAL  # slow to import: only where a test uses it
 
@@ -129,9 +129,7 @@ def few_static_tasks(static_task):
         ]
         return Scenarios(
             **{
-                name: np.concatenate([getattr(o, name) for o in one])
-                if name in SCENARIO_DATASETS
-                else getattr(one[0], name)
+                name: np.concatenate([getattr(o, name) for o in one]) if name in TASK_FIELDS else getattr(one[0], name)
                 for name in one[0].__dataclass_fields__
             }
         )

@@ -1,4 +1,5 @@
-"""`dvi inspect FILE`: schema, datasets, attributes and provenance of any dvi artifact."""
+"""`dvi inspect FILE`: schema, datasets, attributes and provenance of any dvi artifact; for a scenarios file
+also its tasks per kind and obstacles per shape."""
 
 from __future__ import annotations
 
@@ -11,7 +12,8 @@ from rich.table import Table
 
 from dvi.commands._common import console, stage
 from dvi.data.artifact import PROVENANCE_ATTRS
-from dvi.data.schema import artifact_summary
+from dvi.data.schema import SCENARIOS, SCENARIOS_V1, artifact_summary, read_scenarios, scenario_counts
+from dvi.errors import ArtifactError
 
 
 def _short(value, width: int = 90) -> str:
@@ -42,14 +44,32 @@ def _inputs_text(raw) -> str:
     return "; ".join(parts) or "none"
 
 
+def _scenario_lines(file: Path) -> None:
+    """Tasks per kind and obstacles per shape; a file the readers refuse is shown with their reason."""
+    try:
+        sc = read_scenarios(file)
+    except ArtifactError as exc:
+        console.print(f"tasks not counted: {exc}")
+        return
+    counts = scenario_counts(sc)
+    kinds = ", ".join(f"{name} {n}" for name, n in counts["kind"].items())
+    shapes = ", ".join(f"{name} {n}" for name, n in counts["shape"].items())
+    slots = sc.obstacle_shape.size
+    console.print(f"tasks {len(sc)}: {kinds}")
+    console.print(f"obstacles {sum(counts['shape'].values())} in {slots} slots: {shapes}")
+
+
 @stage
 def main(
     file: Path = typer.Argument(..., help="Any dvi HDF5 artifact."),
     max_datasets: int = typer.Option(40, "--max-datasets", help="Datasets listed at most (the rest are counted)."),
 ) -> None:
-    """Print an artifact's schema, datasets (shape, dtype), attributes and provenance."""
+    """Print an artifact's schema, datasets (shape, dtype), attributes and provenance (and a scenarios file's
+    tasks per kind and obstacles per shape)."""
     info = artifact_summary(file)
     console.print(f"[bold]{file}[/bold]  schema [cyan]{info['schema']}[/cyan]")
+    if info["schema"] in (SCENARIOS, SCENARIOS_V1):
+        _scenario_lines(file)
     prov = Table(title="provenance", show_header=False)
     for key in PROVENANCE_ATTRS[1:]:
         value = info["attrs"].get(key, "")

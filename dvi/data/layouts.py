@@ -28,7 +28,9 @@ SAMPLES = "dvi.samples/1"
 MODEL = "dvi.model/1"
 EMBEDDING = "dvi.embedding/1"
 GRAPH = "dvi.graph/1"
-SCENARIOS = "dvi.scenarios/1"
+SCENARIOS = "dvi.scenarios/2"
+#: The older scenarios layout, still read: every obstacle a sphere given by `obstacle_radius` (NaN = empty).
+SCENARIOS_V1 = "dvi.scenarios/1"
 TRACKS = "dvi.tracks/1"
 PLAN = "dvi.plan/1"
 EVALUATION = "dvi.evaluation/1"
@@ -43,8 +45,26 @@ CAMERA_ATTRS = (
     "pixel_noise",
     "depth_noise",
 )
-SCENARIO_ATTRS = ("gravity", "ball_radius", "ball_drag", "catch_radius", *CAMERA_ATTRS)
+#: The required root attributes and datasets of a `dvi.scenarios/2` file (`task_name` is optional).
+SCENARIO_ATTRS = ("gravity", "ball_radius", "ball_drag", "catch_radius", "goal_tolerance", *CAMERA_ATTRS)
 SCENARIO_DATASETS = (
+    "kind",
+    "start_q",
+    "target",
+    "goal_q",
+    "ball_p0",
+    "ball_v0",
+    "obstacle_shape",
+    "obstacle_size",
+    "obstacle_quat",
+    "obstacle_p0",
+    "obstacle_v",
+    "time_limit",
+    "seed",
+)
+#: Those of a `dvi.scenarios/1` file: no joint goals, spheres only.
+SCENARIO_ATTRS_V1 = tuple(a for a in SCENARIO_ATTRS if a != "goal_tolerance")
+SCENARIO_DATASETS_V1 = (
     "kind",
     "start_q",
     "target",
@@ -65,6 +85,7 @@ SCHEMAS: dict[str, Schema] = {
         Schema(EMBEDDING, ("latent_dim",), ("z", "collision"), "latent codes of every sample"),
         Schema(GRAPH, (), ("indptr", "indices", "weights"), "latent graph (CSR) + node data"),
         Schema(SCENARIOS, SCENARIO_ATTRS, SCENARIO_DATASETS, "benchmark tasks"),
+        Schema(SCENARIOS_V1, SCENARIO_ATTRS_V1, SCENARIO_DATASETS_V1, "benchmark tasks, spheres only (still read)"),
         Schema(TRACKS, ("lookahead",), ("estimators",), "ball estimates per estimator"),
         Schema(PLAN, ("success", "plan_ms"), (), "planned joint-space paths"),
         Schema(EVALUATION, ("scenarios", "scenarios_sha256"), ("methods",), "closed-loop episodes"),

@@ -2,8 +2,8 @@
 
 `SCHEMAS` and `validate` (in `dvi.data.layouts`, re-exported here) name each schema's required root
 attributes and datasets and check an open file against them. Typed readers and writers for the contract formats
-(`dvi.samples/1`, `dvi.embedding/1`, `dvi.scenarios/1`, `dvi.plan/1`, `dvi.tracks/1`, `dvi.evaluation/1`) live here
-too, so a layout is written down exactly once.
+(`dvi.samples/1`, `dvi.embedding/1`, `dvi.scenarios/2` (and `/1`, read), `dvi.plan/1`, `dvi.tracks/1`,
+`dvi.evaluation/1`) live here too, so a layout is written down exactly once.
 """
 
 from __future__ import annotations
@@ -34,8 +34,11 @@ from dvi.data.layouts import (  # noqa: F401 - re-exported: the one schema modul
     PLAN,
     SAMPLES,
     SCENARIO_ATTRS,
+    SCENARIO_ATTRS_V1,
     SCENARIO_DATASETS,
+    SCENARIO_DATASETS_V1,
     SCENARIOS,
+    SCENARIOS_V1,
     SCHEMAS,
     TRACKS,
     Schema,
@@ -44,6 +47,11 @@ from dvi.data.layouts import (  # noqa: F401 - re-exported: the one schema modul
 from dvi.data.validate import MAX_EDGES, MAX_ROWS, MAX_SLOTS, MAX_TASKS, MAX_TIME_LIMIT, FileCheck
 from dvi.errors import ArtifactError
 from dvi.world.obstacles import Obstacles
+
+try:
+    from dvi.world.obstacles import BOX, CYLINDER, SPHERE
+except ImportError:  # fallback until the box/cylinder `Obstacles` (issue 32) lands in dvi.world.obstacles
+    SPHERE, BOX, CYLINDER = 0, 1, 2
 
 _ROW_LIMIT = {"N": (MAX_ROWS, "the documented limit of rows a dvi file may hold")}
 
@@ -144,25 +152,83 @@ def read_samples(path) -> Samples:
 
 # --------------------------------------------------------------------------- scenarios
 
+#: `obstacle_shape` code of an empty slot; the others are `dvi.world.obstacles`' SPHERE, BOX, CYLINDER.
+EMPTY = -1
+SHAPE_NAMES = {EMPTY: "empty", SPHERE: "sphere", BOX: "box", CYLINDER: "cylinder"}
+#: Task kinds (`kind`) and their names.
+STATIC, FLYING, JOINT_GOAL = 0, 1, 2
+KIND_NAMES = {STATIC: "static", FLYING: "flying", JOINT_GOAL: "joint goal"}
+#: `goal_tolerance` (rad) of a `Scenarios` built without one and of `/1` files: the planner's default goal tolerance.
+GOAL_TOLERANCE = 0.01
+#: A stored orientation's norm may differ from 1 by this much (float32 rounding, hand-written files); it is normalised.
+QUAT_TOLERANCE = 1e-3
+_IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
+
+
+def _bounding_radii(shape: np.ndarray, size: np.ndarray) -> np.ndarray:
+    """(...,) m: each slot's bounding-sphere radius about its centre, NaN for an empty slot; a sphere's is its
+    radius, a box's or cylinder's the one `Obstacles.primitives` gives it."""
+    out = np.full(shape.shape, np.nan)
+    spheres, solids = shape == SPHERE, shape > SPHERE
+    out[spheres] = size[spheres][:, 0]
+    if solids.any():
+        n = int(solids.sum())
+        primitives = getattr(Obstacles, "primitives", None)
+        if primitives is not None:
+            out[solids] = primitives(np.zeros((n, 3)), shape[solids], size[solids]).radii
+        else:  # fallback until the box/cylinder `Obstacles` (issue 32) lands: the same bounding radii
+            s = size[solids]
+            box = shape[solids] == BOX
+            out[solids] = np.where(box, np.linalg.norm(s, axis=-1), np.hypot(s[:, 0], s[:, 2]))
+    return out
+
+
+def sphere_slots(radius: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(shape (S, M) int8, size (S, M, 3) m, quat (S, M, 4)) of sphere slots with radii (S, M) m, NaN = empty:
+    a sphere's size is [r, r, r] and its orientation the identity; an empty slot's size and orientation NaN."""
+    radius = np.asarray(radius, dtype=float)
+    used = ~np.isnan(radius)
+    shape = np.where(used, SPHERE, EMPTY).astype(np.int8)
+    size = np.repeat(radius[..., None], 3, axis=-1)
+    quat = np.where(used[..., None], _IDENTITY, np.nan)
+    return shape, size, quat
+
 
 @dataclass(frozen=True)
 class Scenarios:
-    """Benchmark tasks (`dvi.scenarios/1`): S tasks, M obstacle slots; units beside each field."""
+    """Benchmark tasks (`dvi.scenarios/2`): S tasks, M obstacle slots; units beside each field.
 
-    kind: np.ndarray  # (S,) int8: 0 static, 1 flying
+    Obstacles are given either as spheres by `obstacle_radius` alone (NaN = empty slot; the shape arrays are
+    then derived: shape 0, size [r, r, r], identity orientation) or by `obstacle_shape` and `obstacle_size`
+    (and `obstacle_quat`, identity when None), `obstacle_radius` None. Either way `obstacle_radius` ends up as
+    each slot's bounding-sphere radius about its centre (a sphere's radius; the one `Obstacles` gives a box or
+    cylinder), so code that only needs a conservative sphere may keep reading it. Shape arrays that hold only
+    spheres and empty slots say nothing `obstacle_radius` does not: given beside it they are rebuilt from it
+    (a copy of another task's fields with new radii, or with more tasks, stays consistent); so are an all-NaN
+    `goal_q` and all-empty `task_name` of the wrong length. Given together with boxes or cylinders,
+    `obstacle_radius` must equal their bounding radii.
+    """
+
+    kind: np.ndarray  # (S,) int8: 0 static, 1 flying, 2 joint goal
     start_q: np.ndarray  # (S, 7) rad
-    target: np.ndarray  # (S, 3) m, NaN for flying
-    ball_p0: np.ndarray  # (S, 3) m, NaN for static
-    ball_v0: np.ndarray  # (S, 3) m/s, NaN for static
-    obstacle_p0: np.ndarray  # (S, M, 3) m
+    target: np.ndarray  # (S, 3) m, NaN unless static
+    ball_p0: np.ndarray  # (S, 3) m, NaN unless flying
+    ball_v0: np.ndarray  # (S, 3) m/s, NaN unless flying
+    obstacle_p0: np.ndarray  # (S, M, 3) m, centres at t = 0
     obstacle_v: np.ndarray  # (S, M, 3) m/s
-    obstacle_radius: np.ndarray  # (S, M) m, NaN = empty slot
+    obstacle_radius: np.ndarray | None  # (S, M) m bounding radius, NaN = empty slot; None: from the shapes
     time_limit: np.ndarray  # (S,) s
     seed: np.ndarray  # (S,) int64
+    goal_q: np.ndarray | None = None  # (S, 7) rad, NaN unless joint goal; None: all NaN
+    obstacle_shape: np.ndarray | None = None  # (S, M) int8: -1 empty, 0 sphere, 1 box, 2 cylinder
+    obstacle_size: np.ndarray | None = None  # (S, M, 3) m: [r, r, r], box half-extents, cylinder [r, r, half-length]
+    obstacle_quat: np.ndarray | None = None  # (S, M, 4) [x, y, z, w] world_R_obstacle; None: identity
+    task_name: np.ndarray | None = None  # (S,) str, "" = unnamed; None: all unnamed
     gravity: float = 9.81
     ball_radius: float = 0.033
     ball_drag: float = 0.02
     catch_radius: float = 0.05
+    goal_tolerance: float = GOAL_TOLERANCE  # rad, per joint, for joint-goal tasks
     # the task camera (`dvi.data.camera`), the one `dvi scenarios` writes
     camera_pose: np.ndarray = field(default_factory=default_camera_pose)  # (4, 4) world_T_camera
     camera_intrinsics: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_INTRINSICS, dtype=float))  # px
@@ -172,37 +238,119 @@ class Scenarios:
     pixel_noise: float = DEFAULT_PIXEL_NOISE  # px
     depth_noise: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_DEPTH_NOISE, dtype=float))  # m, 1/m
 
+    def __post_init__(self) -> None:
+        s = len(self.kind)
+        radius = None if self.obstacle_radius is None else np.asarray(self.obstacle_radius, dtype=float)
+        shape = None if self.obstacle_shape is None else np.asarray(self.obstacle_shape)
+        if shape is not None and radius is not None and not (shape > SPHERE).any():
+            shape = None  # spheres only: obstacle_radius says it all
+        if shape is None:
+            if radius is None:
+                raise ValueError("Scenarios needs obstacle_radius (spheres) or obstacle_shape and obstacle_size")
+            shape, size, quat = sphere_slots(radius)
+        else:
+            if self.obstacle_size is None:
+                raise ValueError("Scenarios: obstacle_shape needs obstacle_size")
+            if not np.isin(shape, tuple(SHAPE_NAMES)).all():
+                raise ValueError(f"obstacle_shape holds codes other than {sorted(SHAPE_NAMES)}: {np.unique(shape)}")
+            shape = shape.astype(np.int8)
+            size = np.asarray(self.obstacle_size, dtype=float)
+            if self.obstacle_quat is None:
+                quat = np.where((shape >= 0)[..., None], _IDENTITY, np.nan)
+            else:
+                quat = np.asarray(self.obstacle_quat, dtype=float)
+            if size.shape != (*shape.shape, 3) or quat.shape != (*shape.shape, 4):
+                raise ValueError(
+                    f"obstacle_shape {shape.shape}, obstacle_size {size.shape} and obstacle_quat {quat.shape} "
+                    "do not match; expected (S, M), (S, M, 3) and (S, M, 4)"
+                )
+            bound = _bounding_radii(shape, size)
+            if radius is None:
+                radius = bound
+            elif radius.shape != bound.shape or not np.allclose(radius, bound, rtol=1e-9, atol=0.0, equal_nan=True):
+                raise ValueError(
+                    "obstacle_radius differs from the bounding radii of obstacle_shape and obstacle_size; "
+                    "pass obstacle_radius=None to derive it"
+                )
+            object.__setattr__(self, "obstacle_radius", radius)
+        object.__setattr__(self, "obstacle_shape", shape)
+        object.__setattr__(self, "obstacle_size", size)
+        object.__setattr__(self, "obstacle_quat", quat)
+        goal = None if self.goal_q is None else np.asarray(self.goal_q, dtype=float)
+        if goal is None or (goal.shape != (s, 7) and np.isnan(goal).all()):
+            goal = np.full((s, 7), np.nan)
+        names = None if self.task_name is None else np.asarray(self.task_name, dtype=str).reshape(-1)
+        if names is None or (names.shape != (s,) and not any(names)):
+            names = np.full(s, "", dtype=str)
+        if goal.shape != (s, 7) or names.shape != (s,):
+            raise ValueError(f"goal_q {goal.shape} and task_name {names.shape} must be ({s}, 7) and ({s},)")
+        object.__setattr__(self, "goal_q", goal)
+        object.__setattr__(self, "task_name", names)
+
     def __len__(self) -> int:
         return len(self.kind)
 
     @property
     def occupied(self) -> np.ndarray:
-        """(N, M) bool: the obstacle slots in use (the file pads unused ones with NaN radii)."""
-        return ~np.isnan(self.obstacle_radius)
+        """(S, M) bool: the obstacle slots in use (`obstacle_shape` >= 0)."""
+        return self.obstacle_shape >= 0
 
     def obstacles(self, i: int) -> Obstacles:
-        """Task i's obstacles at t = 0 (its occupied slots)."""
+        """Task i's obstacles at t = 0 (its occupied slots); radii are bounding radii for boxes and cylinders."""
         used = self.occupied[i]
-        return Obstacles(self.obstacle_p0[i][used], self.obstacle_radius[i][used], self.obstacle_v[i][used])
+        centres, radii, velocities = self.obstacle_p0[i][used], self.obstacle_radius[i][used], self.obstacle_v[i][used]
+        shapes = self.obstacle_shape[i][used]
+        if (shapes == SPHERE).all():
+            return Obstacles(centres, radii, velocities)
+        return Obstacles(
+            centres,
+            radii,
+            velocities,
+            shapes=shapes,
+            sizes=self.obstacle_size[i][used],
+            quats=self.obstacle_quat[i][used],
+        )
 
 
-_DATASET_FIELDS = SCENARIO_DATASETS
-_ATTR_FIELDS = SCENARIO_ATTRS
+#: The per-task arrays of `Scenarios` (axis 0 is the task): what a subset or a concatenation of tasks takes.
+TASK_FIELDS = (
+    "kind",
+    "start_q",
+    "target",
+    "goal_q",
+    "ball_p0",
+    "ball_v0",
+    "obstacle_shape",
+    "obstacle_size",
+    "obstacle_quat",
+    "obstacle_p0",
+    "obstacle_v",
+    "obstacle_radius",
+    "time_limit",
+    "seed",
+    "task_name",
+)
 
 
 def write_scenarios(path, sc: Scenarios, config: Any = None, inputs=None, force: bool = False) -> None:
+    """Write `sc` as `dvi.scenarios/2` (the contract's datasets and attributes; `task_name` if any task has one)."""
     with write_h5(path, SCENARIOS, config, inputs, force) as f:
-        for name in _DATASET_FIELDS:
-            put(f, name, getattr(sc, name))
-        for name in _ATTR_FIELDS:
+        for name in SCENARIO_DATASETS:
+            value = getattr(sc, name)
+            put(f, name, np.asarray(value, dtype=np.int8) if name in ("kind", "obstacle_shape") else value)
+        if any(sc.task_name):
+            put(f, "task_name", np.asarray(sc.task_name, dtype=object).astype(h5py.string_dtype()))
+        for name in SCENARIO_ATTRS:
             f.attrs[name] = getattr(sc, name)
 
 
 def read_scenarios(path) -> Scenarios:
-    """The tasks of a `dvi.scenarios/1` file, validated (shapes, kinds, finite values where a task needs them,
-    time limits, camera), so `track`, `plan` and `evaluate` refuse the same files with the same line."""
-    with open_h5(path, SCENARIOS) as f:
+    """The tasks of a `dvi.scenarios/2` or `/1` file, validated (shapes, kinds, finite values where a task needs
+    them, obstacle shapes, sizes and orientations, time limits, camera), so `track`, `plan` and `evaluate` refuse
+    the same files with the same line. A `/1` file's obstacles are all spheres (`obstacle_radius`, NaN = empty)."""
+    with open_h5(path, (SCENARIOS, SCENARIOS_V1)) as f:
         c = FileCheck(f, path)
+        v1 = c.text("schema") == SCENARIOS_V1
         limits = {
             "S": (MAX_TASKS, "the documented limit of tasks in a scenarios file"),
             "M": (MAX_SLOTS, "the documented limit of obstacle slots per task"),
@@ -215,10 +363,20 @@ def read_scenarios(path) -> Scenarios:
             "ball_v0": c.read("ball_v0", ("S", 3), "f", limits),
             "obstacle_p0": c.read("obstacle_p0", ("S", "M", 3), "f", limits),
             "obstacle_v": c.read("obstacle_v", ("S", "M", 3), "f", limits),
-            "obstacle_radius": c.read("obstacle_radius", ("S", "M"), "f", limits),
             "time_limit": c.read("time_limit", ("S",), "f", limits),
             "seed": c.read("seed", ("S",), "iu", limits),
         }
+        if v1:
+            kw["obstacle_radius"] = c.read("obstacle_radius", ("S", "M"), "f", limits)
+        else:
+            kw["obstacle_radius"] = None
+            kw["goal_q"] = c.read("goal_q", ("S", 7), "f", limits)
+            kw["obstacle_shape"] = c.read("obstacle_shape", ("S", "M"), "iu", limits)
+            kw["obstacle_size"] = c.read("obstacle_size", ("S", "M", 3), "f", limits)
+            kw["obstacle_quat"] = c.read("obstacle_quat", ("S", "M", 4), "f", limits)
+            if "task_name" in f:
+                kw["task_name"] = _text_rows(c, c.read("task_name", ("S",), "OS", limits))
+            kw["goal_tolerance"] = c.number("goal_tolerance", lo=0.0, lo_open=True, hi=1.0)
         kw["gravity"] = c.number("gravity", lo=0.0, hi=100.0)
         kw["ball_radius"] = c.number("ball_radius", lo=0.0, lo_open=True, hi=1.0)
         kw["ball_drag"] = c.number("ball_drag", lo=0.0, hi=10.0)
@@ -235,20 +393,41 @@ def read_scenarios(path) -> Scenarios:
     return Scenarios(**kw)
 
 
+def scenario_counts(sc: Scenarios) -> dict[str, dict[str, int]]:
+    """{"kind": {kind name: tasks}, "shape": {shape name: used slots}} of `sc` (every kind and shape named, zeros
+    included), for `dvi inspect`."""
+    kinds = {name: int((sc.kind == k).sum()) for k, name in KIND_NAMES.items()}
+    shapes = {name: int((sc.obstacle_shape == k).sum()) for k, name in SHAPE_NAMES.items() if k != EMPTY}
+    return {"kind": kinds, "shape": shapes}
+
+
+def _text_rows(c: FileCheck, raw: np.ndarray) -> np.ndarray:
+    """(S,) str of a text dataset read as str (variable-length) or bytes (fixed-length UTF-8)."""
+    try:
+        return np.array([x.decode("utf-8") if isinstance(x, bytes) else str(x) for x in raw], dtype=str)
+    except UnicodeDecodeError:
+        c.fail("dataset 'task_name' is not UTF-8 text; the file is damaged")
+    raise AssertionError  # pragma: no cover
+
+
+def _numbers(values: np.ndarray) -> str:
+    return "[" + ", ".join(f"{float(x):g}" for x in values) + "]"
+
+
 def _check_scenarios(c: FileCheck, kw: dict[str, Any]) -> None:
     kind = kw["kind"]
     if len(kind) == 0:
         c.fail("holds no tasks")
-    if not np.isin(kind, (0, 1)).all():
-        i = int(np.flatnonzero(~np.isin(kind, (0, 1)))[0])
-        c.fail(f"dataset 'kind' row {i} is {int(kind[i])}; expected 0 (static) or 1 (flying)")
+    if not np.isin(kind, tuple(KIND_NAMES)).all():
+        i = int(np.flatnonzero(~np.isin(kind, tuple(KIND_NAMES)))[0])
+        c.fail(f"dataset 'kind' row {i} is {int(kind[i])}; expected 0 (static), 1 (flying) or 2 (joint goal)")
     if (kw["seed"] < 0).any():
         c.within("seed", kw["seed"], lo=0)
     c.finite("start_q", kw["start_q"])
     c.joints("start_q", kw["start_q"])
     c.finite("time_limit", kw["time_limit"])
     c.within("time_limit", kw["time_limit"], lo=0.0, lo_open=True, hi=MAX_TIME_LIMIT, unit=" s")
-    static, flying = kind == 0, kind == 1
+    static, flying = kind == STATIC, kind == FLYING
     for name, rows in (("target", static), ("ball_p0", flying), ("ball_v0", flying)):
         bad = ~np.isfinite(kw[name]).all(axis=1) & rows
         if bad.any():
@@ -259,16 +438,11 @@ def _check_scenarios(c: FileCheck, kw: dict[str, Any]) -> None:
                 else "a flying task needs a finite ball_p0 and ball_v0"
             )
             c.fail(f"task {i}: {what}")
-    r = kw["obstacle_radius"]
-    used = ~np.isnan(r)
-    finite = np.isfinite(kw["obstacle_p0"]).all(-1) & np.isfinite(kw["obstacle_v"]).all(-1)
-    bad = used & ~((r > 0) & np.isfinite(r) & finite)
-    if bad.any():
-        i, m = (int(v) for v in np.argwhere(bad)[0])
-        c.fail(
-            f"task {i}: obstacle slot {m} has a non-finite centre or velocity, or a radius <= 0 "
-            "(NaN radius marks an empty slot)"
-        )
+    _check_goals(c, kw)
+    if kw["obstacle_radius"] is not None:
+        _check_spheres_v1(c, kw)
+    else:
+        _check_obstacles(c, kw)
     pose = kw["camera_pose"]
     rot = pose[:3, :3]
     if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or not np.allclose(pose[3], [0, 0, 0, 1]):
@@ -279,6 +453,76 @@ def _check_scenarios(c: FileCheck, kw: dict[str, Any]) -> None:
         c.fail("camera focal lengths must be > 0 px and camera_resolution two whole numbers in 1..100000")
     if (kw["depth_noise"] < 0).any():
         c.fail("attribute 'depth_noise' must be >= 0")
+
+
+def _check_spheres_v1(c: FileCheck, kw: dict[str, Any]) -> None:
+    """A `/1` file's sphere slots: a finite radius > 0 (NaN = empty) and a finite centre and velocity."""
+    r = kw["obstacle_radius"]
+    used = ~np.isnan(r)
+    finite = np.isfinite(kw["obstacle_p0"]).all(-1) & np.isfinite(kw["obstacle_v"]).all(-1)
+    bad = used & ~((r > 0) & np.isfinite(r) & finite)
+    if bad.any():
+        i, m = (int(v) for v in np.argwhere(bad)[0])
+        c.fail(
+            f"task {i}: obstacle slot {m} has a non-finite centre or velocity, or a radius <= 0 "
+            "(NaN radius marks an empty slot)"
+        )
+
+
+def _check_goals(c: FileCheck, kw: dict[str, Any]) -> None:
+    """Joint-goal tasks: a finite `goal_q` inside the datasheet limits (a `/1` file has none)."""
+    rows = kw["kind"] == JOINT_GOAL
+    goal = kw.get("goal_q", np.full((len(rows), 7), np.nan))
+    bad = ~np.isfinite(goal).all(axis=1) & rows
+    if bad.any():
+        c.fail(f"task {int(np.flatnonzero(bad)[0])}: a joint-goal task needs a finite goal_q")
+    c.joints("goal_q", goal, rows=rows)
+
+
+def _check_obstacles(c: FileCheck, kw: dict[str, Any]) -> None:
+    """A `/2` file's slots: a known shape code; where used, finite sizes > 0 (a sphere's three equal), a finite
+    unit quaternion (normalised here) and a finite centre and velocity."""
+    shape, size, quat = kw["obstacle_shape"], kw["obstacle_size"], kw["obstacle_quat"]
+    codes = tuple(SHAPE_NAMES)
+    bad = ~np.isin(shape, codes)
+    if bad.any():
+        i, m = (int(v) for v in np.argwhere(bad)[0])
+        c.fail(
+            f"dataset 'obstacle_shape' row {i}, column {m} is {int(shape[i, m])}; "
+            "expected -1 (empty slot), 0 (sphere), 1 (box) or 2 (cylinder)"
+        )
+    used = shape >= 0
+    with np.errstate(invalid="ignore"):
+        bad = used & ~(np.isfinite(size) & (size > 0)).all(-1)
+    if bad.any():
+        i, m = (int(v) for v in np.argwhere(bad)[0])
+        c.fail(
+            f"dataset 'obstacle_size' row {i}, column {m} is {_numbers(size[i, m])} "
+            f"(a {SHAPE_NAMES[int(shape[i, m])]}); sizes must be finite and > 0 m"
+        )
+    bad = used & (shape == SPHERE) & ~((size[..., 1] == size[..., 0]) & (size[..., 2] == size[..., 0]))
+    if bad.any():
+        i, m = (int(v) for v in np.argwhere(bad)[0])
+        c.fail(
+            f"dataset 'obstacle_size' row {i}, column {m} is {_numbers(size[i, m])} (a sphere); "
+            "a sphere's three sizes must be equal (its radius)"
+        )
+    norm = np.linalg.norm(quat, axis=-1)
+    with np.errstate(invalid="ignore"):
+        bad = used & ~(np.isfinite(quat).all(-1) & (np.abs(norm - 1.0) <= QUAT_TOLERANCE))
+    if bad.any():
+        i, m = (int(v) for v in np.argwhere(bad)[0])
+        c.fail(
+            f"dataset 'obstacle_quat' row {i}, column {m} is {_numbers(quat[i, m])}; "
+            f"orientations must be finite unit quaternions [x, y, z, w] (norm within {QUAT_TOLERANCE:g} of 1)"
+        )
+    finite = np.isfinite(kw["obstacle_p0"]).all(-1) & np.isfinite(kw["obstacle_v"]).all(-1)
+    bad = used & ~finite
+    if bad.any():
+        i, m = (int(v) for v in np.argwhere(bad)[0])
+        c.fail(f"task {i}: obstacle slot {m} has a non-finite centre or velocity")
+    kw["obstacle_shape"] = shape.astype(np.int8)
+    kw["obstacle_quat"] = np.where(used[..., None], quat / np.where(used, norm, 1.0)[..., None], quat)
 
 
 # --------------------------------------------------------------------------- embedding

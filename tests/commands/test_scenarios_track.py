@@ -180,7 +180,7 @@ def test_out_onto_its_own_input_is_refused(scenario_file, tmp_path):
 @pytest.mark.parametrize(
     "edit, text",
     [
-        ({"kind": 7}, "dataset 'kind' row 0 is 7; expected 0 (static) or 1 (flying)"),
+        ({"kind": 7}, "dataset 'kind' row 0 is 7; expected 0 (static), 1 (flying) or 2 (joint goal)"),
         ({"time_limit": -1.0}, "dataset 'time_limit' row 0 is -1 s; values must be > 0 and <= 120 s"),
         ({"camera_rate": 0.0}, "attribute 'camera_rate' must be a finite number > 0 and <= 1000, got 0.0"),
     ],

@@ -2,10 +2,22 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import h5py
 import numpy as np
 
 from dvi.data import schema as S
+from dvi.data.artifact import put
 from dvi.world.limits import Q_MAX, Q_MIN, Q_READY
+
+#: Task 0's box (half-extents, m) turned 90 degrees about z and task 1's cylinder ([r, r, half-length], m)
+#: tilted 60 degrees about x, in `solid_scenarios`.
+BOX_SIZE = np.array([0.1, 0.2, 0.05])
+BOX_QUAT = np.array([0.0, 0.0, np.sin(np.pi / 4), np.cos(np.pi / 4)])
+CYLINDER_SIZE = np.array([0.04, 0.04, 0.15])
+CYLINDER_QUAT = np.array([np.sin(np.pi / 6), 0.0, 0.0, np.cos(np.pi / 6)])
+GOAL_Q = Q_READY + np.array([0.3, -0.2, 0.1, 0.2, 0.0, 0.1, -0.3])
 
 
 def valid_samples(n: int = 50, seed: int = 0) -> np.ndarray:
@@ -32,4 +44,51 @@ def small_scenarios(s=3, m=2) -> S.Scenarios:
         time_limit=np.array([5.0, 1.0, 1.1])[:s],
         seed=np.arange(s, dtype=np.int64),
         camera_pose=np.diag([1.0, -1.0, -1.0, 1.0]),
+    )
+
+
+def write_scenarios_v1(path: Path, sc: S.Scenarios) -> None:
+    """Write spheres-only `sc` the way `dvi.scenarios/1` files were written: `obstacle_radius` (S, M), NaN = empty,
+    no shapes, joint goals or task names (checksummed datasets, as `put` writes them)."""
+    with h5py.File(path, "w") as f:
+        f.attrs["schema"] = "dvi.scenarios/1"
+        for name in S.SCENARIO_DATASETS_V1:
+            put(f, name, getattr(sc, name))
+        for name in S.SCENARIO_ATTRS_V1:
+            f.attrs[name] = getattr(sc, name)
+
+
+def solid_scenarios() -> S.Scenarios:
+    """`small_scenarios()` with task 0's slot 1 a box, task 1's slot 1 a cylinder, task 2 a joint goal (no
+    obstacles) and tasks 0 and 2 named."""
+    sc = small_scenarios()
+    shape = np.array([[0, 1], [0, 2], [-1, -1]], np.int8)
+    size = np.full((3, 2, 3), np.nan)
+    quat = np.full((3, 2, 4), np.nan)
+    size[0, 0], size[1, 0] = [0.1] * 3, [0.05] * 3
+    quat[0, 0] = quat[1, 0] = [0, 0, 0, 1]
+    size[0, 1], quat[0, 1] = BOX_SIZE, BOX_QUAT
+    size[1, 1], quat[1, 1] = CYLINDER_SIZE, CYLINDER_QUAT
+    goal = np.full((3, 7), np.nan)
+    goal[2] = GOAL_Q
+    ball_p0, ball_v0 = sc.ball_p0.copy(), sc.ball_v0.copy()
+    ball_p0[2] = ball_v0[2] = np.nan
+    return S.Scenarios(
+        kind=np.array([0, 1, 2], np.int8),
+        start_q=sc.start_q,
+        target=sc.target,
+        ball_p0=ball_p0,
+        ball_v0=ball_v0,
+        obstacle_p0=sc.obstacle_p0,
+        obstacle_v=sc.obstacle_v,
+        obstacle_radius=None,
+        time_limit=sc.time_limit,
+        seed=sc.seed,
+        goal_q=goal,
+        obstacle_shape=shape,
+        obstacle_size=size,
+        obstacle_quat=quat,
+        task_name=np.array(["bookshelf_small_panda/0041", "", "tâche/7"]),
+        goal_tolerance=0.02,
+        camera_pose=sc.camera_pose,
     )

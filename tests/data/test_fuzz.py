@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import h5py
@@ -38,13 +39,43 @@ from dvi.graph.build import GraphConfig, build_graph
 from dvi.model.io import load_model, save_model
 from dvi.model.train import TrainConfig, train
 from dvi.tasks.scenarios import ScenarioConfig, generate
-from tests.data.helpers import small_scenarios, valid_samples
+from tests.data.helpers import small_scenarios, valid_samples, write_scenarios_v1
 
 runner = CliRunner(env={"DVI_NO_PROGRESS": "1", "COLUMNS": "400"})
 READY = "0,-0.785398,0,-2.356194,0,1.570796,0.785398"
 
 SAMPLES_ATTRS = ("columns", "obstacle_radius", "seed")
 SCENARIO_DATASETS = (
+    "kind",
+    "start_q",
+    "target",
+    "goal_q",
+    "ball_p0",
+    "ball_v0",
+    "obstacle_shape",
+    "obstacle_size",
+    "obstacle_quat",
+    "obstacle_p0",
+    "obstacle_v",
+    "time_limit",
+    "seed",
+)
+SCENARIO_ATTRS = (
+    "gravity",
+    "ball_radius",
+    "ball_drag",
+    "catch_radius",
+    "goal_tolerance",
+    "camera_pose",
+    "camera_intrinsics",
+    "camera_resolution",
+    "camera_rate",
+    "camera_latency",
+    "pixel_noise",
+    "depth_noise",
+)
+#: a `dvi.scenarios/1` file (spheres by radius, no joint goals), still read
+SCENARIO_DATASETS_V1 = (
     "kind",
     "start_q",
     "target",
@@ -56,19 +87,7 @@ SCENARIO_DATASETS = (
     "time_limit",
     "seed",
 )
-SCENARIO_ATTRS = (
-    "gravity",
-    "ball_radius",
-    "ball_drag",
-    "catch_radius",
-    "camera_pose",
-    "camera_intrinsics",
-    "camera_resolution",
-    "camera_rate",
-    "camera_latency",
-    "pixel_noise",
-    "depth_noise",
-)
+SCENARIO_ATTRS_V1 = tuple(a for a in SCENARIO_ATTRS if a != "goal_tolerance")
 GRAPH_DATASETS = ("indptr", "indices", "weights", "joint_length", "nodes/x", "nodes/q", "nodes/ee", "nodes/collision")
 MODEL_DATASETS = (
     "weights/psi.weight",
@@ -85,6 +104,7 @@ LAYOUT = {
     "embedding": (("z", "collision"), ("latent_dim",)),
     "graph": (GRAPH_DATASETS, ()),
     "scenarios": (SCENARIO_DATASETS, SCENARIO_ATTRS),
+    "scenarios1": (SCENARIO_DATASETS_V1, SCENARIO_ATTRS_V1),
 }
 
 # --------------------------------------------------------------------------- the valid files
@@ -105,7 +125,9 @@ def valid(tmp_path_factory) -> dict[str, Path]:
         emb, s, GraphConfig(k=6), embedding_path=str(d / "embedding.h5"), samples_path=str(d / "samples.h5")
     )
     write_graph(d / "graph.h5", graph, inputs={"embedding": d / "embedding.h5", "samples": d / "samples.h5"})
-    write_scenarios(d / "scenarios.h5", generate(ScenarioConfig(kind="mixed", count=2, seed=3)))
+    sc = generate(ScenarioConfig(kind="mixed", count=2, seed=3))
+    write_scenarios(d / "scenarios.h5", replace(sc, task_name=np.array(["set/0001", "set/0002"])))
+    write_scenarios_v1(d / "scenarios1.h5", sc)
     return {k: d / f"{k}.h5" for k in LAYOUT}
 
 
@@ -129,7 +151,7 @@ def commands(kind: str, x: Path, v: dict[str, Path], out: Path) -> list[list[str
             ["plan", "--graph", v["graph"], "--scenarios", x, "--out", o],
             ["evaluate", "--scenarios", x, "--methods", "direct", "--out", o],
         ],
-    }[kind]
+    }[kind.rstrip("1")]
 
 
 # --------------------------------------------------------------------------- mutations
@@ -202,6 +224,27 @@ def _flying_row(f):
     return int(np.flatnonzero(f["kind"][()] == 1)[0])
 
 
+def _used_slot(f) -> tuple[int, int]:
+    """(task, slot) of the first obstacle slot in use."""
+    if "obstacle_radius" in f:
+        return tuple(int(v) for v in np.argwhere(np.isfinite(f["obstacle_radius"][()]))[0])
+    return tuple(int(v) for v in np.argwhere(f["obstacle_shape"][()] >= 0)[0])
+
+
+def _solid(f, shape: int, size, quat) -> None:
+    """The first used slot becomes `shape` with `size` and `quat` (in place: same dtypes and layout)."""
+    slot = _used_slot(f)
+    _set(f, "obstacle_shape", lambda x: x.__setitem__(slot, shape))
+    _set(f, "obstacle_size", lambda x: x.__setitem__(slot, size))
+    _set(f, "obstacle_quat", lambda x: x.__setitem__(slot, quat))
+
+
+def _joint_goal(f, q1: float) -> None:
+    """Task 0 becomes a joint goal whose q1 is `q1` (the rest inside the limits)."""
+    _set(f, "kind", lambda x: x.__setitem__(0, 2))
+    _set(f, "goal_q", lambda x: x.__setitem__(0, [q1, 0, 0, -1.5, 0, 1.5, 0]))
+
+
 #: (description, function(f, rng)) of out-of-range / NaN values that must be refused, per kind
 def _values(kind: str):
     a = lambda name, val: (f"attr {name}={val!r}", lambda f, rng: f.attrs.__setitem__(name, val))  # noqa: E731
@@ -260,9 +303,10 @@ def _values(kind: str):
             a("latent_dim", 5),
             a("k", "twelve"),
         ]
-    if kind == "scenarios":
-        return [
+    if kind in ("scenarios", "scenarios1"):
+        common = [
             put("kind", lambda x: x.__setitem__(0, 7)),
+            put("kind", lambda x: x.__setitem__(0, 2)),  # a joint goal without goal_q
             put("time_limit", lambda x: x.__setitem__(0, -1.0)),
             put("time_limit", lambda x: x.__setitem__(1, np.nan)),
             put("time_limit", lambda x: x.__setitem__(0, 1e9)),
@@ -278,18 +322,8 @@ def _values(kind: str):
                 lambda f, rng: _set(f, "ball_v0", lambda x: x.__setitem__((_flying_row(f), 2), np.nan)),
             ),
             (
-                "negative obstacle radius",
-                lambda f, rng: _set(
-                    f, "obstacle_radius", lambda x: x.__setitem__(tuple(np.argwhere(np.isfinite(x))[0]), -0.1)
-                ),
-            ),
-            (
                 "NaN centre of a used obstacle",
-                lambda f, rng: _set(
-                    f,
-                    "obstacle_p0",
-                    lambda x: x.__setitem__((*np.argwhere(np.isfinite(f["obstacle_radius"][()]))[0], 0), np.nan),
-                ),
+                lambda f, rng: _set(f, "obstacle_p0", lambda x: x.__setitem__((*_used_slot(f), 0), np.nan)),
             ),
             a("camera_rate", 0.0),
             a("camera_rate", np.nan),
@@ -301,6 +335,33 @@ def _values(kind: str):
             a("camera_intrinsics", np.array([0.0, 615, 320, 240])),
             a("pixel_noise", "loud"),
             a("camera_latency", np.array([0.1, 0.2])),
+        ]
+        if kind == "scenarios1":
+            return [
+                *common,
+                (
+                    "negative obstacle radius",
+                    lambda f, rng: _set(f, "obstacle_radius", lambda x: x.__setitem__(_used_slot(f), -0.1)),
+                ),
+            ]
+        return [
+            *common,
+            ("shape code 5", lambda f, rng: _set(f, "obstacle_shape", lambda x: x.__setitem__(_used_slot(f), 5))),
+            ("shape code -2", lambda f, rng: _set(f, "obstacle_shape", lambda x: x.__setitem__(_used_slot(f), -2))),
+            ("box of zero size", lambda f, rng: _solid(f, 1, [0.0, 0.1, 0.1], [0, 0, 0, 1])),
+            ("cylinder of NaN length", lambda f, rng: _solid(f, 2, [0.1, 0.1, np.nan], [0, 0, 0, 1])),
+            ("box with a non-unit quaternion", lambda f, rng: _solid(f, 1, [0.1, 0.1, 0.1], [0, 0, 0, 2])),
+            ("box with a NaN quaternion", lambda f, rng: _solid(f, 1, [0.1, 0.1, 0.1], [np.nan, 0, 0, 1])),
+            ("sphere of unequal sizes", lambda f, rng: _solid(f, 0, [0.1, 0.2, 0.1], [0, 0, 0, 1])),
+            ("negative sphere size", lambda f, rng: _solid(f, 0, [-0.1, -0.1, -0.1], [0, 0, 0, 1])),
+            ("joint goal outside the limits", lambda f, rng: _joint_goal(f, 25.0)),
+            ("joint goal with NaN", lambda f, rng: _joint_goal(f, np.nan)),
+            ("task_name of numbers", lambda f, rng: _replace(f, "task_name", np.arange(2.0))),
+            ("task_name of shape (S, 1)", lambda f, rng: _replace(f, "task_name", np.array([[b"a"], [b"b"]]))),
+            ("task_name with 3 rows", lambda f, rng: _replace(f, "task_name", np.array([b"a", b"b", b"c"]))),
+            ("task_name not UTF-8", lambda f, rng: _replace(f, "task_name", np.array([b"a", b"\xff"]))),
+            a("goal_tolerance", 0.0),
+            a("goal_tolerance", "tight"),
         ]
     raise KeyError(kind)
 
@@ -379,6 +440,7 @@ def test_the_valid_files_are_accepted(valid, tmp_path):
     read_embedding(valid["embedding"])
     read_graph(valid["graph"])
     read_scenarios(valid["scenarios"])
+    read_scenarios(valid["scenarios1"])
     res = runner.invoke(
         app,
         [

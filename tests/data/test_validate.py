@@ -13,7 +13,7 @@ from dvi.data.validate import check_count, check_seed
 from dvi.errors import ArtifactError, InputError
 from dvi.graph.build import GraphConfig, build_graph
 from dvi.world.limits import Q_MAX
-from tests.data.helpers import small_scenarios, valid_samples
+from tests.data.helpers import small_scenarios, solid_scenarios, valid_samples, write_scenarios_v1
 
 
 @pytest.fixture(scope="module")
@@ -25,6 +25,8 @@ def files(tmp_path_factory):
     S.write_embedding(d / "e.h5", emb)
     S.write_graph(d / "g.h5", build_graph(emb, s, GraphConfig(k=5)))
     S.write_scenarios(d / "sc.h5", small_scenarios())
+    S.write_scenarios(d / "solid.h5", solid_scenarios())
+    write_scenarios_v1(d / "v1.h5", small_scenarios())
     return d
 
 
@@ -98,7 +100,7 @@ def _replace(f, name, data):
     [
         (
             _values("kind", lambda a: a.__setitem__(0, 7)),
-            "dataset 'kind' row 0 is 7; expected 0 (static) or 1 (flying)",
+            "dataset 'kind' row 0 is 7; expected 0 (static), 1 (flying) or 2 (joint goal)",
         ),
         (
             _values("time_limit", lambda a: a.__setitem__(1, -1.0)),
@@ -117,6 +119,130 @@ def _replace(f, name, data):
 )
 def test_invalid_tasks_are_refused_when_read(files, tmp_path, edit, text):
     _refused(S.read_scenarios, _edit(files / "sc.h5", tmp_path / "sc.h5", edit), text)
+
+
+def _both(**values):
+    """Set several datasets' entries at once: name -> (index, value)."""
+
+    def edit(f):
+        for name, (index, value) in values.items():
+            arr = f[name][()]
+            arr[index] = value
+            del f[name]
+            f[name] = arr
+
+    return edit
+
+
+@pytest.mark.parametrize(
+    "edit, text",
+    [
+        (
+            _values("obstacle_shape", lambda a: a.__setitem__((0, 1), 5)),
+            "dataset 'obstacle_shape' row 0, column 1 is 5; expected -1 (empty slot), 0 (sphere), 1 (box) or 2 (cylinder)",
+        ),
+        (
+            _values("obstacle_size", lambda a: a.__setitem__((0, 1, 0), 0.0)),
+            "dataset 'obstacle_size' row 0, column 1 is [0, 0.2, 0.05] (a box); sizes must be finite and > 0 m",
+        ),
+        (
+            _values("obstacle_size", lambda a: a.__setitem__((1, 1, 2), np.nan)),
+            "dataset 'obstacle_size' row 1, column 1 is [0.04, 0.04, nan] (a cylinder); sizes must be finite and > 0 m",
+        ),
+        (
+            _values("obstacle_size", lambda a: a.__setitem__((1, 0, 1), 0.06)),
+            "dataset 'obstacle_size' row 1, column 0 is [0.05, 0.06, 0.05] (a sphere); "
+            "a sphere's three sizes must be equal (its radius)",
+        ),
+        (
+            _values("obstacle_quat", lambda a: a.__setitem__((0, 1), [0, 0, 1, 1])),
+            "dataset 'obstacle_quat' row 0, column 1 is [0, 0, 1, 1]; "
+            "orientations must be finite unit quaternions [x, y, z, w] (norm within 0.001 of 1)",
+        ),
+        (
+            _values("obstacle_quat", lambda a: a.__setitem__((0, 0, 3), np.nan)),
+            "dataset 'obstacle_quat' row 0, column 0 is [0, 0, 0, nan]; "
+            "orientations must be finite unit quaternions [x, y, z, w] (norm within 0.001 of 1)",
+        ),
+        (
+            _values("obstacle_v", lambda a: a.__setitem__((1, 1, 0), np.inf)),
+            "task 1: obstacle slot 1 has a non-finite centre or velocity",
+        ),
+        (_values("goal_q", lambda a: a.__setitem__((2, 3), np.nan)), "task 2: a joint-goal task needs a finite goal_q"),
+        (
+            _values("goal_q", lambda a: a.__setitem__((2, 0), 3.5)),
+            "dataset 'goal_q' row 2: q1 = 3.5 rad is outside its limits [-2.8973, 2.8973]",
+        ),
+        (
+            _both(kind=(0, 2)),
+            "task 0: a joint-goal task needs a finite goal_q",
+        ),
+        (
+            lambda f: f.attrs.__setitem__("goal_tolerance", 0.0),
+            "attribute 'goal_tolerance' must be a finite number > 0 and <= 1, got 0.0",
+        ),
+        (
+            lambda f: _replace(f, "task_name", np.arange(3.0)),
+            "dataset 'task_name' has dtype float64; expected string",
+        ),
+        (
+            lambda f: _replace(f, "task_name", np.array([[b"a"], [b"b"], [b"c"]])),
+            "dataset 'task_name' has shape (3, 1); expected (S,)",
+        ),
+        (
+            lambda f: _replace(f, "task_name", np.array([b"a", b"\xff\xfe", b"c"])),
+            "dataset 'task_name' is not UTF-8 text; the file is damaged",
+        ),
+        (
+            lambda f: _replace(f, "obstacle_shape", f["obstacle_shape"][()].astype(float)),
+            "dataset 'obstacle_shape' has dtype float64; expected integer",
+        ),
+    ],
+)
+def test_invalid_shapes_and_joint_goals_are_refused_when_read(files, tmp_path, edit, text):
+    _refused(S.read_scenarios, _edit(files / "solid.h5", tmp_path / "sc.h5", edit), text)
+
+
+def test_a_nearly_unit_quaternion_is_normalised_and_task_names_may_be_fixed_length(files, tmp_path):
+    def edit(f):
+        _values("obstacle_quat", lambda a: a.__setitem__((0, 1), a[0, 1] * 1.0005))(f)
+        _replace(f, "task_name", np.array([b"a", b"", "c\u00e9".encode()]))
+
+    back = S.read_scenarios(_edit(files / "solid.h5", tmp_path / "sc.h5", edit))
+    assert np.linalg.norm(back.obstacle_quat[0, 1]) == pytest.approx(1.0, abs=1e-15)
+    assert back.task_name.tolist() == ["a", "", "c\u00e9"]
+
+
+@pytest.mark.parametrize(
+    "edit, text",
+    [
+        (
+            _values("obstacle_radius", lambda a: a.__setitem__((1, 0), -0.1)),
+            "task 1: obstacle slot 0 has a non-finite centre or velocity, or a radius <= 0 "
+            "(NaN radius marks an empty slot)",
+        ),
+    ],
+)
+def test_invalid_v1_files_are_refused_as_before(files, tmp_path, edit, text):
+    _refused(S.read_scenarios, _edit(files / "v1.h5", tmp_path / "sc.h5", edit), text)
+
+
+@pytest.mark.parametrize(
+    "src, drop, text",
+    [
+        ("solid.h5", "goal_tolerance", "(dvi.scenarios/2) lacks the attribute 'goal_tolerance'"),
+        ("solid.h5", "obstacle_quat", "(dvi.scenarios/2) lacks the dataset 'obstacle_quat'"),
+        ("v1.h5", "obstacle_radius", "(dvi.scenarios/1) lacks the dataset 'obstacle_radius'"),
+    ],
+)
+def test_each_version_needs_its_own_layout(files, tmp_path, src, drop, text):
+    """A /2 file needs goal_tolerance and the shape datasets; a /1 file its radii (and not goal_tolerance)."""
+    path = _edit(
+        files / src, tmp_path / "sc.h5", lambda f: f.attrs.__delitem__(drop) if drop in f.attrs else f.pop(drop)
+    )
+    with pytest.raises(ArtifactError) as exc:
+        S.read_scenarios(path)
+    assert str(exc.value) == f"{path} {text}"
 
 
 @pytest.mark.parametrize(
