@@ -50,7 +50,7 @@ def test_a_missing_or_foreign_evaluation_is_one_line(evaluated, tmp_path):
     assert r.exit_code == 2 and len(r.output.strip().splitlines()) == 1 and "none.h5" in r.output
     r = _report("--evaluation", evaluated / "sc.h5", "--out", tmp_path / "rep")
     assert r.exit_code == 2
-    assert r.output.strip() == f"error: {evaluated / 'sc.h5'} has schema 'dvi.scenarios/1'; expected dvi.evaluation/1"
+    assert r.output.strip() == f"error: {evaluated / 'sc.h5'} has schema 'dvi.scenarios/2'; expected dvi.evaluation/1"
     assert not (tmp_path / "rep").exists()
 
 

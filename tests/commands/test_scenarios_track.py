@@ -58,7 +58,7 @@ def test_scenario_file_round_trip(scenario_file, tmp_path):
     back = read_scenarios(copy)
     np.testing.assert_array_equal(back.obstacle_p0, sc.obstacle_p0)
     with h5py.File(scenario_file) as f:
-        assert f.attrs["schema"] == "dvi.scenarios/1"
+        assert f.attrs["schema"] == "dvi.scenarios/2"
         assert f["kind"].dtype == np.int8 and f["seed"].dtype == np.int64
 
 
@@ -99,7 +99,7 @@ def test_a_file_of_another_schema_is_refused(tmp_path):
     out = tmp_path / "tracks.h5"
     r = _run("track", "--scenarios", other, "--out", out)
     assert r.exit_code == 2
-    assert "has schema 'dvi.samples/1'; expected dvi.scenarios/1" in _error_line(r)
+    assert "has schema 'dvi.samples/1'; expected dvi.scenarios/2 or dvi.scenarios/1" in _error_line(r)
     assert not out.exists() and not (tmp_path / "figures").exists()
 
 

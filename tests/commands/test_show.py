@@ -67,7 +67,7 @@ def test_bad_method_or_task_lists_the_valid_ones(tiny, tmp_path):
 
 def test_other_bad_input_is_one_line(tiny, tmp_path, monkeypatch):
     ev, sc = tiny
-    assert "has schema 'dvi.scenarios/1'" in _one_error_line(_run("-e", sc, "-m", "dvae", "-t", 0))
+    assert "has schema 'dvi.scenarios/2'" in _one_error_line(_run("-e", sc, "-m", "dvae", "-t", 0))
     assert "--size must be WIDTHxHEIGHT" in _one_error_line(_run("-e", ev, "-m", "dvae", "-t", 0, "--size", "big"))
     assert "--out must end in .gif" in _one_error_line(_run("-e", ev, "-m", "dvae", "-t", 0, "-o", tmp_path / "a.avi"))
     from dvi.evaluation import render
