@@ -1,11 +1,12 @@
 """Fuzz: seeded mutations of small valid artifacts, fed to every command that reads them.
 
-For each artifact kind (samples, model, embedding, graph, scenarios) a small valid file is
-made once; each case copies it, applies one mutation (truncation, byte flips inside a
-dataset's stored chunk, a wrong dtype or shape, out-of-range values, NaN, a missing
-dataset or attribute, a dataset that declares far more rows than it stores) and runs
-every command that reads that kind. Each must exit 2 with one line and no traceback,
-write nothing (not even a folder) and leave its input unchanged.
+For each artifact kind (samples, model, embedding, graph, scenarios as `dvi.scenarios/2` and
+as `/1`) a small valid file is made once; each case copies it, applies one mutation
+(truncation, byte flips inside a dataset's stored chunk, a wrong dtype or shape,
+out-of-range values, NaN, a missing dataset or attribute, a dataset that declares far more
+rows than it stores; for scenarios also bad shape codes, sizes, orientations, joint goals
+and task names) and runs every command that reads that kind. Each must exit 2 with one
+line and no traceback, write nothing (not even a folder) and leave its input unchanged.
 """
 
 from __future__ import annotations
