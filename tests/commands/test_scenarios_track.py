@@ -58,7 +58,7 @@ def test_scenario_file_round_trip(scenario_file, tmp_path):
     back = read_scenarios(copy)
     np.testing.assert_array_equal(back.obstacle_p0, sc.obstacle_p0)
     with h5py.File(scenario_file) as f:
-        assert f.attrs["schema"] == "dvi.scenarios/1"
+        assert f.attrs["schema"] == "dvi.scenarios/2"
         assert f["kind"].dtype == np.int8 and f["seed"].dtype == np.int64
 
 
@@ -99,7 +99,7 @@ def test_a_file_of_another_schema_is_refused(tmp_path):
     out = tmp_path / "tracks.h5"
     r = _run("track", "--scenarios", other, "--out", out)
     assert r.exit_code == 2
-    assert "has schema 'dvi.samples/1'; expected dvi.scenarios/1" in _error_line(r)
+    assert "has schema 'dvi.samples/1'; expected dvi.scenarios/2 or dvi.scenarios/1" in _error_line(r)
     assert not out.exists() and not (tmp_path / "figures").exists()
 
 
@@ -180,7 +180,7 @@ def test_out_onto_its_own_input_is_refused(scenario_file, tmp_path):
 @pytest.mark.parametrize(
     "edit, text",
     [
-        ({"kind": 7}, "dataset 'kind' row 0 is 7; expected 0 (static) or 1 (flying)"),
+        ({"kind": 7}, "dataset 'kind' row 0 is 7; expected 0 (static), 1 (flying) or 2 (joint goal)"),
         ({"time_limit": -1.0}, "dataset 'time_limit' row 0 is -1 s; values must be > 0 and <= 120 s"),
         ({"camera_rate": 0.0}, "attribute 'camera_rate' must be a finite number > 0 and <= 1000, got 0.0"),
     ],
