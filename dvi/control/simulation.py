@@ -49,6 +49,8 @@ class Simulation:
 
     def __init__(self, scenarios, task: int, estimator=None, frames=None, options: ControlOptions = ControlOptions()):
         self.options = options
+        if int(scenarios.kind[task]) == 2:
+            raise ValueError(f"task {task} is a joint-goal task (kind 2), which the control loop does not run yet")
         self.flying = int(scenarios.kind[task]) == 1
         if self.flying and estimator is None:
             raise ValueError("a flying task needs an estimator")

@@ -46,12 +46,7 @@ from dvi.data.layouts import (  # noqa: F401 - re-exported: the one schema modul
 )
 from dvi.data.validate import MAX_EDGES, MAX_ROWS, MAX_SLOTS, MAX_TASKS, MAX_TIME_LIMIT, FileCheck
 from dvi.errors import ArtifactError
-from dvi.world.obstacles import Obstacles
-
-try:
-    from dvi.world.obstacles import BOX, CYLINDER, SPHERE
-except ImportError:  # fallback until the box/cylinder `Obstacles` (issue 32) lands in dvi.world.obstacles
-    SPHERE, BOX, CYLINDER = 0, 1, 2
+from dvi.world.obstacles import BOX, CYLINDER, SPHERE, Obstacles, bounding_radii
 
 _ROW_LIMIT = {"N": (MAX_ROWS, "the documented limit of rows a dvi file may hold")}
 
@@ -166,20 +161,11 @@ _IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
 
 
 def _bounding_radii(shape: np.ndarray, size: np.ndarray) -> np.ndarray:
-    """(...,) m: each slot's bounding-sphere radius about its centre, NaN for an empty slot; a sphere's is its
-    radius, a box's or cylinder's the one `Obstacles.primitives` gives it."""
+    """(...,) m: each slot's bounding-sphere radius about its centre (`dvi.world.obstacles.bounding_radii`),
+    NaN for an empty slot."""
     out = np.full(shape.shape, np.nan)
-    spheres, solids = shape == SPHERE, shape > SPHERE
-    out[spheres] = size[spheres][:, 0]
-    if solids.any():
-        n = int(solids.sum())
-        primitives = getattr(Obstacles, "primitives", None)
-        if primitives is not None:
-            out[solids] = primitives(np.zeros((n, 3)), shape[solids], size[solids]).radii
-        else:  # fallback until the box/cylinder `Obstacles` (issue 32) lands: the same bounding radii
-            s = size[solids]
-            box = shape[solids] == BOX
-            out[solids] = np.where(box, np.linalg.norm(s, axis=-1), np.hypot(s[:, 0], s[:, 2]))
+    used = shape >= SPHERE
+    out[used] = bounding_radii(shape[used], size[used])
     return out
 
 

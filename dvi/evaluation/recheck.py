@@ -14,6 +14,7 @@ import numpy as np
 from dvi.tracking.flight import ball_state
 from dvi.world.kinematics import catch_point
 from dvi.world.limits import A_MAX, Q_MAX, Q_MIN, V_MAX
+from dvi.world.obstacles import SPHERE
 from dvi.world.panda import shared_world
 
 MIN_RATE_HZ = 100.0
@@ -56,14 +57,25 @@ def recheck(scenarios, i: int, t: np.ndarray, q: np.ndarray) -> tuple[bool, str]
         if np.any(np.abs(acc) > A_MAX * (1 + TOLERANCE)):
             return False, f"acceleration limit broken (max ratio {(np.abs(acc) / A_MAX).max():.4f})"
 
-    # Contacts: every step, every obstacle at its true position, exact meshes; and self-collision.
-    used = ~np.isnan(scenarios.obstacle_radius[i])
-    p0, v, r = scenarios.obstacle_p0[i][used], scenarios.obstacle_v[i][used], scenarios.obstacle_radius[i][used]
+    # Contacts: every step, every obstacle at its true position, exact meshes (a sphere, box or cylinder as
+    # the file gives it, read from its slots here, not through the loop's obstacle type); and self-collision.
+    used = scenarios.occupied[i]
+    p0, v = scenarios.obstacle_p0[i][used], scenarios.obstacle_v[i][used]
+    shape, size, quat = (
+        scenarios.obstacle_shape[i][used],
+        scenarios.obstacle_size[i][used],
+        scenarios.obstacle_quat[i][used],
+    )
     world = shared_world()
     for k in range(end + 1):
         world.set_q(qq[k])
-        for m in range(len(r)):
-            if world.sphere_distance(p0[m] + tt[k] * v[m], float(r[m])) < 0:
+        for m in range(len(p0)):
+            centre = p0[m] + tt[k] * v[m]
+            if int(shape[m]) == SPHERE:
+                d = world.sphere_distance(centre, float(size[m, 0]))
+            else:
+                d = world.solid_distance(int(shape[m]), centre, size[m], quat[m])
+            if d < 0:
                 return False, f"touches obstacle {m} at t={tt[k]:.3f} s"
         if world.self_collides():
             return False, f"self-collision at t={tt[k]:.3f} s"

@@ -220,6 +220,12 @@ def evaluate(
     for path in graphs.values():  # so are invalid graphs (the compiled search must never see one)
         read_graph(path)
     n = len(sc) if config.tasks == 0 else min(config.tasks, len(sc))
+    joint_goals = np.flatnonzero(np.asarray(sc.kind[:n]) == 2)
+    if len(joint_goals):
+        raise InputError(
+            f"{config.scenarios} holds {len(joint_goals)} joint-goal task(s) (kind 2, first: task {joint_goals[0]}), "
+            "which the control loop does not run yet; evaluate static (0) and flying (1) tasks"
+        )
     settings = PlannerSettings(
         ompl_budget_s=config.ompl_budget_s, graph_budget_s=config.graph_budget_s or None, seed=config.seed
     )

@@ -4,7 +4,6 @@ import pytest
 
 from dvi.data import schema as S
 from dvi.errors import ArtifactError
-from dvi.world.obstacles import Obstacles
 from tests.data.helpers import (
     BOX_QUAT,
     BOX_SIZE,
@@ -87,9 +86,8 @@ def test_boxes_cylinders_joint_goals_and_names_round_trip(tmp_path):
     assert np.isnan(back.obstacle_radius[2]).all() and back.task_name.tolist()[2] == "tâche/7"
 
 
-@pytest.mark.skipif(not hasattr(Obstacles, "primitives"), reason="the box/cylinder Obstacles (issue 32) not merged")
 def test_a_tasks_obstacles_carry_their_shapes(tmp_path):
-    from dvi.world.obstacles import BOX, SPHERE  # only with the box/cylinder Obstacles
+    from dvi.world.obstacles import BOX, SPHERE
 
     sc = solid_scenarios()
     obs = sc.obstacles(0)
