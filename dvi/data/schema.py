@@ -299,23 +299,7 @@ class Scenarios:
 
 
 #: The per-task arrays of `Scenarios` (axis 0 is the task): what a subset or a concatenation of tasks takes.
-TASK_FIELDS = (
-    "kind",
-    "start_q",
-    "target",
-    "goal_q",
-    "ball_p0",
-    "ball_v0",
-    "obstacle_shape",
-    "obstacle_size",
-    "obstacle_quat",
-    "obstacle_p0",
-    "obstacle_v",
-    "obstacle_radius",
-    "time_limit",
-    "seed",
-    "task_name",
-)
+TASK_FIELDS = (*SCENARIO_DATASETS, "obstacle_radius", "task_name")
 
 
 def write_scenarios(path, sc: Scenarios, config: Any = None, inputs=None, force: bool = False) -> None:
