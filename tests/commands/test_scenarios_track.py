@@ -12,7 +12,8 @@ from typer.testing import CliRunner
 
 from dvi.cli import app
 from dvi.data.camera import look_at
-from dvi.data.schema import read_scenarios, read_tracks, write_scenarios
+from dvi.data.layouts import CAMERA_ATTRS
+from dvi.data.schema import TASK_FIELDS, read_scenarios, read_tracks, write_scenarios
 from dvi.tasks.scenarios import ScenarioConfig, generate
 
 runner = CliRunner()
@@ -34,22 +35,7 @@ def scenario_file(tmp_path_factory):
 def test_scenario_file_round_trip(scenario_file, tmp_path):
     sc = read_scenarios(scenario_file)
     again = generate(ScenarioConfig(kind="mixed", count=4, seed=8))
-    for name in (
-        "kind",
-        "start_q",
-        "target",
-        "ball_p0",
-        "ball_v0",
-        "obstacle_p0",
-        "obstacle_v",
-        "obstacle_radius",
-        "time_limit",
-        "seed",
-        "camera_pose",
-        "camera_intrinsics",
-        "camera_resolution",
-        "depth_noise",
-    ):
+    for name in (*TASK_FIELDS, *CAMERA_ATTRS[:3], "depth_noise"):
         np.testing.assert_array_equal(getattr(sc, name), getattr(again, name), err_msg=name)
     for name in ("gravity", "ball_radius", "ball_drag", "catch_radius", "camera_rate", "camera_latency", "pixel_noise"):
         assert getattr(sc, name) == getattr(again, name)

@@ -98,29 +98,12 @@ def test_workers_die_with_a_sigkilled_parent(tmp_path):
 def test_sigterm_of_evaluate_with_two_workers_leaves_no_process_and_no_file(tmp_path, static_task):
     import numpy as np
 
-    from dvi.data.schema import Scenarios, write_scenarios
+    from dvi.data.schema import TASK_FIELDS, Scenarios, write_scenarios
 
     one = static_task()
     many = Scenarios(
         **{
-            k: (
-                np.repeat(v, 40, axis=0)
-                if isinstance(v, np.ndarray)
-                and k
-                in (
-                    "kind",
-                    "start_q",
-                    "target",
-                    "ball_p0",
-                    "ball_v0",
-                    "obstacle_p0",
-                    "obstacle_v",
-                    "obstacle_radius",
-                    "time_limit",
-                    "seed",
-                )
-                else v
-            )
+            k: (np.repeat(v, 40, axis=0) if k in TASK_FIELDS and isinstance(v, np.ndarray) else v)
             for k, v in one.__dict__.items()
         }
     )
