@@ -1,4 +1,5 @@
-"""Tune every method's free parameters on dev throws and print each grid and its choice (issue 15).
+"""Tune every method's free parameters on dev throws and print each grid and its choice (the rule and the
+grids: docs/tracking.md, "Tuning").
 
 Run:  .venv/bin/python benchmarks/tune.py [--tuners ekf,ols,poly,bspline] [--count 40]
       [--seeds 5,6,7,8,9] [--check-seeds 10,11,12,13,14]

@@ -7,7 +7,7 @@ planner's other IK solutions; a spread is `0.5/1.0`), or `release_frames` / `n_i
 episode runs `dvae`'s planner with real planning time (`dvi.evaluation.episode_runner.run_task`) and is
 judged on the truth (`dvi.control.truth.judge`); these are what-ifs for choosing options on dev throws,
 not evaluations (no re-check, no file written). Repeat a variant to see the run-to-run spread
-(docs/evaluation.md, "Session 16", gives it on the dev sets).
+(docs/history.md, session 16, gives it on the dev sets).
 
     python benchmarks/variants.py --scenarios /tmp/dev/fly8.h5 --ceiling /tmp/dev/fly8-ceiling.json \
         --variant base --variant alternative_candidates=4,goal_alternatives=16 --variant base
