@@ -16,7 +16,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from dvi.data.artifact import open_any, open_h5, put, write_h5
+from dvi.data.artifact import open_any, open_h5, put, sha256_file, write_h5
 from dvi.data.camera import (
     DEFAULT_DEPTH_NOISE,
     DEFAULT_INTRINSICS,
@@ -744,8 +744,6 @@ def method_datasets(group: h5py.Group) -> dict[str, np.ndarray]:
 def write_evaluation(
     path, scenarios_path, methods: Mapping[str, MethodResult], config: Any = None, inputs=None, force: bool = False
 ) -> None:
-    from dvi.data.artifact import sha256_file
-
     with write_h5(path, EVALUATION, config, inputs, force) as f:
         f.attrs["scenarios"] = str(scenarios_path)
         f.attrs["scenarios_sha256"] = sha256_file(scenarios_path)
