@@ -129,7 +129,7 @@ def test_invalid_graphs_are_refused_before_any_episode(scen, tmp_path):
     """A graph whose CSR indices point outside its nodes is one line, not 'crashed' episodes and exit 0."""
     from dvi.data.schema import Embedding, Samples, write_graph
     from dvi.graph.build import GraphConfig, build_graph
-    from tests.data.test_schema import valid_samples
+    from tests.data.helpers import valid_samples
 
     s = Samples(valid_samples(60), 0.05, 0)
     g = build_graph(Embedding(s.data[:, :2].copy(), s.collision.copy()), s, GraphConfig(k=4, space="ambient"))

@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 
 from dvi.cli import app
 from dvi.data.schema import read_evaluation, write_scenarios
-from tests.commands.test_signals import _alive, _all_gone, _descendants
+from tests.commands.processes import alive, all_gone, descendants
 
 runner = CliRunner(env={"DVI_NO_PROGRESS": "1"})  # these tests compare the whole output: never a progress bar
 TASKS = 16
@@ -135,10 +135,10 @@ def test_sigkill_on_ray_then_resume_gives_every_task_once(tmp_path, monkeypatch,
             break
         time.sleep(0.02)
     assert proc.poll() is None, proc.communicate()[1].decode()[-2000:]
-    kids = [k for k in _descendants(proc.pid) if _alive(k)]
+    kids = [k for k in descendants(proc.pid) if alive(k)]
     proc.kill()
     proc.communicate(timeout=30)
-    assert len(kids) >= 4 and _all_gone(kids) == []  # raylet, GCS, workers, agents: all die with the command
+    assert len(kids) >= 4 and all_gone(kids) == []  # raylet, GCS, workers, agents: all die with the command
     assert not (tmp_path / "out" / "e.h5").exists()
     kept = _records(folder)
     assert 3 <= len(kept) < TASKS, "the run finished before it was killed; give it more tasks"

@@ -14,34 +14,9 @@ import typer
 from typer.testing import CliRunner
 
 from dvi.commands._common import stage
+from tests.commands.processes import alive, all_gone, descendants
 
 ENV = {**os.environ, "DVI_NO_PROGRESS": "1"}
-
-
-def _children(pid: int) -> list[int]:
-    out = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
-        except (OSError, IndexError, ValueError):
-            continue
-        if ppid == pid:
-            out.append(int(stat.parent.name))
-    return out
-
-
-def _descendants(pid: int) -> list[int]:
-    kids = _children(pid)
-    return kids + [d for k in kids for d in _descendants(k)]
-
-
-def _alive(pid: int) -> bool:
-    """Running (a zombie, reparented and not yet reaped, is dead)."""
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except (OSError, IndexError):
-        return False
-    return state != "Z"
 
 
 def _start(args, need: int, tmp: Path):
@@ -55,7 +30,7 @@ def _start(args, need: int, tmp: Path):
     deadline = time.monotonic() + 60
     kids: list[int] = []
     while time.monotonic() < deadline and proc.poll() is None:
-        kids = [k for k in _descendants(proc.pid) if _alive(k)]
+        kids = [k for k in descendants(proc.pid) if alive(k)]
         if len(kids) >= need:
             break
         time.sleep(0.2)
@@ -63,17 +38,7 @@ def _start(args, need: int, tmp: Path):
         f"workers never started: {proc.poll()} {proc.stderr.read() if proc.poll() is not None else ''}"
     )
     time.sleep(1.0)  # the workers are busy now
-    return proc, _descendants(proc.pid)
-
-
-def _all_gone(pids: list[int], within: float = 10.0) -> list[int]:
-    deadline = time.monotonic() + within
-    while time.monotonic() < deadline:
-        left = [p for p in pids if _alive(p)]
-        if not left:
-            return []
-        time.sleep(0.2)
-    return [p for p in pids if _alive(p)]
+    return proc, descendants(proc.pid)
 
 
 def test_sigterm_of_collect_with_two_workers_leaves_no_process_and_no_file(tmp_path):
@@ -84,7 +49,7 @@ def test_sigterm_of_collect_with_two_workers_leaves_no_process_and_no_file(tmp_p
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 143, err
     assert b"interrupted: nothing was written" in err and b"Traceback" not in err
-    assert _all_gone(kids) == []
+    assert all_gone(kids) == []
     assert list(tmp_path.iterdir()) == []
 
 
@@ -92,7 +57,7 @@ def test_workers_die_with_a_sigkilled_parent(tmp_path):
     proc, kids = _start(["collect", "--samples", "400000", "--workers", "2", "--out", tmp_path / "s.h5"], 2, tmp_path)
     proc.kill()
     proc.communicate(timeout=30)
-    assert _all_gone(kids) == []
+    assert all_gone(kids) == []
 
 
 def test_sigterm_of_evaluate_with_two_workers_leaves_no_process_and_no_file(tmp_path, static_task):
@@ -132,7 +97,7 @@ def test_sigterm_of_evaluate_with_two_workers_leaves_no_process_and_no_file(tmp_
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 143, err
     assert b"interrupted: nothing was written" in err and b"Traceback" not in err
-    assert _all_gone(kids) == []
+    assert all_gone(kids) == []
     kept = tmp_path / "out" / "e.h5.partial"  # episodes finished before the signal are kept for --resume
     if kept.exists():
         assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "sc.h5"]
