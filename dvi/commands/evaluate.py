@@ -93,7 +93,7 @@ def main(
     ),
 ) -> None:
     """Run the unified control loop (Algorithm 1) in closed-loop simulation for every method on every task; each success is re-checked from the stored t, q and the scenario alone."""
-    from dvi.data.artifact import check_writable, replacing
+    from dvi.data.artifact import check_writable, replacing, signals_blocked
     from dvi.data.schema import read_scenarios, write_evaluation
     from dvi.errors import InputError
     from dvi.evaluation.report import (
@@ -168,7 +168,7 @@ def main(
             except ReportError as exc:
                 raise ReportError(f"{exc}; neither {out} nor {report} was written") from None
 
-    with _signals_held():  # the output is in place: the kept episodes are not needed any more
+    with signals_blocked():  # the output is in place: the kept episodes are not needed any more
         store.remove()
 
     from rich.table import Table
@@ -200,9 +200,3 @@ def _kept_note(keep: Path) -> str | None:
     if not k:
         return None
     return f"{k} finished episode{'s' if k != 1 else ''} kept in {keep}; the same command with --resume runs the rest"
-
-
-def _signals_held():
-    from dvi.data.artifact import _signals_blocked
-
-    return _signals_blocked()

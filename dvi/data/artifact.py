@@ -98,7 +98,7 @@ def reset_written() -> None:
 
 
 @contextlib.contextmanager
-def _signals_blocked() -> Iterator[None]:
+def signals_blocked() -> Iterator[None]:
     """Hold SIGINT / SIGTERM for a few instructions (a rename and its record happen together or not at all)."""
     try:
         old = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
@@ -222,7 +222,7 @@ _DEFERRED: list[list[tuple[Path, Path, list[Path]]]] = []
 
 
 def _rename(tmp: Path, path: Path) -> None:
-    with _signals_blocked():
+    with signals_blocked():
         os.replace(tmp, path)
         _WRITTEN.append(path)
 
@@ -316,7 +316,7 @@ def atomic_dir(path: str | Path, force: bool = False, what: str = "") -> Iterato
         tmp.mkdir()
         yield tmp
         check_folder_output(path, force, what)
-        with _signals_blocked():
+        with signals_blocked():
             if os.path.lexists(path):
                 os.replace(path, old)
             os.replace(tmp, path)
@@ -327,7 +327,7 @@ def atomic_dir(path: str | Path, force: bool = False, what: str = "") -> Iterato
             os.replace(old, path)
         remove_folders(created)
         raise
-    with _signals_blocked():  # a few files; an interrupt waits for it
+    with signals_blocked():  # a few files; an interrupt waits for it
         shutil.rmtree(old, ignore_errors=True)
 
 
@@ -341,11 +341,11 @@ def replacing(path: str | Path) -> Iterator[None]:
     had = os.path.lexists(path) and os.path.isfile(path)
     try:
         if had:
-            with _signals_blocked():
+            with signals_blocked():
                 os.replace(path, old)
         yield
     except BaseException:
-        with _signals_blocked():
+        with signals_blocked():
             if path in _WRITTEN:
                 with contextlib.suppress(FileNotFoundError):
                     path.unlink()
@@ -354,7 +354,7 @@ def replacing(path: str | Path) -> Iterator[None]:
                 os.replace(old, path)
         raise
     if had:
-        with _signals_blocked(), contextlib.suppress(FileNotFoundError):
+        with signals_blocked(), contextlib.suppress(FileNotFoundError):
             old.unlink()
 
 
