@@ -199,8 +199,7 @@ class Controller:
             )
             sim.spend(wall)
             return None, choice
-        sim.walls.append(wall)  # the latency estimate counts the call; the arm runs on until the new start
-        sim.spend(max(wall, t_start - t_call))
+        sim.took(wall, at_least=t_start - t_call)  # the arm runs on until the new plan's start
         ok = bool(result.success) and len(result.q) > 0
         arrival = math.nan
         route = result.reason or "search"

@@ -95,11 +95,11 @@ class Simulation:
         """The first simulation step at or after t (s)."""
         return math.ceil(t / self.dt - 1e-9) * self.dt
 
-    def took(self, seconds: float) -> None:
+    def took(self, seconds: float, at_least: float = 0.0) -> None:
         """A planning call or escape search took `seconds` s of the loop's clock: the latency estimate counts
-        it, and the arm moves on for that long (`spend`)."""
+        it, and the arm moves on for that long, or `at_least` s if longer (until a new plan's start)."""
         self.walls.append(seconds)
-        self.spend(seconds)
+        self.spend(max(seconds, at_least))
 
     def frame_seen(self) -> None:
         """The loop has decided on the latest frame: a new one is news again only when it arrives."""
